@@ -1,0 +1,38 @@
+# Two entry points: `make demo` (the full mission, headless, outputs in out/demo)
+# and `make test` (ruff + the whole pytest suite). Both build .venv on first use.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint bench system-deps clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+# Debian's `lbt` is the external LTL oracle of the test suite; install it when
+# we are allowed to (root with apt), otherwise the oracle tests say they skip.
+system-deps:
+	@command -v lbt >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq lbt) >/dev/null; \
+	  else echo "note: lbt not installed (needs root + apt); its oracle tests will skip"; fi; }
+
+demo: $(STAMP)
+	MPLBACKEND=Agg $(PY) -m rmpp run experiments/large_mission/scenario.toml --out out/demo
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: $(STAMP) system-deps lint
+	MPLBACKEND=Agg $(PY) -m pytest
+
+bench: $(STAMP)
+	for f in bench/bench_*.py; do MPLBACKEND=Agg $(PY) $$f || exit 1; done
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache .hypothesis

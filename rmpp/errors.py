@@ -1,0 +1,80 @@
+"""The package's one exception tree.
+
+Every leaf also subclasses the matching built-in, so callers that only know
+``ValueError`` or ``RuntimeError`` still catch it.  Messages name the file,
+field and offending value wherever there is one.
+"""
+
+from __future__ import annotations
+
+
+class RmppError(Exception):
+    """Root of every error raised on purpose by :mod:`rmpp`."""
+
+
+class ScenarioError(RmppError, ValueError):
+    """A scenario file (or dict) is malformed or inconsistent.
+
+    Parameters
+    ----------
+    message:
+        What is wrong, in words a user understands.
+    source:
+        The file (or ``"<dict>"``) the scenario came from.
+    field:
+        Dotted path of the offending field, e.g. ``"zones.b.cells[3]"``.
+    value:
+        The offending value, shown with ``repr``.
+    """
+
+    _MISSING = object()
+
+    def __init__(self, message: str, *, source: str | None = None, field: str | None = None,
+                 value: object = _MISSING):
+        self.message = message
+        self.source = source
+        self.field = field
+        self.value = None if value is ScenarioError._MISSING else value
+        parts = []
+        if source:
+            parts.append(str(source))
+        if field:
+            parts.append(f"field '{field}'")
+        if value is not ScenarioError._MISSING:
+            parts.append(f"value {value!r}")
+        prefix = ": ".join([", ".join(parts)]) if parts else ""
+        super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class FormulaError(RmppError, ValueError):
+    """A Boolean or LTL formula does not parse or names something unknown.
+
+    ``column`` is 1-based; ``str(err)`` shows the formula with a caret under it.
+    """
+
+    def __init__(self, message: str, *, formula: str | None = None, column: int | None = None):
+        self.message = message
+        self.formula = formula
+        self.column = column
+        text = message
+        if formula is not None:
+            text = f"{message}\n  {formula}"
+            if column is not None:
+                text += "\n  " + " " * (column - 1) + "^"
+        super().__init__(text)
+
+
+class InfeasibleMission(RmppError):
+    """The mission cannot be satisfied in this scenario; ``reason`` says why."""
+
+    def __init__(self, reason: str):
+        self.reason = reason
+        super().__init__(reason)
+
+
+class PlanningError(RmppError, RuntimeError):
+    """A solver failed in a way that is not a property of the mission."""
+
+
+class BundleError(RmppError, ValueError):
+    """An experiment cannot be packaged for the Robotarium; the message says why."""
