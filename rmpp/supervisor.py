@@ -1,0 +1,676 @@
+"""Deadlock- and collision-free supervision of robots on cells (``method.md`` section 6).
+
+Resources are cells.  Robot ``i`` follows the cell path ``paths[i]``; it stands on
+``paths[i][index[i]]`` (its *current* cell), its *remaining* cells are
+``R_i = paths[i][index[i] + 1:]`` and its *final* cell is ``f_i = paths[i][-1]``.
+
+Safety (the Banker's test)
+--------------------------
+A state is *safe* when the robots can be ordered so that each in turn can run its
+whole remaining path while every other robot stands still, robots already done
+standing on their final cells.  While robot ``i`` runs, another robot ``j`` stands
+on ``c_j`` if it has not run yet and on ``f_j`` if it has.  So the order must put
+
+* ``j`` before ``i`` whenever ``c_j`` lies in ``R_i`` (``j`` must get out of the way), and
+* ``i`` before ``j`` whenever ``f_j`` lies in ``R_i`` (``j`` must not park there yet).
+
+These precedences depend on pairs of robots only, so the state is safe exactly when
+the *precedence graph* they form is acyclic (the thesis's wait-for graph, with the
+final-cell arcs that make "done robots sit on their final cells" exact), and a
+topological order is a safe order.  Building the graph costs
+``O(sum_i |R_i| + arcs)`` with cell indices; the test is a topological sort.
+
+From a safe state the first robot of a safe order can always advance one cell and
+the order stays safe (its remaining path holds no other robot, and its move only
+adds arcs that leave it).  Every move shortens a path, so from a safe state the
+supervisor never blocks everyone and every robot reaches the end of its path: the
+guarantees of ``method.md`` section 6, whatever subset of robots it grants.
+
+Grant selection
+---------------
+The thesis tries every subset (exponential).  :func:`decide_sync` and
+:func:`decide_async` pick greedily: candidates in priority order (longest remaining
+path first, because it bounds the makespan; ties by robot number), each kept when
+its move is collision-free and keeps the tentative successor state safe.  When a
+robot moves only the precedence arcs incident to it change, so each candidate costs
+one incremental update and one reachability search, ``O(|R_k| + n + arcs)``, and a
+step costs ``O(n (L + n + arcs))`` in the worst case, with a fixpoint over at most a
+few passes (a robot rejected because another one stood in its next cell is retried
+once that one has been granted).  :func:`decide_exhaustive` is the thesis's
+all-subsets reference, kept for tests and for measuring how often the greedy grants
+fewer robots.
+
+Collisions
+----------
+* Never two robots in one cell: a robot may enter only a cell that nobody holds
+  after the step; two granted robots never target one cell.
+* Never two robots swapping cells, and no rotation around a cycle of cells.
+* Synchronous rounds (:func:`decide_sync`): with ``allow_follow=True`` (default) a
+  robot may enter the cell that a robot *granted in the same round* leaves for
+  another cell ("follow the leader", the thesis's everyone-advances-at-once rounds
+  do this).  A follower is only granted after its leader, so the chain always ends
+  at a robot moving into a free cell and never closes into a swap or rotation.
+  ``allow_follow=False`` demands that the target be free before the round (use it
+  when rounds are executed by continuous robots that do not move in lockstep).
+* Asynchronous grants (:func:`decide_async`): a robot mid-move holds both its source
+  and its target cell until it reports arrival; a request is granted only when the
+  target is held by nobody.  For safety a mid-move robot counts as already standing
+  on its target (its move is committed).
+
+Unsafe states
+-------------
+A start state can be unsafe (e.g. two robots whose final cells lie on each other's
+paths).  Every decision carries ``safe`` and, when unsafe, a ``cycle`` of robots
+whose precedences contradict each other; the supervisor then grants nothing and the
+caller must replan.  :func:`repair_paths` first tries the cheap fix for identical
+robots: exchange the tails of two crossing paths at a shared cell (the set of final
+cells and the total length stay the same).
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Collection, Iterable, Sequence
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import Literal
+
+from rmpp.environment import Cell
+
+__all__ = [
+    "Decision",
+    "Safety",
+    "Wait",
+    "WaitReason",
+    "check_safety",
+    "decide_async",
+    "decide_exhaustive",
+    "decide_sync",
+    "repair_paths",
+    "validate_paths",
+]
+
+WaitReason = Literal["occupied", "claimed", "swap", "deadlock", "unsafe_state"]
+"""Why a robot waits.
+
+``occupied``: its next cell is held by ``blocker`` (standing, or mid-move).
+``claimed``: ``blocker`` was granted that cell this step.
+``swap``: ``blocker`` is moving into this robot's cell from the one it wants.
+``deadlock``: moving now would make the state unsafe; ``blocker`` is the next robot
+on the cycle of precedences the move would close.
+``unsafe_state``: the state itself is unsafe; nothing is granted (replan).
+"""
+
+
+@dataclass(frozen=True)
+class Wait:
+    """A robot that asked for its next cell and did not get it."""
+
+    robot: int
+    cell: Cell  # the cell it wanted
+    blocker: int | None  # the robot in its way (None: no single robot)
+    reason: WaitReason
+
+    def to_dict(self) -> dict:
+        return {
+            "robot": self.robot,
+            "cell": list(self.cell),
+            "blocker": self.blocker,
+            "reason": self.reason,
+        }
+
+
+@dataclass(frozen=True)
+class Safety:
+    """Result of the Banker's test on one state.
+
+    ``order`` is a safe execution order (all robots) when ``safe``; otherwise
+    ``cycle`` lists robots whose precedences form a cycle (``cycle[i]`` must run
+    before ``cycle[i + 1]``, and the last before the first).
+    """
+
+    safe: bool
+    order: tuple[int, ...] = ()
+    cycle: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the supervisor allows in one step.
+
+    Attributes
+    ----------
+    granted:
+        Robots that may advance to their next cell now, in grant order.
+    targets:
+        ``targets[robot]`` is the cell a granted robot moves into.
+    waits:
+        One :class:`Wait` per robot that wanted to move and may not.
+    safe:
+        Whether the state the decision was taken in is safe.  ``False`` means
+        nothing is granted and the caller must replan (see ``cycle``).
+    cycle:
+        When unsafe: robots whose precedences contradict each other.
+    """
+
+    granted: tuple[int, ...]
+    targets: dict[int, Cell] = field(default_factory=dict)
+    waits: tuple[Wait, ...] = ()
+    safe: bool = True
+    cycle: tuple[int, ...] = ()
+
+    @property
+    def waiting(self) -> tuple[int, ...]:
+        return tuple(w.robot for w in self.waits)
+
+    def blockers(self) -> dict[int, int | None]:
+        """``{waiting robot: robot blocking it}``."""
+        return {w.robot: w.blocker for w in self.waits}
+
+    def to_dict(self) -> dict:
+        return {
+            "granted": list(self.granted),
+            "targets": {str(r): list(c) for r, c in self.targets.items()},
+            "waits": [w.to_dict() for w in self.waits],
+            "safe": self.safe,
+            "cycle": list(self.cycle),
+        }
+
+
+# --------------------------------------------------------------------------- input
+
+
+def validate_paths(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int] | None = None,
+    moving: Collection[int] = (),
+) -> None:
+    """Check a supervisor input once, at the boundary; raise ``ValueError`` if bad.
+
+    Paths must be non-empty, consecutive cells 4-adjacent (a repeated cell, i.e. a
+    wait, is not allowed: waits are the supervisor's business), indices inside their
+    paths, mid-move robots not at their path end, and no two robots holding one cell.
+    """
+    n = len(paths)
+    if index is None:
+        index = [0] * n
+    if len(index) != n:
+        raise ValueError(f"index has {len(index)} entries for {n} paths")
+    held: dict[Cell, int] = {}
+    for r, path in enumerate(paths):
+        if len(path) == 0:
+            raise ValueError(f"path of robot {r} is empty")
+        for a, b in zip(path, path[1:]):
+            if abs(a[0] - b[0]) + abs(a[1] - b[1]) != 1:
+                raise ValueError(f"path of robot {r}: {a} -> {b} is not a move to a 4-neighbour")
+        k = index[r]
+        if not 0 <= k < len(path):
+            raise ValueError(f"index {k} of robot {r} outside its path of {len(path)} cells")
+        cells = [path[k]]
+        if r in moving:
+            if k + 1 >= len(path):
+                raise ValueError(f"robot {r} is mid-move but at the end of its path")
+            cells.append(path[k + 1])
+        for c in cells:
+            if c in held:
+                raise ValueError(f"robots {held[c]} and {r} both hold cell {c}")
+            held[c] = r
+
+
+# --------------------------------------------------------------------------- graph
+
+
+class _Graph:
+    """Precedence graph of one (tentative) state, updated one robot at a time.
+
+    ``succ[a]`` holds ``b`` when ``a`` must finish before ``b``.  Every arc depends
+    only on the data of its two end robots, so moving robot ``k`` changes only the
+    arcs incident to ``k``: :meth:`arcs_of` recomputes them from the cell indices.
+    """
+
+    def __init__(self, paths: Sequence[Sequence[Cell]], pos: list[int]):
+        self.paths = paths
+        self.pos = pos  # index of each robot's (virtual) current cell
+        n = len(paths)
+        self.need: dict[Cell, dict[int, int]] = {}  # cell -> {robot: times in R_robot}
+        self.cur: dict[Cell, int] = {}
+        self.final: dict[Cell, list[int]] = {}
+        for r, path in enumerate(paths):
+            self.cur[path[pos[r]]] = r
+            self.final.setdefault(path[-1], []).append(r)
+            for c in path[pos[r] + 1 :]:
+                d = self.need.setdefault(c, {})
+                d[r] = d.get(r, 0) + 1
+        self.succ: list[set[int]] = [set() for _ in range(n)]
+        self.pred: list[set[int]] = [set() for _ in range(n)]
+        for j, path in enumerate(paths):
+            for i in self.need.get(path[pos[j]], ()):
+                if i != j:  # c_j in R_i: j before i
+                    self.succ[j].add(i)
+                    self.pred[i].add(j)
+            for i in self.need.get(path[-1], ()):
+                if i != j:  # f_j in R_i: i before j
+                    self.succ[i].add(j)
+                    self.pred[j].add(i)
+
+    def arcs_of(self, k: int, kpos: int) -> tuple[set[int], set[int]]:
+        """(successors, predecessors) of ``k`` if it stood at ``paths[k][kpos]``."""
+        path = self.paths[k]
+        c_k, f_k = path[kpos], path[-1]
+        out: set[int] = set()
+        inn: set[int] = set()
+        for i in self.need.get(c_k, ()):
+            if i != k:
+                out.add(i)
+        for i in self.need.get(f_k, ()):
+            if i != k:
+                inn.add(i)
+        cur, final = self.cur, self.final
+        for c in path[kpos + 1 :]:
+            j = cur.get(c)
+            if j is not None and j != k:
+                inn.add(j)
+            for j in final.get(c, ()):
+                if j != k:
+                    out.add(j)
+        return out, inn
+
+    def closes_cycle(self, k: int, out: set[int], inn: set[int]) -> int | None:
+        """If ``k`` with these arcs lies on a cycle, the successor that starts it.
+
+        The rest of the graph is acyclic, so any cycle runs through ``k``: search
+        from ``k``'s new successors for one of its new predecessors.
+        """
+        if not out or not inn:
+            return None
+        if out & inn:
+            return next(iter(sorted(out & inn)))
+        succ = self.succ
+        for start in sorted(out):
+            seen = {k, start}
+            stack = [start]
+            while stack:
+                a = stack.pop()
+                for b in succ[a]:
+                    if b in inn:
+                        return start
+                    if b not in seen:
+                        seen.add(b)
+                        stack.append(b)
+        return None
+
+    def move(self, k: int, kpos: int, out: set[int], inn: set[int]) -> None:
+        """Commit robot ``k`` to ``paths[k][kpos]`` with its new arcs."""
+        path = self.paths[k]
+        old = self.pos[k]
+        if self.cur.get(path[old]) == k:
+            del self.cur[path[old]]
+        self.cur[path[kpos]] = k
+        for c in path[old + 1 : kpos + 1]:
+            d = self.need[c]
+            d[k] -= 1
+            if d[k] == 0:
+                del d[k]
+        self.pos[k] = kpos
+        for b in self.succ[k]:
+            self.pred[b].discard(k)
+        for a in self.pred[k]:
+            self.succ[a].discard(k)
+        self.succ[k] = set(out)
+        self.pred[k] = set(inn)
+        for b in out:
+            self.pred[b].add(k)
+        for a in inn:
+            self.succ[a].add(k)
+
+    def topological(self) -> Safety:
+        n = len(self.paths)
+        indeg = [len(p) for p in self.pred]
+        ready = sorted(r for r in range(n) if indeg[r] == 0)
+        order: list[int] = []
+        # a heap keeps the order deterministic (smallest ready robot first)
+        heapq.heapify(ready)
+        while ready:
+            a = heapq.heappop(ready)
+            order.append(a)
+            for b in self.succ[a]:
+                indeg[b] -= 1
+                if indeg[b] == 0:
+                    heapq.heappush(ready, b)
+        if len(order) == n:
+            return Safety(True, order=tuple(order))
+        return Safety(False, cycle=self._find_cycle({r for r in range(n) if indeg[r] > 0}))
+
+    def _find_cycle(self, left: set[int]) -> tuple[int, ...]:
+        # every robot left after Kahn's algorithm has a predecessor left: walk back
+        a = min(left)
+        seen: dict[int, int] = {}
+        walk: list[int] = []
+        while a not in seen:
+            seen[a] = len(walk)
+            walk.append(a)
+            a = min(p for p in self.pred[a] if p in left)
+        cyc = walk[seen[a] :]
+        return tuple(reversed(cyc))
+
+
+def _virtual_positions(
+    paths: Sequence[Sequence[Cell]], index: Sequence[int], moving: Collection[int]
+) -> list[int]:
+    return [index[r] + (1 if r in moving else 0) for r in range(len(paths))]
+
+
+def check_safety(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int] | None = None,
+    moving: Collection[int] = (),
+) -> Safety:
+    """Banker's test of a state.
+
+    Parameters
+    ----------
+    paths:
+        One cell path per robot (start first).
+    index:
+        Position of each robot on its path (default: all at their first cell).
+    moving:
+        Robots mid-move from ``paths[r][index[r]]`` to the next cell; they count as
+        standing on the next cell (their move is committed).
+
+    Returns
+    -------
+    Safety
+        ``safe`` with a safe ``order``, or unsafe with a precedence ``cycle``.
+    """
+    if index is None:
+        index = [0] * len(paths)
+    g = _Graph(paths, _virtual_positions(paths, index, set(moving)))
+    return g.topological()
+
+
+# --------------------------------------------------------------------------- grants
+
+
+def _priority(paths: Sequence[Sequence[Cell]], pos: Sequence[int], robots: Iterable[int]):
+    # longest remaining path first: the robot with the most to do bounds the makespan
+    return sorted(robots, key=lambda r: (-(len(paths[r]) - 1 - pos[r]), r))
+
+
+def _greedy(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int],
+    moving: Collection[int],
+    candidates: Iterable[int],
+    *,
+    allow_follow: bool,
+) -> Decision:
+    n = len(paths)
+    moving = set(moving)
+    vpos = _virtual_positions(paths, index, moving)
+    g = _Graph(paths, list(vpos))
+    base = g.topological()
+    cands = [r for r in candidates if r not in moving and index[r] + 1 < len(paths[r])]
+    if not base.safe:
+        waits = tuple(Wait(r, paths[r][index[r] + 1], None, "unsafe_state") for r in sorted(cands))
+        return Decision((), {}, waits, safe=False, cycle=base.cycle)
+
+    # physical holders: everyone's current cell, plus the target of a mid-move robot
+    holder: dict[Cell, int] = {}
+    for r in range(n):
+        holder[paths[r][index[r]]] = r
+        if r in moving:
+            holder[paths[r][index[r] + 1]] = r
+    claimed: dict[Cell, int] = {}
+    granted: list[int] = []
+    targets: dict[int, Cell] = {}
+    last: dict[int, Wait] = {}
+    pending = _priority(paths, index, cands)
+    progress = True
+    while pending and progress:
+        progress = False
+        still: list[int] = []
+        for k in pending:
+            src = paths[k][index[k]]
+            tgt = paths[k][index[k] + 1]
+            w = None
+            if tgt in claimed:
+                w = Wait(k, tgt, claimed[tgt], "claimed")
+            elif tgt in holder:
+                j = holder[tgt]
+                if j not in targets:
+                    w = Wait(k, tgt, j, "occupied")
+                elif targets[j] == src:
+                    w = Wait(k, tgt, j, "swap")
+                elif not allow_follow:
+                    w = Wait(k, tgt, j, "occupied")
+            if w is None:
+                out, inn = g.arcs_of(k, index[k] + 1)
+                blocker = g.closes_cycle(k, out, inn)
+                if blocker is not None:
+                    w = Wait(k, tgt, blocker, "deadlock")
+                else:
+                    g.move(k, index[k] + 1, out, inn)
+                    granted.append(k)
+                    targets[k] = tgt
+                    claimed[tgt] = k
+                    progress = True
+            if w is not None:
+                last[k] = w
+                still.append(k)
+        pending = still
+    waits = tuple(last[k] for k in sorted(pending))
+    return Decision(tuple(granted), targets, waits, safe=True)
+
+
+def decide_sync(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int],
+    *,
+    allow_follow: bool = True,
+) -> Decision:
+    """Grant one synchronous round: every granted robot advances one cell.
+
+    Parameters
+    ----------
+    paths, index:
+        The robots' paths and positions on them (see :func:`check_safety`).
+    allow_follow:
+        Whether a robot may enter a cell that a robot granted in the same round
+        leaves (never a swap).  See the module docstring.
+
+    Returns
+    -------
+    Decision
+        Granted robots keep the successor state safe; robots at the end of their
+        paths neither move nor wait.
+    """
+    return _greedy(paths, index, (), range(len(paths)), allow_follow=allow_follow)
+
+
+def decide_async(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int],
+    moving: Collection[int],
+    requests: Iterable[int],
+) -> Decision:
+    """Grant asynchronous requests.
+
+    Parameters
+    ----------
+    paths, index:
+        The robots' paths and positions; a mid-move robot's index is its source.
+    moving:
+        Robots travelling from ``paths[r][index[r]]`` to ``paths[r][index[r] + 1]``:
+        they hold both cells until they arrive.
+    requests:
+        Idle robots asking for their next cell.
+
+    Returns
+    -------
+    Decision
+        The granted requests start moving (the caller adds them to ``moving``).
+    """
+    return _greedy(paths, index, moving, requests, allow_follow=False)
+
+
+def _round_valid(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int],
+    movers: Collection[int],
+    allow_follow: bool,
+) -> bool:
+    """Collision rules of a synchronous round with exactly ``movers`` moving."""
+    n = len(paths)
+    src = {r: paths[r][index[r]] for r in range(n)}
+    tgt = {r: paths[r][index[r] + 1] for r in movers}
+    if len(set(tgt.values())) != len(tgt):
+        return False
+    at = {c: r for r, c in src.items()}
+    for t in tgt.values():
+        j = at.get(t)
+        if j is None:
+            continue
+        if j not in tgt or not allow_follow:
+            return False
+    # following chains must end at a free cell: no swap, no rotation
+    for r in tgt:
+        seen = {r}
+        a = r
+        while True:
+            j = at.get(tgt[a])
+            if j is None:
+                break
+            if j in seen:
+                return False
+            seen.add(j)
+            a = j
+    return True
+
+
+def decide_exhaustive(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int],
+    *,
+    allow_follow: bool = True,
+) -> Decision:
+    """The thesis's reference: the largest safe, collision-free round (all subsets).
+
+    Exponential in the number of robots; for tests and statistics on small teams.
+    Among the largest rounds it returns the first in lexicographic order.  Waits
+    carry no blocker (``reason="deadlock"`` stands for "not in the best subset").
+    """
+    n = len(paths)
+    base = check_safety(paths, index)
+    cands = [r for r in range(n) if index[r] + 1 < len(paths[r])]
+    if not base.safe:
+        waits = tuple(Wait(r, paths[r][index[r] + 1], None, "unsafe_state") for r in cands)
+        return Decision((), {}, waits, safe=False, cycle=base.cycle)
+    for size in range(len(cands), 0, -1):
+        for movers in combinations(cands, size):
+            if not _round_valid(paths, index, movers, allow_follow):
+                continue
+            nxt = list(index)
+            for r in movers:
+                nxt[r] += 1
+            if check_safety(paths, nxt).safe:
+                chosen = set(movers)
+                waits = tuple(
+                    Wait(r, paths[r][index[r] + 1], None, "deadlock")
+                    for r in cands
+                    if r not in chosen
+                )
+                return Decision(tuple(movers), {r: paths[r][index[r] + 1] for r in movers}, waits)
+    return Decision((), {}, tuple(Wait(r, paths[r][index[r] + 1], None, "deadlock") for r in cands))
+
+
+# --------------------------------------------------------------------------- repair
+
+
+def repair_paths(
+    paths: Sequence[Sequence[Cell]], index: Sequence[int] | None = None, *, max_swaps: int = 64
+) -> tuple[list[list[Cell]], Safety]:
+    """Try to make an unsafe state safe by exchanging tails of crossing paths.
+
+    Robots are identical, so when the remaining paths of robots ``i`` and ``j``
+    share a cell, ``i`` may finish ``j``'s path from there and ``j`` ``i``'s: the
+    final cells, the cells used and the total length are unchanged.  For each
+    precedence cycle found, the first pair of its robots whose remaining paths
+    share a cell gets its tails exchanged there, keeping the exchange only when it
+    removes arcs of that pair; at most ``max_swaps`` exchanges.
+
+    Returns
+    -------
+    (paths, safety)
+        The (possibly) repaired paths, from each robot's current position on (the
+        cells already travelled are dropped), and their :class:`Safety`.
+    """
+    if index is None:
+        index = [0] * len(paths)
+    rest = [list(p[k:]) for p, k in zip(paths, index)]
+    zero = [0] * len(rest)
+    safety = check_safety(rest, zero)
+    tried: set[tuple[tuple[Cell, ...], ...]] = set()
+    swaps = 0
+    while not safety.safe and swaps < max_swaps:
+        key = tuple(tuple(p) for p in rest)
+        if key in tried:
+            break
+        tried.add(key)
+        cyc = safety.cycle
+        done = False
+        for a, b in zip(cyc, cyc[1:] + cyc[:1]):
+            cand = _exchange(rest[a], rest[b])
+            if cand is None:
+                continue
+            trial = list(rest)
+            trial[a], trial[b] = cand
+            if _pair_conflicts(trial[a], trial[b]) < _pair_conflicts(rest[a], rest[b]):
+                rest = trial
+                swaps += 1
+                done = True
+                break
+        if not done:
+            break
+        safety = check_safety(rest, zero)
+    return rest, safety
+
+
+def _exchange(p: list[Cell], q: list[Cell]) -> tuple[list[Cell], list[Cell]] | None:
+    """The best tail exchange of two paths at a shared cell (fewest conflicts, then
+    shortest once loops are cut), or None when they share no cell."""
+    where: dict[Cell, list[int]] = {}
+    for t, c in enumerate(q):
+        where.setdefault(c, []).append(t)
+    best = None
+    for s, c in enumerate(p):
+        for t in where.get(c, ()):
+            if s == 0 and t == 0:
+                continue
+            # p stops where q's tail goes and q carries on along p's: both still
+            # start where they stand and end on the same two final cells
+            newp = _drop_loops(p[:s] + q[t:])
+            newq = _drop_loops(q[:t] + p[s:])
+            key = (_pair_conflicts(newp, newq), len(newp) + len(newq), s, t)
+            if best is None or key < best[0]:
+                best = (key, newp, newq)
+    return None if best is None else (best[1], best[2])
+
+
+def _drop_loops(path: list[Cell]) -> list[Cell]:
+    """Cut every revisit out of a path (keeps start and end, uses a subset of cells)."""
+    out: list[Cell] = []
+    where: dict[Cell, int] = {}
+    for c in path:
+        if c in where:
+            for d in out[where[c] + 1 :]:
+                del where[d]
+            del out[where[c] + 1 :]
+        else:
+            where[c] = len(out)
+            out.append(c)
+    return out
+
+
+def _pair_conflicts(p: list[Cell], q: list[Cell]) -> int:
+    rp, rq = set(p[1:]), set(q[1:])
+    return (q[0] in rp) + (q[-1] in rp) + (p[0] in rq) + (p[-1] in rq)
