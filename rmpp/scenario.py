@@ -1,0 +1,922 @@
+"""Scenarios: the data a mission starts from, and loading it from TOML/JSON/dicts.
+
+A :class:`Scenario` bundles the environment (grid, zone and obstacle
+probabilities), the robots' start cells, the mission, the planner and
+execution parameters, and timed environment events.  The file format is
+documented in ``docs/scenario_format.md``; TOML and JSON share one schema (a
+JSON file is the same tree as the TOML one).
+
+Everything is validated here, at the boundary: every problem raises
+:class:`rmpp.errors.ScenarioError` naming the file, the dotted field and the
+offending value.  Algorithms downstream trust a loaded scenario.
+
+Dense ``H x W`` matrices in files are written as a map is drawn, first row =
+top row (``y = H - 1``); the loader flips them so arrays are ``[y, x]`` with
+``y = 0`` at the bottom.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import re
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from rmpp.environment import (
+    OBSTACLE_LETTER,
+    Cell,
+    Environment,
+    EnvironmentEvent,
+    EnvironmentUpdate,
+    zone_letter,
+)
+from rmpp.errors import FormulaError, ScenarioError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "Mission",
+    "PlannerParams",
+    "ExecutionParams",
+    "Scenario",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "register_embedded",
+    "embedded_names",
+]
+
+MissionKind = Literal["boolean", "ltl"]
+
+
+@dataclass(frozen=True)
+class Mission:
+    """What the robots must achieve.
+
+    ``kind == "boolean"``: ``formula`` is a Boolean goal over zone letters
+    (``rmpp.boolean``); ``"ltl"``: an LTL formula (``rmpp.ltl``).
+    """
+
+    kind: MissionKind = "boolean"
+    formula: str = "true"
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Parameters of the planning MILP (``method.md`` section 3).
+
+    Attributes
+    ----------
+    tau:
+        Activation threshold: zone ``k`` counts as active when
+        ``P(y_k) >= tau``.  In ``(0, 1)``.  Default 0.5.
+    tau_obs:
+        No transition may enter a cell whose obstacle probability exceeds
+        ``tau_obs``.  In ``[0, 1]``.  Default 0.5.
+    lambda_p:
+        Weight of the probability term ``J_P`` (cost units per nat of
+        ``log(1 - P(y_k))``; one move costs 1).  Default 10.
+    lambda_obs:
+        Weight of ``J_obs = -lambda_obs * w_obs . Post sigma``.  Default 1.
+    lambda_b:
+        Weight of ``J_col = lambda_b * b`` (only used with
+        ``congestion = "weighted"``).  Default 10.
+    weight_floor:
+        Lower bound of the log weights ``w = log(1 - P)``: probabilities are
+        clipped to ``1 - exp(weight_floor)``.  Default ``log(1e-9)`` (about
+        -20.7).  Must be negative.
+    p_reward_cap:
+        The reward of ``J_P`` for a zone stops growing once its probability
+        reaches this value, so spare robots do not crowd into a zone that is
+        already almost surely active.  In ``[tau, 1)``.  Default 0.999.
+    activation_margin:
+        ``x_k = 0`` requires ``w_k . m >= log(1 - tau) + margin`` (nats), so a
+        zone exactly at the threshold counts as active.  Default 1e-6.
+    congestion:
+        ``"lexicographic"`` (default): minimise ``b`` first (try ``b = 1``,
+        then free ``b``), then the rest of the cost; ``"weighted"``: one MILP
+        with ``lambda_b * b`` in the cost, as in thesis A.20.
+    time_limit_s:
+        Solver wall-clock limit per MILP, seconds.  Default 60.
+    mip_gap:
+        Relative MIP gap at which the solver stops.  Default 1e-6.
+    backend:
+        ``"auto"`` (highspy when importable, else scipy), ``"highs"`` or ``"scipy"``.
+    """
+
+    tau: float = 0.5
+    tau_obs: float = 0.5
+    lambda_p: float = 10.0
+    lambda_obs: float = 1.0
+    lambda_b: float = 10.0
+    weight_floor: float = math.log(1e-9)
+    p_reward_cap: float = 0.999
+    activation_margin: float = 1e-6
+    congestion: Literal["lexicographic", "weighted"] = "lexicographic"
+    time_limit_s: float = 60.0
+    mip_gap: float = 1e-6
+    backend: Literal["auto", "highs", "scipy"] = "auto"
+
+
+@dataclass(frozen=True)
+class ExecutionParams:
+    """Parameters of mission execution (cell level and on the Robotarium).
+
+    Attributes
+    ----------
+    secure_area:
+        Margin between the grid and the arena walls, as a fraction of each
+        arena dimension, in ``[0, 0.5)``.  Default 0.1.
+    points_per_cell:
+        Waypoints sampled per cell of a path (>= 1).  Default 5.
+    tolerance_m:
+        ``E_limit``: a waypoint is reached when the position error is below
+        this, metres (> 0).  Default 0.03.
+    replan_period_s:
+        Temporal replan schedule, seconds; ``None`` = no periodic replans.
+    replan_every_cells:
+        Spatial replan schedule: replan after the team has advanced this many
+        cells; ``None`` = none.
+    supervisor:
+        ``"sync"`` (every granted robot finishes its step before the next
+        decision) or ``"async"``.  Default ``"sync"``.
+    api:
+        Robotarium API generation, ``"v1"`` or ``"v2"``.  Default ``"v2"``.
+    seconds_per_cell:
+        Nominal time of one cell move in the cell-level executor, seconds.
+        Default 1.0.
+    max_time_s:
+        Give up a mission after this much mission time, seconds.  Default 600.
+    """
+
+    secure_area: float = 0.1
+    points_per_cell: int = 5
+    tolerance_m: float = 0.03
+    replan_period_s: float | None = None
+    replan_every_cells: int | None = None
+    supervisor: Literal["sync", "async"] = "sync"
+    api: Literal["v1", "v2"] = "v2"
+    seconds_per_cell: float = 1.0
+    max_time_s: float = 600.0
+
+
+@dataclass
+class Scenario:
+    """A complete mission set-up.
+
+    Attributes
+    ----------
+    name:
+        Short identifier.
+    environment:
+        Grid and probabilities at the start.
+    robots:
+        Start cell of each robot, in robot order.
+    mission:
+        The goal.
+    planner, execution:
+        Parameters (see their classes for defaults).
+    events:
+        Timed environment updates, in file order (``EnvironmentEvent.index``).
+    source:
+        Where the scenario came from (a path or ``"<dict>"``).
+    seed:
+        Seed of every random choice of a run (``rmpp.seeding.make_rng``).
+    """
+
+    name: str
+    environment: Environment
+    robots: list[Cell]
+    mission: Mission = field(default_factory=Mission)
+    planner: PlannerParams = field(default_factory=PlannerParams)
+    execution: ExecutionParams = field(default_factory=ExecutionParams)
+    events: list[EnvironmentEvent] = field(default_factory=list)
+    source: str = "<dict>"
+    seed: int = 0
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+
+# --------------------------------------------------------------------------- registry
+
+_EMBEDDED: dict[str, dict] = {}
+
+
+def register_embedded(name: str, data: dict) -> None:
+    """Register scenario data under a file basename (used by Robotarium bundles).
+
+    :func:`load_scenario` looks the basename of its path up here before
+    touching the file system, so a bundle that embeds its scenario as a dict
+    never reads a file.  ``data`` has the file's schema (as from ``json.load``).
+    """
+    if not isinstance(data, Mapping):
+        raise ScenarioError("embedded scenario data must be a dict", source=name)
+    _EMBEDDED[Path(name).name] = dict(data)
+
+
+def embedded_names() -> list[str]:
+    """Basenames currently registered with :func:`register_embedded`."""
+    return sorted(_EMBEDDED)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load_scenario(path: str | Path, relative_to: str | Path | None = None) -> Scenario:
+    """Load a scenario from a ``.toml`` or ``.json`` file (or the embedded registry).
+
+    Parameters
+    ----------
+    path:
+        File path.  Its basename is looked up in the embedded registry first.
+    relative_to:
+        Directory (or a file inside it) that a relative ``path`` is resolved
+        against; default the current directory.  Paths inside the scenario
+        (``grid.map``) are resolved against the scenario file's directory.
+
+    Raises
+    ------
+    ScenarioError
+        When the file cannot be read or parsed, or fails validation.
+    """
+    p = Path(path)
+    if p.name in _EMBEDDED:
+        return scenario_from_dict(_EMBEDDED[p.name], source=p.name)
+    if relative_to is not None and not p.is_absolute():
+        base = Path(relative_to)
+        p = (base.parent if base.suffix else base) / p
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(
+            f"cannot read scenario file: {exc.strerror or exc}", source=str(p)
+        ) from exc
+    if p.suffix.lower() == ".json":
+        try:
+            data = json.loads(raw.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"invalid JSON: {exc}", source=str(p)) from exc
+    else:
+        try:
+            data = tomllib.loads(raw.decode("utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"invalid TOML: {exc}", source=str(p)) from exc
+    if not isinstance(data, dict):
+        raise ScenarioError("a scenario must be a table/object at top level", source=str(p))
+    return scenario_from_dict(data, source=str(p), base_dir=p.parent)
+
+
+# Allowed keys per table: the schema in one place (docs/scenario_format.md).
+_TOP_KEYS = {
+    "name",
+    "seed",
+    "robots",
+    "grid",
+    "zones",
+    "mission",
+    "planner",
+    "execution",
+    "events",
+    "description",
+}
+_GRID_KEYS = {"width", "height", "map", "obstacles", "obstacle_rows"}
+_ZONE_KEYS = {"names", "count", "rows", "cells", "dense"}
+_MISSION_KEYS = {"kind", "formula"}
+_EVENT_KEYS = {
+    "kind",
+    "time_s",
+    "stage",
+    "cells",
+    "label",
+    "replace_zones",
+    "zone_rows",
+    "zone_cells",
+    "zone_dense",
+    "obstacle_rows",
+    "obstacles",
+}
+
+
+class _Ctx:
+    """Error helper carrying the source name."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def err(self, msg: str, fld: str, value: Any = ScenarioError._MISSING) -> ScenarioError:
+        return ScenarioError(msg, source=self.source, field=fld, value=value)
+
+    def check_keys(self, table: Any, allowed: set[str], where: str) -> dict:
+        if not isinstance(table, Mapping):
+            raise self.err("expected a table/object", where or "<top>", table)
+        for k in table:
+            if k not in allowed:
+                close = difflib.get_close_matches(str(k), sorted(allowed), n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else ""
+                known = ", ".join(sorted(allowed))
+                raise self.err(
+                    f"unknown key{hint} (allowed: {known})", f"{where}.{k}" if where else str(k), k
+                )
+        return dict(table)
+
+    def number(self, v: Any, fld: str) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.err("expected a finite number", fld, v)
+        return float(v)
+
+    def integer(self, v: Any, fld: str) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            if isinstance(v, float) and v.is_integer():
+                return int(v)
+            raise self.err("expected an integer", fld, v)
+        return int(v)
+
+    def prob(self, v: Any, fld: str) -> float:
+        p = self.number(v, fld)
+        if not 0.0 <= p <= 1.0:
+            raise self.err("probability outside [0, 1]", fld, v)
+        return p
+
+    def cell(self, v: Any, fld: str, w: int, h: int) -> Cell:
+        if not isinstance(v, (list, tuple)) or len(v) != 2:
+            raise self.err("a cell is [x, y]", fld, v)
+        x, y = self.integer(v[0], fld), self.integer(v[1], fld)
+        if not (0 <= x < w and 0 <= y < h):
+            raise self.err(
+                f"cell outside the {w} x {h} grid (x in 0..{w - 1}, y in 0..{h - 1})", fld, list(v)
+            )
+        return (x, y)
+
+    def dense(self, v: Any, fld: str, w: int, h: int) -> np.ndarray:
+        """An H x W matrix written top row first -> array [y, x], y = 0 bottom."""
+        if not isinstance(v, (list, tuple)) or len(v) != h:
+            raise self.err(
+                f"a dense matrix needs {h} rows (top row first)",
+                fld,
+                f"{len(v)} rows" if isinstance(v, (list, tuple)) else v,
+            )
+        out = np.zeros((h, w))
+        for r, row in enumerate(v):
+            if not isinstance(row, (list, tuple)) or len(row) != w:
+                raise self.err(f"row {r} of a dense matrix needs {w} entries", f"{fld}[{r}]", row)
+            for c, p in enumerate(row):
+                out[h - 1 - r, c] = self.prob(p, f"{fld}[{r}][{c}]")
+        return out
+
+
+class _Zones:
+    """Zone letters and names, for resolving zone ids in rows and events."""
+
+    def __init__(self, names: list[str]):
+        self.names = names
+        self.letters = [zone_letter(k) for k in range(len(names))]
+
+    def index(self, key: Any, ctx: _Ctx, fld: str) -> int:
+        if isinstance(key, str):
+            if key in self.names and len(key) > 1:
+                return self.names.index(key)
+            low = key.lower()
+            if low == OBSTACLE_LETTER:
+                raise ctx.err("'a' is reserved for obstacles; zones are b, c, ...", fld, key)
+            if low in self.letters:
+                return self.letters.index(low)
+        defined = ", ".join(
+            f"{lt}" + (f" ({n})" if n != lt else "") for lt, n in zip(self.letters, self.names)
+        )
+        raise ctx.err(f"zone does not exist (defined zones: {defined or 'none'})", fld, key)
+
+
+def _zone_keys_used(zt: Mapping) -> list[Any]:
+    keys: list[Any] = []
+    for r in zt.get("rows", []) or []:
+        if isinstance(r, (list, tuple)) and len(r) == 4:
+            keys.append(r[2])
+    keys.extend((zt.get("cells") or {}).keys())
+    keys.extend((zt.get("dense") or {}).keys())
+    return keys
+
+
+def _zone_names(zt: Mapping, ctx: _Ctx) -> list[str]:
+    """Defined zones: ``names``, else ``count``, else inferred from the letters used."""
+    names = zt.get("names")
+    count = zt.get("count")
+    if names is not None:
+        if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names):
+            raise ctx.err("expected a list of non-empty strings", "zones.names", names)
+        if len(set(names)) != len(names):
+            raise ctx.err("zone names must be distinct", "zones.names", names)
+        if len(names) > 25:
+            raise ctx.err("at most 25 zones (letters b..z)", "zones.names", len(names))
+        for i, n in enumerate(names):
+            if len(n) == 1 and n.lower() != zone_letter(i):
+                raise ctx.err(
+                    f"a one-letter name must be the zone's own letter '{zone_letter(i)}'",
+                    f"zones.names[{i}]",
+                    n,
+                )
+            if n.lower() == OBSTACLE_LETTER:
+                raise ctx.err("'a' is reserved for obstacles", f"zones.names[{i}]", n)
+            if n.lower() in ("true", "false"):
+                raise ctx.err("'true'/'false' cannot name a zone", f"zones.names[{i}]", n)
+            if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", n):
+                raise ctx.err(
+                    "a zone name is an identifier (letters, digits, _)", f"zones.names[{i}]", n
+                )
+        if count is not None and ctx.integer(count, "zones.count") != len(names):
+            raise ctx.err(
+                f"zones.count disagrees with the {len(names)} names", "zones.count", count
+            )
+        return list(names)
+    if count is not None:
+        n = ctx.integer(count, "zones.count")
+        if not 0 <= n <= 25:
+            raise ctx.err("zone count must be in 0..25", "zones.count", count)
+        return [zone_letter(k) for k in range(n)]
+    top = -1
+    for key in _zone_keys_used(zt):
+        if isinstance(key, str) and len(key) == 1 and "b" <= key.lower() <= "z":
+            top = max(top, ord(key.lower()) - ord("b"))
+        elif isinstance(key, str) and key.lower() == OBSTACLE_LETTER:
+            raise ctx.err("'a' is reserved for obstacles; zones are b, c, ...", "zones", key)
+        else:
+            raise ctx.err("zone id not a letter b..z and no zones.names given", "zones", key)
+    return [zone_letter(k) for k in range(top + 1)]
+
+
+def _zone_updates(
+    t: Mapping,
+    prefix: str,
+    zones: _Zones,
+    ctx: _Ctx,
+    w: int,
+    h: int,
+    rows_key: str,
+    cells_key: str,
+    dense_key: str,
+):
+    """Zone rows (x, y, k, p) and an optional dense (H, W, Nz) array from a table."""
+    rows: list[tuple[int, int, int, float]] = []
+    for i, r in enumerate(t.get(rows_key, []) or []):
+        fld = f"{prefix}{rows_key}[{i}]"
+        if not isinstance(r, (list, tuple)) or len(r) != 4:
+            raise ctx.err("a zone row is [x, y, zone, p]", fld, r)
+        x, y = ctx.cell(r[:2], fld, w, h)
+        k = zones.index(r[2], ctx, fld)
+        rows.append((x, y, k, ctx.prob(r[3], fld)))
+    cells = t.get(cells_key, {}) or {}
+    if not isinstance(cells, Mapping):
+        raise ctx.err("expected a table zone -> [[x, y, p], ...]", prefix + cells_key, cells)
+    for key, lst in cells.items():
+        k = zones.index(key, ctx, f"{prefix}{cells_key}.{key}")
+        if not isinstance(lst, (list, tuple)):
+            raise ctx.err("expected a list of [x, y, p]", f"{prefix}{cells_key}.{key}", lst)
+        for i, r in enumerate(lst):
+            fld = f"{prefix}{cells_key}.{key}[{i}]"
+            if not isinstance(r, (list, tuple)) or len(r) != 3:
+                raise ctx.err("a zone cell is [x, y, p]", fld, r)
+            x, y = ctx.cell(r[:2], fld, w, h)
+            rows.append((x, y, k, ctx.prob(r[2], fld)))
+    dense_t = t.get(dense_key)
+    dense = None
+    if dense_t is not None:
+        if not isinstance(dense_t, Mapping):
+            raise ctx.err("expected a table zone -> H x W matrix", prefix + dense_key, dense_t)
+        dense = np.zeros((h, w, len(zones.names)))
+        for key, mat in dense_t.items():
+            k = zones.index(key, ctx, f"{prefix}{dense_key}.{key}")
+            dense[:, :, k] = ctx.dense(mat, f"{prefix}{dense_key}.{key}", w, h)
+    return rows, dense
+
+
+def _obstacle_rows(t: Mapping, prefix: str, ctx: _Ctx, w: int, h: int):
+    out: list[tuple[int, int, float]] = []
+    for i, r in enumerate(t.get("obstacle_rows", []) or []):
+        fld = f"{prefix}obstacle_rows[{i}]"
+        if not isinstance(r, (list, tuple)) or len(r) != 3:
+            raise ctx.err("an obstacle row is [x, y, p]", fld, r)
+        x, y = ctx.cell(r[:2], fld, w, h)
+        out.append((x, y, ctx.prob(r[2], fld)))
+    return out
+
+
+def _params(cls, table: Any, where: str, ctx: _Ctx):
+    """Build a frozen params dataclass from a table, checking names and types."""
+    if table is None:
+        return cls()
+    allowed = {f.name for f in fields(cls)}
+    t = ctx.check_keys(table, allowed, where)
+    defaults = cls()
+    kw: dict[str, Any] = {}
+    for k, v in t.items():
+        d = getattr(defaults, k)
+        fld = f"{where}.{k}"
+        if isinstance(d, str):
+            if not isinstance(v, str):
+                raise ctx.err("expected a string", fld, v)
+            kw[k] = v
+        elif isinstance(d, bool):
+            if not isinstance(v, bool):
+                raise ctx.err("expected true or false", fld, v)
+            kw[k] = v
+        elif isinstance(d, int):
+            kw[k] = ctx.integer(v, fld)
+        elif isinstance(d, float):
+            kw[k] = ctx.number(v, fld)
+        elif d is None:  # optional numbers
+            kw[k] = None if v is None else ctx.number(v, fld)
+        else:  # pragma: no cover - every field has one of the types above
+            kw[k] = v
+    return cls(**kw)
+
+
+def _check_planner(p: PlannerParams, ctx: _Ctx) -> None:
+    if not 0.0 < p.tau < 1.0:
+        raise ctx.err("tau must be in (0, 1)", "planner.tau", p.tau)
+    if not 0.0 <= p.tau_obs <= 1.0:
+        raise ctx.err("tau_obs must be in [0, 1]", "planner.tau_obs", p.tau_obs)
+    for k in ("lambda_p", "lambda_obs", "lambda_b", "activation_margin"):
+        if getattr(p, k) < 0:
+            raise ctx.err("must be >= 0", f"planner.{k}", getattr(p, k))
+    if p.weight_floor >= 0:
+        raise ctx.err(
+            "weight_floor is a log weight and must be negative",
+            "planner.weight_floor",
+            p.weight_floor,
+        )
+    if math.log1p(-p.tau) <= p.weight_floor:
+        raise ctx.err(
+            "tau is so close to 1 that log(1 - tau) is below weight_floor", "planner.tau", p.tau
+        )
+    if not p.tau <= p.p_reward_cap < 1.0:
+        raise ctx.err("p_reward_cap must be in [tau, 1)", "planner.p_reward_cap", p.p_reward_cap)
+    if p.congestion not in ("lexicographic", "weighted"):
+        raise ctx.err(
+            "congestion is 'lexicographic' or 'weighted'", "planner.congestion", p.congestion
+        )
+    if p.time_limit_s <= 0:
+        raise ctx.err("must be > 0 seconds", "planner.time_limit_s", p.time_limit_s)
+    if not 0 <= p.mip_gap < 1:
+        raise ctx.err("must be in [0, 1)", "planner.mip_gap", p.mip_gap)
+    if p.backend not in ("auto", "highs", "scipy"):
+        raise ctx.err("backend is 'auto', 'highs' or 'scipy'", "planner.backend", p.backend)
+
+
+def _check_execution(e: ExecutionParams, ctx: _Ctx) -> None:
+    if not 0.0 <= e.secure_area < 0.5:
+        raise ctx.err(
+            "secure_area is a fraction in [0, 0.5)", "execution.secure_area", e.secure_area
+        )
+    if e.points_per_cell < 1:
+        raise ctx.err("must be >= 1", "execution.points_per_cell", e.points_per_cell)
+    if e.tolerance_m <= 0:
+        raise ctx.err("must be > 0 metres", "execution.tolerance_m", e.tolerance_m)
+    if e.replan_period_s is not None and e.replan_period_s <= 0:
+        raise ctx.err("must be > 0 seconds", "execution.replan_period_s", e.replan_period_s)
+    if e.replan_every_cells is not None:
+        if float(e.replan_every_cells) != int(e.replan_every_cells) or e.replan_every_cells < 1:
+            raise ctx.err(
+                "must be an integer >= 1", "execution.replan_every_cells", e.replan_every_cells
+            )
+    if e.supervisor not in ("sync", "async"):
+        raise ctx.err("supervisor is 'sync' or 'async'", "execution.supervisor", e.supervisor)
+    if e.api not in ("v1", "v2"):
+        raise ctx.err("api is 'v1' or 'v2'", "execution.api", e.api)
+    if e.seconds_per_cell <= 0:
+        raise ctx.err("must be > 0 seconds", "execution.seconds_per_cell", e.seconds_per_cell)
+    if e.max_time_s <= 0:
+        raise ctx.err("must be > 0 seconds", "execution.max_time_s", e.max_time_s)
+
+
+_LTL_OPERATORS = frozenset("XFGURWM")
+_LTL_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _check_formula(mission: Mission, zones: _Zones, ctx: _Ctx) -> None:
+    names = {n: lt for n, lt in zip(zones.names, zones.letters)}
+    names.update({lt: lt for lt in zones.letters})
+    if mission.kind == "boolean":
+        from rmpp.boolean import parse_boolean
+
+        try:
+            parse_boolean(mission.formula, names)
+        except FormulaError as exc:
+            raise ctx.err(str(exc), "mission.formula", mission.formula) from exc
+        return
+    # LTL: the LTL module owns the parser; here only the zone identifiers are
+    # checked.  Upper-case single letters X F G U R W M are temporal operators.
+    for m in _LTL_TOKEN.finditer(mission.formula):
+        tok = m.group(0)
+        if tok in _LTL_OPERATORS or tok.lower() in ("true", "false"):
+            continue
+        col = m.start() + 1
+        if tok.lower() == OBSTACLE_LETTER and tok not in names:
+            raise ctx.err(
+                f"'a' (column {col}) is reserved for obstacles and cannot appear in a formula",
+                "mission.formula",
+                mission.formula,
+            )
+        if tok not in names and tok.lower() not in zones.letters:
+            raise ctx.err(
+                f"{tok!r} (column {col}) is not a defined zone (zones: "
+                f"{', '.join(zones.letters) or 'none'})",
+                "mission.formula",
+                mission.formula,
+            )
+
+
+def _event(e: Any, i: int, zones: _Zones, ctx: _Ctx, w: int, h: int) -> EnvironmentEvent:
+    where = f"events[{i}]"
+    t = ctx.check_keys(e, _EVENT_KEYS, where)
+    kind = t.get("kind")
+    if kind not in ("instant", "change"):
+        raise ctx.err(
+            "kind is 'instant' (INSTANT CHANGE) or 'change' (CHANGE)", f"{where}.kind", kind
+        )
+    has_time = t.get("time_s") is not None
+    has_stage = t.get("stage") is not None or t.get("cells") is not None
+    if has_time == has_stage:
+        raise ctx.err(
+            "give exactly one trigger: time_s, or stage + cells",
+            where,
+            {k: t.get(k) for k in ("time_s", "stage", "cells") if k in t},
+        )
+    time_s = stage = cells = None
+    if has_time:
+        time_s = ctx.number(t["time_s"], f"{where}.time_s")
+        if time_s < 0:
+            raise ctx.err("must be >= 0 seconds", f"{where}.time_s", t["time_s"])
+    else:
+        if t.get("stage") is None or t.get("cells") is None:
+            raise ctx.err(
+                "a stage trigger needs both stage and cells",
+                where,
+                {k: t.get(k) for k in ("stage", "cells")},
+            )
+        stage = ctx.integer(t["stage"], f"{where}.stage")
+        cells = ctx.integer(t["cells"], f"{where}.cells")
+        if stage < 1:
+            raise ctx.err("stages are numbered from 1", f"{where}.stage", stage)
+        if cells < 0:
+            raise ctx.err("must be >= 0", f"{where}.cells", cells)
+    label = t.get("label", "")
+    if not isinstance(label, str):
+        raise ctx.err("expected a string", f"{where}.label", label)
+    replace_zones = t.get("replace_zones", False)
+    if not isinstance(replace_zones, bool):
+        raise ctx.err("expected true or false", f"{where}.replace_zones", replace_zones)
+    zrows, zdense = _zone_updates(
+        t, where + ".", zones, ctx, w, h, "zone_rows", "zone_cells", "zone_dense"
+    )
+    orows = _obstacle_rows(t, where + ".", ctx, w, h)
+    odense = ctx.dense(t["obstacles"], f"{where}.obstacles", w, h) if "obstacles" in t else None
+    if not (zrows or orows or zdense is not None or odense is not None or replace_zones):
+        raise ctx.err(
+            "an event must change something (zone_rows, zone_cells, zone_dense, "
+            "obstacle_rows, obstacles or replace_zones)",
+            where,
+        )
+    upd = EnvironmentUpdate(
+        zone_rows=tuple(zrows),
+        obstacle_rows=tuple(orows),
+        zone_dense=zdense,
+        obstacle_dense=odense,
+        replace_zones=replace_zones,
+    )
+    return EnvironmentEvent(
+        kind=kind, update=upd, time_s=time_s, stage=stage, cells=cells, label=label, index=i
+    )
+
+
+def scenario_from_dict(
+    d: Mapping, source: str = "<dict>", *, base_dir: str | Path | None = None
+) -> Scenario:
+    """Build and validate a :class:`Scenario` from the file schema.
+
+    Parameters
+    ----------
+    d:
+        The parsed TOML/JSON tree (see ``docs/scenario_format.md``).
+    source:
+        Named in error messages and stored in ``Scenario.source``.
+    base_dir:
+        Directory against which ``grid.map`` is resolved (default: cwd).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the source, the dotted field and the offending value.
+    """
+    ctx = _Ctx(source)
+    top = ctx.check_keys(d, _TOP_KEYS, "")
+    name = top.get("name", Path(source).stem if source != "<dict>" else "scenario")
+    if not isinstance(name, str):
+        raise ctx.err("expected a string", "name", name)
+    seed = ctx.integer(top.get("seed", 0), "seed")
+
+    # --- grid and obstacles
+    if "grid" not in top:
+        raise ctx.err("missing table [grid] (width/height or map)", "grid")
+    g = ctx.check_keys(top["grid"], _GRID_KEYS, "grid")
+    blocked = None
+    if "map" in g:
+        mp = g["map"]
+        if not isinstance(mp, str):
+            raise ctx.err("expected a path string", "grid.map", mp)
+        from rmpp.movingai import read_map
+
+        mpath = Path(mp)
+        if not mpath.is_absolute() and base_dir is not None:
+            mpath = Path(base_dir) / mpath
+        try:
+            blocked = read_map(mpath)
+        except ScenarioError as exc:
+            raise ctx.err(
+                exc.message + (f" ({exc.source})" if exc.source else ""), "grid.map", mp
+            ) from exc
+    for k in ("width", "height"):
+        if k not in g and blocked is None:
+            raise ctx.err(f"missing grid.{k} (or grid.map)", f"grid.{k}")
+    w = ctx.integer(g["width"], "grid.width") if "width" in g else blocked.shape[1]
+    h = ctx.integer(g["height"], "grid.height") if "height" in g else blocked.shape[0]
+    if w < 1 or h < 1:
+        raise ctx.err("grid dimensions must be >= 1", "grid", [w, h])
+    if blocked is not None and blocked.shape != (h, w):
+        raise ctx.err(
+            f"grid.width/height {w} x {h} disagree with the map's "
+            f"{blocked.shape[1]} x {blocked.shape[0]}",
+            "grid.map",
+            g["map"],
+        )
+    if blocked is not None and "obstacles" in g:
+        raise ctx.err(
+            "give either grid.map or a dense grid.obstacles matrix, not both", "grid.obstacles"
+        )
+    if "obstacles" in g:
+        obstacle = ctx.dense(g["obstacles"], "grid.obstacles", w, h)
+    else:
+        obstacle = np.zeros((h, w)) if blocked is None else blocked.astype(float)
+    for x, y, p in _obstacle_rows(g, "grid.", ctx, w, h):
+        obstacle[y, x] = p
+
+    # --- zones
+    zt = ctx.check_keys(top.get("zones", {}), _ZONE_KEYS, "zones")
+    zones = _Zones(_zone_names(zt, ctx))
+    rows, dense = _zone_updates(zt, "zones.", zones, ctx, w, h, "rows", "cells", "dense")
+    zone_prob = dense if dense is not None else np.zeros((h, w, len(zones.names)))
+    for x, y, k, p in rows:
+        zone_prob[y, x, k] = p
+    env = Environment(w, h, zone_prob, obstacle, zone_names=tuple(zones.names))
+
+    # --- planner / execution (before robots: tau_obs is not used for robots, see docs)
+    planner = _params(PlannerParams, top.get("planner"), "planner", ctx)
+    _check_planner(planner, ctx)
+    execution = _params(ExecutionParams, top.get("execution"), "execution", ctx)
+    _check_execution(execution, ctx)
+    if execution.replan_every_cells is not None:
+        execution = _replace(execution, replan_every_cells=int(execution.replan_every_cells))
+
+    # --- robots
+    if "robots" not in top:
+        raise ctx.err("missing robots = [[x, y], ...]", "robots")
+    rl = top["robots"]
+    if not isinstance(rl, (list, tuple)) or not rl:
+        raise ctx.err("expected a non-empty list of [x, y] cells", "robots", rl)
+    robots: list[Cell] = []
+    seen: dict[Cell, int] = {}
+    for i, c in enumerate(rl):
+        cell = ctx.cell(c, f"robots[{i}]", w, h)
+        if cell in seen:
+            raise ctx.err(
+                f"robots {seen[cell]} and {i} start in the same cell", f"robots[{i}]", list(c)
+            )
+        if obstacle[cell[1], cell[0]] >= 1.0:
+            raise ctx.err(
+                "robot starts in a certain obstacle (obstacle probability 1)",
+                f"robots[{i}]",
+                list(c),
+            )
+        seen[cell] = i
+        robots.append(cell)
+
+    # --- mission
+    mt = ctx.check_keys(top.get("mission", {}), _MISSION_KEYS, "mission")
+    kind = mt.get("kind", "boolean")
+    if kind not in ("boolean", "ltl"):
+        raise ctx.err("mission.kind is 'boolean' or 'ltl'", "mission.kind", kind)
+    formula = mt.get("formula", "true")
+    if not isinstance(formula, str) or not formula.strip():
+        raise ctx.err("expected a non-empty formula string", "mission.formula", formula)
+    mission = Mission(kind=kind, formula=formula)
+    _check_formula(mission, zones, ctx)
+
+    # --- events
+    ev = top.get("events", [])
+    if not isinstance(ev, (list, tuple)):
+        raise ctx.err("expected a list of event tables", "events", ev)
+    events = [_event(e, i, zones, ctx, w, h) for i, e in enumerate(ev)]
+
+    return Scenario(
+        name=name,
+        environment=env,
+        robots=robots,
+        mission=mission,
+        planner=planner,
+        execution=execution,
+        events=events,
+        source=source,
+        seed=seed,
+    )
+
+
+def _replace(obj, **kw):
+    from dataclasses import replace
+
+    return replace(obj, **kw)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _dense_out(a: np.ndarray) -> list[list[float]]:
+    return [[float(v) for v in row] for row in a[::-1]]
+
+
+def _sparse_zone_cells(zp: np.ndarray, letters: list[str]) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for k, lt in enumerate(letters):
+        ys, xs = np.nonzero(zp[:, :, k])
+        if len(xs):
+            out[lt] = [[int(x), int(y), float(zp[y, x, k])] for x, y in zip(xs, ys)]
+    return out
+
+
+def _params_out(p) -> dict:
+    return {f.name: getattr(p, f.name) for f in fields(p) if getattr(p, f.name) is not None}
+
+
+def scenario_to_dict(s: Scenario) -> dict:
+    """The file schema of ``s`` (JSON-serialisable; :func:`scenario_from_dict` reads it back).
+
+    Zone and obstacle probabilities are written in the sparse forms
+    (``zones.cells``, ``grid.obstacle_rows``) so large maps stay compact.
+    """
+    env = s.environment
+    letters = list(env.zone_letters)
+    ys, xs = np.nonzero(env.obstacle_prob)
+    d: dict[str, Any] = {
+        "name": s.name,
+        "seed": int(s.seed),
+        "grid": {
+            "width": env.width,
+            "height": env.height,
+            "obstacle_rows": [
+                [int(x), int(y), float(env.obstacle_prob[y, x])] for x, y in zip(xs, ys)
+            ],
+        },
+        "zones": {
+            "names": list(env.zone_names) if env.zone_names else letters,
+            "cells": _sparse_zone_cells(env.zone_prob, letters),
+        },
+        "robots": [[int(x), int(y)] for x, y in s.robots],
+        "mission": {"kind": s.mission.kind, "formula": s.mission.formula},
+        "planner": _params_out(s.planner),
+        "execution": _params_out(s.execution),
+    }
+    events = []
+    for e in s.events:
+        u = e.update
+        t: dict[str, Any] = {"kind": e.kind}
+        if e.time_s is not None:
+            t["time_s"] = float(e.time_s)
+        else:
+            t["stage"] = int(e.stage)
+            t["cells"] = int(e.cells)
+        if e.label:
+            t["label"] = e.label
+        if u.replace_zones:
+            t["replace_zones"] = True
+        if u.zone_rows:
+            t["zone_rows"] = [[int(x), int(y), letters[k], float(p)] for x, y, k, p in u.zone_rows]
+        if u.zone_dense is not None:
+            zd = np.asarray(u.zone_dense).reshape(env.height, env.width, -1)
+            t["zone_dense"] = {lt: _dense_out(zd[:, :, k]) for k, lt in enumerate(letters)}
+        if u.obstacle_rows:
+            t["obstacle_rows"] = [[int(x), int(y), float(p)] for x, y, p in u.obstacle_rows]
+        if u.obstacle_dense is not None:
+            t["obstacles"] = _dense_out(np.asarray(u.obstacle_dense))
+        events.append(t)
+    if events:
+        d["events"] = events
+    return d
