@@ -9,6 +9,6 @@ documents) and v2 (2026).  See :mod:`rps_compat.api` for how a script's
 generation is chosen.
 """
 
-from rps_compat.api import generation, set_generation
+from rps_compat.api import generation, seed, set_generation
 
-__all__ = ["generation", "set_generation"]
+__all__ = ["generation", "seed", "set_generation"]
