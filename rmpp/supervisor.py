@@ -587,16 +587,18 @@ def decide_exhaustive(
 
 
 def repair_paths(
-    paths: Sequence[Sequence[Cell]], index: Sequence[int] | None = None, *, max_swaps: int = 64
+    paths: Sequence[Sequence[Cell]], index: Sequence[int] | None = None, *, max_swaps: int = 32
 ) -> tuple[list[list[Cell]], Safety]:
     """Try to make an unsafe state safe by exchanging tails of crossing paths.
 
     Robots are identical, so when the remaining paths of robots ``i`` and ``j``
     share a cell, ``i`` may finish ``j``'s path from there and ``j`` ``i``'s: the
-    final cells, the cells used and the total length are unchanged.  For each
-    precedence cycle found, the first pair of its robots whose remaining paths
-    share a cell gets its tails exchanged there, keeping the exchange only when it
-    removes arcs of that pair; at most ``max_swaps`` exchanges.
+    two final cells stay reached, and the total length does not grow (loops a
+    exchange creates are cut).  Local search: among the robots left on cycles, every
+    pair joined by a precedence arc and every shared cell of their paths is tried,
+    and the exchange that most reduces (robots on cycles, arcs, total length) is
+    kept; at most ``max_swaps`` exchanges.  A heuristic: it may fail, and then the
+    caller replans.
 
     Returns
     -------
@@ -607,53 +609,54 @@ def repair_paths(
     if index is None:
         index = [0] * len(paths)
     rest = [list(p[k:]) for p, k in zip(paths, index)]
-    zero = [0] * len(rest)
-    safety = check_safety(rest, zero)
-    tried: set[tuple[tuple[Cell, ...], ...]] = set()
+    score, left, g = _score(rest)
     swaps = 0
-    while not safety.safe and swaps < max_swaps:
-        key = tuple(tuple(p) for p in rest)
-        if key in tried:
+    while left and swaps < max_swaps:
+        best = None
+        for a in sorted(left):
+            for b in sorted(g.succ[a] & left):
+                for cand in _exchanges(rest[a], rest[b]):
+                    trial = list(rest)
+                    trial[a], trial[b] = cand
+                    sc, tleft, tg = _score(trial)
+                    if sc < score and (best is None or sc < best[0]):
+                        best = (sc, trial, tleft, tg)
+        if best is None:
             break
-        tried.add(key)
-        cyc = safety.cycle
-        done = False
-        for a, b in zip(cyc, cyc[1:] + cyc[:1]):
-            cand = _exchange(rest[a], rest[b])
-            if cand is None:
-                continue
-            trial = list(rest)
-            trial[a], trial[b] = cand
-            if _pair_conflicts(trial[a], trial[b]) < _pair_conflicts(rest[a], rest[b]):
-                rest = trial
-                swaps += 1
-                done = True
-                break
-        if not done:
-            break
-        safety = check_safety(rest, zero)
-    return rest, safety
+        score, rest, left, g = best
+        swaps += 1
+    return rest, g.topological()
 
 
-def _exchange(p: list[Cell], q: list[Cell]) -> tuple[list[Cell], list[Cell]] | None:
-    """The best tail exchange of two paths at a shared cell (fewest conflicts, then
-    shortest once loops are cut), or None when they share no cell."""
+def _score(paths: list[list[Cell]]) -> tuple[tuple[int, int, int], set[int], _Graph]:
+    g = _Graph(paths, [0] * len(paths))
+    indeg = [len(p) for p in g.pred]
+    ready = [r for r in range(len(paths)) if indeg[r] == 0]
+    seen = 0
+    while ready:
+        a = ready.pop()
+        seen += 1
+        for b in g.succ[a]:
+            indeg[b] -= 1
+            if indeg[b] == 0:
+                ready.append(b)
+    left = {r for r in range(len(paths)) if indeg[r] > 0}
+    arcs = sum(len(s) for s in g.succ)
+    return (len(left), arcs, sum(len(p) for p in paths)), left, g
+
+
+def _exchanges(p: list[Cell], q: list[Cell]):
+    """Every tail exchange of two paths at a shared cell, loops cut."""
     where: dict[Cell, list[int]] = {}
     for t, c in enumerate(q):
         where.setdefault(c, []).append(t)
-    best = None
     for s, c in enumerate(p):
         for t in where.get(c, ()):
             if s == 0 and t == 0:
                 continue
             # p stops where q's tail goes and q carries on along p's: both still
             # start where they stand and end on the same two final cells
-            newp = _drop_loops(p[:s] + q[t:])
-            newq = _drop_loops(q[:t] + p[s:])
-            key = (_pair_conflicts(newp, newq), len(newp) + len(newq), s, t)
-            if best is None or key < best[0]:
-                best = (key, newp, newq)
-    return None if best is None else (best[1], best[2])
+            yield _drop_loops(p[:s] + q[t:]), _drop_loops(q[:t] + p[s:])
 
 
 def _drop_loops(path: list[Cell]) -> list[Cell]:
@@ -669,8 +672,3 @@ def _drop_loops(path: list[Cell]) -> list[Cell]:
             where[c] = len(out)
             out.append(c)
     return out
-
-
-def _pair_conflicts(p: list[Cell], q: list[Cell]) -> int:
-    rp, rq = set(p[1:]), set(q[1:])
-    return (q[0] in rp) + (q[-1] in rp) + (p[0] in rq) + (p[-1] in rq)
