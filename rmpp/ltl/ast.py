@@ -1,0 +1,223 @@
+"""The LTL abstract syntax tree: immutable, hashable nodes.
+
+The parser (:mod:`rmpp.ltl.parser`) builds these nodes and keeps ``->``,
+``<->``, ``F`` and ``G`` as written, so the independent trace checker
+(:mod:`rmpp.ltl.trace`) evaluates exactly what the user typed; the translator
+first rewrites to negation normal form (:mod:`rmpp.ltl.nnf`).  Atoms are zone
+letters in lower case (``"b"``, ``"c"``, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class LTL:
+    """Base class of LTL formulas."""
+
+    __slots__ = ()
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Const(LTL):
+    value: bool
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Atom(LTL):
+    """A zone letter (lower case)."""
+
+    name: str
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Not(LTL):
+    arg: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Next(LTL):
+    arg: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Finally(LTL):
+    arg: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Globally(LTL):
+    arg: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class And(LTL):
+    left: LTL
+    right: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Or(LTL):
+    left: LTL
+    right: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Implies(LTL):
+    left: LTL
+    right: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Iff(LTL):
+    left: LTL
+    right: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Until(LTL):
+    left: LTL
+    right: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Release(LTL):
+    left: LTL
+    right: LTL
+
+    def __str__(self) -> str:
+        return to_str(self)
+
+
+TRUE = Const(True)
+FALSE = Const(False)
+
+UNARY = (Not, Next, Finally, Globally)
+BINARY = (And, Or, Implies, Iff, Until, Release)
+
+# Binding strength used by the parser and the printer (higher binds tighter).
+PRECEDENCE: dict[type, int] = {
+    Iff: 1,
+    Implies: 2,
+    Or: 3,
+    And: 4,
+    Until: 5,
+    Release: 5,
+    Not: 6,
+    Next: 6,
+    Finally: 6,
+    Globally: 6,
+    Atom: 7,
+    Const: 7,
+}
+
+_SYMBOL = {
+    Not: "!",
+    Next: "X",
+    Finally: "F",
+    Globally: "G",
+    And: "&",
+    Or: "|",
+    Implies: "->",
+    Iff: "<->",
+    Until: "U",
+    Release: "R",
+}
+
+
+def to_str(f: LTL) -> str:
+    """Fully readable text that :func:`rmpp.ltl.parse_ltl` reads back to ``f``."""
+    if isinstance(f, Atom):
+        return f.name
+    if isinstance(f, Const):
+        return "true" if f.value else "false"
+    mine = PRECEDENCE[type(f)]
+    if isinstance(f, UNARY):
+        inner = to_str(f.arg)
+        if PRECEDENCE[type(f.arg)] < mine:
+            inner = f"({inner})"
+        sep = "" if isinstance(f, Not) else " "
+        return f"{_SYMBOL[type(f)]}{sep}{inner}"
+    if isinstance(f, BINARY):
+        left, right = to_str(f.left), to_str(f.right)
+        # Parenthesise every binary child except a chain of the same
+        # associative operator: clearer than relying on the precedence table.
+        if isinstance(f.left, BINARY) and not (
+            type(f.left) is type(f) and isinstance(f, (And, Or))
+        ):
+            left = f"({left})"
+        if isinstance(f.right, BINARY) and not (
+            type(f.right) is type(f) and isinstance(f, (And, Or))
+        ):
+            right = f"({right})"
+        return f"{left} {_SYMBOL[type(f)]} {right}"
+    raise TypeError(f"not an LTL formula: {f!r}")
+
+
+def atoms(f: LTL) -> frozenset[str]:
+    """The zone letters occurring in ``f``."""
+    if isinstance(f, Atom):
+        return frozenset((f.name,))
+    if isinstance(f, Const):
+        return frozenset()
+    if isinstance(f, UNARY):
+        return atoms(f.arg)
+    if isinstance(f, BINARY):
+        return atoms(f.left) | atoms(f.right)
+    raise TypeError(f"not an LTL formula: {f!r}")
+
+
+def has_next(f: LTL) -> bool:
+    """True when ``f`` contains an ``X`` (the step trace is then not checkable)."""
+    if isinstance(f, Next):
+        return True
+    if isinstance(f, UNARY):
+        return has_next(f.arg)
+    if isinstance(f, BINARY):
+        return has_next(f.left) or has_next(f.right)
+    return False
+
+
+def size(f: LTL) -> int:
+    """Number of nodes of ``f``."""
+    if isinstance(f, UNARY):
+        return 1 + size(f.arg)
+    if isinstance(f, BINARY):
+        return 1 + size(f.left) + size(f.right)
+    return 1
