@@ -1,0 +1,347 @@
+"""OSQP back end of the barrier certificates (private to :mod:`barrier_certificates`).
+
+Every barrier QP of both Robotarium generations has the same shape:
+
+    minimise    ½ uᵀ P u + qᵀ u          u = (u_1, ..., u_M), u_a ∈ R², column-major
+    subject to  l_r ≤ c_rᵢ·u_i + c_rⱼ·u_j ≤ u_r     for every "pair row" r = (i, j)
+                l_s ≤ c_s·u_a ≤ u_s                 for every "agent row" s of agent a
+
+with P block diagonal (one constant 2x2 block per agent). Pair rows are the
+robot-robot barrier constraints (and, with ``j = -1``, robot-obstacle rows);
+agent rows are the per-robot boundary, speed-octagon and wheel-box rows, a fixed
+number per agent.
+
+:class:`PairQP` keeps one OSQP problem alive between calls. Its sparsity pattern
+is a subset of the pair rows (the *pattern*) plus all agent rows. Each call
+updates q, the A values and l/u in place and warm-starts from the previous
+solution; OSQP is set up again only when the agent count changes or a pair row
+that the caller marks as *needed* is not in the pattern (then the pattern is
+rebuilt from the caller's wider *keep* set, so the next few calls fit again).
+
+Pair rows outside the pattern are left out of the solve. That is exact because
+the caller only leaves out rows it has proven redundant (see the callers), and
+it is also checked after every solve: the reduced QP is a relaxation of the
+full one (same objective, a subset of the constraints), so its minimiser
+``u_r`` satisfies ``f(u_r) <= f(u*)``; if ``u_r`` also satisfies every left-out
+row, it is feasible for the full QP, hence ``f(u_r) = f(u*)`` and, P being
+positive definite, ``u_r = u*``. If some left-out row is violated, those rows
+join the pattern and the QP is solved again. So the answer never depends on the
+pruning, whether or not the caller's redundancy argument applies.
+
+Failure (OSQP infeasible, not converged, exception, non-finite data, or a
+returned point that violates the constraints by more than :data:`FEAS_TOL`) is
+reported as a :class:`QPResult` with ``ok=False``; the callers turn it into a
+safe command and a counted warning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+#: OSQP stopping tolerances (absolute and relative) and polishing. With
+#: polishing the active set is solved exactly, so results agree with an
+#: interior-point reference to ~1e-9 m/s; without a successful polish they still
+#: agree to ~1e-6 (the tests state and check 1e-5 m/s).
+EPS = 1e-8
+#: A returned point may violate a kept constraint by at most this much (in the
+#: constraint's own units, (m/s)·m for pair rows) before it counts as a failure.
+FEAS_TOL = 1e-6
+MAX_ITER = 20000
+
+_OSQP_MAJOR: int | None = None
+
+
+def _osqp_settings() -> dict[str, object]:
+    global _OSQP_MAJOR
+    import osqp
+
+    if _OSQP_MAJOR is None:
+        _OSQP_MAJOR = int(str(osqp.__version__).split(".")[0])
+    common = dict(
+        verbose=False,
+        eps_abs=EPS,
+        eps_rel=EPS,
+        max_iter=MAX_ITER,
+    )
+    if _OSQP_MAJOR >= 1:
+        return dict(common, polishing=True, warm_starting=True, polish_refine_iter=5)
+    return dict(common, polish=True, warm_start=True, polish_refine_iter=5)
+
+
+def _solve(solver: object) -> object:
+    if _OSQP_MAJOR is not None and _OSQP_MAJOR >= 1:
+        return solver.solve(raise_error=False)  # type: ignore[attr-defined]
+    return solver.solve()  # type: ignore[attr-defined]
+
+
+# OSQP status strings that may still carry a usable point; it is then accepted
+# only if it passes the feasibility check.
+_MAYBE_USABLE = ("solved", "solved inaccurate", "maximum iterations reached")
+
+
+@dataclass
+class QPResult:
+    """Outcome of one barrier QP.
+
+    Attributes
+    ----------
+    x : ndarray or None
+        Minimiser, shape (2M,), column-major agent 2-vectors; None when not ok.
+    ok : bool
+        True iff ``x`` satisfies every constraint (within :data:`FEAS_TOL`).
+    status : str
+        OSQP status string, or a short reason found before/after OSQP.
+    detail : str
+        Human-readable reason for a failure ("" when ok).
+    """
+
+    x: np.ndarray | None
+    ok: bool
+    status: str
+    detail: str = ""
+
+
+def _fail(status: str, detail: str) -> QPResult:
+    return QPResult(None, False, status, detail)
+
+
+class PairQP:
+    """A barrier QP of fixed shape kept alive in OSQP between calls.
+
+    Parameters
+    ----------
+    p_block : ndarray, shape (2, 2)
+        The symmetric positive-definite diagonal block of P, the same for every agent.
+    """
+
+    def __init__(self, p_block: np.ndarray) -> None:
+        self._p_block = np.asarray(p_block, dtype=float)
+        self._solver: object | None = None
+        self._key: tuple[int, int, int] | None = None
+        self._in_pattern: np.ndarray | None = None
+        self._pattern: np.ndarray | None = None
+        self._perm: np.ndarray | None = None
+        self._a_mat: sp.csc_matrix | None = None
+        self._x_prev: np.ndarray | None = None
+        #: number of OSQP set-ups so far (for tests and benchmarks)
+        self.setups = 0
+
+    # -- pattern ---------------------------------------------------------------
+
+    def _build(
+        self, n_agents: int, ri: np.ndarray, rj: np.ndarray, n_rows_agent: int, pattern: np.ndarray
+    ) -> None:
+        """Lay out A for ``pattern`` (indices into the pair rows) and reset OSQP."""
+        m = n_agents
+        k = pattern.size
+        pi, pj = ri[pattern], rj[pattern]
+        has_j = pj >= 0
+        rows_i = np.repeat(np.arange(k), 2)
+        cols_i = (2 * pi[:, None] + np.arange(2)).ravel()
+        rows_j = np.repeat(np.flatnonzero(has_j), 2)
+        cols_j = (2 * pj[has_j][:, None] + np.arange(2)).ravel()
+        agent_rows = k + np.arange(m * n_rows_agent)
+        rows_s = np.repeat(agent_rows, 2)
+        cols_s = (2 * np.repeat(np.arange(m), n_rows_agent)[:, None] + np.arange(2)).ravel()
+        rows = np.concatenate([rows_i, rows_j, rows_s])
+        cols = np.concatenate([cols_i, cols_j, cols_s])
+        # Tag each entry with its position in the value vector assembled by
+        # ``_values`` (+1 so no tag is an implicit zero); the CSC order of the
+        # tags is the permutation from that vector to OSQP's Ax.
+        tags = np.arange(1, rows.size + 1, dtype=float)
+        n_rows = k + m * n_rows_agent
+        a_mat = sp.csc_matrix((tags, (rows, cols)), shape=(n_rows, 2 * m))
+        a_mat.sort_indices()
+        self._perm = a_mat.data.astype(np.int64) - 1
+        self._a_mat = a_mat
+        self._pattern = pattern
+        self._has_j = has_j
+        in_pattern = np.zeros(ri.size, dtype=bool)
+        in_pattern[pattern] = True
+        self._in_pattern = in_pattern
+        self._solver = None  # set up lazily with the first values
+
+    def _values(self, ci: np.ndarray, cj: np.ndarray, sc: np.ndarray) -> np.ndarray:
+        p = self._pattern
+        return np.concatenate([ci[p].ravel(), cj[p][self._has_j].ravel(), sc.ravel()])[self._perm]
+
+    # -- solve -----------------------------------------------------------------
+
+    def solve(
+        self,
+        q: np.ndarray,
+        ri: np.ndarray,
+        rj: np.ndarray,
+        ci: np.ndarray,
+        cj: np.ndarray,
+        rl: np.ndarray,
+        ru: np.ndarray,
+        needed: np.ndarray,
+        keep: np.ndarray,
+        sc: np.ndarray,
+        sl: np.ndarray,
+        su: np.ndarray,
+    ) -> QPResult:
+        """Solve the QP for the current data.
+
+        Parameters
+        ----------
+        q : ndarray, shape (2M,)
+            Linear objective term.
+        ri, rj : ndarray of int, shape (K,)
+            Agents of each pair row (``rj = -1``: single-agent row). Must be the
+            same arrays for the same K and M from call to call.
+        ci, cj : ndarray, shape (K, 2)
+            Row coefficients on u_i and u_j (``cj`` ignored where ``rj = -1``).
+        rl, ru : ndarray, shape (K,)
+            Row bounds (``±inf`` allowed).
+        needed : ndarray of bool, shape (K,)
+            Rows that must be in the solve (the others are claimed redundant).
+        keep : ndarray of bool, shape (K,)
+            Rows to include when the pattern is rebuilt (a superset of ``needed``
+            with some margin, so the pattern lasts several calls).
+        sc : ndarray, shape (M, S, 2)
+            Agent-row coefficients; ``sl``, ``su`` (M, S) their bounds.
+        """
+        m = q.size // 2
+        n_rows_agent = sc.shape[1]
+        if not (
+            np.all(np.isfinite(q))
+            and np.all(np.isfinite(ci))
+            and np.all(np.isfinite(cj))
+            and np.all(np.isfinite(sc))
+            and not np.any(np.isnan(rl))
+            and not np.any(np.isnan(ru))
+            and not np.any(np.isnan(sl))
+            and not np.any(np.isnan(su))
+        ):
+            return _fail("non-finite data", "non-finite input or state")
+        if m == 0:
+            return QPResult(np.zeros(0), True, "solved")
+
+        # Rows that no point can satisfy: l > u, or an all-zero row whose bounds
+        # exclude 0 (two robots at the same point). OSQP would need many
+        # iterations to certify this; it is a one-line test here.
+        zero_i = ~np.any(ci, axis=1) & ((rj < 0) | ~np.any(cj, axis=1))
+        bad = (rl > ru) | (zero_i & ((rl > 0) | (ru < 0)))
+        zero_s = ~np.any(sc, axis=2)
+        bad_s = (sl > su) | (zero_s & ((sl > 0) | (su < 0)))
+        if np.any(bad) or np.any(bad_s):
+            return _fail("primal infeasible", "a constraint row admits no input")
+
+        key = (m, ri.size, n_rows_agent)
+        if self._key != key:
+            self._key = key
+            self._x_prev = None
+            self._build(m, ri, rj, n_rows_agent, np.flatnonzero(keep | needed))
+        elif np.any(needed & ~self._in_pattern):
+            self._build(m, ri, rj, n_rows_agent, np.flatnonzero(keep | needed))
+        elif self._pattern.size > 1.5 * np.count_nonzero(keep) + 32:
+            # stale rows cost factorisation time; shrink the pattern now and then
+            self._build(m, ri, rj, n_rows_agent, np.flatnonzero(keep | needed))
+
+        for _ in range(8):
+            res = self._solve_pattern(q, ci, cj, rl, ru, sc, sl, su)
+            if not res.ok:
+                return res
+            x = res.x
+            # Check the left-out rows (relaxation argument in the module docstring).
+            out = ~self._in_pattern
+            if not np.any(out):
+                return res
+            u2 = x.reshape(m, 2)
+            idx = np.flatnonzero(out)
+            lhs = np.einsum("kd,kd->k", ci[idx], u2[ri[idx]])
+            jj = rj[idx]
+            has = jj >= 0
+            lhs[has] += np.einsum("kd,kd->k", cj[idx[has]], u2[jj[has]])
+            viol = (lhs > ru[idx] + FEAS_TOL) | (lhs < rl[idx] - FEAS_TOL)
+            if not np.any(viol):
+                return res
+            grow = self._in_pattern | keep | needed
+            grow[idx[viol]] = True
+            self._build(m, ri, rj, n_rows_agent, np.flatnonzero(grow))
+        return _fail("pattern did not settle", "left-out constraints kept being violated")
+
+    def _solve_pattern(self, q, ci, cj, rl, ru, sc, sl, su) -> QPResult:
+        import osqp
+
+        m = q.size // 2
+        ax = self._values(ci, cj, sc)
+        lo = np.concatenate([rl[self._pattern], sl.ravel()])
+        hi = np.concatenate([ru[self._pattern], su.ravel()])
+        if lo.size == 0:
+            # No constraint at all (one robot, no boundary): the minimiser of
+            # ½uᵀPu + qᵀu is -P⁻¹q, block by block.
+            x = -np.linalg.solve(self._p_block, q.reshape(m, 2).T).T.ravel()
+            return QPResult(x, True, "solved")
+        try:
+            if self._solver is None:
+                a_mat = self._a_mat.copy()
+                a_mat.data = ax
+                p_mat = sp.block_diag([sp.csc_matrix(np.triu(self._p_block))] * m, format="csc")
+                solver = osqp.OSQP()
+                solver.setup(p_mat, q, a_mat, lo, hi, **_osqp_settings())
+                if self._x_prev is not None and self._x_prev.size == q.size:
+                    solver.warm_start(x=self._x_prev)
+                self._solver = solver
+                self.setups += 1
+            else:
+                self._solver.update(q=q, l=lo, u=hi, Ax=ax)
+            res = _solve(self._solver)
+        except Exception as exc:  # noqa: BLE001 - any solver error is a failed certificate
+            self._solver = None
+            return _fail("solver error", f"OSQP raised {type(exc).__name__}: {exc}")
+        status = str(res.info.status)
+        if status not in _MAYBE_USABLE or res.x is None:
+            return _fail(status, f"OSQP status '{status}'")
+        x = np.array(res.x, dtype=float)
+        if not np.all(np.isfinite(x)):
+            return _fail(status, "OSQP returned a non-finite point")
+        self._a_mat.data = ax
+        lhs = self._a_mat @ x
+        worst = float(np.max(np.maximum(lo - lhs, lhs - hi), initial=0.0))
+        if worst > FEAS_TOL:
+            return _fail(status, f"OSQP status '{status}', constraint violation {worst:.2e}")
+        self._x_prev = x
+        return QPResult(x, True, status)
+
+
+def solve_dense_qp(n_vars: int, q: np.ndarray, a_mat: np.ndarray, b: np.ndarray) -> QPResult:
+    """One-off ``min ½ uᵀ(2I)u + qᵀu s.t. A u <= b`` (the v2 ``_solve_qp`` helper)."""
+    import osqp
+
+    a_mat = np.asarray(a_mat, dtype=float).reshape(-1, n_vars)
+    b = np.asarray(b, dtype=float).ravel()
+    q = np.asarray(q, dtype=float).ravel()
+    if not (np.all(np.isfinite(a_mat)) and np.all(np.isfinite(q)) and not np.any(np.isnan(b))):
+        return _fail("non-finite data", "non-finite A, b or vhat")
+    if b.size == 0:
+        return QPResult(-q / 2.0, True, "solved")
+    zero = ~np.any(a_mat, axis=1)
+    if np.any(zero & (b < 0)):
+        return _fail("primal infeasible", "an all-zero row with negative bound")
+    try:
+        solver = osqp.OSQP()
+        solver.setup(
+            sp.identity(n_vars, format="csc") * 2.0,
+            q,
+            sp.csc_matrix(a_mat),
+            np.full(b.size, -np.inf),
+            b,
+            **_osqp_settings(),
+        )
+        res = _solve(solver)
+    except Exception as exc:  # noqa: BLE001
+        return _fail("solver error", f"OSQP raised {type(exc).__name__}: {exc}")
+    status = str(res.info.status)
+    if status not in _MAYBE_USABLE or res.x is None:
+        return _fail(status, f"OSQP status '{status}'")
+    x = np.array(res.x, dtype=float)
+    worst = float(np.max(a_mat @ x - b, initial=0.0)) if np.all(np.isfinite(x)) else np.inf
+    if worst > FEAS_TOL:
+        return _fail(status, f"OSQP status '{status}', constraint violation {worst:.2e}")
+    return QPResult(x, True, status)

@@ -1,0 +1,935 @@
+"""Barrier certificates of both Robotarium generations, solved with OSQP.
+
+Every factory of the official ``rps.utilities.barrier_certificates`` is here with
+the original signature, defaults, factory assertions (v1) and returned shapes:
+
+v1 (2019-2025)
+    ``create_single_integrator_barrier_certificate``,
+    ``create_single_integrator_barrier_certificate_with_boundary``,
+    ``create_single_integrator_barrier_certificate2``,
+    ``create_unicycle_barrier_certificate``,
+    ``create_unicycle_barrier_certificate_with_boundary``,
+    ``create_unicycle_barrier_certificate2``,
+    ``create_unicycle_differential_drive_barrier_certificate``,
+    ``create_unicycle_differential_drive_barrier_certificate_with_boundary``.
+v2 (2026)
+    ``create_si_barrier_certificate``, ``create_si_barrier_certificate_with_boundary``,
+    ``create_uni_barrier_certificate``, ``create_uni_barrier_certificate_with_boundary``
+    and the private ``_solve_qp(N, vhat, A, b)`` that one v2 example uses.
+
+As in v1, the module star-imports :mod:`rps_compat.utilities.transformations`.
+
+Mathematics (identical to the originals; u_i ∈ R² is robot i's velocity, e = x_i - x_j,
+h = ‖e‖² - r_s², γ the barrier gain):
+
+- objective min ‖u - û‖² (SI) or min Σ (v_i - v̂_i)² + ℓ²(ω_i - ω̂_i)² (differential drive);
+- pair rows -2eᵀ(u_i - u_j) <= γh³ (v1 ``...2``: gain ``unsafe_barrier_gain`` where h < 0);
+- boundary rows ±u_x, ±u_y <= 0.4γ(distance to the wall - r_s/2)³;
+- v1 SI: û pre-scaled to ``magnitude_limit`` (in the caller's array, as the original
+  does), no speed bound inside the QP; v2: the 8-face speed octagon, +x face at m in
+  ``create_si_barrier_certificate`` and m·cos(π/8) elsewhere;
+- unicycle variants certify the point ℓ ahead of each robot (v1 radius r_s + ℓ, ω
+  clipped to ±π on the way back; v2 radius r_s + 2ℓ, no clip);
+- differential drive: wheel speeds as variables, the robust pair/obstacle rows of the
+  original with the disturbance box ±d, wheel box ±``wheel_vel_limit``.
+
+Two one-sided rows with opposite normals are passed to OSQP as one two-sided row
+(the same feasible set).
+
+What is certified, exactly: after the certified command, the barrier inequality holds
+for the barrier's points (the robots' positions for SI variants, the projected points
+for unicycle and differential-drive variants) and the barrier's radius (the inner
+radius listed above); the boundary rows keep those points inside the boundary shrunk
+by r_s/2. The simulator's collision check (offset 0.025 m, 0.135 m) and boundary
+check (centre strictly inside the arena) are separate and are met with margin by the
+v2 unicycle boundary defaults (0.18 on points 0.03 ahead).
+
+Differences from the originals (documented on purpose):
+
+- **Solver.** OSQP with tolerances 1e-8 and polishing instead of cvxopt at reltol
+  1e-2: the returned input is the QP's minimiser to about 1e-9 m/s, not a 1 % answer.
+  The QP is set up once per certificate object and robot count and updated in place,
+  warm-started from the previous call.
+- **Far pairs.** Pair rows that are provably redundant are left out of the solve; every
+  left-out row is still checked against the returned input and, if violated, added and
+  the QP solved again, so the answer is that of the full QP (proofs in
+  :func:`_redundant_radius_rule` and :mod:`rps_compat.utilities._qp`).
+- **Failure is never silent.** v1 used whatever cvxopt returned, even unsolved; v2
+  warned and returned zeros. Here, when OSQP reports infeasible or unsolved (or its
+  point violates the constraints), the certificate commands **every robot to stop**
+  (zeros: a stopped robot keeps every barrier value h where it is, so it cannot make
+  a pair or boundary row worse), calls
+  :func:`rps_compat.diagnostics.record_barrier_failure` (a RuntimeWarning whose text
+  contains the v2 phrase "QP failed. Commanding zero velocities.") and the
+  end-of-script report shows the count. A single robot cannot be singled out because
+  infeasibility is a property of the coupled constraint set.
+- **Differential-drive variants work.** Upstream the plain variant always raises
+  NameError (quadprog not imported) and the ``obstacles`` argument of the boundary
+  variant raises a broadcasting error; here both take ``obstacles`` as 2xM points with
+  the robust obstacle rows a·w_i >= -γh³ + d‖a‖₁ of the original's mathematics. Robot
+  or obstacle counts above ``max_num_robots`` / ``max_num_obstacle_points`` (which
+  overflow the original's preallocated buffers) raise a ValueError naming the value.
+- Single robots keep the originals' behaviour: v1 solves the (trivial) QP, so a lone
+  robot is pre-scaled and, with a boundary, kept inside; v2 returns the input unchanged
+  for N < 2 (so a lone robot gets neither a speed limit nor the boundary).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from rps_compat.diagnostics import record_barrier_failure
+from rps_compat.utilities import transformations as _tf
+from rps_compat.utilities._qp import PairQP, QPResult, solve_dense_qp
+from rps_compat.utilities.transformations import *  # noqa: F403  (v1 does the same)
+
+__all__ = [
+    # v1
+    "create_single_integrator_barrier_certificate",
+    "create_single_integrator_barrier_certificate_with_boundary",
+    "create_single_integrator_barrier_certificate2",
+    "create_unicycle_barrier_certificate",
+    "create_unicycle_barrier_certificate_with_boundary",
+    "create_unicycle_barrier_certificate2",
+    "create_unicycle_differential_drive_barrier_certificate",
+    "create_unicycle_differential_drive_barrier_certificate_with_boundary",
+    # v2
+    "create_si_barrier_certificate",
+    "create_si_barrier_certificate_with_boundary",
+    "create_uni_barrier_certificate",
+    "create_uni_barrier_certificate_with_boundary",
+    *_tf.__all__,
+]
+
+Array = np.ndarray
+
+#: Extra distance (m) beyond the redundancy radius for which pairs are kept in the
+#: OSQP pattern, so the pattern survives several control steps (robots move at most
+#: 0.2 m/s * 0.033 s = 6.6 mm per step) before it has to be set up again.
+PATTERN_MARGIN = 0.06
+
+_FAIL_TEXT = "QP failed. Commanding zero velocities."
+
+_triu_cache: dict[int, tuple[Array, Array]] = {}
+
+
+def _pairs(m: int) -> tuple[Array, Array]:
+    if m not in _triu_cache:
+        i, j = np.triu_indices(m, 1)
+        _triu_cache[m] = (i.astype(np.int64), j.astype(np.int64))
+    return _triu_cache[m]
+
+
+def _redundant_radius_rule(
+    d: Array, h_rhs: Array, rhs_at: Callable[[Array], Array], lhs_per_metre: float
+) -> tuple[Array, Array]:
+    """Which pair rows may be left out (``needed`` is False) and which to keep in the pattern.
+
+    A pair row reads ``g·(stacked u_i, u_j) <= rhs`` with ``|g·(u_i, u_j)| <= K‖e‖`` for
+    every input the QP allows or, for v1 SI, for the QP's minimiser (``K =
+    lhs_per_metre``, derived by each caller). When ``rhs >= K‖e‖`` the row holds for
+    every such input, so removing it does not change the feasible set (or, for v1, the
+    minimiser) and therefore not the answer. Pairs that are far apart have a large h and
+    therefore a large γh³ compared with K‖e‖: these are the rows left out.
+
+    Parameters
+    ----------
+    d : distances ‖e‖ (m); h_rhs : the rows' current right-hand sides;
+    rhs_at : right-hand side as a function of distance (for the pattern margin);
+    lhs_per_metre : K above.
+    """
+    needed = h_rhs < lhs_per_metre * d
+    d_near = np.maximum(d - PATTERN_MARGIN, 0.0)
+    keep = rhs_at(d_near) < lhs_per_metre * d
+    return needed, keep
+
+
+# ---------------------------------------------------------------------------
+# input checks (v1 wording)
+# ---------------------------------------------------------------------------
+
+
+def _num(fn: str, what: str, name: str, value: object) -> None:
+    assert isinstance(value, (int, float)), (
+        f"In the function {fn}, the {what} ({name}) must be an integer or float. "
+        f"Recieved type {type(value).__name__}."
+    )
+
+
+def _check_v1_factory(
+    fn: str, barrier_gain, safety_radius, magnitude_limit, projection_distance=None
+) -> None:
+    _num(fn, "barrier gain", "barrier_gain", barrier_gain)
+    _num(fn, "safe distance", "safety_radius", safety_radius)
+    if projection_distance is not None:
+        _num(fn, "projected point distance", "projection_distance", projection_distance)
+    _num(fn, "maximum linear velocity", "magnitude_limit", magnitude_limit)
+    assert barrier_gain > 0, (
+        f"In the function {fn}, the barrier gain (barrier_gain) must be positive. "
+        f"Recieved {barrier_gain!r}."
+    )
+    assert safety_radius >= 0.12, (
+        f"In the function {fn}, the safe distance (safety_radius) must be greater than or "
+        f"equal to the diameter of the GRITSbot (0.12 m). Recieved {safety_radius!r}."
+    )
+    if projection_distance is not None:
+        assert projection_distance > 0, (
+            f"In the function {fn}, the projected point distance (projection_distance) must "
+            f"be positive. Recieved {projection_distance!r}."
+        )
+    assert magnitude_limit > 0, (
+        f"In the function {fn}, the maximum linear velocity (magnitude_limit) must be "
+        f"positive. Recieved {magnitude_limit!r}."
+    )
+    assert magnitude_limit <= 0.2, (
+        f"In the function {fn}, the maximum linear velocity (magnitude_limit) must be less "
+        f"than the max speed of the robot (0.2 m/s). Recieved {magnitude_limit!r}."
+    )
+
+
+def _check_v1_inputs(
+    fn: str, a_name: str, a: object, a_rows: int, b_name: str, b: object, b_rows: int
+) -> None:
+    assert isinstance(a, np.ndarray), (
+        f"In the function {fn}, the {a_name} must be a numpy array. "
+        f"Recieved type {type(a).__name__}."
+    )
+    assert isinstance(b, np.ndarray), (
+        f"In the function {fn}, the {b_name} must be a numpy array. "
+        f"Recieved type {type(b).__name__}."
+    )
+    assert a.ndim == 2 and a.shape[0] == a_rows, (
+        f"In the function {fn}, the {a_name} must be {a_rows}xN. Recieved shape {a.shape}."
+    )
+    assert b.ndim == 2 and b.shape[0] == b_rows, (
+        f"In the function {fn}, the {b_name} must be {b_rows}xN. Recieved shape {b.shape}."
+    )
+    assert a.shape[1] == b.shape[1], (
+        f"In the function {fn}, the {a_name} ({a.shape[1]} columns) and the {b_name} "
+        f"({b.shape[1]} columns) must have the same number of columns."
+    )
+
+
+def _boundary_array(boundary_points: object) -> Array:
+    b = np.asarray(boundary_points, dtype=float).ravel()
+    if b.size != 4 or not np.all(np.isfinite(b)):
+        raise ValueError(
+            "boundary_points must be [x_min, x_max, y_min, y_max] (4 finite numbers, m); "
+            f"got {boundary_points!r}"
+        )
+    return b
+
+
+def _fail(name: str, res: QPResult, n: int) -> Array:
+    record_barrier_failure(name, f"{_FAIL_TEXT} OSQP: {res.detail or res.status}")
+    return np.zeros((2, n))
+
+
+# ---------------------------------------------------------------------------
+# single-integrator core (shared by every SI and unicycle certificate)
+# ---------------------------------------------------------------------------
+
+
+class _SIBarrier:
+    """The SI barrier QP of one certificate object.
+
+    Parameters
+    ----------
+    gain, radius : γ (1/s·m⁻⁴ scale) and r_s (m).
+    unsafe_gain : gain used where h < 0 (v1 ``...2``), or None for ``gain`` everywhere.
+    boundary : [x_min, x_max, y_min, y_max] (m) or None.
+    octagon : the 8 face offsets b_k (m/s) of the speed octagon, or None (v1: no speed
+        bound inside the QP).
+    """
+
+    def __init__(
+        self,
+        gain: float,
+        radius: float,
+        *,
+        unsafe_gain: float | None = None,
+        boundary: Array | None = None,
+        octagon: Array | None = None,
+    ) -> None:
+        self.gain = float(gain)
+        self.radius = float(radius)
+        self.unsafe_gain = None if unsafe_gain is None else float(unsafe_gain)
+        self.boundary = boundary
+        self.qp = PairQP(2.0 * np.eye(2))
+        rows, lo, hi = [], [], []
+        if boundary is not None:
+            rows += [[1.0, 0.0], [0.0, 1.0]]
+            lo += [0.0, 0.0]
+            hi += [0.0, 0.0]  # filled per call
+        self._n_boundary = len(rows)
+        self.speed_bound: float | None = None
+        if octagon is not None:
+            octagon = np.asarray(octagon, dtype=float)
+            ang = np.arange(8) * np.pi / 4
+            for k in range(4):
+                rows.append([np.cos(ang[k]), np.sin(ang[k])])
+                lo.append(-octagon[k + 4])
+                hi.append(octagon[k])
+            self.speed_bound = _polygon_radius(ang, octagon)
+        self._rows = np.array(rows, dtype=float).reshape(-1, 2)
+        self._lo = np.array(lo, dtype=float)
+        self._hi = np.array(hi, dtype=float)
+        self._agent_cache: dict[int, tuple[Array, Array, Array]] = {}
+
+    def _rhs(self, h: Array) -> Array:
+        if self.unsafe_gain is None:
+            return self.gain * h**3
+        return np.where(h >= 0, self.gain, self.unsafe_gain) * h**3
+
+    def _agent_rows(self, m: int) -> tuple[Array, Array, Array]:
+        if m not in self._agent_cache:
+            s = self._rows.shape[0]
+            self._agent_cache[m] = (
+                np.broadcast_to(self._rows, (m, s, 2)).copy(),
+                np.tile(self._lo, (m, 1)),
+                np.tile(self._hi, (m, 1)),
+            )
+        sc, sl, su = self._agent_cache[m]
+        return sc, sl.copy(), su.copy()
+
+    def solve(self, dxi: Array, x: Array) -> tuple[Array | None, QPResult]:
+        """Certified 2xM velocities for nominal ``dxi`` (2xM, m/s) at points ``x`` (2xM, m)."""
+        m = dxi.shape[1]
+        ii, jj = _pairs(m)
+        e = x[:, ii] - x[:, jj]  # (2, K)
+        d2 = e[0] ** 2 + e[1] ** 2
+        d = np.sqrt(d2)
+        h = d2 - self.radius**2
+        rhs = self._rhs(h)
+        sc, sl, su = self._agent_rows(m)
+        if self.boundary is not None:
+            xmin, xmax, ymin, ymax = self.boundary
+            k, half = 0.4 * self.gain, self.radius / 2
+            sl[:, 0] = -k * (x[0] - xmin - half) ** 3
+            su[:, 0] = k * (xmax - half - x[0]) ** 3
+            sl[:, 1] = -k * (x[1] - ymin - half) ** 3
+            su[:, 1] = k * (ymax - half - x[1]) ** 3
+
+        # Redundant far pairs. The row is -2eᵀ(u_i - u_j) <= γh³, and
+        # |2eᵀ(u_i - u_j)| <= 2‖e‖(‖u_i‖ + ‖u_j‖) <= 4‖e‖U whenever ‖u_a‖ <= U for all a.
+        # * v2: the octagon rows are in every solve and bound every feasible u_a by its
+        #   circumradius U, so the row is implied by them when γh³ >= 4‖e‖U.
+        # * v1 (no speed rows): if every pair has h >= 0 and every boundary row admits
+        #   u = 0, then u = 0 is feasible for the full and for any reduced QP, so each
+        #   minimiser u' satisfies ‖u' - û‖ <= ‖û‖ (distance to the feasible point 0),
+        #   hence ‖u'_a‖ <= U := max_a‖û_a‖ + ‖û‖. The reduced minimiser then lies in
+        #   the set {‖u_a‖ <= U}, where the left-out rows hold, so it is feasible for the
+        #   full QP and therefore equal to its minimiser. Otherwise U is only a
+        #   heuristic and the a-posteriori check in PairQP keeps the answer exact.
+        if self.speed_bound is not None:
+            bound = self.speed_bound
+        else:
+            norms = np.sqrt(dxi[0] ** 2 + dxi[1] ** 2)
+            bound = float(np.max(norms, initial=0.0) + np.sqrt(np.sum(norms**2)))
+        needed, keep = _redundant_radius_rule(
+            d, rhs, lambda dd: self._rhs(dd**2 - self.radius**2), 4.0 * bound
+        )
+        ci = -2.0 * e.T
+        cj = 2.0 * e.T
+        rl = np.full(ii.size, -np.inf)
+        q = -2.0 * dxi.T.ravel()
+        res = self.qp.solve(q, ii, jj, ci, cj, rl, rhs, needed, keep, sc, sl, su)
+        if not res.ok:
+            return None, res
+        return res.x.reshape(m, 2).T.copy(), res
+
+
+def _polygon_radius(angles: Array, offsets: Array) -> float:
+    """Largest ‖u‖ over {u : (cos a_k, sin a_k)·u <= b_k} (a bounded polygon)."""
+    best = 0.0
+    n = angles.size
+    for k in range(n):
+        a1, a2 = angles[k], angles[(k + 1) % n]
+        mat = np.array([[np.cos(a1), np.sin(a1)], [np.cos(a2), np.sin(a2)]])
+        v = np.linalg.solve(mat, np.array([offsets[k], offsets[(k + 1) % n]]))
+        best = max(best, float(np.hypot(*v)))
+    return best
+
+
+def _as_float(a: Array) -> Array:
+    return np.asarray(a, dtype=float)
+
+
+# ---------------------------------------------------------------------------
+# v1 single-integrator certificates
+# ---------------------------------------------------------------------------
+
+
+def _v1_si(
+    name: str, barrier_gain, safety_radius, magnitude_limit, *, boundary=None, unsafe_gain=None
+) -> Callable[[Array, Array], Array]:
+    core = _SIBarrier(barrier_gain, safety_radius, unsafe_gain=unsafe_gain, boundary=boundary)
+    limit = magnitude_limit
+
+    def f(dxi: Array, x: Array) -> Array:
+        _check_v1_inputs(
+            name,
+            "single-integrator velocity command (dxi)",
+            dxi,
+            2,
+            "single-integrator robot states (x)",
+            x,
+            2,
+        )
+        n = dxi.shape[1]
+        # Pre-limit in the caller's array, as the original does (scripts may see it).
+        norms = np.linalg.norm(dxi, 2, 0)
+        big = norms > limit
+        if np.any(big):
+            dxi[:, big] *= limit / norms[big]
+        out, res = core.solve(_as_float(dxi), _as_float(x))
+        if out is None:
+            return _fail(name, res, n)
+        return out
+
+    f.core = core  # type: ignore[attr-defined]  (tests and benchmarks inspect it)
+    return f
+
+
+def create_single_integrator_barrier_certificate(
+    barrier_gain: float = 100, safety_radius: float = 0.17, magnitude_limit: float = 0.2
+) -> Callable[[Array, Array], Array]:
+    """v1 SI barrier: pair rows only; nominal pre-scaled to ``magnitude_limit`` (in place).
+
+    Parameters
+    ----------
+    barrier_gain : float
+        γ > 0 of the cubic class-K term γh³ (h in m²).
+    safety_radius : float
+        r_s >= 0.12 m between robot positions.
+    magnitude_limit : float
+        0 < m <= 0.2 m/s: nominal columns longer than this are scaled to it first.
+
+    Returns
+    -------
+    callable
+        ``f(dxi, x) -> 2xN`` certified velocities (m/s); ``dxi`` 2xN (m/s), ``x`` 2xN (m).
+    """
+    fn = "create_single_integrator_barrier_certificate"
+    _check_v1_factory(fn, barrier_gain, safety_radius, magnitude_limit)
+    return _v1_si(fn, barrier_gain, safety_radius, magnitude_limit)
+
+
+def create_single_integrator_barrier_certificate_with_boundary(
+    barrier_gain: float = 100,
+    safety_radius: float = 0.17,
+    magnitude_limit: float = 0.2,
+    boundary_points: Array = np.array([-1.6, 1.6, -1.0, 1.0]),  # noqa: B008 (original default)
+) -> Callable[[Array, Array], Array]:
+    """v1 SI barrier plus boundary rows ±u <= 0.4γ(distance to wall - r_s/2)³.
+
+    ``boundary_points`` = [x_min, x_max, y_min, y_max] (m). Otherwise as
+    :func:`create_single_integrator_barrier_certificate`.
+    """
+    fn = "create_single_integrator_barrier_certificate_with_boundary"
+    _check_v1_factory(fn, barrier_gain, safety_radius, magnitude_limit)
+    return _v1_si(
+        fn, barrier_gain, safety_radius, magnitude_limit, boundary=_boundary_array(boundary_points)
+    )
+
+
+def create_single_integrator_barrier_certificate2(
+    barrier_gain: float = 100,
+    unsafe_barrier_gain: float = 1e6,
+    safety_radius: float = 0.17,
+    magnitude_limit: float = 0.2,
+) -> Callable[[Array, Array], Array]:
+    """v1 SI barrier with gain ``unsafe_barrier_gain`` (> 0) on pairs already too close (h < 0)."""
+    fn = "create_single_integrator_barrier_certificate2"
+    _check_v1_factory(fn, barrier_gain, safety_radius, magnitude_limit)
+    _num(fn, "unsafe barrier gain", "unsafe_barrier_gain", unsafe_barrier_gain)
+    assert unsafe_barrier_gain > 0, (
+        f"In the function {fn}, the unsafe barrier gain (unsafe_barrier_gain) must be "
+        f"positive. Recieved {unsafe_barrier_gain!r}."
+    )
+    return _v1_si(fn, barrier_gain, safety_radius, magnitude_limit, unsafe_gain=unsafe_barrier_gain)
+
+
+# ---------------------------------------------------------------------------
+# v1 unicycle certificates (the SI certificate on points ℓ ahead)
+# ---------------------------------------------------------------------------
+
+
+def _v1_uni(
+    name: str, barrier_gain, safety_radius, projection_distance, *, boundary=None, unsafe_gain=None
+) -> Callable[[Array, Array], Array]:
+    # As the original: inner radius r_s + ℓ, inner magnitude limit left at its default
+    # 0.2 (``magnitude_limit`` is not forwarded), ω clipped to ±π on the way back.
+    si = _v1_si(
+        name,
+        barrier_gain,
+        safety_radius + projection_distance,
+        0.2,
+        boundary=boundary,
+        unsafe_gain=unsafe_gain,
+    )
+    si_to_uni_dyn, uni_to_si_states = _tf.create_si_to_uni_mapping_v1(
+        projection_distance=projection_distance
+    )
+    uni_to_si_dyn = _tf.create_uni_to_si_dynamics(projection_distance=projection_distance)
+
+    def f(dxu: Array, x: Array) -> Array:
+        _check_v1_inputs(
+            name, "unicycle velocity command (dxu)", dxu, 2, "unicycle robot states (x)", x, 3
+        )
+        x_si = uni_to_si_states(x)
+        dxi = uni_to_si_dyn(dxu, x)
+        return si_to_uni_dyn(si(dxi, x_si), x)
+
+    f.core = si.core  # type: ignore[attr-defined]
+    return f
+
+
+def create_unicycle_barrier_certificate(
+    barrier_gain: float = 100,
+    safety_radius: float = 0.12,
+    projection_distance: float = 0.05,
+    magnitude_limit: float = 0.2,
+) -> Callable[[Array, Array], Array]:
+    """v1 unicycle barrier: SI barrier (radius r_s + ℓ) on the points ℓ ahead.
+
+    Returns ``f(dxu, x) -> 2xN`` (v m/s, ω rad/s) for ``dxu`` 2xN and poses ``x`` 3xN.
+    ``magnitude_limit`` is checked but, as in the original, not forwarded (0.2 is used).
+    """
+    fn = "create_unicycle_barrier_certificate"
+    _check_v1_factory(fn, barrier_gain, safety_radius, magnitude_limit, projection_distance)
+    return _v1_uni(fn, barrier_gain, safety_radius, projection_distance)
+
+
+def create_unicycle_barrier_certificate_with_boundary(
+    barrier_gain: float = 100,
+    safety_radius: float = 0.12,
+    projection_distance: float = 0.05,
+    magnitude_limit: float = 0.2,
+    boundary_points: Array = np.array([-1.6, 1.6, -1.0, 1.0]),  # noqa: B008 (original default)
+) -> Callable[[Array, Array], Array]:
+    """v1 unicycle barrier with the boundary rows on the projected points."""
+    fn = "create_unicycle_barrier_certificate_with_boundary"
+    _check_v1_factory(fn, barrier_gain, safety_radius, magnitude_limit, projection_distance)
+    return _v1_uni(
+        fn,
+        barrier_gain,
+        safety_radius,
+        projection_distance,
+        boundary=_boundary_array(boundary_points),
+    )
+
+
+def create_unicycle_barrier_certificate2(
+    barrier_gain: float = 500,
+    unsafe_barrier_gain: float = 1e6,
+    safety_radius: float = 0.12,
+    projection_distance: float = 0.05,
+    magnitude_limit: float = 0.2,
+) -> Callable[[Array, Array], Array]:
+    """v1 unicycle barrier built on :func:`create_single_integrator_barrier_certificate2`."""
+    fn = "create_unicycle_barrier_certificate2"
+    _check_v1_factory(fn, barrier_gain, safety_radius, magnitude_limit, projection_distance)
+    _num(fn, "unsafe barrier gain", "unsafe_barrier_gain", unsafe_barrier_gain)
+    assert unsafe_barrier_gain > 0, (
+        f"In the function {fn}, the unsafe barrier gain (unsafe_barrier_gain) must be "
+        f"positive. Recieved {unsafe_barrier_gain!r}."
+    )
+    return _v1_uni(
+        fn, barrier_gain, safety_radius, projection_distance, unsafe_gain=unsafe_barrier_gain
+    )
+
+
+# ---------------------------------------------------------------------------
+# v1 differential-drive (robust) certificates
+# ---------------------------------------------------------------------------
+
+
+class _DDBarrier:
+    """The robust wheel-speed barrier QP (A7.7 of the API notes) of one certificate object."""
+
+    def __init__(
+        self,
+        name: str,
+        max_num_obstacle_points,
+        max_num_robots,
+        disturbance,
+        wheel_vel_limit,
+        base_length,
+        wheel_radius,
+        projection_distance,
+        barrier_gain,
+        safety_radius,
+        boundary: Array | None,
+    ) -> None:
+        self.name = name
+        self.max_obstacles = int(max_num_obstacle_points)
+        self.max_robots = int(max_num_robots)
+        self.d = float(disturbance)
+        self.w_lim = float(wheel_vel_limit)
+        self.ell = float(projection_distance)
+        self.gain = float(barrier_gain)
+        self.radius = float(safety_radius)
+        self.boundary = boundary
+        r, base = float(wheel_radius), float(base_length)
+        self.D = np.array([[r / 2, r / 2], [-r / base, r / base]])
+        self.D_inv = np.linalg.inv(self.D)
+        b = np.diag([1.0, self.ell]) @ self.D
+        self.qp = PairQP(2.0 * b.T @ b)
+        # ‖(2eᵀ M_i D)‖₁ <= 2‖e‖ c for every heading (M_i = R(θ) diag(1, ℓ)):
+        # for a unit vector w = R(θ)ᵀe/‖e‖, ‖wᵀ diag(1,ℓ) D‖₁ = |w₁r/2 - w₂ℓr/L| +
+        # |w₁r/2 + w₂ℓr/L| = 2 max(|w₁| r/2, |w₂| ℓr/L) <= max(r, 2ℓr/L) = c.
+        self.c = max(r, 2 * self.ell * r / base)
+
+    def solve(self, dxu: Array, x: Array, obstacles: Array) -> tuple[Array | None, QPResult]:
+        n = dxu.shape[1]
+        th = x[2]
+        cos, sin = np.cos(th), np.sin(th)
+        p = np.vstack([x[0] + self.ell * cos, x[1] + self.ell * sin])
+        # M_i D for every robot: M_i = [[c, -ℓ s], [s, ℓ c]]
+        md = np.empty((n, 2, 2))
+        md[:, 0, :] = np.outer(cos, self.D[0]) - self.ell * np.outer(sin, self.D[1])
+        md[:, 1, :] = np.outer(sin, self.D[0]) + self.ell * np.outer(cos, self.D[1])
+        ii, jj = _pairs(n)
+        e = p[:, ii] - p[:, jj]
+        a_i = 2.0 * np.einsum("dk,kdc->kc", e, md[ii])
+        a_j = -2.0 * np.einsum("dk,kdc->kc", e, md[jj])
+        d2 = e[0] ** 2 + e[1] ** 2
+        h = d2 - self.radius**2
+        # min over the 4 disturbance corners (±d, ±d) of a·δ is -d‖a‖₁
+        rl = -self.gain * h**3 + self.d * (np.abs(a_i).sum(1) + np.abs(a_j).sum(1))
+        ri, rj, ci, cj = ii, jj, a_i, a_j
+        k_per_metre = 4.0 * (self.w_lim + self.d) * self.c
+        m_obs = obstacles.shape[1]
+        if m_obs:
+            oi = np.repeat(np.arange(n), m_obs)
+            oo = np.tile(np.arange(m_obs), n)
+            eo = p[:, oi] - obstacles[:, oo]
+            a_o = 2.0 * np.einsum("dk,kdc->kc", eo, md[oi])
+            ho = eo[0] ** 2 + eo[1] ** 2 - self.radius**2
+            rl_o = -self.gain * ho**3 + self.d * np.abs(a_o).sum(1)
+            ri = np.concatenate([ii, oi])
+            rj = np.concatenate([jj, np.full(oi.size, -1, dtype=np.int64)])
+            ci = np.vstack([a_i, a_o])
+            cj = np.vstack([a_j, np.zeros_like(a_o)])
+            rl = np.concatenate([rl, rl_o])
+            d = np.sqrt(np.concatenate([d2, eo[0] ** 2 + eo[1] ** 2]))
+            hh = np.concatenate([h, ho])
+            # a robot-obstacle row has one moving side: half the pair bound
+            per_metre = np.concatenate(
+                [np.full(ii.size, k_per_metre), np.full(oi.size, k_per_metre / 2)]
+            )
+        else:
+            d = np.sqrt(d2)
+            hh = h
+            per_metre = np.full(ii.size, k_per_metre)
+        ru = np.full(rl.size, np.inf)
+        # Redundant rows. A row a_i·w_i + a_j·w_j >= -γh³ + d(‖a_i‖₁ + ‖a_j‖₁) holds for
+        # every wheel vector in the box |w| <= w_lim (rows always in the solve) when
+        # γh³ >= (w_lim + d)(‖a_i‖₁ + ‖a_j‖₁), because a·w >= -w_lim‖a‖₁ on the box; with
+        # the heading-free bound ‖a‖₁ <= 2‖e‖c this holds when γh³ >= 4(w_lim + d)c‖e‖
+        # (2(w_lim + d)c‖e‖ for an obstacle row). Such a row is implied by the box rows,
+        # so leaving it out changes neither the feasible set nor the answer.
+        gam = self.gain
+        needed = gam * hh**3 < per_metre * d
+        d_near = np.maximum(d - PATTERN_MARGIN, 0.0)
+        keep = gam * (d_near**2 - self.radius**2) ** 3 < per_metre * d
+
+        s_rows = 2 + (2 if self.boundary is not None else 0)
+        sc = np.zeros((n, s_rows, 2))
+        sl = np.empty((n, s_rows))
+        su = np.empty((n, s_rows))
+        sc[:, 0, 0] = 1.0
+        sc[:, 1, 1] = 1.0
+        sl[:, :2] = -self.w_lim
+        su[:, :2] = self.w_lim
+        if self.boundary is not None:
+            xmin, xmax, ymin, ymax = self.boundary
+            k, half = 0.4 * gam, self.radius / 2
+            sc[:, 2, :] = md[:, 0, :]  # ṗ_x
+            sc[:, 3, :] = md[:, 1, :]  # ṗ_y
+            sl[:, 2] = -k * (p[0] - xmin - half) ** 3
+            su[:, 2] = k * (xmax - half - p[0]) ** 3
+            sl[:, 3] = -k * (p[1] - ymin - half) ** 3
+            su[:, 3] = k * (ymax - half - p[1]) ** 3
+        w_hat = (self.D_inv @ dxu).T  # (n, 2)
+        q = -(w_hat @ self.qp._p_block).ravel()  # -P_block ŵ_i (P_block symmetric)
+        res = self.qp.solve(q, ri, rj, ci, cj, rl, ru, needed, keep, sc, sl, su)
+        if not res.ok:
+            return None, res
+        w = res.x.reshape(n, 2).T
+        return self.D @ w, res
+
+    def __call__(self, dxu: Array, x: Array, obstacles: Array) -> Array:
+        assert isinstance(dxu, np.ndarray) and dxu.ndim == 2 and dxu.shape[0] == 2, (
+            f"In the function {self.name}, dxu must be a 2xN numpy array; got "
+            f"{getattr(dxu, 'shape', type(dxu).__name__)}."
+        )
+        assert isinstance(x, np.ndarray) and x.ndim == 2 and x.shape[0] == 3, (
+            f"In the function {self.name}, x must be a 3xN numpy array; got "
+            f"{getattr(x, 'shape', type(x).__name__)}."
+        )
+        assert dxu.shape[1] == x.shape[1], (
+            f"In the function {self.name}, dxu and x must have the same number of columns."
+        )
+        n = dxu.shape[1]
+        if n > self.max_robots:
+            raise ValueError(
+                f"{self.name}: {n} robots exceed max_num_robots={self.max_robots} (the original "
+                "overflows its buffers); create the certificate with a larger max_num_robots"
+            )
+        obs = np.asarray(obstacles, dtype=float)
+        if obs.size == 0:
+            obs = np.zeros((2, 0))
+        elif obs.ndim != 2 or obs.shape[0] != 2:
+            raise ValueError(
+                f"{self.name}: obstacles must be 2xM points (m); got shape {obs.shape}"
+            )
+        if obs.shape[1] > self.max_obstacles:
+            raise ValueError(
+                f"{self.name}: {obs.shape[1]} obstacle points exceed max_num_obstacle_points="
+                f"{self.max_obstacles}"
+            )
+        out, res = self.solve(_as_float(dxu), _as_float(x), obs)
+        if out is None:
+            return _fail(self.name, res, n)
+        return out
+
+
+def create_unicycle_differential_drive_barrier_certificate(
+    max_num_obstacle_points: int = 100,
+    max_num_robots: int = 30,
+    disturbance: float = 5,
+    wheel_vel_limit: float = 12.5,
+    base_length: float = 0.105,
+    wheel_radius: float = 0.016,
+    projection_distance: float = 0.05,
+    barrier_gain: float = 150,
+    safety_radius: float = 0.17,
+) -> Callable[..., Array]:
+    """v1 robust differential-drive barrier on wheel speeds (no boundary).
+
+    Upstream every call raises NameError; this one works. ``robust_barriers(dxu, x,
+    obstacles=np.empty(0))``: ``dxu`` 2xN (v m/s, ω rad/s), ``x`` 3xN poses, ``obstacles``
+    2xM points (m) or empty; returns the certified 2xN (v, ω). The barrier holds for the
+    points ℓ ahead at radius ``safety_radius`` against a wheel-speed disturbance box of
+    ±``disturbance`` rad/s; wheels stay within ±``wheel_vel_limit`` rad/s.
+    """
+    core = _DDBarrier(
+        "create_unicycle_differential_drive_barrier_certificate",
+        max_num_obstacle_points,
+        max_num_robots,
+        disturbance,
+        wheel_vel_limit,
+        base_length,
+        wheel_radius,
+        projection_distance,
+        barrier_gain,
+        safety_radius,
+        None,
+    )
+
+    def robust_barriers(dxu: Array, x: Array, obstacles: Array = np.empty(0)) -> Array:  # noqa: B008
+        return core(dxu, x, obstacles)
+
+    robust_barriers.core = core  # type: ignore[attr-defined]
+    return robust_barriers
+
+
+def create_unicycle_differential_drive_barrier_certificate_with_boundary(
+    max_num_obstacle_points: int = 100,
+    max_num_robots: int = 30,
+    disturbance: float = 5,
+    wheel_vel_limit: float = 12.5,
+    base_length: float = 0.105,
+    wheel_radius: float = 0.016,
+    projection_distance: float = 0.05,
+    barrier_gain: float = 150,
+    safety_radius: float = 0.17,
+    boundary_points: Array = np.array([-1.6, 1.6, -1.0, 1.0]),  # noqa: B008 (original default)
+) -> Callable[..., Array]:
+    """v1 robust differential-drive barrier with boundary rows on the projected points.
+
+    As :func:`create_unicycle_differential_drive_barrier_certificate` plus, per robot,
+    ±ṗ_x, ±ṗ_y <= 0.4γ(distance to wall - r_s/2)³ (no robustness margin, as the original).
+    The ``obstacles`` argument works here (upstream it raises a broadcasting error).
+    """
+    core = _DDBarrier(
+        "create_unicycle_differential_drive_barrier_certificate_with_boundary",
+        max_num_obstacle_points,
+        max_num_robots,
+        disturbance,
+        wheel_vel_limit,
+        base_length,
+        wheel_radius,
+        projection_distance,
+        barrier_gain,
+        safety_radius,
+        _boundary_array(boundary_points),
+    )
+
+    def robust_barriers(dxu: Array, x: Array, obstacles: Array = np.empty(0)) -> Array:  # noqa: B008
+        return core(dxu, x, obstacles)
+
+    robust_barriers.core = core  # type: ignore[attr-defined]
+    return robust_barriers
+
+
+# ---------------------------------------------------------------------------
+# v2
+# ---------------------------------------------------------------------------
+
+
+def _octagon(m: float, *, wide_plus_x: bool) -> Array:
+    b = np.full(8, m * np.cos(np.pi / 8))
+    if wide_plus_x:
+        b[0] = m
+    return b
+
+
+def _solve_qp(N: int, vhat: Array, A: Array, b: Array) -> Array | None:  # noqa: N803
+    """v2 private helper: min ‖v - vhat‖² s.t. A v <= b, v = vec(2xN) column-major.
+
+    Returns the 2xN minimiser, or None when the QP is infeasible or not solved (as the
+    original); the failure is also counted in :mod:`rps_compat.diagnostics`.
+    """
+    vhat = np.asarray(vhat, dtype=float)
+    res = solve_dense_qp(2 * N, -2.0 * vhat.reshape(-1, order="F"), A, b)
+    if not res.ok:
+        record_barrier_failure("_solve_qp", f"{_FAIL_TEXT} OSQP: {res.detail or res.status}")
+        return None
+    return res.x.reshape(2, N, order="F")
+
+
+def _v2_si(name: str, core: _SIBarrier) -> Callable[[Array, Array], Array]:
+    def barrier_certificate(dxi: Array, x: Array) -> Array:
+        n = dxi.shape[1]
+        if n < 2:
+            return dxi
+        out, res = core.solve(np.array(dxi, dtype=float), np.asarray(x, dtype=float)[:2])
+        if out is None:
+            return _fail(name, res, n)
+        return out
+
+    barrier_certificate.core = core  # type: ignore[attr-defined]
+    return barrier_certificate
+
+
+def create_si_barrier_certificate(
+    safety_radius: float = 0.15, barrier_gain: float = 100.0, magnitude_limit: float = 0.2
+) -> Callable[[Array, Array], Array]:
+    """v2 SI barrier: pair rows plus the speed octagon (+x face at m, others m·cos(π/8)).
+
+    Returns ``barrier_certificate(dxi, x) -> 2xN`` (m/s); ``x`` 2xN or larger (rows 0-1
+    used). N < 2: ``dxi`` is returned unchanged, as the original.
+    """
+    core = _SIBarrier(
+        barrier_gain, safety_radius, octagon=_octagon(magnitude_limit, wide_plus_x=True)
+    )
+    return _v2_si("create_si_barrier_certificate", core)
+
+
+def create_si_barrier_certificate_with_boundary(
+    safety_radius: float = 0.15,
+    barrier_gain: float = 100.0,
+    magnitude_limit: float = 0.2,
+    boundary_points: Array | None = None,
+) -> Callable[[Array, Array], Array]:
+    """v2 SI barrier with boundary rows and the octagon at m·cos(π/8) on all faces.
+
+    ``boundary_points`` None means [-1.7, 1.7, -1.1, 1.1] (m), as the original.
+    """
+    if boundary_points is None:
+        boundary_points = np.array([-1.7, 1.7, -1.1, 1.1])
+    core = _SIBarrier(
+        barrier_gain,
+        safety_radius,
+        boundary=_boundary_array(boundary_points),
+        octagon=_octagon(magnitude_limit, wide_plus_x=False),
+    )
+    return _v2_si("create_si_barrier_certificate_with_boundary", core)
+
+
+def create_uni_barrier_certificate(
+    barrier_gain: float = 100.0,
+    safety_radius: float = 0.15,
+    projection_distance: float = 0.05,
+    velocity_magnitude_limit: float = 0.2,
+) -> Callable[[Array, Array], Array]:
+    """v2 unicycle barrier: :func:`create_si_barrier_certificate` at radius r_s + 2ℓ on the
+    points ℓ ahead, ``velocity_magnitude_limit`` forwarded, mapped back without ω clip.
+
+    Returns ``barrier_unicycle(dxu, x) -> 2xN`` (v m/s, ω rad/s).
+    """
+    name = "create_uni_barrier_certificate"
+    ell = projection_distance
+    core = _SIBarrier(
+        barrier_gain,
+        safety_radius + 2 * ell,
+        octagon=_octagon(velocity_magnitude_limit, wide_plus_x=True),
+    )
+    si_to_uni, uni_to_si = _tf.create_si_to_uni_mapping_v2(projection_distance=ell)
+    uni_to_si_dyn, _ = _tf.create_uni_to_si_mapping(projection_distance=ell)
+
+    def barrier_unicycle(dxu: Array, x: Array) -> Array:
+        n = dxu.shape[1]
+        if n < 2:
+            return dxu
+        out, res = core.solve(uni_to_si_dyn(dxu, x), uni_to_si(x))
+        if out is None:
+            return _fail(name, res, n)
+        return si_to_uni(out, x)
+
+    barrier_unicycle.core = core  # type: ignore[attr-defined]
+    return barrier_unicycle
+
+
+def create_uni_barrier_certificate_with_boundary(
+    safety_radius: float = 0.12,
+    barrier_gain: float = 150.0,
+    projection_distance: float = 0.03,
+    velocity_magnitude_limit: float = 0.2,
+    boundary_points: Array | None = None,
+) -> Callable[..., Array]:
+    """v2 unicycle barrier with boundary: :func:`create_si_barrier_certificate_with_boundary`
+    at radius r_s + 2ℓ (0.18 m by default) on the points ℓ ahead.
+
+    ``boundary_points`` None means [-1.6, 1.6, -1.0, 1.0] (m). The returned
+    ``barrier_unicycle(dxu, x, obstacles=None)`` takes ``obstacles`` as 2xM points (m),
+    appended as extra agents with nominal velocity 0 that are themselves subject to the
+    pair, boundary and octagon rows (as the original); their velocities are discarded.
+    """
+    name = "create_uni_barrier_certificate_with_boundary"
+    if boundary_points is None:
+        boundary_points = np.array([-1.6, 1.6, -1.0, 1.0])
+    ell = projection_distance
+    core = _SIBarrier(
+        barrier_gain,
+        safety_radius + 2 * ell,
+        boundary=_boundary_array(boundary_points),
+        octagon=_octagon(velocity_magnitude_limit, wide_plus_x=False),
+    )
+    si_to_uni, uni_to_si = _tf.create_si_to_uni_mapping_v2(projection_distance=ell)
+    uni_to_si_dyn, _ = _tf.create_uni_to_si_mapping(projection_distance=ell)
+
+    def barrier_unicycle(dxu: Array, x: Array, obstacles: Array | None = None) -> Array:
+        n = dxu.shape[1]
+        if n < 2:
+            return dxu
+        pts = uni_to_si(x)
+        dxi = uni_to_si_dyn(dxu, x)
+        if obstacles is not None and np.size(obstacles):
+            obs = np.asarray(obstacles, dtype=float)
+            if obs.ndim != 2 or obs.shape[0] != 2:
+                raise ValueError(f"{name}: obstacles must be 2xM points (m); got shape {obs.shape}")
+            pts = np.hstack([pts, obs])
+            dxi = np.hstack([dxi, np.zeros_like(obs)])
+        out, res = core.solve(dxi, pts)
+        if out is None:
+            return _fail(name, res, n)
+        return si_to_uni(out[:, :n], x)
+
+    barrier_unicycle.core = core  # type: ignore[attr-defined]
+    return barrier_unicycle
