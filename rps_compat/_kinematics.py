@@ -1,0 +1,78 @@
+"""Differential-drive kinematics and step validation shared by both generations.
+
+Pure numpy functions on 2xN / 3xN arrays, all vectorised (``step()`` runs every
+33 ms of every mission). Private: the public surface is the Robotarium classes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+ARENA = (-1.6, 1.6, -1.0, 1.0)  # x_min, x_max, y_min, y_max (m)
+
+
+def uni_to_diff(dxu: np.ndarray, wheel_radius: float, base_length: float) -> np.ndarray:
+    """(v, ω) -> wheel speeds (φL, φR) in rad/s: φ = (2v ∓ Lω) / (2r)."""
+    v, w = dxu[0], dxu[1]
+    return np.vstack(
+        (
+            (2 * v - base_length * w) / (2 * wheel_radius),
+            (2 * v + base_length * w) / (2 * wheel_radius),
+        )
+    )
+
+
+def diff_to_uni(dxdd: np.ndarray, wheel_radius: float, base_length: float) -> np.ndarray:
+    """Wheel speeds (φL, φR) -> (v, ω): v = r(φL + φR)/2, ω = r(φR - φL)/L."""
+    return np.vstack(
+        (wheel_radius * (dxdd[0] + dxdd[1]) / 2, wheel_radius * (dxdd[1] - dxdd[0]) / base_length)
+    )
+
+
+def threshold(
+    dxu: np.ndarray, wheel_radius: float, base_length: float, max_wheel_velocity: float
+) -> np.ndarray:
+    """Clip each wheel independently to ±max_wheel_velocity, return the new (v, ω).
+
+    Not a uniform scaling: curvature is not preserved (as on the Robotarium).
+    """
+    wheels = np.clip(
+        uni_to_diff(dxu, wheel_radius, base_length), -max_wheel_velocity, max_wheel_velocity
+    )
+    return diff_to_uni(wheels, wheel_radius, base_length)
+
+
+def integrate(poses: np.ndarray, dxu: np.ndarray, dt: float) -> None:
+    """Explicit Euler step of the unicycle, in place, heading wrapped to (-π, π]."""
+    th = poses[2].copy()  # the update uses the heading from before the step
+    poses[0] += dt * dxu[0] * np.cos(th)
+    poses[1] += dt * dxu[0] * np.sin(th)
+    th_new = th + dt * dxu[1]
+    poses[2] = np.arctan2(np.sin(th_new), np.cos(th_new))
+
+
+def outside_boundaries(poses: np.ndarray) -> np.ndarray:
+    """Bool mask (N,): centre strictly outside the arena."""
+    x, y = poses[0], poses[1]
+    return (x < ARENA[0]) | (x > ARENA[1]) | (y < ARENA[2]) | (y > ARENA[3])
+
+
+def close_pairs(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray:
+    """Bool (N, N) strictly-upper-triangular: pairs whose offset points are <= diameter apart.
+
+    Each robot's reference point is moved ``offset`` m forward along its heading.
+    """
+    n = poses.shape[1]
+    if n < 2:
+        return np.zeros((n, n), dtype=bool)
+    p = poses[:2] + offset * np.vstack((np.cos(poses[2]), np.sin(poses[2])))
+    diff = p[:, :, None] - p[:, None, :]
+    d2 = diff[0] ** 2 + diff[1] ** 2
+    return np.triu(d2 <= diameter * diameter, k=1)
+
+
+def exceeds_actuators(
+    dxu: np.ndarray, wheel_radius: float, base_length: float, max_wheel_velocity: float
+) -> bool:
+    """True when any wheel of any robot would exceed ±max_wheel_velocity."""
+    return bool(np.any(np.abs(uni_to_diff(dxu, wheel_radius, base_length)) > max_wheel_velocity))

@@ -1,0 +1,1 @@
+"""Robot drawing templates (v2 ``rps.patch_creation``)."""
