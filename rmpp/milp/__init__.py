@@ -1,0 +1,20 @@
+"""The planning MILP (``method.md`` section 3): model, backends, result record.
+
+``build_model`` turns an RMPN and a CNF goal into sparse arrays;
+``solve_model`` solves them with ``highspy`` or ``scipy.optimize.milp`` and
+returns a :class:`MilpResult`.  Neither backend is imported at module import.
+"""
+
+from rmpp.milp.model import MilpModel, build_model, log_weights
+from rmpp.milp.result import MilpResult, MilpStatus
+from rmpp.milp.solve import resolve_backend, solve_model
+
+__all__ = [
+    "MilpModel",
+    "MilpResult",
+    "MilpStatus",
+    "build_model",
+    "log_weights",
+    "resolve_backend",
+    "solve_model",
+]

@@ -1,0 +1,77 @@
+"""Solving a :class:`~rmpp.milp.model.MilpModel` with ``highspy`` (HiGHS).
+
+``highspy`` is imported inside the functions: bundles run where it is absent.
+The model is passed in one call (row-wise CSR arrays through ``passModel``),
+never row by row from Python.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rmpp.milp.model import MilpModel
+
+__all__ = ["available", "solve_raw"]
+
+
+def available() -> bool:
+    """True when ``highspy`` can be imported."""
+    try:
+        import highspy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float):
+    """Solve; returns ``(status, z, objective, gap, seconds)``.
+
+    ``status`` is one of optimal / feasible / infeasible / time_limit / error.
+    """
+    import highspy
+
+    inf = highspy.kHighsInf
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("time_limit", float(time_limit_s))
+    h.setOptionValue("mip_rel_gap", float(mip_gap))
+    h.setOptionValue("threads", 1)
+    lp = highspy.HighsLp()
+    lp.num_col_ = model.n_cols
+    lp.num_row_ = model.n_rows
+    lp.col_cost_ = model.c
+    lp.col_lower_ = np.where(np.isinf(model.col_lo), -inf, model.col_lo)
+    lp.col_upper_ = np.where(np.isinf(model.col_hi), inf, model.col_hi)
+    lp.row_lower_ = np.where(np.isinf(model.row_lo), -inf, model.row_lo)
+    lp.row_upper_ = np.where(np.isinf(model.row_hi), inf, model.row_hi)
+    A = model.A
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
+    lp.a_matrix_.start_ = A.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = A.indices.astype(np.int32)
+    lp.a_matrix_.value_ = A.data.astype(float)
+    lp.a_matrix_.num_col_ = model.n_cols
+    lp.a_matrix_.num_row_ = model.n_rows
+    kint, kcont = highspy.HighsVarType.kInteger, highspy.HighsVarType.kContinuous
+    lp.integrality_ = [kint if v else kcont for v in model.integrality]
+    t0 = time.perf_counter()
+    h.passModel(lp)
+    h.run()
+    elapsed = time.perf_counter() - t0
+    st = h.getModelStatus()
+    S = highspy.HighsModelStatus
+    info = h.getInfo()
+    has_sol = info.primal_solution_status == 2  # kSolutionStatusFeasible
+    z = np.asarray(h.getSolution().col_value) if has_sol else None
+    obj = float(info.objective_function_value) if has_sol else float("nan")
+    gap = float(getattr(info, "mip_gap", float("nan")))
+    if st == S.kOptimal:
+        status = "optimal"
+    elif st in (S.kInfeasible, S.kUnboundedOrInfeasible):
+        status = "infeasible"
+    elif st in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit, S.kInterrupt):
+        status = "feasible" if has_sol else "time_limit"
+    else:
+        status = "error"
+    return status, z, obj, gap, elapsed

@@ -1,0 +1,409 @@
+"""The planning MILP of ``method.md`` section 3, as sparse arrays.
+
+Formulation (what is built, and why it is smaller than the textbook one):
+
+* ``m`` is substituted away: ``m = m0 + C sigma`` (state equation), so the
+  columns are ``sigma`` (one per *kept* transition), ``b``, the zone
+  indicators ``x_k`` of the zones in the goal, the CNF's auxiliary variables,
+  and two continuous columns per goal zone for ``J_P``.
+* Transitions are dropped rather than constrained to zero: those entering a
+  cell with obstacle probability above ``tau_obs`` (``eta^T sigma = 0``,
+  A.15), entering ``avoid_cells``, entering or leaving ``pinned_cells``, and
+  those leaving places no robot can reach.  Rows exist only for places some
+  kept transition touches (the others keep ``m = m0``).
+* ``0 <= m0_i + (C sigma)_i <= 1`` is one ranged row per place; congestion
+  ``(Post sigma)_i <= b`` one row per entered place.  With ``b`` fixed to 1
+  (the first, usual, solve) the latter is a plain bound and the model is a
+  unit-capacity flow with a few side rows, which HiGHS solves mostly at the
+  root.
+* Activation (A.12, signs fixed), ``w_k . m = c0_k + a_k sigma``:
+  ``x_k = 1 => w_k . m <= tau_P`` with big-M ``-tau_P`` (``w_k . m <= 0``);
+  ``x_k = 0 => w_k . m >= tau_P + margin`` with big-M
+  ``tau_P + margin - L_k``, where ``L_k`` is the sum of the ``N_r`` most
+  negative weights of zone ``k`` over the places a robot can end in: the
+  smallest value ``w_k . m`` can take when ``m <= 1`` holds ``N_r`` tokens.
+  A zone fixed by a unit clause gets only its own row, with no big-M.
+* ``J_P`` ("needs" read from the indicator the solver picks): for a goal
+  zone with ``x_k = 1`` the cost ``lambda_p * max(w_k . m, log(1 - p_cap))``
+  rewards probability up to ``p_reward_cap`` (nothing when ``x_k = 0``); with ``x_k = 0``
+  the cost
+  ``-lambda_p * w_k . m`` penalises it.  Zones outside the goal get no term,
+  so spare robots are not pulled into zones the goal does not mention.
+  Both pieces are linearised with one continuous column and one row each.
+* ``J_sigma + J_obs`` is the per-transition cost
+  ``1 + lambda_obs * (-w_obs[dst])``; ``J_col = lambda_b * b``.
+
+Weights: ``w = max(log(1 - P), weight_floor)``, i.e. ``P`` clipped to
+``1 - exp(weight_floor)`` (default floor ``log(1e-9)``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import breadth_first_order
+
+from rmpp.boolean import CNF
+from rmpp.environment import Cell, zone_letter
+from rmpp.petri import RMPN
+
+__all__ = ["MilpModel", "build_model", "log_weights"]
+
+
+def log_weights(p: np.ndarray, floor: float) -> np.ndarray:
+    """``max(log(1 - p), floor)``, finite for ``p = 1``."""
+    with np.errstate(divide="ignore"):
+        return np.maximum(np.log1p(-np.clip(p, 0.0, 1.0)), floor)
+
+
+@dataclass
+class MilpModel:
+    """A built MILP: ``min c.z`` s.t. ``row_lo <= A z <= row_hi``, bounds, integrality.
+
+    ``z = [sigma (kept transitions) | b | x (goal zones, then CNF aux) | s | t]``.
+    ``precheck`` is a reason when the goal is infeasible before any solve.
+    """
+
+    c: np.ndarray
+    A: sp.csr_matrix
+    row_lo: np.ndarray
+    row_hi: np.ndarray
+    col_lo: np.ndarray
+    col_hi: np.ndarray
+    integrality: np.ndarray  # 1 integer, 0 continuous
+    kept: np.ndarray  # RMPN transition index of each sigma column
+    b_col: int
+    x_cols: dict[str, int]  # zone letter / aux name -> column
+    n_robots: int
+    b_max: int
+    lambda_b: float
+    congestion: str
+    build_time_s: float = 0.0
+    s_cols: dict[str, int] = field(default_factory=dict)  # J_P reward column per zone
+    t_cols: dict[str, int] = field(default_factory=dict)  # J_P penalty column per zone
+    units: dict[str, bool] = field(default_factory=dict)  # zones fixed by unit clauses
+    precheck: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def n_cols(self) -> int:
+        return int(self.c.size)
+
+    @property
+    def n_rows(self) -> int:
+        return int(self.A.shape[0])
+
+    def with_b(self, lo: float, hi: float, cost: float) -> MilpModel:
+        """A copy whose ``b`` column has bounds ``[lo, hi]`` and cost ``cost``."""
+        col_lo, col_hi, c = self.col_lo.copy(), self.col_hi.copy(), self.c.copy()
+        col_lo[self.b_col], col_hi[self.b_col], c[self.b_col] = lo, hi, cost
+        out = MilpModel(**{**self.__dict__, "c": c, "col_lo": col_lo, "col_hi": col_hi})
+        return out
+
+
+def _reachable(n_places: int, src: np.ndarray, dst: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Places reachable from any start along the given arcs (virtual super-source)."""
+    s = n_places
+    rows = np.concatenate([src, np.full(starts.size, s)])
+    cols = np.concatenate([dst, starts])
+    g = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n_places + 1, n_places + 1))
+    order = breadth_first_order(g, s, directed=True, return_predecessors=False)
+    mask = np.zeros(n_places + 1, dtype=bool)
+    mask[order] = True
+    return mask[:n_places]
+
+
+def _min_robots(wk: np.ndarray, tau_p: float, n_r: int) -> int | None:
+    """Fewest distinct cells whose weights sum to <= tau_P (None if > n_r)."""
+    neg = np.sort(wk[wk < 0])[: max(n_r, 0)]
+    cum = np.cumsum(neg)
+    hit = np.flatnonzero(cum <= tau_p)
+    return int(hit[0]) + 1 if hit.size else None
+
+
+def build_model(
+    net: RMPN,
+    cnf: CNF,
+    params,
+    *,
+    avoid_cells: Collection[Cell] = (),
+    pinned_cells: Collection[Cell] = (),
+    zone_names: Sequence[str] = (),
+) -> MilpModel:
+    """Build the MILP for goal ``cnf`` on ``net`` (robots at ``net.m0``).
+
+    Parameters
+    ----------
+    net:
+        The RMPN; ``net.m0`` holds the robots.
+    cnf:
+        The goal in CNF (:func:`rmpp.boolean.to_cnf`); its zone letters must
+        be zones of ``net``.
+    params:
+        A :class:`rmpp.scenario.PlannerParams`.
+    avoid_cells:
+        No transition may enter these cells.
+    pinned_cells:
+        No transition may enter or leave these cells (their tokens stay).
+    zone_names:
+        Names used in pre-check messages (defaults to letters).
+
+    Returns
+    -------
+    MilpModel
+        With ``precheck`` set when the goal is infeasible for a reason found
+        without solving (the arrays are still valid).
+    """
+    import time
+
+    t0 = time.perf_counter()
+    n_p = net.n_places
+    n_r = int(net.m0.sum())
+    tau_p = math.log1p(-params.tau)
+    margin = params.activation_margin
+    cap_p = math.log1p(-params.p_reward_cap)
+    floor = params.weight_floor
+    notes: list[str] = []
+
+    # ---- transitions kept
+    def places_of(cells: Collection[Cell]) -> np.ndarray:
+        out = []
+        for x, y in cells:
+            if 0 <= x < net.width and 0 <= y < net.height:
+                p = net.place_of[y * net.width + x]
+                if p >= 0:
+                    out.append(p)
+        return np.asarray(out, dtype=np.int64)
+
+    blocked = net.obstacle_prob > params.tau_obs
+    no_enter = blocked.copy()
+    no_enter[places_of(avoid_cells)] = True
+    pinned = np.zeros(n_p, dtype=bool)
+    pinned[places_of(pinned_cells)] = True
+    keep = ~no_enter[net.t_dst] & ~pinned[net.t_dst] & ~pinned[net.t_src]
+    starts = np.flatnonzero(net.m0 > 0)
+    movable = starts[~pinned[starts]]
+    reach = _reachable(n_p, net.t_src[keep], net.t_dst[keep], movable)
+    keep &= reach[net.t_src]
+    kept = np.flatnonzero(keep)
+    src, dst = net.t_src[kept], net.t_dst[kept]
+    n_s = kept.size
+    # places a robot can end in: reachable ones and every robot's own place
+    final_ok = reach.copy()
+    final_ok[starts] = True
+
+    # ---- zone weights
+    letters = list(cnf.zones)
+    aux = list(cnf.aux)
+    zidx = {zone_letter(k): k for k in range(net.zone_prob.shape[1])}
+    W = log_weights(net.zone_prob, floor)  # (P, Nz)
+    w_obs = log_weights(net.obstacle_prob, floor)
+    names = {
+        zone_letter(k): (zone_names[k] if k < len(zone_names) else zone_letter(k))
+        for k in range(net.zone_prob.shape[1])
+    }
+
+    units = {v: val for v, val in cnf.unit_values().items() if not v.startswith("_")}
+    precheck: str | None = None
+    if cnf.unsatisfiable:
+        precheck = "the goal is unsatisfiable (it is false for every set of active zones)"
+
+    # per-zone bound L_k and what is achievable
+    L: dict[str, float] = {}
+    need: dict[str, int] = {}
+    for z in letters:
+        wk = W[final_ok, zidx[z]]
+        L[z] = float(np.sort(wk)[:n_r].sum()) if n_r else 0.0
+        if units.get(z) is True and precheck is None:
+            if not np.any(net.zone_prob[:, zidx[z]] > 0):
+                precheck = f"zone {names[z]} has zero probability everywhere"
+            else:
+                k_need = _min_robots(wk, tau_p, n_r)
+                if k_need is None:
+                    precheck = (
+                        f"zone {names[z]} cannot reach probability tau = {params.tau:g} with "
+                        f"{n_r} robot(s) in the cells they can reach"
+                    )
+                else:
+                    need[z] = k_need
+    if precheck is None and need:
+        # zones needed active whose supports are pairwise disjoint need separate robots
+        req = sorted(need)
+        supports = {z: set(np.flatnonzero(net.zone_prob[:, zidx[z]] > 0)) for z in req}
+        disjoint = all(
+            not (supports[a] & supports[b]) for i, a in enumerate(req) for b in req[i + 1 :]
+        )
+        total = sum(need.values())
+        if disjoint and total > n_r:
+            precheck = (
+                f"goal needs {total} robots in distinct zones "
+                f"({', '.join(names[z] for z in req)}), scenario has {n_r}"
+            )
+
+    # ---- columns
+    cost_sigma = 1.0 + params.lambda_obs * (-w_obs[dst])
+    b_col = n_s
+    x_cols: dict[str, int] = {}
+    nxt = n_s + 1
+    free_x = [z for z in letters if z not in units] + aux
+    for v in free_x:
+        x_cols[v] = nxt
+        nxt += 1
+    s_zones = [z for z in letters if units.get(z, True)]  # may be active
+    t_zones = [z for z in letters if not units.get(z, False)]  # may be inactive
+    s_cols = {z: nxt + i for i, z in enumerate(s_zones)}
+    nxt += len(s_zones)
+    t_cols = {z: nxt + i for i, z in enumerate(t_zones)}
+    nxt += len(t_zones)
+    n_col = nxt
+
+    c = np.zeros(n_col)
+    c[:n_s] = cost_sigma
+    for j in s_cols.values():
+        c[j] = params.lambda_p
+    for j in t_cols.values():
+        c[j] = params.lambda_p
+    col_lo = np.zeros(n_col)
+    col_hi = np.full(n_col, np.inf)
+    col_hi[:n_s] = max(n_r, 1)
+    b_max = max(n_r, 1)
+    col_lo[b_col], col_hi[b_col] = 1.0, 1.0
+    for j in x_cols.values():
+        col_hi[j] = 1.0
+    for j in s_cols.values():
+        col_lo[j], col_hi[j] = cap_p, 0.0
+    for j in t_cols.values():
+        col_lo[j], col_hi[j] = 0.0, max(-L[z], 0.0)
+    integ = np.zeros(n_col, dtype=np.int8)
+    integ[: n_s + 1] = 1
+    for j in x_cols.values():
+        integ[j] = 1
+
+    # ---- rows, assembled as COO triplets
+    ri: list[np.ndarray] = []
+    ci: list[np.ndarray] = []
+    vv: list[np.ndarray] = []
+    lo: list[np.ndarray] = []
+    hi: list[np.ndarray] = []
+    n_row = 0
+
+    touched = np.unique(np.concatenate([src, dst]))
+    row_of = np.full(n_p, -1, dtype=np.int64)
+    row_of[touched] = np.arange(touched.size)
+    cols = np.arange(n_s)
+    # marking: in - out in [-m0, 1 - m0]
+    ri += [row_of[dst], row_of[src]]
+    ci += [cols, cols]
+    vv += [np.ones(n_s), -np.ones(n_s)]
+    m0t = net.m0[touched].astype(float)
+    lo.append(-m0t)
+    hi.append(1.0 - m0t)
+    n_row += touched.size
+    # congestion: in - b <= 0
+    entered = np.unique(dst)
+    crow = np.full(n_p, -1, dtype=np.int64)
+    crow[entered] = n_row + np.arange(entered.size)
+    ri += [crow[dst], crow[entered]]
+    ci += [cols, np.full(entered.size, b_col)]
+    vv += [np.ones(n_s), -np.ones(entered.size)]
+    lo.append(np.full(entered.size, -np.inf))
+    hi.append(np.zeros(entered.size))
+    n_row += entered.size
+
+    def add_row(cidx, vals, rlo, rhi):
+        nonlocal n_row
+        cidx = np.asarray(cidx, dtype=np.int64)
+        vals = np.asarray(vals, dtype=float)
+        nz = vals != 0
+        ri.append(np.full(int(nz.sum()), n_row))
+        ci.append(cidx[nz])
+        vv.append(vals[nz])
+        lo.append(np.array([rlo], dtype=float))
+        hi.append(np.array([rhi], dtype=float))
+        n_row += 1
+
+    for z in letters:
+        wk = W[:, zidx[z]]
+        a = wk[dst] - wk[src]  # w_k^T C on kept transitions
+        nzc = np.flatnonzero(a)
+        av = a[nzc]
+        c0 = float(wk @ net.m0)
+        u = units.get(z)
+        if u is True:
+            add_row(nzc, av, -np.inf, tau_p - c0)
+            add_row(np.append(nzc, s_cols[z]), np.append(-av, 1.0), c0, np.inf)
+        elif u is False:
+            add_row(nzc, av, tau_p + margin - c0, np.inf)
+            add_row(np.append(nzc, t_cols[z]), np.append(av, 1.0), -c0, np.inf)
+        else:
+            xj = x_cols[z]
+            m0_big = tau_p + margin - L[z]
+            # x = 1 => w.m <= tau_P ; big-M = -tau_P since w.m <= 0
+            add_row(np.append(nzc, xj), np.append(av, -tau_p), -np.inf, -c0)
+            if m0_big > 0:
+                add_row(np.append(nzc, xj), np.append(av, m0_big), tau_p + margin - c0, np.inf)
+            else:  # the zone can never be active with these robots
+                col_hi[xj] = 0.0
+                notes.append(f"zone {names[z]} cannot become active; fixed inactive")
+                add_row(nzc, av, tau_p + margin - c0, np.inf)
+            # J_P pieces: s >= w.m and s >= cap x (so s = 0 when x = 0, since w.m <= 0);
+            # t >= -w.m + L x (so t = 0 when x = 1)
+            add_row(np.append(nzc, s_cols[z]), np.append(-av, 1.0), c0, np.inf)
+            add_row([s_cols[z], xj], [1.0, -cap_p], 0.0, np.inf)
+            add_row(
+                np.concatenate([nzc, [t_cols[z], xj]]),
+                np.concatenate([av, [1.0, -L[z]]]),
+                -c0,
+                np.inf,
+            )
+
+    # CNF clauses: sum_pos x + sum_neg (1 - x) >= 1 (fixed literals folded in)
+    for clause in cnf.clauses:
+        cidx, vals, rhs, sat = [], [], 1.0, False
+        for v, pos in clause:
+            if v in units:  # zone fixed by a unit clause: its own rows enforce it
+                if units[v] == pos:
+                    sat = True
+                continue
+            cidx.append(x_cols[v])
+            vals.append(1.0 if pos else -1.0)
+            if not pos:
+                rhs -= 1.0
+        if sat:
+            continue
+        if not cidx:
+            precheck = precheck or "the goal is unsatisfiable"
+            continue
+        add_row(cidx, vals, rhs, np.inf)
+
+    A = sp.csr_matrix(
+        (np.concatenate(vv), (np.concatenate(ri), np.concatenate(ci))), shape=(n_row, n_col)
+    )
+    A.sum_duplicates()
+    model = MilpModel(
+        c=c,
+        A=A,
+        row_lo=np.concatenate(lo),
+        row_hi=np.concatenate(hi),
+        col_lo=col_lo,
+        col_hi=col_hi,
+        integrality=integ,
+        kept=kept,
+        b_col=b_col,
+        x_cols=x_cols,
+        n_robots=n_r,
+        b_max=b_max,
+        lambda_b=params.lambda_b,
+        congestion=params.congestion,
+        s_cols=s_cols,
+        t_cols=t_cols,
+        units=units,
+        precheck=precheck,
+        notes=notes,
+    )
+    model.build_time_s = time.perf_counter() - t0
+    return model

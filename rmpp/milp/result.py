@@ -1,0 +1,58 @@
+"""The result record every MILP backend returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+__all__ = ["MilpResult", "MilpStatus"]
+
+MilpStatus = Literal["optimal", "feasible", "infeasible", "time_limit", "error"]
+
+
+@dataclass
+class MilpResult:
+    """Outcome of one planning MILP.
+
+    Attributes
+    ----------
+    status:
+        ``"optimal"``; ``"feasible"`` (time limit reached with an incumbent);
+        ``"infeasible"``; ``"time_limit"`` (no incumbent); ``"error"``.
+    reason:
+        Words for a user (why infeasible, which congestion level was used, ...).
+    objective:
+        Cost of the solution (``nan`` without one).
+    sigma:
+        ``(T,)`` firing count per RMPN transition (zeros for dropped ones), or None.
+    m:
+        ``(P,)`` final marking ``m0 + C sigma``, or None.
+    x:
+        Zone letter -> 0/1 activation chosen by the MILP (goal zones only).
+    b:
+        Largest number of entries into one cell (``None`` without a solution).
+    solve_time_s, build_time_s:
+        Wall-clock seconds in the solver(s) and in building the model.
+    backend:
+        ``"highs"`` or ``"scipy"``.
+    mip_gap:
+        Relative gap reported by the solver (``nan`` when unknown).
+    """
+
+    status: MilpStatus
+    reason: str = ""
+    objective: float = float("nan")
+    sigma: np.ndarray | None = None
+    m: np.ndarray | None = None
+    x: dict[str, int] = field(default_factory=dict)
+    b: int | None = None
+    solve_time_s: float = 0.0
+    build_time_s: float = 0.0
+    backend: str = ""
+    mip_gap: float = float("nan")
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("optimal", "feasible")

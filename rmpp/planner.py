@@ -1,0 +1,331 @@
+"""Planning one Boolean goal: environment + robot cells + goal -> :class:`Plan`.
+
+``plan`` builds the RMPN (:mod:`rmpp.petri`), puts the goal in CNF
+(:mod:`rmpp.boolean`), builds and solves the MILP (:mod:`rmpp.milp`), and
+decomposes the firing vector ``sigma`` into one cell path per robot.
+
+Flow decomposition (``method.md`` section 3, "Trajectories"): tokens are
+moved one transition of the remaining ``sigma`` at a time, from an occupied
+cell, preferring transitions into a free cell (so a robot that leaves its
+start cell is the one that moves, rather than another robot passing through
+it); a robot blocked by another one waits until that one leaves.  Only a
+rotation (a cycle of robots each waiting for the next) fires into an occupied
+cell.  Whatever ``sigma`` is left when no token can move is a set of cycles
+detached from every robot (a spurious part of the firing vector: the state
+equation counts it, no robot can fire it).  Those moves, and loops inside a
+robot's own path (the robot returns to a cell it has left), are removed and
+counted in ``Plan.removed_moves`` and ``Plan.reason``; nothing is dropped
+silently.  An optimal MILP solution has neither (every move costs at least 1).
+
+Robots are numbered in the order of ``starts``; each gets the token that
+starts in its cell.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rmpp.boolean import parse_boolean, to_cnf
+from rmpp.environment import Cell, Environment
+from rmpp.errors import PlanningError
+from rmpp.logic import Formula, evaluate, variables
+from rmpp.milp import MilpResult, build_model, resolve_backend, solve_model
+from rmpp.petri import RMPN, build_rmpn
+from rmpp.probability import obstacle_free_probability, success_probability, zone_probabilities
+from rmpp.scenario import PlannerParams
+
+__all__ = ["Plan", "plan", "decompose", "goal_formula"]
+
+
+@dataclass
+class Plan:
+    """The outcome of planning one Boolean goal.
+
+    Attributes
+    ----------
+    status:
+        ``"optimal"``, ``"feasible"`` (time limit with incumbent), ``"infeasible"``,
+        ``"time_limit"`` or ``"error"``.
+    reason:
+        Words for a user: why infeasible, congestion level used, removed moves.
+    paths:
+        One cell path per robot (robot order = ``starts``), start first, final
+        cell last; ``[start]`` for a robot that does not move (and for every
+        robot when there is no plan).
+    success_probability:
+        ``P(goal | final cells)`` (section 4); at the start cells without a plan.
+    obstacle_free_probability:
+        Probability that every entered cell is free.
+    zone_probabilities:
+        ``P(y_k)`` per zone letter at the final cells.
+    objective:
+        MILP cost (``nan`` without a solution).
+    b:
+        Largest number of entries into one cell (1 = no two paths share a cell).
+    build_time_s, solve_time_s:
+        Seconds spent building the model and in the solver.
+    backend:
+        ``"highs"`` or ``"scipy"``.
+    removed_moves:
+        Moves of ``sigma`` removed as spurious cycles (0 for optimal plans).
+    goal:
+        The goal formula.
+    milp:
+        The raw :class:`rmpp.milp.MilpResult`.
+    """
+
+    status: str
+    reason: str
+    paths: list[list[Cell]]
+    success_probability: float
+    obstacle_free_probability: float
+    zone_probabilities: dict[str, float]
+    objective: float = float("nan")
+    b: int | None = None
+    build_time_s: float = 0.0
+    solve_time_s: float = 0.0
+    backend: str = ""
+    removed_moves: int = 0
+    goal: Formula | None = None
+    milp: MilpResult | None = field(default=None, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("optimal", "feasible")
+
+    @property
+    def final_cells(self) -> list[Cell]:
+        return [p[-1] for p in self.paths]
+
+    @property
+    def n_moves(self) -> int:
+        return sum(len(p) - 1 for p in self.paths)
+
+
+def goal_formula(goal: str | Formula, env: Environment) -> Formula:
+    """Parse ``goal`` against ``env``'s zones (letters and names); formulas pass through."""
+    if isinstance(goal, Formula):
+        unknown = sorted(variables(goal) - set(env.zone_letters))
+        if unknown:
+            from rmpp.errors import FormulaError
+
+            raise FormulaError(
+                f"goal names zone(s) {', '.join(unknown)} not defined here "
+                f"(zones: {', '.join(env.zone_letters) or 'none'})"
+            )
+        return goal
+    names = {n: lt for n, lt in zip(env.zone_names, env.zone_letters)}
+    names.update({lt: lt for lt in env.zone_letters})
+    return parse_boolean(goal, names)
+
+
+def _remove_loops(path: list[int]) -> tuple[list[int], int]:
+    """Cut every return to an earlier cell; returns the path and the moves removed."""
+    out: list[int] = []
+    pos: dict[int, int] = {}
+    for p in path:
+        if p in pos:
+            cut = pos[p]
+            for q in out[cut + 1 :]:
+                del pos[q]
+            out = out[: cut + 1]
+        else:
+            pos[p] = len(out)
+            out.append(p)
+    return out, len(path) - len(out)
+
+
+def decompose(net: RMPN, sigma: np.ndarray, starts: Sequence[Cell]) -> tuple[list[list[Cell]], int]:
+    """Decompose a firing vector into one cell path per robot.
+
+    Parameters
+    ----------
+    net:
+        The RMPN (transitions grouped by source place).
+    sigma:
+        ``(T,)`` non-negative integer firing counts.
+    starts:
+        Robot start cells (robot order).
+
+    Returns
+    -------
+    (paths, removed)
+        ``paths[r]`` starts at ``starts[r]``; ``removed`` counts moves of
+        ``sigma`` not in any path (detached cycles and loops inside paths).
+    """
+    rem = np.asarray(sigma, dtype=np.int64).copy()
+    if np.any(rem < 0):
+        raise PlanningError("negative firing count in sigma")
+    n_p = net.n_places
+    first = np.searchsorted(
+        net.t_src, np.arange(n_p + 1)
+    )  # out-transitions of p: [first[p], first[p+1])
+    pos = [net.place(c) for c in starts]
+    occ = np.zeros(n_p, dtype=np.int64)
+    for p in pos:
+        occ[p] += 1
+    trace: list[list[int]] = [[p] for p in pos]
+    waiting: dict[int, list[int]] = {}
+    queue = deque(range(len(pos)))
+    queued = [True] * len(pos)
+
+    def fire(r: int, t: int) -> None:
+        p = pos[r]
+        q = int(net.t_dst[t])
+        rem[t] -= 1
+        occ[p] -= 1
+        occ[q] += 1
+        pos[r] = q
+        trace[r].append(q)
+        for s in waiting.pop(p, []):  # robots waiting for p may go now
+            if not queued[s]:
+                queued[s] = True
+                queue.append(s)
+        if not queued[r]:
+            queued[r] = True
+            queue.append(r)
+
+    while True:
+        while queue:
+            r = queue.popleft()
+            queued[r] = False
+            p = pos[r]
+            ts = [t for t in range(first[p], first[p + 1]) if rem[t] > 0]
+            if not ts:
+                continue
+            free = [t for t in ts if occ[net.t_dst[t]] == 0]
+            if free:
+                fire(r, free[0])
+            else:
+                for t in ts:
+                    waiting.setdefault(int(net.t_dst[t]), []).append(r)
+        # nobody can move into a free cell: a rotation of robots, or done
+        stuck = [
+            (r, t)
+            for r in range(len(pos))
+            for t in range(first[pos[r]], first[pos[r] + 1])
+            if rem[t] > 0
+        ]
+        if not stuck:
+            break
+        waiting.clear()
+        fire(*stuck[0])
+    removed = int(rem.sum())  # detached cycles (a circulation away from every robot)
+    paths: list[list[Cell]] = []
+    for tr in trace:
+        cut, k = _remove_loops(tr)
+        removed += k
+        paths.append([net.cell(p) for p in cut])
+    return paths, removed
+
+
+def plan(
+    env: Environment,
+    starts: Sequence[Cell],
+    goal: str | Formula,
+    params: PlannerParams | None = None,
+    *,
+    avoid_cells: Collection[Cell] = (),
+    pinned_cells: Collection[Cell] = (),
+    backend: str = "auto",
+) -> Plan:
+    """Plan robot paths whose final cells satisfy ``goal`` with the highest probability.
+
+    Parameters
+    ----------
+    env:
+        Current zone and obstacle probabilities.
+    starts:
+        Current robot cells, robot order; distinct and inside the grid.
+    goal:
+        Boolean goal text (``"b & !c"``, zone names allowed) or a formula.
+    params:
+        Planner parameters (default :class:`PlannerParams`).
+    avoid_cells:
+        Cells no robot may enter in this plan.
+    pinned_cells:
+        Cells whose robot must not move; no other robot enters them.
+    backend:
+        ``"highs"``, ``"scipy"`` or ``"auto"``; ``"auto"`` defers to
+        ``params.backend`` and then prefers highspy.
+
+    Returns
+    -------
+    Plan
+        Infeasible and time-limited outcomes are statuses with a reason.
+
+    Raises
+    ------
+    FormulaError
+        When the goal does not parse or names an undefined zone.
+    PlanningError
+        On inconsistent input (robots outside the grid or sharing a cell).
+    """
+    params = params or PlannerParams()
+    starts = [(int(x), int(y)) for x, y in starts]
+    for i, c in enumerate(starts):
+        if not env.in_grid(c):
+            raise PlanningError(
+                f"robot {i} cell {c} is outside the {env.width} x {env.height} grid"
+            )
+    if len(set(starts)) != len(starts):
+        raise PlanningError(f"two robots share a cell: {starts}")
+    f = goal_formula(goal, env)
+    name = resolve_backend(params.backend if backend == "auto" else backend)
+
+    net = build_rmpn(env, starts, keep_cells=pinned_cells)
+    model = build_model(
+        net,
+        to_cnf(f),
+        params,
+        avoid_cells=avoid_cells,
+        pinned_cells=pinned_cells,
+        zone_names=env.zone_names,
+    )
+    res = solve_model(
+        model, net, backend=name, time_limit_s=params.time_limit_s, mip_gap=params.mip_gap
+    )
+    if not res.ok:
+        zp = zone_probabilities(env, starts)
+        return Plan(
+            status=res.status,
+            reason=res.reason,
+            paths=[[c] for c in starts],
+            success_probability=success_probability(env, f, starts),
+            obstacle_free_probability=1.0,
+            zone_probabilities=zp,
+            objective=res.objective,
+            build_time_s=res.build_time_s,
+            solve_time_s=res.solve_time_s,
+            backend=name,
+            goal=f,
+            milp=res,
+        )
+    paths, removed = decompose(net, res.sigma, starts)
+    final = [p[-1] for p in paths]
+    reason = res.reason
+    if removed:
+        reason += f"; removed {removed} spurious move(s) (cycles not attached to a robot path)"
+    zp = zone_probabilities(env, final)
+    if not evaluate(f, {z for z, v in res.x.items() if v}):
+        reason += "; warning: the MILP's zone indicators do not satisfy the goal"
+    return Plan(
+        status=res.status,
+        reason=reason,
+        paths=paths,
+        success_probability=success_probability(env, f, final),
+        obstacle_free_probability=obstacle_free_probability(env, paths),
+        zone_probabilities=zp,
+        objective=res.objective,
+        b=res.b,
+        build_time_s=res.build_time_s,
+        solve_time_s=res.solve_time_s,
+        backend=name,
+        removed_moves=removed,
+        goal=f,
+        milp=res,
+    )
