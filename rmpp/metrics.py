@@ -19,7 +19,7 @@ import numpy as np
 
 from rmpp.arena import Arena
 from rmpp.environment import Cell
-from rmpp.tracking import TrackingParams, WaypointTracker, platform_tools
+from rmpp.tracking import RobotariumSession, TrackingParams, WaypointTracker, platform_tools
 from rmpp.trajectory import build_trajectory
 
 __all__ = [
@@ -118,7 +118,7 @@ class TrackingRun:
 
 
 def follow_path(
-    robotarium,
+    session: RobotariumSession,
     arena: Arena,
     path: Sequence[Cell],
     *,
@@ -129,17 +129,17 @@ def follow_path(
     tools=None,
     on_step=None,
 ) -> TrackingRun:
-    """Drive robot 0 of ``robotarium`` along ``path`` and record error and speed.
+    """Drive robot 0 of ``session``'s Robotarium along ``path``; record error and speed.
 
     The robot first drives to the path's start (not recorded), then follows the
     waypoints with :class:`~rmpp.tracking.WaypointTracker`; the run ends when the
     last waypoint is reached.  Other robots (if any) hold still.
     ``on_step(poses)`` is called after every step (e.g. to log or draw).
     """
-    tools = tools or platform_tools(robotarium, params)
+    tools = tools or platform_tools(session.robotarium, params)
     traj = build_trajectory(arena, path, points_per_cell)
-    n = robotarium.number_of_robots
-    poses = robotarium.get_poses()
+    n = session.n
+    poses = session.poses
     tracker = WaypointTracker(n, tools, params, hold=np.array(poses[:2], dtype=float))
     dt = tools.time_step
 
@@ -152,10 +152,7 @@ def follow_path(
                 params.tolerance
             ):
                 return ts, ps
-            dxu = tracker.step(poses)
-            robotarium.set_velocities(np.arange(n), dxu)
-            robotarium.step()
-            poses = robotarium.get_poses()
+            poses = session.step(tracker.step(poses))
             if on_step is not None:
                 on_step(poses)
             if record:

@@ -43,6 +43,7 @@ __all__ = [
     "WaypointTracker",
     "wheel_speeds",
     "limit_wheel_speeds",
+    "RobotariumSession",
 ]
 
 
@@ -57,7 +58,10 @@ class TrackingParams:
     velocity_limit:
         Norm limit of the position controller's output, m/s (<= 0.2).
     gain:
-        Proportional gain of the position controller, 1/s.
+        Proportional gain of the position controller, 1/s.  High enough that the
+        command saturates at ``velocity_limit`` until the robot is within a few
+        centimetres of a waypoint (the platform default 0.8-1 crawls between
+        closely spaced waypoints).
     angular_velocity_limit:
         The ``angular_velocity_limit`` of ``create_si_to_uni_dynamics``, rad/s.
     wheel_margin:
@@ -66,7 +70,7 @@ class TrackingParams:
 
     tolerance: float = 0.05
     velocity_limit: float = 0.15
-    gain: float = 1.0
+    gain: float = 3.0
     angular_velocity_limit: float = np.pi / 2
     wheel_margin: float = 0.95
 
@@ -291,3 +295,27 @@ class WaypointTracker:
         """:meth:`advance`, then :meth:`commands`."""
         self.advance(poses)
         return self.commands(poses)
+
+
+class RobotariumSession:
+    """A ``Robotarium`` with the one-``get_poses``-per-``step`` rule kept for its callers.
+
+    ``poses`` always holds the latest poses (a copy); :meth:`step` sends commands
+    to every robot, advances the simulation (or the testbed) by one step and reads
+    the new poses.
+    """
+
+    def __init__(self, robotarium: object) -> None:
+        self.robotarium = robotarium
+        self.n = int(robotarium.number_of_robots)
+        self.ids = np.arange(self.n)
+        self.poses = np.array(robotarium.get_poses(), dtype=float)
+        self.steps = 0
+
+    def step(self, dxu: np.ndarray) -> np.ndarray:
+        """Apply ``dxu`` (``2 x N``), step, and return the new ``3 x N`` poses."""
+        self.robotarium.set_velocities(self.ids, np.asarray(dxu, dtype=float))
+        self.robotarium.step()
+        self.poses = np.array(self.robotarium.get_poses(), dtype=float)
+        self.steps += 1
+        return self.poses

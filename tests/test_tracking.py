@@ -1,0 +1,135 @@
+"""Waypoint tracking on the rps_compat simulator (both API generations)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rps_compat.robotarium as robotarium
+from rmpp.arena import Arena
+from rmpp.metrics import distance_to_polyline, follow_path, rectangle_path, speeds
+from rmpp.tracking import (
+    RobotariumSession,
+    TrackingParams,
+    WaypointTracker,
+    api_generation,
+    limit_wheel_speeds,
+    platform_tools,
+    wheel_speeds,
+)
+from rmpp.trajectory import build_trajectory
+
+ARENA = Arena(8, 5, secure_area=0.1)
+
+
+def _robotarium(gen, cells):
+    init = ARENA.initial_poses(cells)
+    if gen == "v1":
+        return robotarium.Robotarium(len(cells), False, False, init)
+    return robotarium.Robotarium(
+        number_of_robots=len(cells),
+        show_figure=False,
+        sim_in_real_time=False,
+        initial_conditions=init,
+        skip_initialization=True,
+    )
+
+
+def _counts(r):
+    errors = r._errors
+    if api_generation(r) == "v1":
+        return (
+            max(errors.get("collision", {0: 0}).values()),
+            max(errors.get("boundary", {0: 0}).values()),
+            errors.get("actuator", 0),
+        )
+    return (
+        errors.get("robots_too_close", 0),
+        errors.get("robots_outside_boundaries", 0),
+        errors.get("exceeded_actuator_limits", 0),
+    )
+
+
+@pytest.mark.parametrize("gen", ["v1", "v2"])
+def test_every_waypoint_reached_below_tolerance_without_actuator_warnings(gen):
+    r = _robotarium(gen, [(1, 1)])
+    assert api_generation(r) == gen
+    session = RobotariumSession(r)
+    params = TrackingParams(tolerance=0.03)
+    tools = platform_tools(r, params)
+    traj = build_trajectory(ARENA, [(1, 1), (2, 1), (3, 1), (3, 2), (3, 3), (2, 3)], 4)
+    tracker = WaypointTracker(1, tools, params, hold=session.poses[:2])
+    tracker.set_waypoints(0, traj.points[:, 1:])
+    closest = np.full(traj.points.shape[1] - 1, np.inf)
+    for _ in range(3000):
+        if tracker.idle(0):
+            break
+        before = tracker.reached_count[0]
+        dxu = tracker.step(session.poses)
+        # The reached count only grows when the robot is within tolerance of that point.
+        for j in range(before, tracker.reached_count[0]):
+            closest[j] = np.hypot(*(traj.points[:, 1 + j] - session.poses[:2, 0]))
+        phi = wheel_speeds(dxu, tools.wheel_radius, tools.base_length)
+        assert np.abs(phi).max() <= tools.max_wheel_velocity
+        session.step(dxu)
+    tracker.advance(session.poses)
+    assert tracker.idle(0)
+    assert np.all(closest < params.tolerance)
+    assert np.hypot(*(session.poses[:2, 0] - traj.goal)) < params.tolerance
+    assert _counts(r) == (0, 0, 0)
+
+
+def test_waiting_robot_holds_its_position():
+    r = _robotarium("v2", [(1, 1), (5, 3)])
+    session = RobotariumSession(r)
+    params = TrackingParams(tolerance=0.03)
+    tracker = WaypointTracker(2, platform_tools(r, params), params, hold=session.poses[:2])
+    traj = build_trajectory(ARENA, [(1, 1), (2, 1), (3, 1)], 5)
+    tracker.set_waypoints(0, traj.points[:, 1:])
+    start1 = session.poses[:2, 1].copy()
+    for _ in range(400):
+        session.step(tracker.step(session.poses))
+        assert np.hypot(*(session.poses[:2, 1] - start1)) < 1e-9
+    assert tracker.idle(0) and tracker.idle(1)
+
+
+def test_wheel_limit_scaling_preserves_curvature():
+    dxu = np.array([[0.2, 0.1, 0.0, 0.05], [3.0, -5.0, 4.0, 0.1]])
+    out = limit_wheel_speeds(dxu, 0.016, 0.11, 12.5)
+    assert np.abs(wheel_speeds(out, 0.016, 0.11)).max() <= 12.5 + 1e-9
+    # Same direction in (v, omega): only a positive scale per robot.
+    for i in range(dxu.shape[1]):
+        nz = dxu[:, i] != 0
+        s = out[nz, i] / dxu[nz, i]
+        assert np.all(s > 0) and np.allclose(s, s[0])
+    assert np.allclose(out[:, 3], dxu[:, 3])  # within limits: unchanged
+
+
+def test_tracking_params_are_validated():
+    with pytest.raises(ValueError, match="tolerance"):
+        TrackingParams(tolerance=0)
+    with pytest.raises(ValueError, match="velocity_limit"):
+        TrackingParams(velocity_limit=0.5)
+
+
+def test_distance_to_polyline_matches_a_known_geometry():
+    square = np.array([[0, 1, 1, 0, 0], [0, 0, 1, 1, 0]], dtype=float)
+    pts = np.array([[0.5, 0.5, 2.0, -1.0], [0.5, -0.25, 0.5, -1.0]])
+    assert np.allclose(distance_to_polyline(pts, square), [0.5, 0.25, 1.0, np.sqrt(2)])
+    t = np.arange(5) * 0.5
+    pos = np.vstack([0.1 * t, np.zeros(5)])
+    assert np.allclose(speeds(t, pos), 0.1)
+
+
+def test_smaller_tolerance_tracks_closer_on_the_rectangle():
+    r = _robotarium("v2", [(1, 1)])
+    session = RobotariumSession(r)
+    path = rectangle_path(1, 1, 4, 3)
+    runs = [
+        follow_path(session, ARENA, path, points_per_cell=4, params=TrackingParams(tolerance=tol))
+        for tol in (0.02, 0.08)
+    ]
+    assert runs[0].error.mean() < runs[1].error.mean()
+    assert runs[0].error.max() < 0.03  # never far from the curve
+    assert runs[0].duration_s > runs[1].duration_s  # tighter tolerance, slower lap
+    assert _counts(r) == (0, 0, 0)
