@@ -1,0 +1,860 @@
+"""The cell-level mission state machine (``method.md`` sections 5 and 6).
+
+One :class:`MissionRuntime` runs one mission of a :class:`~rmpp.scenario.Scenario`:
+it plans each stage, asks the Banker's supervisor (:mod:`rmpp.supervisor`) which
+robots may enter their next cell, fires the timed environment events
+(:mod:`rmpp.events`), replans when they or the schedule say so, moves on to the
+next stage when every robot has finished its path, and records everything in a
+:class:`MissionTrace`.  It knows nothing about time steps or continuous motion: the
+discrete executor (:mod:`rmpp.executor`) and the Robotarium driver both drive it.
+
+Driving it
+----------
+All times are the caller's clock in seconds; the mission clock is ``now_s`` minus
+the ``now_s`` given to :meth:`MissionRuntime.start`.
+
+Synchronous rounds (the thesis: every granted robot advances one cell, then the
+next round)::
+
+    rt = MissionRuntime(scenario, mode="sync")
+    rt.start(0.0)
+    t = 0.0
+    while not rt.done:
+        decision = rt.decide_round(t)      # which robots advance (None: nothing to do)
+        ...                                # move them
+        t += scenario.execution.seconds_per_cell
+        rt.complete_round(decision, t)     # they are there now; events, replans, stages
+
+Asynchronous grants (a robot asks for its next cell when it reaches the current
+one and holds both cells while it moves)::
+
+    rt = MissionRuntime(scenario, mode="async")
+    rt.start(t)
+    while not rt.done:
+        for r, cell in rt.poll(t).items(): # grants for every idle robot that may move
+            ...                            # send robot r towards `cell`
+        ...                                # when robot r reaches its target cell:
+        rt.arrived(r, cell, t)
+        rt.tick(t)                         # time-triggered events and replans
+
+:meth:`MissionRuntime.request` asks for one robot only (first come, first served);
+:meth:`poll` asks for all idle robots at once (the supervisor then grants as many as
+it safely can).  Repeated requests of a waiting robot are cheap and a wait is
+logged only when its reason or blocker changes.
+
+Replans
+-------
+A replan plans the current stage from the robots' current cells.  It happens at
+the start, at every stage change, when an INSTANT CHANGE fires, every
+``execution.replan_period_s`` seconds or ``execution.replan_every_cells`` team cell
+moves since the last replan, and when the mission would end with CHANGE events
+still buffered (so every fired event is applied exactly once).  It applies the
+CHANGE buffer first.  In asynchronous mode no new move is granted while a replan
+is due; it runs once the robots in motion have arrived.
+
+A robot standing on a cell whose obstacle probability exceeds ``tau_obs`` (it
+turned into an obstacle under it) moves out first: the replan first sends such
+robots to the nearest free cell (breadth-first search through cells at most
+``tau_obs``, avoiding the other robots), supervised like any plan, and plans the
+stage once they are out.  The planner never lets a robot enter such a cell.
+
+If the planned paths are unsafe (section 6) they are first repaired by exchanging
+tails (:func:`rmpp.supervisor.repair_paths`), then replanned once with the robots
+of the precedence cycle but one pinned; if that fails too the mission stops with
+``success = False`` and the reason.  An infeasible stage likewise stops the mission.
+
+Stages
+------
+A Boolean mission has one stage, its goal.  An LTL mission's stages come from
+:func:`rmpp.ltl.stage_goals`; while a stage's robots move, the observations must
+satisfy its stay guard, which the planner is told as ``avoid_cells`` (cells of
+zones the guard forbids to become active) and ``pinned_cells`` (robots that keep a
+zone the guard needs active).  The observation of a set of cells is the set of zones
+``k`` with ``1 - prod(1 - P[i, k]) >= tau`` (the activation rule of section 3).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from rmpp.environment import Cell, Environment
+from rmpp.errors import PlanningError
+from rmpp.events import EventQueue, FiredEvent
+from rmpp.logic import Formula, evaluate
+from rmpp.supervisor import (
+    Decision,
+    Wait,
+    check_safety,
+    decide_async,
+    decide_sync,
+    repair_paths,
+    validate_paths,
+)
+
+__all__ = [
+    "EventRecord",
+    "MissionRuntime",
+    "MissionTrace",
+    "ReplanRecord",
+    "StageRecord",
+    "StageSpec",
+    "StepRecord",
+    "WaitRecord",
+    "observe",
+]
+
+Mode = Literal["sync", "async"]
+
+
+def observe(env: Environment, cells: Collection[Cell], tau: float) -> frozenset[str]:
+    """Zones active when robots stand on ``cells`` (activation rule, method 3-4).
+
+    Zone ``k`` is active when ``1 - prod_{i in cells} (1 - P[i, k]) >= tau``.
+    """
+    if not cells or env.n_zones == 0:
+        return frozenset()
+    xs = np.fromiter((c[0] for c in cells), dtype=int)
+    ys = np.fromiter((c[1] for c in cells), dtype=int)
+    p = env.zone_prob[ys, xs, :]  # (n, Nz)
+    active = 1.0 - np.prod(1.0 - p, axis=0) >= tau - 1e-12
+    letters = env.zone_letters
+    return frozenset(letters[k] for k in np.flatnonzero(active))
+
+
+# --------------------------------------------------------------------------- records
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """One stage: the Boolean goal its final marking must meet, and the guard every
+    observation must meet while its robots move (None: no guard)."""
+
+    goal: Formula
+    stay: Formula | None = None
+    label: str = ""
+
+
+@dataclass
+class StepRecord:
+    """The state after one step (a synchronous round, or an asynchronous arrival)."""
+
+    step: int
+    time_s: float  # mission clock, s
+    stage: int  # 1-based
+    cells: list[Cell]  # every robot's cell (a moving robot: the cell it left)
+    moving: dict[int, Cell]  # async: robots in motion -> target cell
+    granted: list[int]  # robots granted a move in this step
+    waits: list[Wait]  # robots that asked and were refused in this step
+    observation: frozenset[str]  # zones active on the cells robots hold
+
+
+@dataclass
+class WaitRecord:
+    """A change in a robot's waiting status (async mode, and sync for completeness)."""
+
+    time_s: float
+    step: int
+    wait: Wait
+
+
+@dataclass
+class ReplanRecord:
+    """One call of the planner (or one evacuation plan)."""
+
+    step: int
+    time_s: float
+    stage: int
+    reason: str  # start | stage | instant | period | cells | buffer | unsafe | evacuate
+    events_applied: list[int]  # scenario positions of the events applied by this replan
+    starts: list[Cell]
+    status: str
+    plan_reason: str
+    paths: list[list[Cell]]
+    success_probability: float | None
+    obstacle_free_probability: float | None
+    b: int | None
+    repaired: bool  # paths changed by repair_paths
+    solve_time_s: float | None
+
+
+@dataclass
+class EventRecord:
+    """What became of one scenario event."""
+
+    position: int
+    label: str
+    kind: str
+    fired_time_s: float | None = None
+    fired_step: int | None = None
+    fired_stage: int | None = None
+    applied_time_s: float | None = None
+    applied_step: int | None = None
+    applied_by: str | None = None  # "instant" or the reason of the replan that applied it
+    unfired_reason: str | None = None
+
+
+@dataclass
+class StageRecord:
+    stage: int
+    goal: str
+    stay: str | None
+    start_step: int
+    end_step: int | None = None
+    end_time_s: float | None = None
+    observation: frozenset[str] | None = None  # zones active at the end of the stage
+    goal_holds: bool | None = None
+
+
+@dataclass
+class MissionTrace:
+    """Everything that happened in one mission (JSON-ready through :meth:`to_dict`)."""
+
+    scenario: str
+    mode: str
+    seed: int
+    n_robots: int
+    mission_kind: str
+    formula: str
+    steps: list[StepRecord] = field(default_factory=list)
+    waits: list[WaitRecord] = field(default_factory=list)
+    replans: list[ReplanRecord] = field(default_factory=list)
+    events: list[EventRecord] = field(default_factory=list)
+    applied_order: list[int] = field(default_factory=list)  # event positions as applied
+    stages: list[StageRecord] = field(default_factory=list)
+    done: bool = False
+    success: bool = False
+    reason: str = ""
+    makespan_s: float | None = None
+    moves: int = 0
+
+    def cells(self) -> list[list[Cell]]:
+        """Cells per robot per step (``[step][robot]``)."""
+        return [s.cells for s in self.steps]
+
+    def stage_trace(self) -> list[frozenset[str]]:
+        """The stage observations ``o_1 ... o_n`` of the stages that ended."""
+        return [s.observation for s in self.stages if s.observation is not None]
+
+    def step_trace(self) -> list[frozenset[str]]:
+        """The observation after every step (the first entry is the start state)."""
+        return [s.observation for s in self.steps]
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict (cells as lists, sets as sorted lists)."""
+
+        def conv(o):
+            if isinstance(o, frozenset | set):
+                return sorted(o)
+            if isinstance(o, tuple):
+                return [conv(x) for x in o]
+            if isinstance(o, list):
+                return [conv(x) for x in o]
+            if isinstance(o, dict):
+                return {str(k): conv(v) for k, v in o.items()}
+            if isinstance(o, Wait):
+                return o.to_dict()
+            if isinstance(o, np.generic):
+                return o.item()
+            return o
+
+        out = {}
+        for k, v in asdict(self).items():
+            out[k] = conv(v)
+        # asdict turns Wait into dicts already; re-express their cells as lists
+        return out
+
+
+# --------------------------------------------------------------------------- runtime
+
+
+PlanFn = Callable[..., Any]
+
+
+class MissionRuntime:
+    """The mission state machine; see the module docstring for how to drive it.
+
+    Parameters
+    ----------
+    scenario:
+        The mission set-up (:class:`rmpp.scenario.Scenario`).
+    mode:
+        ``"sync"`` or ``"async"``; default ``scenario.execution.supervisor``.
+    seed:
+        Recorded in the trace (the runtime makes no random choice itself);
+        default ``scenario.seed``.
+    allow_follow:
+        Synchronous rounds only: whether a robot may enter the cell a robot granted
+        in the same round leaves (see :mod:`rmpp.supervisor`).
+    backend:
+        Planner backend; default ``scenario.planner.backend``.
+    """
+
+    def __init__(
+        self,
+        scenario,
+        *,
+        mode: Mode | None = None,
+        seed: int | None = None,
+        allow_follow: bool = True,
+        backend: str | None = None,
+    ):
+        self.scenario = scenario
+        self.mode: Mode = mode or scenario.execution.supervisor
+        if self.mode not in ("sync", "async"):
+            raise ValueError(f"mode must be 'sync' or 'async', got {self.mode!r}")
+        self.allow_follow = allow_follow
+        self.params = scenario.planner
+        self.exec = scenario.execution
+        self.backend = backend or scenario.planner.backend
+        self.env: Environment = scenario.environment.copy()
+        self.n = len(scenario.robots)
+        self.cells: list[Cell] = [tuple(c) for c in scenario.robots]
+        self.paths: list[list[Cell]] = [[c] for c in self.cells]
+        self.index: list[int] = [0] * self.n
+        self.moving: dict[int, Cell] = {}
+        self.queue = EventQueue(scenario.events)
+        seed = scenario.seed if seed is None else seed
+        self.trace = MissionTrace(
+            scenario=scenario.name,
+            mode=self.mode,
+            seed=int(seed),
+            n_robots=self.n,
+            mission_kind=scenario.mission.kind,
+            formula=scenario.mission.formula,
+        )
+        self.trace.events = [
+            EventRecord(i, ev.label, ev.kind) for i, ev in enumerate(scenario.events)
+        ]
+        self.stages: list[StageSpec] = []
+        self.stage = 0  # 0-based index into self.stages
+        self.stage_moves = 0
+        self.moves_since_replan = 0
+        self.t0: float | None = None
+        self.last_replan_t = 0.0
+        self.replan_due: str | None = None
+        self.evacuating = False
+        self.step = 0
+        self.done = False
+        self.success = False
+        self._last_wait: dict[int, tuple[int | None, str]] = {}
+        self._pending_granted: list[int] = []  # async grants since the last step
+        self._evac_reason = ""
+
+    # ------------------------------------------------------------------ public API
+
+    @property
+    def stage_number(self) -> int:
+        """Current 1-based stage."""
+        return self.stage + 1
+
+    @property
+    def waiting(self) -> dict[int, Wait]:
+        """Robots currently waiting for a grant (for the figure's red cells)."""
+        return {
+            r: Wait(r, self._next_cell(r), b, reason)  # type: ignore[arg-type]
+            for r, (b, reason) in self._last_wait.items()
+            if self._next_cell(r) is not None
+        }
+
+    def remaining_paths(self) -> list[list[Cell]]:
+        """Each robot's path from its current cell on (a moving robot: from its source)."""
+        return [p[k:] for p, k in zip(self.paths, self.index)]
+
+    def mission_time(self, now_s: float) -> float:
+        if self.t0 is None:
+            raise RuntimeError("MissionRuntime.start() has not been called")
+        return now_s - self.t0
+
+    def start(self, now_s: float = 0.0) -> None:
+        """Build the stages, fire the events due at the start and plan stage 1."""
+        if self.t0 is not None:
+            raise RuntimeError("MissionRuntime.start() called twice")
+        self.t0 = now_s
+        self.stages = self._mission_stages()
+        self.trace.stages.append(self._stage_record())
+        self._record_step(now_s, granted=[], waits=[])
+        self._fire(now_s)
+        self.replan_due = None  # the first plan applies everything that fired at 0
+        self._replan(now_s, "start")
+        self._settle(now_s)
+
+    def tick(self, now_s: float) -> None:
+        """Time passes: fire time-triggered events, run due replans, change stage."""
+        if self.done:
+            return
+        self._check_limit(now_s)
+        self._fire(now_s)
+        self._schedule(now_s)
+        self._settle(now_s)
+
+    def next_timer(self, now_s: float) -> float | None:
+        """The next instant after ``now_s`` (caller's clock, s) at which :meth:`tick`
+        has something to do by time alone (a timed event, a temporal replan)."""
+        if self.t0 is None or self.done:
+            return None
+        out = []
+        ev = self.queue.next_time()
+        if ev is not None:
+            out.append(self.t0 + ev)
+        period = self.exec.replan_period_s
+        if period:
+            out.append(self.t0 + self.last_replan_t + period)
+        out = [x for x in out if x > now_s + 1e-9]
+        return min(out) if out else None
+
+    def abort(self, now_s: float, reason: str) -> None:
+        """Stop the mission unsuccessfully (a driver's failure, e.g. a time-out)."""
+        if not self.done:
+            self._fail(now_s, reason)
+
+    # synchronous rounds
+
+    def decide_round(self, now_s: float) -> Decision | None:
+        """The supervisor's decision for the next synchronous round.
+
+        Returns None when the mission is done.  The decision is not applied until
+        :meth:`complete_round`.
+        """
+        self._require_mode("sync")
+        self.tick(now_s)
+        if self.done:
+            return None
+        d = decide_sync(self.paths, self.index, allow_follow=self.allow_follow)
+        if not d.safe:  # cannot happen after _install_paths; keep the mission honest
+            self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
+            return None
+        return d
+
+    def complete_round(self, decision: Decision, now_s: float) -> None:
+        """The granted robots of ``decision`` have reached their next cells."""
+        self._require_mode("sync")
+        for r in decision.granted:
+            self.index[r] += 1
+            self.cells[r] = self.paths[r][self.index[r]]
+        self._note_waits(decision.waits, now_s)
+        for r in decision.granted:
+            self._last_wait.pop(r, None)
+        self._count_moves(len(decision.granted))
+        self._record_step(now_s, granted=list(decision.granted), waits=list(decision.waits))
+        self.tick(now_s)
+
+    # asynchronous grants
+
+    def request(self, robot: int, now_s: float) -> Cell | None:
+        """Robot ``robot`` stands on its current cell and asks for the next one.
+
+        Returns
+        -------
+        Cell or None
+            The cell it may now move into (it holds both cells until
+            :meth:`arrived`), or None: wait and ask again later.  A robot already
+            moving gets its current target again.
+        """
+        self._require_mode("async")
+        return self.poll(now_s, [robot]).get(robot)
+
+    def poll(self, now_s: float, robots: Sequence[int] | None = None) -> dict[int, Cell]:
+        """Grant as many of ``robots`` (default: all idle ones) as is safe now.
+
+        Returns
+        -------
+        dict
+            ``{robot: target cell}`` for the robots granted now (and for requesting
+            robots already moving, their current target).
+        """
+        self._require_mode("async")
+        self.tick(now_s)
+        out: dict[int, Cell] = {}
+        if robots is None:
+            robots = range(self.n)
+        asks = []
+        for r in robots:
+            if r in self.moving:
+                out[r] = self.moving[r]
+            elif self._next_cell(r) is not None:
+                asks.append(r)
+        if self.done or not asks or self.replan_due is not None:
+            return out
+        d = decide_async(self.paths, self.index, set(self.moving), asks)
+        if not d.safe:
+            self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
+            return out
+        for r in d.granted:
+            self.moving[r] = d.targets[r]
+            self._last_wait.pop(r, None)
+            out[r] = d.targets[r]
+        self._note_waits(d.waits, now_s)
+        if d.granted:
+            self._pending_granted.extend(d.granted)
+        return out
+
+    def arrived(self, robot: int, cell: Cell, now_s: float) -> None:
+        """Robot ``robot`` has reached the target cell it was granted."""
+        self._require_mode("async")
+        cell = tuple(cell)
+        if self.moving.get(robot) != cell:
+            raise ValueError(
+                f"robot {robot} reported arrival at {cell}, but its grant is "
+                f"{self.moving.get(robot)}"
+            )
+        del self.moving[robot]
+        self.index[robot] += 1
+        self.cells[robot] = cell
+        self._count_moves(1)
+        granted, self._pending_granted = self._pending_granted, []
+        self._record_step(now_s, granted=granted, waits=[])
+        self.tick(now_s)
+
+    # ------------------------------------------------------------------ internals
+
+    def _require_mode(self, mode: Mode) -> None:
+        if self.t0 is None:
+            raise RuntimeError("MissionRuntime.start() has not been called")
+        if self.mode != mode:
+            raise RuntimeError(f"this runtime runs in {self.mode!r} mode, not {mode!r}")
+
+    def _next_cell(self, r: int) -> Cell | None:
+        k = self.index[r]
+        return self.paths[r][k + 1] if k + 1 < len(self.paths[r]) else None
+
+    def _mission_stages(self) -> list[StageSpec]:
+        mission = self.scenario.mission
+        zones = {name: letter for name, letter in zip(self.env.zone_names, self.env.zone_letters)}
+        zones.update({letter: letter for letter in self.env.zone_letters})
+        if mission.kind == "boolean":
+            from rmpp.boolean import parse_boolean
+
+            return [StageSpec(parse_boolean(mission.formula, zones), None, mission.formula)]
+        from rmpp import ltl
+
+        formula = ltl.parse_ltl(mission.formula, zones)
+        automaton = ltl.translate(formula)
+        stages = ltl.stage_goals(automaton, self.env, self.n)
+        return [
+            StageSpec(s.goal, getattr(s, "stay", None), getattr(s, "label", "")) for s in stages
+        ]
+
+    def _stage_record(self) -> StageRecord:
+        spec = self.stages[self.stage]
+        return StageRecord(
+            stage=self.stage_number,
+            goal=str(spec.goal),
+            stay=None if spec.stay is None else str(spec.stay),
+            start_step=self.step,
+        )
+
+    def _observation(self) -> frozenset[str]:
+        held = set(self.cells) | set(self.moving.values())
+        return observe(self.env, held, self.params.tau)
+
+    def _record_step(self, now_s: float, granted: list[int], waits: list[Wait]) -> None:
+        self.trace.steps.append(
+            StepRecord(
+                step=self.step,
+                time_s=self.mission_time(now_s),
+                stage=self.stage_number,
+                cells=list(self.cells),
+                moving=dict(self.moving),
+                granted=granted,
+                waits=waits,
+                observation=self._observation(),
+            )
+        )
+        self.step += 1
+
+    def _note_waits(self, waits: Sequence[Wait], now_s: float) -> None:
+        for w in waits:
+            key = (w.blocker, w.reason)
+            if self._last_wait.get(w.robot) != key:
+                self._last_wait[w.robot] = key
+                self.trace.waits.append(WaitRecord(self.mission_time(now_s), self.step, w))
+
+    def _count_moves(self, k: int) -> None:
+        self.stage_moves += k
+        self.moves_since_replan += k
+        self.trace.moves += k
+
+    def _check_limit(self, now_s: float) -> None:
+        if self.mission_time(now_s) > self.exec.max_time_s and not self.done:
+            self._fail(now_s, f"mission time limit of {self.exec.max_time_s} s reached")
+
+    def _fire(self, now_s: float) -> None:
+        fired = self.queue.fire(self.mission_time(now_s), self.stage_number, self.stage_moves)
+        for f in fired:
+            rec = self.trace.events[f.position]
+            rec.fired_time_s = f.time_s
+            rec.fired_step = self.step
+            rec.fired_stage = f.stage
+            if f.event.kind == "instant":
+                self._apply(f, now_s, "instant")
+                self.replan_due = "instant"
+
+    def _apply(self, f: FiredEvent, now_s: float, by: str) -> None:
+        self.env = self.env.apply(f.event.update)
+        rec = self.trace.events[f.position]
+        if rec.applied_time_s is not None:  # the books say twice: a bug, never hide it
+            raise PlanningError(f"event {f.position} applied twice")
+        rec.applied_time_s = self.mission_time(now_s)
+        rec.applied_step = self.step
+        rec.applied_by = by
+        self.trace.applied_order.append(f.position)
+
+    def _schedule(self, now_s: float) -> None:
+        if self.replan_due is not None or self.evacuating:
+            return
+        k = self.exec.replan_every_cells
+        if k and self.moves_since_replan >= k:
+            self.replan_due = "cells"
+            return
+        period = self.exec.replan_period_s
+        if period and self.mission_time(now_s) - self.last_replan_t >= period - 1e-9:
+            self.replan_due = "period"
+
+    def _stage_complete(self) -> bool:
+        return not self.moving and all(self._next_cell(r) is None for r in range(self.n))
+
+    def _settle(self, now_s: float) -> None:
+        """Run what is due while nobody moves: replans, stage changes, the end."""
+        for _ in range(4 * (len(self.stages) + len(self.scenario.events)) + 8):
+            if self.done or self.moving:
+                return
+            if self.replan_due is not None and not self.evacuating:
+                reason, self.replan_due = self.replan_due, None
+                self._replan(now_s, reason)
+                continue
+            if not self._stage_complete():
+                return
+            if self.evacuating:
+                self.evacuating = False
+                reason = self.replan_due or self._evac_reason
+                self.replan_due = None
+                self._replan(now_s, reason)
+                continue
+            if self.queue.buffered:
+                self._replan(now_s, "buffer")
+                if self._stage_complete():
+                    continue
+                return
+            self._end_stage(now_s)
+            if self.done:
+                return
+            self._fire(now_s)  # events of the new stage with cells = 0
+            self.replan_due = None
+            self._replan(now_s, "stage")
+        if not self.done:  # bounded loop ran out: a logic error, reported not hidden
+            self._fail(now_s, "runtime: no progress while settling")
+
+    def _end_stage(self, now_s: float) -> None:
+        rec = self.trace.stages[-1]
+        rec.end_step = self.step - 1
+        rec.end_time_s = self.mission_time(now_s)
+        rec.observation = self._observation()
+        rec.goal_holds = evaluate(self.stages[self.stage].goal, rec.observation)
+        if self.stage + 1 < len(self.stages):
+            self.stage += 1
+            self.stage_moves = 0
+            self.trace.stages.append(self._stage_record())
+            return
+        self.done = True
+        self.success = all(s.goal_holds for s in self.trace.stages)
+        self.trace.reason = "mission complete" if self.success else "a stage goal does not hold"
+        self._finish(now_s)
+
+    def _fail(self, now_s: float, reason: str) -> None:
+        self.done = True
+        self.success = False
+        self.trace.reason = reason
+        self._finish(now_s)
+
+    def _finish(self, now_s: float) -> None:
+        self.trace.done = True
+        self.trace.success = self.success
+        self.trace.makespan_s = self.mission_time(now_s)
+        for pos, why in self.queue.unfired(
+            self.stage_number, self.stage_moves, self.mission_time(now_s)
+        ):
+            self.trace.events[pos].unfired_reason = why
+        for f in self.queue.take_buffer():  # only on failure: say so
+            self.trace.events[f.position].unfired_reason = "fired, buffered, mission stopped"
+
+    # ------------------------------------------------------------------ planning
+
+    def _stay_constraints(self, stay: Formula | None) -> tuple[set[Cell], set[Cell]]:
+        """Planner constraints that keep every observation inside ``stay``.
+
+        Conservative: a zone whose activation would break the guard may not be
+        entered at all (no robot enters a cell with ``P > 0`` for it); a zone whose
+        deactivation would break it keeps the robots that make it active in place.
+        """
+        if stay is None:
+            return set(), set()
+        now = self._observation()
+        avoid: set[Cell] = set()
+        pinned: set[Cell] = set()
+        letters = self.env.zone_letters
+        for k, z in enumerate(letters):
+            if z not in now and not evaluate(stay, now | {z}):
+                ys, xs = np.nonzero(self.env.zone_prob[:, :, k] > 0)
+                avoid.update((int(x), int(y)) for x, y in zip(xs, ys))
+            if z in now and not evaluate(stay, now - {z}):
+                for c in self.cells:
+                    if self.env.zone_prob[c[1], c[0], k] > 0:
+                        pinned.add(c)
+        avoid -= set(self.cells)
+        return avoid, pinned
+
+    def _blocked(self, c: Cell) -> bool:
+        return bool(self.env.obstacle_prob[c[1], c[0]] > self.params.tau_obs)
+
+    def _evacuation_paths(self) -> list[list[Cell]] | None:
+        """Paths that take robots off cells turned into obstacles (None: nobody is)."""
+        stuck = [r for r in range(self.n) if self._blocked(self.cells[r])]
+        if not stuck:
+            return None
+        taken = set(self.cells)
+        paths = [[c] for c in self.cells]
+        for r in stuck:
+            start = self.cells[r]
+            prev: dict[Cell, Cell | None] = {start: None}
+            q = deque([start])
+            goal = None
+            while q:
+                c = q.popleft()
+                if c != start and not self._blocked(c) and c not in taken:
+                    goal = c
+                    break
+                for d in self.env.neighbours(c):
+                    if d not in prev and d not in taken and self.env.obstacle_prob[d[1], d[0]] < 1:
+                        prev[d] = c
+                        q.append(d)
+            if goal is None:
+                continue  # boxed in: nothing to do but plan from where it is
+            path = [goal]
+            while prev[path[-1]] is not None:
+                path.append(prev[path[-1]])
+            paths[r] = path[::-1]
+            taken.add(goal)
+        if all(len(p) == 1 for p in paths):
+            return None
+        return paths
+
+    def _apply_buffer(self, now_s: float, reason: str) -> list[int]:
+        applied = []
+        for f in self.queue.take_buffer():
+            self._apply(f, now_s, reason)
+            applied.append(f.position)
+        return applied
+
+    def _replan(self, now_s: float, reason: str) -> None:
+        applied = self._apply_buffer(now_s, reason)
+        self.moves_since_replan = 0
+        self.last_replan_t = self.mission_time(now_s)
+        evac = self._evacuation_paths()
+        if evac is not None:
+            safety = check_safety(evac)
+            rest, safety = (evac, safety) if safety.safe else repair_paths(evac)
+            if safety.safe:
+                self._evac_reason = reason
+                self.evacuating = True
+                self._record_replan(
+                    now_s, "evacuate", applied, "evacuation", "robots on new obstacles", rest
+                )
+                self._install(rest)
+                return
+        spec = self.stages[self.stage]
+        avoid, pinned = self._stay_constraints(spec.stay)
+        result = self._plan(spec.goal, avoid, pinned)
+        if not result.ok:
+            self._record_replan(now_s, reason, applied, result.status, result.reason, None, result)
+            self._fail(
+                now_s, f"stage {self.stage_number}: planner {result.status}: {result.reason}"
+            )
+            return
+        paths = self._checked_paths(result)
+        rest, safety = repair_paths(paths)
+        repaired = rest != paths
+        if not safety.safe:
+            # pin all robots of the cycle but one and plan once more
+            keep = set(safety.cycle[1:])
+            pinned2 = pinned | {self.cells[r] for r in keep}
+            result2 = self._plan(spec.goal, avoid, pinned2)
+            if result2.ok:
+                rest2, safety2 = repair_paths(self._checked_paths(result2))
+                if safety2.safe:
+                    self._record_replan(
+                        now_s, reason, applied, result.status, "unsafe paths", paths, result
+                    )
+                    applied = []
+                    reason, result, rest, safety, repaired = "unsafe", result2, rest2, safety2, True
+            if not safety.safe:
+                self._record_replan(
+                    now_s, reason, applied, result.status, result.reason, rest, result
+                )
+                self._fail(
+                    now_s,
+                    f"stage {self.stage_number}: planned paths are unsafe (precedence cycle "
+                    f"{list(safety.cycle)}) and could not be repaired",
+                )
+                return
+        self._record_replan(
+            now_s, reason, applied, result.status, result.reason, rest, result, repaired
+        )
+        self._install(rest)
+
+    def _plan(self, goal: Formula, avoid: set[Cell], pinned: set[Cell]):
+        from rmpp.planner import plan
+
+        return plan(
+            self.env,
+            list(self.cells),
+            goal,
+            self.params,
+            avoid_cells=sorted(avoid),
+            pinned_cells=sorted(pinned),
+            backend=self.backend,
+        )
+
+    def _checked_paths(self, result) -> list[list[Cell]]:
+        paths = [[tuple(c) for c in p] for p in result.paths]
+        if len(paths) != self.n or any(p[0] != c for p, c in zip(paths, self.cells)):
+            raise PlanningError(
+                f"planner returned {len(paths)} paths not starting at the robots' cells "
+                f"{self.cells}: {[p[:1] for p in paths]}"
+            )
+        try:
+            validate_paths(paths)
+        except ValueError as e:
+            raise PlanningError(f"planner returned invalid paths: {e}") from e
+        return paths
+
+    def _install(self, paths: list[list[Cell]]) -> None:
+        self.paths = paths
+        self.index = [0] * self.n
+        self._last_wait.clear()
+
+    def _record_replan(
+        self, now_s, reason, applied, status, why, paths, result=None, repaired=False
+    ) -> None:
+        self.trace.replans.append(
+            ReplanRecord(
+                step=self.step,
+                time_s=self.mission_time(now_s),
+                stage=self.stage_number,
+                reason=reason,
+                events_applied=list(applied),
+                starts=list(self.cells),
+                status=status,
+                plan_reason=why,
+                paths=[list(p) for p in paths] if paths is not None else [],
+                success_probability=getattr(result, "success_probability", None),
+                obstacle_free_probability=getattr(result, "obstacle_free_probability", None),
+                b=getattr(result, "b", None),
+                repaired=repaired,
+                solve_time_s=getattr(result, "solve_time_s", None),
+            )
+        )
