@@ -1,0 +1,327 @@
+"""Stage search: from a Buchi automaton to a sequence of Boolean goals.
+
+``method.md`` section 7.  A run of the automaton on the stage trace
+``o_1 ... o_n (o_n)^omega`` is a path ``q_0 -e_1-> q_1 ... -e_n-> q_n`` whose
+edge ``e_i`` is read by ``o_i``, followed by the self-loop of ``q_n`` read by
+``o_n`` forever; ``q_n`` must be accepting.  So the goal of stage ``i`` is the
+guard of ``e_i`` and the last goal is ``guard(e_n) & loop(q_n)``.  While the
+robots move during stage ``i`` the automaton sits in ``q_{i-1}``, so the
+observations they pass through should satisfy its self-loop guard: that is
+the stage's ``stay`` guard (``None`` when ``q_{i-1}`` has no self-loop).
+
+Paths are searched with unit edge weights (Dijkstra; Yen's algorithm gives
+the next-best ones) after discarding the guard disjuncts this scenario
+cannot meet.
+
+What "cannot meet" means (all are necessary conditions, so a feasible
+mission is never discarded; the planner decides the rest).  A conjunction of
+zone literals ``pos & !neg`` is impossible when
+
+* a positive zone is not defined in the environment, or cannot reach the
+  activation threshold ``tau`` even with every robot on its best cells
+  (``1 - prod (1 - P) < tau`` over the ``n_robots`` most likely usable
+  cells; in particular a zone with zero probability everywhere);
+* every usable cell with positive probability of a positive zone ``k`` also
+  activates a negated zone on its own (``P[cell, j] >= tau``);
+* the positive zones need more robots than there are: each robot stands in
+  one cell, and one cell can serve several zones only when it carries each
+  of them with probability ``>= tau``.  The minimum number of cells covering
+  the positive zones that one cell can activate is computed exactly (a set
+  cover over at most ``2^|pos|`` subsets), and a zone that needs ``r``
+  robots by itself needs at least ``r``.
+
+Usable cells are those a robot may stand on: obstacle probability at most
+``tau_obs``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+from rmpp import logic
+from rmpp.environment import Environment
+from rmpp.errors import InfeasibleMission
+from rmpp.ltl.automaton import BuchiAutomaton, Cube, cubes_to_formula
+from rmpp.ltl.translate import simplify_cubes
+
+__all__ = ["GuardFeasibility", "Stage", "iter_stage_sequences", "stage_goals"]
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of an LTL mission.
+
+    Attributes
+    ----------
+    goal:
+        Boolean goal the final marking of the stage must satisfy.
+    stay:
+        Self-loop guard of ``from_state`` to keep while moving, or None (see
+        :func:`_stay_cubes` for states without a self-loop).
+    from_state, to_state:
+        Automaton states before and after the stage.
+    """
+
+    goal: logic.Formula
+    stay: logic.Formula | None
+    from_state: int
+    to_state: int
+    goal_cubes: tuple[Cube, ...] = field(default=(), compare=False, repr=False)
+    stay_cubes: tuple[Cube, ...] = field(default=(), compare=False, repr=False)
+
+
+class GuardFeasibility:
+    """Decides which guard conjunctions a scenario can possibly meet.
+
+    Parameters
+    ----------
+    env:
+        Zone and obstacle probabilities.
+    n_robots:
+        Number of robots (each occupies one cell at the end of a stage).
+    tau:
+        Activation threshold, ``P(y_k) >= tau``.
+    tau_obs:
+        Cells with obstacle probability above this are not usable.
+    """
+
+    def __init__(self, env: Environment, n_robots: int, tau: float = 0.5, tau_obs: float = 0.5):
+        if n_robots < 0:
+            raise ValueError(f"n_robots must be >= 0, got {n_robots}")
+        self.env = env
+        self.n_robots = int(n_robots)
+        self.tau = float(tau)
+        usable = np.asarray(env.obstacle_prob).reshape(-1) <= tau_obs
+        self.P = np.asarray(env.zone_prob).reshape(-1, env.n_zones)[usable]  # (cells, zones)
+        self.letters = list(env.zone_letters)
+        self.col = {z: k for k, z in enumerate(self.letters)}
+        self._robots_needed = {z: self._alone(k) for z, k in self.col.items()}
+        self._cache: dict[Cube, str | None] = {}
+
+    def _alone(self, k: int) -> int | None:
+        """Fewest robots that activate zone ``k`` by themselves (None: impossible)."""
+        p = np.sort(self.P[:, k])[::-1][: self.n_robots]
+        q = 1.0
+        for r, pr in enumerate(p, start=1):
+            q *= 1.0 - pr
+            if 1.0 - q >= self.tau - 1e-12:
+                return r
+        return None
+
+    def why_not(self, cube: Cube) -> str | None:
+        """None when ``cube`` may be met, else the reason it cannot."""
+        if cube in self._cache:
+            return self._cache[cube]
+        reason = self._why_not(cube)
+        self._cache[cube] = reason
+        return reason
+
+    def feasible(self, cube: Cube) -> bool:
+        return self.why_not(cube) is None
+
+    def _why_not(self, cube: Cube) -> str | None:
+        pos = sorted(z for z, v in cube if v)
+        neg = sorted(z for z, v in cube if not v and z in self.col)
+        for z in pos:
+            if z not in self.col:
+                return f"zone {z!r} is not defined in this scenario"
+            if self._robots_needed[z] is None:
+                if not np.any(self.P[:, self.col[z]] > 0):
+                    return f"zone {z!r} has zero probability in every usable cell"
+                return (
+                    f"zone {z!r} cannot reach the activation threshold {self.tau:g} "
+                    f"even with all {self.n_robots} robots on its best cells"
+                )
+        if not pos:
+            return None
+        negcols = [self.col[z] for z in neg]
+        ok = (
+            np.all(self.P[:, negcols] < self.tau, axis=1)
+            if negcols
+            else np.ones(len(self.P), dtype=bool)
+        )
+        for z in pos:
+            if not np.any(ok & (self.P[:, self.col[z]] > 0)):
+                return (
+                    f"every cell of zone {z!r} also activates a zone that must stay "
+                    f"inactive ({', '.join(neg)})"
+                )
+        cover = self._min_cover(pos, ok)
+        need = max([cover] + [self._robots_needed[z] for z in pos])
+        if need > self.n_robots:
+            zones = " & ".join(pos)
+            return f"{zones} at once needs at least {need} robots, the scenario has {self.n_robots}"
+        return None
+
+    def _min_cover(self, pos: list[str], ok: np.ndarray) -> int:
+        """Fewest cells that activate every single-cell-activatable zone of ``pos``."""
+        cols = [self.col[z] for z in pos]
+        strong = self.P[ok][:, cols] >= self.tau  # (cells, |pos|)
+        target = 0
+        for j in range(len(pos)):
+            if strong[:, j].any():
+                target |= 1 << j
+        masks = set()
+        for row in strong:
+            m = 0
+            for j, v in enumerate(row):
+                if v:
+                    m |= 1 << j
+            if m:
+                masks.add(m)
+        # Breadth-first over covered subsets: exact minimum set cover (|pos| is small).
+        frontier, seen, depth = {0}, {0}, 0
+        while target not in frontier:
+            depth += 1
+            nxt = set()
+            for f in frontier:
+                for m in masks:
+                    g = (f | m) & target
+                    if g not in seen:
+                        seen.add(g)
+                        nxt.add(g)
+            if not nxt:
+                return 10**9
+            frontier = nxt
+        return depth
+
+
+def _and_cubes(a: tuple[Cube, ...], b: tuple[Cube, ...]) -> list[Cube]:
+    out = []
+    for x, y in itertools.product(a, b):
+        if not any((n, not v) in x for n, v in y):
+            out.append(x | y)
+    return out
+
+
+def _search_graph(aut: BuchiAutomaton, feas: GuardFeasibility, start: int):
+    g = nx.DiGraph()
+    g.add_node(start)
+    dropped: list[str] = []
+    sink = ("sink",)
+    for e in aut.edges.values():
+        good = tuple(c for c in e.cubes if feas.feasible(c))
+        if not good:
+            dropped.extend(f"{e.source}->{e.target}: {feas.why_not(c)}" for c in e.cubes)
+        else:
+            g.add_edge(e.source, e.target, weight=1, cubes=good)
+        loop = aut.self_loop(e.target)
+        if e.target in aut.accepting and loop is not None:
+            final = tuple(c for c in _and_cubes(e.cubes, loop.cubes) if feas.feasible(c))
+            if final:
+                g.add_edge(e.source, ("end", e.target), weight=1, cubes=final)
+                g.add_edge(("end", e.target), sink, weight=0)
+    return g, sink, dropped
+
+
+def _stay_cubes(
+    aut: BuchiAutomaton, q: int, target: int, goal: tuple[Cube, ...]
+) -> tuple[Cube, ...] | None:
+    """The guard to keep while moving from ``q`` towards ``target``.
+
+    The self-loop guard of ``q`` when it has one.  A state without a
+    self-loop (typically the initial state, which only reads the first
+    letter) is left at the robots' first step; the run then waits in a
+    successor ``s`` that loops and can still take the goal to ``target``, so
+    the guard is the disjunction of ``guard(q -> s) & loop(s)`` over such
+    ``s``.  None when there is no such state either.
+    """
+    loop = aut.self_loop(q)
+    if loop is not None:
+        return loop.cubes
+    out: list[Cube] = []
+    for e in aut.out_edges(q):
+        s = e.target
+        sl = aut.self_loop(s)
+        onward = aut.edges.get((s, target))
+        if sl is None or onward is None or not _and_cubes(onward.cubes, goal):
+            continue
+        out.extend(_and_cubes(e.cubes, sl.cubes))
+    if not out:
+        return None
+    return tuple(sorted(simplify_cubes(out), key=lambda c: (len(c), sorted(c))))
+
+
+def iter_stage_sequences(
+    automaton: BuchiAutomaton,
+    env: Environment,
+    n_robots: int,
+    *,
+    tau: float = 0.5,
+    tau_obs: float = 0.5,
+    start_state: int | None = None,
+) -> Iterator[list[Stage]]:
+    """Stage sequences in order of length (shortest first, then next-best).
+
+    Parameters
+    ----------
+    automaton:
+        From :func:`rmpp.ltl.translate`.
+    env, n_robots, tau, tau_obs:
+        The scenario, for discarding guards it cannot meet (see the module doc).
+    start_state:
+        Automaton state to start from (default the initial state; a replan
+        mid-mission starts from the current stage's state).
+
+    Raises
+    ------
+    InfeasibleMission
+        When no sequence exists; the reason names why.
+    """
+    feas = GuardFeasibility(env, n_robots, tau, tau_obs)
+    start = automaton.initial if start_state is None else start_state
+    g, sink, dropped = _search_graph(automaton, feas, start)
+    if not automaton.accepting:
+        raise InfeasibleMission(f"the formula {automaton.formula} is unsatisfiable")
+    if not any(automaton.self_loop(q) is not None for q in automaton.accepting):
+        raise InfeasibleMission(
+            f"the formula {automaton.formula} has no accepting state with a self-loop: "
+            "it cannot hold once the robots stay put"
+        )
+    if sink not in g or not nx.has_path(g, start, sink):
+        detail = "; ".join(dict.fromkeys(dropped)) or "no accepting state is reachable"
+        raise InfeasibleMission(
+            f"mission cannot be satisfied in this scenario ({n_robots} robots, tau={tau:g}): "
+            f"{detail}"
+        )
+    for path in nx.shortest_simple_paths(g, start, sink, weight="weight"):
+        nodes = path[:-1]  # drop the sink
+        stages = []
+        for i in range(len(nodes) - 1):
+            a, b = nodes[i], nodes[i + 1]
+            to_state = b[1] if isinstance(b, tuple) else b
+            goal_cubes = g.edges[a, b]["cubes"]
+            stay_cubes = _stay_cubes(automaton, a, to_state, goal_cubes)
+            stages.append(
+                Stage(
+                    goal=cubes_to_formula(goal_cubes),
+                    stay=None if stay_cubes is None else cubes_to_formula(stay_cubes),
+                    from_state=a,
+                    to_state=to_state,
+                    goal_cubes=tuple(goal_cubes),
+                    stay_cubes=() if stay_cubes is None else tuple(stay_cubes),
+                )
+            )
+        yield stages
+
+
+def stage_goals(
+    automaton: BuchiAutomaton,
+    env: Environment,
+    n_robots: int,
+    *,
+    tau: float = 0.5,
+    tau_obs: float = 0.5,
+    start_state: int | None = None,
+) -> list[Stage]:
+    """The shortest stage sequence (see :func:`iter_stage_sequences`)."""
+    return next(
+        iter_stage_sequences(
+            automaton, env, n_robots, tau=tau, tau_obs=tau_obs, start_state=start_state
+        )
+    )
