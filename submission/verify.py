@@ -1,0 +1,287 @@
+"""Local verification run: the bundle alone, as the server would run it.
+
+The bundle runs in a fresh interpreter (``python -S``: no ``.pth`` files, so the
+editable install of ``rmpp`` is invisible) from a temporary working directory.
+``sys.path`` holds the bundle's directory, a shim directory, the standard library
+and site-packages; in the shim, ``rps`` resolves to ``rps_compat`` through a
+meta-path alias (the same module objects, so ``rps.utilities.misc is
+rps_compat.utilities.misc``).  Imports made *by bundle code* of anything the
+server lacks (``highspy``, ``osqp``, ``cvxpy``, ``pandas``, ...) raise
+``ModuleNotFoundError``, which proves no such import is reachable; the
+simulator's own imports (``rps_compat`` uses ``osqp`` locally) are not affected.
+Real-time pacing is switched off (it changes wall time, not results).
+
+The run passes when the process exits 0, the end-of-script report says there
+were no errors (v2: "No errors or warnings" / "No hard errors"; v1: "No errors
+in your simulation!"), and the mission verdict says satisfied.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rmpp.errors import BundleError
+from submission.checks import ITERATION_S
+from submission.libraries import SERVER_IMPORTS, STDLIB_310
+
+#: Lines the mission prints (see docs/submission.md, "Mission verdict").
+VERDICT_RE = re.compile(r"^rmpp mission verdict:\s*(satisfied|not satisfied)\b", re.I | re.M)
+
+_V2_TIME_RE = re.compile(r"Your simulation took approximately ([0-9.]+) real seconds")
+_V1_TIME_RE = re.compile(r"Your simulation will take approximately ([0-9.]+) real seconds")
+_V2_OK = ("No errors or warnings in your simulation!", "No hard errors detected")
+_V1_OK = "No errors in your simulation!"
+
+_BOOT = r'''
+import importlib.abc, importlib.util, json, os, runpy, sys, time
+cfg = json.loads(os.environ.pop("RMPP_VERIFY_CONFIG"))
+sys.path[:] = cfg["path"]
+BUNDLE = cfg["bundle"]
+ALLOWED = set(cfg["allowed"])
+assert importlib.util.find_spec("rmpp") is None, "rmpp must not be importable here"
+
+def _importer_frame():
+    f = sys._getframe(2)
+    while f is not None and (f.f_code.co_filename.startswith("<frozen")
+                             or "importlib" in f.f_code.co_filename):
+        f = f.f_back
+    return f
+
+class ServerOnly(importlib.abc.MetaPathFinder):
+    """Bundle code may import only what the server has."""
+    def find_spec(self, name, path=None, target=None):
+        top = name.partition(".")[0]
+        if top in ALLOWED or top in sys.builtin_module_names:
+            return None
+        f = _importer_frame()
+        if f is not None and f.f_code.co_filename == BUNDLE and top != "rps_compat":
+            raise ModuleNotFoundError(
+                f"No module named {top!r} (the Robotarium server does not have it)", name=top)
+        return None
+
+class RpsAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """rps.X is rps_compat.X: the same module object."""
+    def find_spec(self, name, path=None, target=None):
+        if name != "rps" and not name.startswith("rps."):
+            return None
+        real = importlib.import_module("rps_compat" + name[3:])
+        spec = importlib.util.spec_from_loader(name, self,
+                                               is_package=hasattr(real, "__path__"))
+        spec._real, spec._real_spec = real, real.__spec__
+        return spec
+    def create_module(self, spec):
+        return spec._real
+    def exec_module(self, module):
+        # importlib set module.__spec__ to the alias spec; give the module its own back.
+        module.__spec__ = module.__spec__._real_spec
+
+sys.meta_path[:0] = [ServerOnly(), RpsAlias()]
+import rps_compat.robotarium as _rc
+if hasattr(_rc, "_wait_for_real_time"):
+    _rc._wait_for_real_time = lambda previous, dt: time.perf_counter()
+sys.argv = [BUNDLE]
+runpy.run_path(BUNDLE, run_name="__main__")
+'''
+
+
+@dataclass
+class VerifyResult:
+    """What the verification run showed.
+
+    Attributes
+    ----------
+    ok:
+        Exit 0, a clean end-of-script report and a satisfied mission.
+    returncode:
+        The process's exit status.
+    report_ok:
+        The end-of-script report said there were no errors.
+    satisfied:
+        The mission verdict (None if none was printed or saved).
+    estimated_s:
+        The report's duration (iterations x 0.033 s, v2 including the
+        initialization drive), seconds; None if no report was printed.
+    problems:
+        Why ``ok`` is False, in words.
+    stdout, stderr:
+        The run's output (what the Robotarium's log.txt would hold).
+    data_files:
+        Files the run left in its working directory.
+    """
+
+    ok: bool
+    returncode: int
+    report_ok: bool
+    satisfied: bool | None
+    estimated_s: float | None
+    problems: list[str] = field(default_factory=list)
+    stdout: str = ""
+    stderr: str = ""
+    data_files: list[str] = field(default_factory=list)
+
+
+def parse_report(stdout: str, api: str) -> tuple[bool, float | None, list[str]]:
+    """(report clean, estimated seconds, problems) from the end-of-script report."""
+    problems: list[str] = []
+    if api == "v2":
+        m = _V2_TIME_RE.search(stdout)
+        clean = any(s in stdout for s in _V2_OK) and "Errors detected" not in stdout
+        if "WARNING:" in stdout and "timesteps had velocity" in stdout:
+            problems.append("the v2 report warns about actuator limits")
+            clean = False
+    else:
+        m = _V1_TIME_RE.search(stdout)
+        clean = _V1_OK in stdout and "Simulation had" not in stdout
+    if m is None:
+        problems.append(
+            f"no {api} end-of-script report in the output "
+            f"({'debug()' if api == 'v2' else 'call_at_scripts_end()'} not called?)"
+        )
+        return False, None, problems
+    if not clean:
+        lines = [
+            ln.strip()
+            for ln in stdout.splitlines()
+            if "Simulation had" in ln or "Errors detected" in ln
+        ]
+        problems.append("the end-of-script report has errors: " + "; ".join(lines))
+    return clean, float(m.group(1)), problems
+
+
+def parse_verdict(stdout: str, workdir: Path | None = None) -> bool | None:
+    """The mission verdict: the last ``rmpp mission verdict:`` line, else a JSON summary.
+
+    A JSON file in the run's working directory with a top-level boolean
+    ``"satisfied"`` (or ``"mission_satisfied"``) also counts.
+    """
+    hits = VERDICT_RE.findall(stdout)
+    if hits:
+        return hits[-1].lower() == "satisfied"
+    if workdir is not None:
+        for path in sorted(workdir.glob("*.json")):
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            if isinstance(data, dict):
+                for key in ("satisfied", "mission_satisfied"):
+                    if isinstance(data.get(key), bool):
+                        return data[key]
+    return None
+
+
+def _sys_path(shim: Path, workdir: Path) -> list[str]:
+    site_dirs = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    std = [
+        p
+        for p in sys.path
+        if p
+        and not p.endswith("site-packages")
+        and Path(p).resolve() != Path.cwd().resolve()
+        and "site-packages" not in p
+    ]
+    std = [p for p in std if Path(p).exists() and not (Path(p) / "rmpp").exists()]
+    return [str(workdir), str(shim), *std, *sorted(site_dirs)]
+
+
+def verify_bundle(
+    bundle_text: str,
+    *,
+    api: str,
+    bundle_name: str = "main.py",
+    timeout_s: float = 1800.0,
+    rps_compat_dir: Path | None = None,
+    python: str | None = None,
+) -> VerifyResult:
+    """Run the bundle in a clean subprocess and judge the result.
+
+    Parameters
+    ----------
+    bundle_text:
+        The bundle file's content.
+    api:
+        ``"v1"`` or ``"v2"``: the generation ``rps_compat`` imitates
+        (``RPS_COMPAT_API``) and whose report is parsed.
+    timeout_s:
+        Wall-clock limit, seconds.
+    rps_compat_dir:
+        The ``rps_compat`` package to stand in for ``rps`` (default: this install's).
+    """
+    import rps_compat
+
+    rps_dir = Path(rps_compat_dir or Path(rps_compat.__file__).parent).resolve()
+    with tempfile.TemporaryDirectory(prefix="rmpp-verify-") as tmp:
+        tmp_path = Path(tmp)
+        workdir, shim = tmp_path / "work", tmp_path / "shim"
+        workdir.mkdir()
+        shim.mkdir()
+        (shim / "rps_compat").symlink_to(rps_dir, target_is_directory=True)
+        bundle = workdir / bundle_name
+        bundle.write_text(bundle_text, encoding="utf-8")
+        boot = shim / "_rmpp_verify_boot.py"
+        boot.write_text(_BOOT, encoding="utf-8")
+        # This interpreter's stdlib too: version-guarded branches (tomllib on 3.11+) run
+        # locally; the static checks already hold the bundle to 3.10's.
+        allowed = sorted(STDLIB_310 | set(sys.stdlib_module_names) | set(SERVER_IMPORTS) | {"rps"})
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "RMPP_"))}
+        env.update(
+            MPLBACKEND="Agg",
+            RPS_COMPAT_API=api,
+            PYTHONHASHSEED="0",
+            RMPP_VERIFY_CONFIG=json.dumps(
+                {"path": _sys_path(shim, workdir), "bundle": str(bundle), "allowed": allowed}
+            ),
+        )
+        try:
+            proc = subprocess.run(
+                [python or sys.executable, "-S", "-B", str(boot)],
+                cwd=workdir,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=timeout_s,
+            )
+        except subprocess.TimeoutExpired as exc:
+            raise BundleError(
+                f"verification run did not finish within {timeout_s:.0f} s "
+                "(the script must terminate)"
+            ) from exc
+        files = sorted(p.name for p in workdir.iterdir() if p.name != bundle_name)
+        report_ok, seconds, problems = parse_report(proc.stdout, api)
+        satisfied = parse_verdict(proc.stdout, workdir)
+    if proc.returncode != 0:
+        tail = "\n".join(proc.stderr.strip().splitlines()[-25:])
+        problems.insert(0, f"the bundle exited with status {proc.returncode}:\n{tail}")
+    if satisfied is None:
+        problems.append(
+            "the run printed no 'rmpp mission verdict:' line and saved no JSON "
+            "summary with 'satisfied'"
+        )
+    elif not satisfied:
+        problems.append("the mission was not satisfied")
+    ok = proc.returncode == 0 and report_ok and satisfied is True
+    return VerifyResult(
+        ok,
+        proc.returncode,
+        report_ok,
+        satisfied,
+        seconds,
+        problems,
+        proc.stdout,
+        proc.stderr,
+        files,
+    )
+
+
+def estimate_from_iterations(iterations: int) -> float:
+    """Seconds on the testbed for ``iterations`` steps (one per 0.033 s)."""
+    return math.ceil(iterations * ITERATION_S * 100) / 100
