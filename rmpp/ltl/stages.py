@@ -1,0 +1,291 @@
+"""The stage loop: plan an LTL mission as a sequence of Boolean goals.
+
+For each stage of the shortest automaton path (:mod:`rmpp.ltl.search`) the
+planner (:func:`rmpp.planner.plan`, the MILP of ``method.md`` section 3) is
+called from the cells where the previous stage ended.  The stage's stay guard
+becomes planner constraints:
+
+* A conjunctive term of the stay guard is chosen: one that the observation at
+  the start of the stage satisfies when there is one (so it can be kept),
+  fewest literals first.
+* Zones the term forbids (negative literals): their cells are ``avoid_cells``.
+  A cell "is in" zone ``k`` for this purpose when ``P[cell, k] > 0``: then
+  no robot that moves can raise ``P(y_k)``, so a zone inactive at the start
+  (``P(y_k) < tau``) stays inactive at every step.  If the stage cannot be
+  planned that way it is retried with the weaker rule ``P[cell, k] >= tau``
+  (no single robot activates ``k``; several robots on low-probability cells
+  could).  A zone the stage's goal needs active is not avoided: the robots
+  must enter it at the end of the stage.
+* Zones the term needs active (positive literals): the robots standing on
+  cells with ``P[cell, k] > 0`` keep them (``pinned_cells``), so ``P(y_k)``
+  never drops during the stage.
+
+If a stage cannot be planned, the next-best automaton path is tried (up to
+``max_sequences``); when none works :class:`~rmpp.errors.InfeasibleMission`
+names the reasons.  Observations are the zones with ``P(y_k) >= tau`` at a
+stage's final cells; the stage trace is checked by the independent trace
+checker (:func:`rmpp.ltl.trace.check_trace`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rmpp import logic
+from rmpp.environment import Cell, Environment
+from rmpp.errors import InfeasibleMission
+from rmpp.ltl.ast import LTL
+from rmpp.ltl.automaton import BuchiAutomaton, Cube, cube_holds
+from rmpp.ltl.parser import parse_ltl
+from rmpp.ltl.search import Stage, iter_stage_sequences
+from rmpp.ltl.trace import check_trace
+from rmpp.ltl.translate import translate
+
+__all__ = ["LtlMissionPlan", "StagePlan", "observe", "plan_ltl_mission", "synchronous_step_trace"]
+
+Planner = Callable[..., object]
+
+
+def observe(env: Environment, cells: Collection[Cell], tau: float) -> frozenset[str]:
+    """Zones active with robots on ``cells``: ``P(y_k) = 1 - prod (1 - P[i, k]) >= tau``."""
+    uniq = sorted(set(cells))
+    out = []
+    for k, letter in enumerate(env.zone_letters):
+        q = 1.0
+        for x, y in uniq:
+            q *= 1.0 - float(env.zone_prob[y, x, k])
+        if 1.0 - q >= tau - 1e-12:
+            out.append(letter)
+    return frozenset(out)
+
+
+@dataclass
+class StagePlan:
+    """The plan of one stage.
+
+    Attributes
+    ----------
+    stage:
+        The automaton stage (goal, stay guard, states).
+    plan:
+        The planner's :class:`rmpp.planner.Plan` (or the planner double's result).
+    start_cells, final_cells:
+        Robot cells at the start and at the end of the stage (robot order).
+    observation:
+        Zones active at ``final_cells``.
+    stay_term:
+        The conjunctive term of the stay guard that was enforced, or None.
+    avoid_cells, pinned_cells:
+        The constraints given to the planner.
+    relaxed:
+        True when the weaker avoidance rule (``P >= tau``) had to be used.
+    """
+
+    stage: Stage
+    plan: object
+    start_cells: list[Cell]
+    final_cells: list[Cell]
+    observation: frozenset[str]
+    stay_term: Cube | None = None
+    avoid_cells: frozenset[Cell] = frozenset()
+    pinned_cells: frozenset[Cell] = frozenset()
+    relaxed: bool = False
+
+
+@dataclass
+class LtlMissionPlan:
+    """A planned LTL mission: its stages, their plans and the stage trace."""
+
+    formula: LTL
+    automaton: BuchiAutomaton
+    stages: list[StagePlan]
+    trace: list[frozenset[str]]
+    satisfied: bool
+    alternatives_tried: int = 1
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def success_probability(self) -> float:
+        """Product of the stages' success probabilities (stages treated as independent)."""
+        p = 1.0
+        for s in self.stages:
+            p *= float(getattr(s.plan, "success_probability", 1.0))
+        return p
+
+
+def _zone_cells(env: Environment, k: int, strict: bool, tau: float) -> set[Cell]:
+    p = env.zone_prob[:, :, k]
+    ys, xs = np.nonzero(p > 0 if strict else p >= tau)
+    return {(int(x), int(y)) for x, y in zip(xs, ys)}
+
+
+def _choose_term(stage: Stage, obs: frozenset[str]) -> Cube | None:
+    if not stage.stay_cubes:
+        return None
+    terms = sorted(stage.stay_cubes, key=lambda c: (not cube_holds(c, obs), len(c), sorted(c)))
+    return terms[0]
+
+
+def _constraints(
+    env: Environment,
+    stage: Stage,
+    term: Cube | None,
+    cells: Sequence[Cell],
+    strict: bool,
+    tau: float,
+) -> tuple[frozenset[Cell], frozenset[Cell]]:
+    if term is None:
+        return frozenset(), frozenset()
+    needed_by_goal = {z for c in stage.goal_cubes for z, v in c if v}
+    avoid: set[Cell] = set()
+    pinned: set[Cell] = set()
+    letters = list(env.zone_letters)
+    for z, v in term:
+        if z not in letters:
+            continue
+        k = letters.index(z)
+        if not v and z not in needed_by_goal:
+            avoid |= _zone_cells(env, k, strict, tau)
+        elif v:
+            zone = _zone_cells(env, k, True, tau)
+            pinned |= {c for c in cells if c in zone}
+    return frozenset(avoid - pinned), frozenset(pinned)
+
+
+def _default_planner() -> Planner:
+    from rmpp.planner import plan  # imported here: the planner pulls in the MILP stack
+
+    return plan
+
+
+def plan_ltl_mission(
+    env: Environment,
+    starts: Sequence[Cell],
+    formula: str | LTL,
+    params=None,
+    *,
+    planner: Planner | None = None,
+    max_sequences: int = 8,
+    start_state: int | None = None,
+    backend: str = "auto",
+) -> LtlMissionPlan:
+    """Plan every stage of an LTL mission.
+
+    Parameters
+    ----------
+    env:
+        Zone and obstacle probabilities.
+    starts:
+        Robot cells at the start, robot order.
+    formula:
+        LTL text (zone letters or names of ``env``) or a parsed formula.
+    params:
+        :class:`rmpp.scenario.PlannerParams` (``tau``, ``tau_obs`` are read
+        from it; default 0.5 each).
+    planner:
+        A function with the signature of :func:`rmpp.planner.plan`; default
+        the real planner.
+    max_sequences:
+        How many automaton paths (shortest first) to try before giving up.
+    start_state:
+        Automaton state to start from (a replan mid-mission).
+
+    Returns
+    -------
+    LtlMissionPlan
+        Stage plans, the stage trace and whether the trace checker accepts it.
+
+    Raises
+    ------
+    InfeasibleMission
+        When no automaton path exists or none of the tried ones can be planned.
+    FormulaError
+        When the formula does not parse or names an undefined zone.
+    """
+    ast = parse_ltl(formula, env) if isinstance(formula, str) else formula
+    aut = translate(ast)
+    tau = float(getattr(params, "tau", 0.5))
+    tau_obs = float(getattr(params, "tau_obs", 0.5))
+    run = planner if planner is not None else _default_planner()
+    failures: list[str] = []
+    tried = 0
+    for stages in iter_stage_sequences(
+        aut, env, len(starts), tau=tau, tau_obs=tau_obs, start_state=start_state
+    ):
+        if tried >= max_sequences:
+            break
+        tried += 1
+        result = _plan_sequence(env, list(starts), stages, params, run, tau, backend)
+        if isinstance(result, str):
+            failures.append(f"path {tried} ({len(stages)} stages): {result}")
+            continue
+        trace = [s.observation for s in result]
+        return LtlMissionPlan(
+            formula=ast,
+            automaton=aut,
+            stages=result,
+            trace=trace,
+            satisfied=check_trace(ast, trace),
+            alternatives_tried=tried,
+            failures=failures,
+        )
+    raise InfeasibleMission(
+        "mission cannot be satisfied: no automaton path could be planned: " + "; ".join(failures)
+    )
+
+
+def _plan_sequence(env, cells, stages, params, run, tau, backend) -> list[StagePlan] | str:
+    out: list[StagePlan] = []
+    for i, stage in enumerate(stages, start=1):
+        obs = observe(env, cells, tau)
+        term = _choose_term(stage, obs)
+        last_reason = ""
+        done = None
+        for strict in (True, False):
+            avoid, pinned = _constraints(env, stage, term, cells, strict, tau)
+            kwargs = {"avoid_cells": avoid, "pinned_cells": pinned}
+            if backend != "auto":
+                kwargs["backend"] = backend
+            plan = run(env, cells, stage.goal, params, **kwargs)
+            if plan.ok:
+                final = [p[-1] for p in plan.paths]
+                seen = observe(env, final, tau)
+                if logic.evaluate(stage.goal, seen):
+                    done = StagePlan(
+                        stage, plan, list(cells), final, seen, term, avoid, pinned, not strict
+                    )
+                    break
+                last_reason = f"final cells observe {sorted(seen)}, not the goal"
+            else:
+                last_reason = getattr(plan, "reason", "") or plan.status
+            if term is None or not any(not v for _, v in term):
+                break  # relaxing the avoidance rule changes nothing
+        if done is None:
+            return f"stage {i} goal {logic.to_str(stage.goal)}: {last_reason}"
+        out.append(done)
+        cells = done.final_cells
+    return out
+
+
+def synchronous_step_trace(
+    env: Environment, mission: LtlMissionPlan, tau: float = 0.5
+) -> list[frozenset[str]]:
+    """Observations step by step when all robots move in lock-step along their paths.
+
+    A robot that has finished its stage path waits on its last cell.  This is
+    the idealised execution (no supervisor waits); the executor records the
+    real one.  Checking it with the trace checker is meaningful for X-free
+    formulas only (``rmpp.ltl.ast.has_next``).
+    """
+    trace: list[frozenset[str]] = []
+    for sp in mission.stages:
+        paths = sp.plan.paths
+        horizon = max((len(p) for p in paths), default=1)
+        for t in range(1, horizon):
+            trace.append(observe(env, [p[min(t, len(p) - 1)] for p in paths], tau))
+        if horizon == 1 or not trace:
+            trace.append(sp.observation)
+    return trace
