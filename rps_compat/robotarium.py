@@ -37,7 +37,11 @@ and here:
   it gives up with RuntimeError "could not reach initial conditions" after
   :attr:`RobotariumV2.INITIALIZATION_MAX_ITERATIONS` steps instead of looping
   forever (the server always runs the drive, so such a script would not run
-  there either); commands are zeroed when it ends.
+  there either); commands are zeroed when it ends. Two livelocks of the
+  original drive are removed: a robot parked on its deadlock waypoint leaves
+  waypoint mode, and a robot the controller considers done but that is not
+  within 0.05 m / 0.2 rad (the barrier nudged it after its rotation phase) has
+  its approach re-armed; without these the original loops forever.
 - v2 ``initial_conditions`` of the wrong shape raise AssertionError naming it
   (the original failed later with an indexing error).
 """
@@ -430,6 +434,7 @@ class RobotariumV2(Robotarium, ARobotarium):
         window, eps, reach = 150, 0.1, 0.25
         b = self.BOUNDARIES
         timers = np.zeros(n, dtype=int)
+        flags = np.ones(n)  # the hybrid controller's approach flags, kept here
         on_waypoint = np.zeros(n, dtype=bool)
 
         x = self.get_poses()
@@ -451,7 +456,15 @@ class RobotariumV2(Robotarium, ARobotarium):
                     "experiment with these initial conditions would be rejected."
                 )
             goals = np.where(on_waypoint, waypoints, targets)
-            dxu = controller(x, goals)
+            dxu, _ = controller(x, goals, flags)
+            # The hybrid controller stops a robot whose rotation phase ended, even
+            # if the barrier has since nudged it out of the 0.05 m tolerance; the
+            # original then looped forever (an idle robot never gets a waypoint).
+            # Re-arm the approach of such robots.
+            stalled = ~at & ~np.any(dxu, axis=0)
+            if stalled.any():
+                flags[stalled] = 1.0
+                dxu, _ = controller(x, goals, flags)
 
             # Deadlock escape, per robot not yet at its pose.
             moved = np.linalg.norm(x[:2] - reference, axis=0) > eps
@@ -460,7 +473,11 @@ class RobotariumV2(Robotarium, ARobotarium):
             reset = active & (moved | idle)
             reference[:, reset] = x[:2, reset]
             timers[reset] = 0
-            on_waypoint[active & moved] = False
+            # The spec ends waypoint mode on a 0.1 m move only; a waypoint drawn
+            # within 0.1 m of the reference would then park the robot there for
+            # good (idle resets the timer), so reaching the waypoint ends it too.
+            reached = np.linalg.norm(x[:2] - waypoints[:2], axis=0) <= 0.05
+            on_waypoint[active & (moved | reached)] = False
             ticking = active & ~reset
             timers[ticking] += 1
             stuck = np.flatnonzero(ticking & (timers > window))
@@ -474,8 +491,9 @@ class RobotariumV2(Robotarium, ARobotarium):
                 on_waypoint[i] = True
                 timers[i] = 0
             if stuck.size:
+                flags[stuck] = 1.0
                 goals = np.where(on_waypoint, waypoints, targets)
-                dxu = controller(x, goals)
+                dxu, _ = controller(x, goals, flags)
 
             dxu = barrier(dxu, x)
             self.set_velocities(ids, dxu)
