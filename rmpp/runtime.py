@@ -151,6 +151,8 @@ class StepRecord:
     granted: list[int]  # robots granted a move in this step
     waits: list[Wait]  # robots that asked and were refused in this step
     observation: frozenset[str]  # zones active on the cells robots hold
+    env_version: int = 0  # events applied so far (trace.applied_order[:env_version])
+    seq: int = 0  # position in the runtime's sequence of records
 
 
 @dataclass
@@ -180,6 +182,7 @@ class ReplanRecord:
     b: int | None
     repaired: bool  # paths changed by repair_paths
     solve_time_s: float | None
+    seq: int = 0
 
 
 @dataclass
@@ -196,6 +199,8 @@ class EventRecord:
     applied_step: int | None = None
     applied_by: str | None = None  # "instant" or the reason of the replan that applied it
     unfired_reason: str | None = None
+    fired_seq: int | None = None  # record sequence numbers: order fire/apply/replan/step
+    applied_seq: int | None = None
 
 
 @dataclass
@@ -344,6 +349,7 @@ class MissionRuntime:
         self._last_wait: dict[int, tuple[int | None, str]] = {}
         self._pending_granted: list[int] = []  # async grants since the last step
         self._evac_reason = ""
+        self._seq = 0
 
     # ------------------------------------------------------------------ public API
 
@@ -563,9 +569,15 @@ class MissionRuntime:
                 granted=granted,
                 waits=waits,
                 observation=self._observation(),
+                env_version=len(self.trace.applied_order),
+                seq=self._next_seq(),
             )
         )
         self.step += 1
+
+    def _next_seq(self) -> int:
+        self._seq += 1
+        return self._seq
 
     def _note_waits(self, waits: Sequence[Wait], now_s: float) -> None:
         for w in waits:
@@ -590,6 +602,7 @@ class MissionRuntime:
             rec.fired_time_s = f.time_s
             rec.fired_step = self.step
             rec.fired_stage = f.stage
+            rec.fired_seq = self._next_seq()
             if f.event.kind == "instant":
                 self._apply(f, now_s, "instant")
                 self.replan_due = "instant"
@@ -602,6 +615,7 @@ class MissionRuntime:
         rec.applied_time_s = self.mission_time(now_s)
         rec.applied_step = self.step
         rec.applied_by = by
+        rec.applied_seq = self._next_seq()
         self.trace.applied_order.append(f.position)
 
     def _schedule(self, now_s: float) -> None:
@@ -729,7 +743,7 @@ class MissionRuntime:
                     goal = c
                     break
                 for d in self.env.neighbours(c):
-                    if d not in prev and d not in taken and self.env.obstacle_prob[d[1], d[0]] < 1:
+                    if d not in prev and d not in taken and not self._blocked(d):
                         prev[d] = c
                         q.append(d)
             if goal is None:
@@ -856,5 +870,6 @@ class MissionRuntime:
                 b=getattr(result, "b", None),
                 repaired=repaired,
                 solve_time_s=getattr(result, "solve_time_s", None),
+                seq=self._next_seq(),
             )
         )
