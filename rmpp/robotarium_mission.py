@@ -1,0 +1,627 @@
+"""Run a scenario's mission on a ``Robotarium`` (either API generation, simulated or real).
+
+The cell-level mission state machine (:class:`rmpp.runtime.MissionRuntime`) plans,
+supervises, fires environment events, replans and changes stages; this module
+turns its decisions into robot motion (method.md section 8):
+
+* every plan's cell paths become smooth curves (:mod:`rmpp.trajectory`);
+* a robot granted its next cell gets that move's waypoints
+  (:class:`rmpp.tracking.WaypointTracker`: the platform's position controller,
+  ``si_to_uni`` dynamics, barrier certificates, wheel-speed limits);
+* a robot that reaches the move's last waypoint has *arrived*: the runtime is told
+  and may grant it the next cell at once; robots without a grant hold position;
+* asynchronous grants are the default (robots do not arrive together); synchronous
+  rounds (the thesis's) are available, without "follow the leader", because
+  continuous robots do not move in lockstep;
+* the figure (:mod:`rmpp.visual`) and the run log (:mod:`rmpp.datalog`) are
+  updated as things change.
+
+The mission clock is the simulated time ``steps * TIME_STEP`` (s).  When the
+runtime says the mission is over, every executed mission is checked by the LTL
+trace checker (:func:`rmpp.ltl.trace.check_trace`, independent of the translator):
+on the stage trace, and on the step trace for formulas without ``X``.  A Boolean
+goal is checked on the final observation.
+
+The end-of-script report is left to the script (:func:`end_of_script_report`),
+so one script can run several missions on one Robotarium (thesis 5.1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rmpp.arena import Arena
+from rmpp.datalog import RunLog, save_summary
+from rmpp.environment import Cell
+from rmpp.tracking import (
+    RobotariumSession,
+    TrackingParams,
+    WaypointTracker,
+    api_generation,
+    platform_tools,
+)
+from rmpp.trajectory import Trajectory, build_trajectory
+
+__all__ = [
+    "MissionResult",
+    "MissionView",
+    "arena_of",
+    "tracking_params",
+    "initial_conditions",
+    "report_counts",
+    "end_of_script_report",
+    "make_view",
+    "run_mission",
+    "next_scenario",
+    "check_mission",
+    "script_options",
+    "save_result",
+]
+
+
+# --------------------------------------------------------------------------- set-up
+
+
+def arena_of(scenario) -> Arena:
+    """The grid of ``scenario`` over the Robotarium arena (its ``secure_area`` margin)."""
+    env = scenario.environment
+    return Arena(env.width, env.height, secure_area=scenario.execution.secure_area)
+
+
+def tracking_params(scenario, **overrides: Any) -> TrackingParams:
+    """Tracker parameters: the scenario's ``tolerance_m`` plus any ``overrides``."""
+    return TrackingParams(**{"tolerance": scenario.execution.tolerance_m, **overrides})
+
+
+def initial_conditions(scenario, heading: float = 0.0) -> np.ndarray:
+    """``3 x N`` initial poses: the centres of the start cells, one heading (rad)."""
+    return arena_of(scenario).initial_poses(scenario.robots, heading)
+
+
+def report_counts(robotarium: object) -> dict[str, int]:
+    """The counts behind the end-of-script report, whatever the generation.
+
+    Keys: ``too_close`` (v2: pair-steps; v1: the report's maximum over robots),
+    ``boundary`` (v2: steps; v1: maximum over robots), ``actuator`` (steps with a
+    wheel over its limit) and ``iterations``.
+    """
+    errors = dict(getattr(robotarium, "_errors", {}) or {})
+    if api_generation(robotarium) == "v1":
+        collision = errors.get("collision", {}) or {}
+        boundary = errors.get("boundary", {}) or {}
+        return {
+            "too_close": int(max(collision.values(), default=0)),
+            "boundary": int(max(boundary.values(), default=0)),
+            "actuator": int(errors.get("actuator", 0)),
+            "iterations": int(getattr(robotarium, "_iterations", 0)),
+        }
+    return {
+        "too_close": int(errors.get("robots_too_close", 0)),
+        "boundary": int(errors.get("robots_outside_boundaries", 0)),
+        "actuator": int(errors.get("exceeded_actuator_limits", 0)),
+        "iterations": int(getattr(robotarium, "_iteration", 0)),
+    }
+
+
+def end_of_script_report(robotarium: object) -> None:
+    """Print the generation's end-of-script report (v2 ``debug()``, v1 ``call_at_scripts_end()``)."""
+    if api_generation(robotarium) == "v1":
+        robotarium.call_at_scripts_end()
+    else:
+        robotarium.debug()
+
+
+def next_scenario(scenario, session: RobotariumSession, **changes: Any):
+    """``scenario`` restarted from the robots' current cells, with ``changes`` applied.
+
+    ``mission=...`` (an :class:`rmpp.scenario.Mission`) is the usual change: the
+    next goal of a script that runs several missions on the same robots.
+    """
+    cells = arena_of(scenario).cells_of(session.poses)
+    return dataclasses.replace(scenario, robots=cells, **changes)
+
+
+# --------------------------------------------------------------------------- view
+
+
+@dataclass
+class MissionView:
+    """The figure and (optionally) the video of a run."""
+
+    figure: Any  # rmpp.visual.MissionFigure
+    recorder: Any = None  # rmpp.visual.Recorder
+
+    def frame(self, poses: np.ndarray) -> None:
+        if self.recorder is not None:
+            self.figure.draw_robots(poses)
+            self.recorder.maybe_capture()
+
+    def close(self, poses: np.ndarray, png: str | Path | None) -> dict[str, Path]:
+        out: dict[str, Path] = {}
+        if self.recorder is not None:
+            self.figure.draw_robots(poses)
+            self.recorder.capture()
+            out["video"] = self.recorder.finish()
+            self.recorder = None
+        if png is not None:
+            out["png"] = self.figure.save_png(png, poses)
+        return out
+
+
+def make_view(
+    robotarium: object,
+    scenario,
+    *,
+    video: str | Path | None = None,
+    every: int = 10,
+    fps: int = 10,
+) -> MissionView:
+    """The mission figure on the Robotarium's axes (or a look-alike figure without one).
+
+    Parameters
+    ----------
+    video:
+        Output path without suffix for a headless video (mp4/gif), or None.
+    every:
+        Capture every ``every``-th control step.
+    """
+    from rmpp.visual import MissionFigure, Recorder, robotarium_axes
+
+    fig = MissionFigure(
+        arena_of(scenario), scenario.environment, scenario.n_robots, ax=robotarium_axes(robotarium)
+    )
+    rec = Recorder(fig.figure, video, every=every, fps=fps) if video is not None else None
+    return MissionView(fig, rec)
+
+
+# --------------------------------------------------------------------------- result
+
+
+@dataclass
+class MissionResult:
+    """What one mission run produced.
+
+    Attributes
+    ----------
+    success:
+        The runtime's verdict (every stage goal held).
+    satisfied:
+        The independent trace checker's verdict (stage trace, and step trace for
+        X-free formulas; final observation for Boolean goals).
+    makespan_s:
+        Simulated mission time from the first plan to the end, s.
+    wall_s:
+        Wall-clock time of the mission loop, s.
+    replan_latency_s:
+        Wall-clock time of each replan (planning and installing paths), s.
+    """
+
+    scenario: str
+    success: bool
+    satisfied: bool
+    reason: str
+    checks: dict[str, bool | None]
+    makespan_s: float
+    wall_s: float
+    steps: int
+    replan_latency_s: list[float]
+    trace: Any  # rmpp.runtime.MissionTrace
+    log: RunLog
+    final_poses: np.ndarray
+    summary: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def _zone_map(env) -> dict[str, str]:
+    zones = {name: letter for name, letter in zip(env.zone_names, env.zone_letters)}
+    zones.update({letter: letter for letter in env.zone_letters})
+    return zones
+
+
+def check_mission(scenario, trace) -> dict[str, bool | None]:
+    """Check an executed mission's traces with the independent LTL trace checker.
+
+    Returns ``{"stage_trace": bool, "step_trace": bool | None}``; ``step_trace``
+    is None when the formula has ``X`` (the stage semantics alone applies then)
+    or the mission is Boolean (its goal is about the final marking only).
+    """
+    from rmpp.ltl.ast import has_next
+    from rmpp.ltl.parser import parse_ltl
+    from rmpp.ltl.trace import check_trace
+
+    zones = _zone_map(scenario.environment)
+    formula = parse_ltl(scenario.mission.formula, zones)
+    steps = [frozenset(o) for o in trace.step_trace()]
+    if scenario.mission.kind == "boolean":
+        final = steps[-1:] if steps else [frozenset()]
+        return {"stage_trace": bool(check_trace(formula, final)), "step_trace": None}
+    stage = [frozenset(o) for o in trace.stage_trace()]
+    out: dict[str, bool | None] = {
+        "stage_trace": bool(stage) and bool(check_trace(formula, stage)),
+        "step_trace": None,
+    }
+    if not has_next(formula) and steps:
+        out["step_trace"] = bool(check_trace(formula, steps))
+    return out
+
+
+# --------------------------------------------------------------------------- the loop
+
+
+class _Driver:
+    """Couples the runtime to the tracker; one instance per mission."""
+
+    def __init__(self, session, scenario, rt, tracker, arena, view, log, t0_step):
+        self.session = session
+        self.scenario = scenario
+        self.rt = rt
+        self.tracker = tracker
+        self.arena = arena
+        self.view = view
+        self.log = log
+        self.t0_step = t0_step
+        self.dt = tracker.tools.time_step
+        self.ppc = scenario.execution.points_per_cell
+        self.trajs: list[Trajectory] = []
+        self.active: dict[int, Cell] = {}  # robot -> target cell of its current move
+        self.n_replans = 0
+        self.latencies: list[float] = []
+        self._env = None
+        self._paths_id = None
+
+    @property
+    def now(self) -> float:
+        return (self.session.steps - self.t0_step) * self.dt
+
+    def call(self, fn, *args):
+        """Call a runtime method, timing it when it replans."""
+        before = len(self.rt.trace.replans)
+        t = time.perf_counter()
+        out = fn(*args)
+        wall = time.perf_counter() - t
+        if len(self.rt.trace.replans) > before:
+            self.latencies.append(wall)
+        self.sync_plan()
+        return out
+
+    def sync_plan(self) -> None:
+        """Rebuild curves and the figure after a replan; refresh the environment."""
+        rt = self.rt
+        if rt.env is not self._env:
+            self._env = rt.env
+            if self.view is not None:
+                self.view.figure.update_environment(rt.env)
+        if rt.paths is self._paths_id and len(rt.trace.replans) == self.n_replans:
+            return
+        self._paths_id = rt.paths
+        new = rt.trace.replans[self.n_replans :]
+        self.n_replans = len(rt.trace.replans)
+        self.trajs = [build_trajectory(self.arena, p, self.ppc) for p in rt.paths]
+        for rec in new:
+            self.log.event(
+                self.now,
+                "replan",
+                reason=rec.reason,
+                stage=rec.stage,
+                status=rec.status,
+                paths=rec.paths,
+                success_probability=rec.success_probability,
+                events_applied=rec.events_applied,
+            )
+        if self.view is not None:
+            fig = self.view.figure
+            fig.update_plans(
+                [t.curve.dense(0.01) for t in self.trajs],
+                self.arena.cell_centers([p[0] for p in rt.paths]),
+            )
+            self.status()
+
+    def status(self) -> None:
+        if self.view is None:
+            return
+        rt = self.rt
+        stage = min(rt.stage_number, max(1, len(rt.stages)))
+        goal = str(rt.stages[stage - 1].goal) if rt.stages else ""
+        p = None
+        for rec in reversed(rt.trace.replans):
+            if rec.success_probability is not None:
+                p = rec.success_probability
+                break
+        ptxt = "-" if p is None else f"{p:.2f}"
+        self.view.figure.update_status(
+            f"stage {stage}/{max(1, len(rt.stages))} | next goal: {goal} | P(success) = {ptxt}"
+        )
+
+    def give(self, r: int, cell: Cell) -> None:
+        """Send robot ``r`` on the move into ``cell`` (the runtime granted it)."""
+        k = self.rt.index[r]
+        path = self.rt.paths[r]
+        if k + 1 >= len(path) or tuple(path[k + 1]) != tuple(cell):
+            raise RuntimeError(f"grant of {cell} to robot {r} does not match its path {path}")
+        self.tracker.set_waypoints(r, self.trajs[r].moves[k])
+        self.active[r] = tuple(cell)
+        self.log.event(self.now, "grant", robot=r, cell=cell)
+
+    def control_step(self) -> None:
+        rt = self.rt
+        poses = self.session.poses
+        dxu = self.tracker.commands(poses)
+        waiting = rt.waiting if rt.mode == "async" else {}
+        if self.view is not None:
+            self.view.figure.update_waiting({r: rt.cells[r] for r in waiting})
+        self.log.record(
+            t=self.now,
+            poses=poses,
+            commands=dxu,
+            targets=self.tracker.targets,
+            cells=rt.cells,
+            moving=[r in self.active for r in range(rt.n)],
+            waiting=[r in waiting for r in range(rt.n)],
+            stage=rt.stage_number,
+        )
+        self.session.step(dxu)
+        if self.view is not None:
+            self.view.frame(self.session.poses)
+
+    def arrivals(self) -> list[int]:
+        """Advance waypoints; robots that finished their move."""
+        self.tracker.advance(self.session.poses)
+        return [r for r in sorted(self.active) if self.tracker.idle(r)]
+
+    # -- modes ------------------------------------------------------------------------
+
+    def run_async(self, max_steps: int) -> None:
+        rt = self.rt
+        for _ in range(max_steps):
+            for r in self.arrivals():
+                cell = self.active.pop(r)
+                self.call(rt.arrived, r, cell, self.now)
+                self.log.event(self.now, "arrive", robot=r, cell=cell)
+            if rt.done:
+                return
+            grants = self.call(rt.poll, self.now)
+            for r, cell in sorted(grants.items()):
+                if r not in self.active:
+                    self.give(r, cell)
+            if rt.done:
+                return
+            if not self.active and rt.next_timer(self.now) is None:
+                rt.abort(self.now, "deadlock: nobody moving, nothing granted, nothing scheduled")
+                return
+            self.control_step()
+        rt.abort(self.now, f"step limit of {max_steps} control steps reached")
+
+    def run_sync(self, max_steps: int) -> None:
+        rt = self.rt
+        steps = 0
+        while not rt.done:
+            decision = self.call(rt.decide_round, self.now)
+            if decision is None:
+                return
+            if not decision.granted:
+                rt.abort(self.now, "deadlock: the supervisor granted nobody")
+                return
+            for r in decision.granted:
+                self.give(r, rt.paths[r][rt.index[r] + 1])
+            while self.active:
+                for r in self.arrivals():
+                    self.active.pop(r)
+                if not self.active:
+                    break
+                self.control_step()
+                steps += 1
+                if steps >= max_steps:
+                    rt.abort(self.now, f"step limit of {max_steps} control steps reached")
+                    return
+            self.call(rt.complete_round, decision, self.now)
+
+
+def run_mission(
+    robotarium_or_session,
+    scenario,
+    *,
+    mode: str | None = None,
+    tracking: TrackingParams | None = None,
+    view: MissionView | None = None,
+    log: RunLog | None = None,
+    max_steps: int | None = None,
+    backend: str | None = None,
+) -> MissionResult:
+    """Run ``scenario``'s mission on a Robotarium until it holds (or fails).
+
+    Parameters
+    ----------
+    robotarium_or_session:
+        A ``Robotarium`` (v1 or v2, ``rps`` or ``rps_compat``) or a
+        :class:`~rmpp.tracking.RobotariumSession` wrapping one (to run several
+        missions in a row).  Its robots must stand in the scenario's start cells.
+    scenario:
+        The mission set-up.
+    mode:
+        ``"async"`` (default for robots) or ``"sync"`` (thesis rounds).
+    tracking:
+        Tracker parameters; default :func:`tracking_params` of the scenario.
+    view:
+        The figure (:func:`make_view`), or None for no drawing.
+    log:
+        Append to this log (default: a new one).
+    max_steps:
+        Control-step safety net; default from ``execution.max_time_s``.
+    backend:
+        Planner backend; default the scenario's.
+
+    Returns
+    -------
+    MissionResult
+    """
+    from rmpp.runtime import MissionRuntime
+
+    session = (
+        robotarium_or_session
+        if isinstance(robotarium_or_session, RobotariumSession)
+        else RobotariumSession(robotarium_or_session)
+    )
+    if session.n != scenario.n_robots:
+        raise ValueError(
+            f"the Robotarium has {session.n} robots but scenario {scenario.name!r} has "
+            f"{scenario.n_robots}"
+        )
+    arena = arena_of(scenario)
+    params = tracking or tracking_params(scenario)
+    tools = platform_tools(session.robotarium, params)
+    mode = mode or "async"
+    rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
+    tracker = WaypointTracker(session.n, tools, params, hold=session.poses[:2])
+    log = log or RunLog(session.n)
+    driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps)
+    if max_steps is None:
+        max_steps = int(np.ceil(scenario.execution.max_time_s / tools.time_step)) + 10
+    wall0 = time.perf_counter()
+    driver.call(rt.start, driver.now)
+    if not rt.done:
+        (driver.run_async if mode == "async" else driver.run_sync)(max_steps)
+    # One zero command so the robots stand still when the mission is over.
+    session.step(np.zeros((2, session.n)))
+    wall = time.perf_counter() - wall0
+    driver.status()
+    trace = rt.trace
+    checks = check_mission(scenario, trace) if trace.steps else {"stage_trace": False}
+    satisfied = bool(rt.success) and all(v is not False for v in checks.values())
+    result = MissionResult(
+        scenario=scenario.name,
+        success=bool(rt.success),
+        satisfied=satisfied,
+        reason=trace.reason,
+        checks=checks,
+        makespan_s=float(trace.makespan_s or 0.0),
+        wall_s=wall,
+        steps=session.steps - driver.t0_step,
+        replan_latency_s=driver.latencies,
+        trace=trace,
+        log=log,
+        final_poses=session.poses.copy(),
+    )
+    result.summary = _summary(scenario, result, session.robotarium, params, mode)
+    log.summary = result.summary
+    return result
+
+
+def _summary(scenario, result: MissionResult, robotarium, params: TrackingParams, mode) -> dict:
+    trace = result.trace
+    lat = result.replan_latency_s
+    return {
+        "scenario": scenario.name,
+        "mission": {"kind": scenario.mission.kind, "formula": scenario.mission.formula},
+        "seed": scenario.seed,
+        "api": api_generation(robotarium),
+        "mode": mode,
+        "robots": scenario.n_robots,
+        "success": result.success,
+        "satisfied": result.satisfied,
+        "checks": result.checks,
+        "reason": result.reason,
+        "stages": [
+            {
+                "stage": s.stage,
+                "goal": s.goal,
+                "stay": s.stay,
+                "end_time_s": s.end_time_s,
+                "observation": sorted(s.observation) if s.observation is not None else None,
+                "goal_holds": s.goal_holds,
+            }
+            for s in trace.stages
+        ],
+        "replans": [
+            {
+                "time_s": r.time_s,
+                "stage": r.stage,
+                "reason": r.reason,
+                "status": r.status,
+                "success_probability": r.success_probability,
+                "obstacle_free_probability": r.obstacle_free_probability,
+                "events_applied": r.events_applied,
+                "solve_time_s": r.solve_time_s,
+            }
+            for r in trace.replans
+        ],
+        "success_probabilities": [r.success_probability for r in trace.replans],
+        "waits": len(trace.waits),
+        "events": [
+            {
+                "label": e.label,
+                "kind": e.kind,
+                "fired_time_s": e.fired_time_s,
+                "applied_by": e.applied_by,
+                "unfired_reason": e.unfired_reason,
+            }
+            for e in trace.events
+        ],
+        "cell_moves": trace.moves,
+        "makespan_s": round(result.makespan_s, 3),
+        "control_steps": result.steps,
+        "wall_s": round(result.wall_s, 3),
+        "replan_latency_s": {
+            "count": len(lat),
+            "mean": round(float(np.mean(lat)), 4) if lat else None,
+            "max": round(float(np.max(lat)), 4) if lat else None,
+        },
+        "tracking": dataclasses.asdict(params),
+        "points_per_cell": scenario.execution.points_per_cell,
+        "report": report_counts(robotarium),
+    }
+
+
+def save_result(result: MissionResult, out_dir: str | Path, stem: str | None = None) -> dict:
+    """Write the log (``.npz``, ``.csv``, ``_summary.json``) and the full trace (``_trace.json``)."""
+    out_dir = Path(out_dir)
+    stem = stem or result.scenario
+    paths = result.log.save(out_dir / stem)
+    paths["trace"] = save_summary(result.trace.to_dict(), out_dir / f"{stem}_trace.json")
+    return paths
+
+
+# --------------------------------------------------------------------------- scripts
+
+
+def script_options(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Options of an experiment script; none are given on the Robotarium.
+
+    ``--out DIR`` (default: the working directory, where the Robotarium collects
+    data files), ``--fast`` (``sim_in_real_time=False``), ``--skip-init``
+    (v2: skip the initialization drive; the server never does), ``--video``
+    (write an animated gif / mp4 of the figure; off by default because capturing
+    frames costs control-loop time on the testbed).
+    Unknown arguments are ignored, so a server that passes its own runs unchanged.
+    """
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--out", default=".")
+    p.add_argument("--fast", action="store_true")
+    p.add_argument("--skip-init", action="store_true")
+    p.add_argument("--video", action="store_true")
+    args, _ = p.parse_known_args(argv)
+    args.out = Path(args.out)
+    args.realtime = not args.fast
+    return args
+
+
+def robotarium_kwargs(scenario, options: argparse.Namespace) -> dict[str, Any]:
+    """Keyword arguments of a v2-style ``Robotarium(...)`` call for ``scenario``."""
+    kwargs: dict[str, Any] = {
+        "number_of_robots": scenario.n_robots,
+        "show_figure": True,
+        "sim_in_real_time": bool(options.realtime),
+        "initial_conditions": initial_conditions(scenario),
+    }
+    if options.skip_init:
+        kwargs["skip_initialization"] = True
+    return kwargs
