@@ -176,15 +176,14 @@ def to_str(f: LTL) -> str:
         return f"{_SYMBOL[type(f)]}{sep}{inner}"
     if isinstance(f, BINARY):
         left, right = to_str(f.left), to_str(f.right)
-        # Parenthesise every binary child except a chain of the same
-        # associative operator: clearer than relying on the precedence table.
+        # Parenthesise every binary child except the left operand of a chain
+        # of the same associative operator (the parser reads & and | from the
+        # left): clearer than relying on the reader knowing the precedence table.
         if isinstance(f.left, BINARY) and not (
             type(f.left) is type(f) and isinstance(f, (And, Or))
         ):
             left = f"({left})"
-        if isinstance(f.right, BINARY) and not (
-            type(f.right) is type(f) and isinstance(f, (And, Or))
-        ):
+        if isinstance(f.right, BINARY):
             right = f"({right})"
         return f"{left} {_SYMBOL[type(f)]} {right}"
     raise TypeError(f"not an LTL formula: {f!r}")

@@ -1,0 +1,157 @@
+"""Translator: languages checked against the independent trace checker, sizes, guards."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rmpp import logic
+from rmpp.ltl import check_trace, parse_ltl, translate
+from rmpp.ltl.ast import (
+    FALSE,
+    TRUE,
+    And,
+    Atom,
+    Finally,
+    Globally,
+    Iff,
+    Implies,
+    Next,
+    Not,
+    Or,
+    Release,
+    Until,
+)
+from rmpp.ltl.nnf import to_nnf
+from rmpp.ltl.translate import simplify_cubes
+
+ZONES = ("b", "c", "d")
+LETTERS = [frozenset(s) for r in range(4) for s in itertools.combinations(ZONES, r)]
+_LEAF = st.sampled_from([Atom(z) for z in ZONES] + [TRUE, FALSE])
+
+
+def formulas(depth: int):
+    """Random LTL formulas of nesting depth at most ``depth`` over b, c, d."""
+    if depth == 0:
+        return _LEAF
+    sub = formulas(depth - 1)
+    unary = st.sampled_from([Not, Next, Finally, Globally])
+    binary = st.sampled_from([And, Or, Implies, Iff, Until, Release])
+    return st.one_of(
+        _LEAF,
+        st.builds(lambda op, a: op(a), unary, sub),
+        st.builds(lambda op, a, z: op(a, z), binary, sub, sub),
+    )
+
+
+FORMULAS = st.integers(1, 5).flatmap(formulas)
+TRACES = st.lists(st.sampled_from(LETTERS), min_size=1, max_size=6)
+
+
+@settings(max_examples=500)
+@given(FORMULAS, st.lists(TRACES, min_size=8, max_size=8))
+def test_automaton_agrees_with_trace_checker(f, traces):
+    """The stay-put word o1..on (on)^omega is accepted iff the formula holds on it."""
+    aut = translate(f)
+    for trace in traces:
+        assert aut.accepts_stay_put(trace) == check_trace(f, trace), (str(f), trace)
+
+
+@settings(max_examples=300)
+@given(FORMULAS, st.lists(TRACES, min_size=4, max_size=4))
+def test_negation_accepts_the_complement(f, traces):
+    pos, neg = translate(f), translate(Not(f))
+    for trace in traces:
+        assert pos.accepts_stay_put(trace) != neg.accepts_stay_put(trace)
+
+
+@settings(max_examples=300)
+@given(FORMULAS)
+def test_nnf_preserves_the_semantics(f):
+    g = to_nnf(f)
+    for trace in itertools.product(LETTERS[:4], repeat=3):
+        assert check_trace(g, trace) == check_trace(f, trace)
+
+
+@settings(max_examples=200)
+@given(FORMULAS)
+def test_automaton_is_well_formed(f):
+    aut = translate(f)
+    assert 0 <= aut.initial < aut.n_states
+    assert aut.accepting <= set(range(aut.n_states))
+    for (s, t), e in aut.edges.items():
+        assert (e.source, e.target) == (s, t)
+        assert 0 <= s < aut.n_states and 0 <= t < aut.n_states
+        # The logic guard and the cubes describe the same letters.
+        for letter in LETTERS:
+            assert logic.evaluate(e.guard, letter) == e.holds(letter)
+        assert logic.variables(e.guard) <= set(ZONES)
+
+
+def _chain_f(zs):
+    out = Atom(zs[-1])
+    for z in reversed(zs[:-1]):
+        out = And(Atom(z), Finally(out))
+    return Finally(out)
+
+
+def _conj(parts):
+    out = parts[0]
+    for p in parts[1:]:
+        out = And(out, p)
+    return out
+
+
+def _chain_u(zs):
+    out = Atom(zs[-1])
+    for z in reversed(zs[:-1]):
+        out = Until(Atom(z), out)
+    return out
+
+
+LETTERS8 = "bcdefghi"
+
+
+@pytest.mark.parametrize("n", range(1, 7))
+def test_family_sizes_match_ltl2ba(n):
+    zs = list(LETTERS8[:n])
+    assert translate(_chain_f(zs)).n_states == n + 1
+    assert translate(_conj([Finally(Atom(z)) for z in zs])).n_states == 2**n
+    assert translate(_chain_u(zs)).n_states == max(n, 2)  # n = 1 is plain "b": init + sink
+    assert translate(_conj([Globally(Finally(Atom(z))) for z in zs])).n_states == n + 1
+
+
+def test_thesis_missions_automata():
+    a = translate(parse_ltl("G(c) & d & X(b)"))
+    assert (a.n_states, a.n_transitions) == (3, 3)
+    q1 = a.successors(a.initial, {"c", "d"})
+    assert len(q1) == 1 and a.successors(a.initial, {"c"}) == []
+    (q2,) = a.successors(q1[0], {"b", "c"})
+    assert q2 in a.accepting and a.self_loop(q2).guard == logic.Var("c")
+    m = translate(parse_ltl("F(d & F(c)) & (!d U c) & !(b & c & d)"))
+    assert m.accepts_stay_put([{"c"}, {"d"}, {"c"}])
+    assert m.accepts_stay_put([{"c", "d"}])
+    assert not m.accepts_stay_put([{"d"}, {"c"}])  # d before c breaks !d U c
+    assert not m.accepts_stay_put([{"b", "c", "d"}])
+
+
+def test_unsatisfiable_and_valid():
+    assert translate(parse_ltl("b & !b")).accepting == frozenset()
+    assert translate(parse_ltl("F b & G !b")).accepting == frozenset()
+    t = translate(parse_ltl("G(b | !b)"))
+    assert t.n_states == 1 and t.self_loop(0).guard == logic.TRUE
+
+
+def test_simplify_cubes():
+    b, nb, c = ("b", True), ("b", False), ("c", True)
+    assert simplify_cubes([frozenset({b, c}), frozenset({nb, c})]) == {frozenset({c})}
+    assert simplify_cubes([frozenset({b}), frozenset({b, c})]) == {frozenset({b})}
+    assert simplify_cubes([frozenset({b}), frozenset({nb})]) == {frozenset()}
+
+
+def test_lasso_needs_a_loop():
+    with pytest.raises(ValueError):
+        translate(parse_ltl("F b")).accepts_lasso([{"b"}], [])
