@@ -131,19 +131,29 @@ def check_goal(scenario, trace, goal):
 # ----------------------------------------------------------------------------- scenarios
 
 
-def random_scenario(seed, w, h, n, n_events, goal, supervisor, every_cells):
+def random_scenario(
+    seed, w, h, n, n_events, goal, supervisor, every_cells, p_obst=0.1, congested=False
+):
+    """A random Boolean mission.  ``goal`` is a formula, or ``"auto"``: a conjunction
+    over 2-4 zones drawn from the seed (more zones, more robots moving, more
+    crossings)."""
     rng = np.random.default_rng(seed)
     cells = [(x, y) for x in range(w) for y in range(h)]
     order = rng.permutation(len(cells))
     robots = [cells[i] for i in order[:n]]
     rest = [cells[i] for i in order[n:]]
-    obstacles = [[x, y, 1.0] for (x, y) in rest[: int(0.1 * len(cells))]]
-    zone_cells = rest[int(0.1 * len(cells)) :]
+    n_obst = int(p_obst * len(cells))
+    obstacles = [[x, y, 1.0] for (x, y) in rest[:n_obst]]
+    zone_cells = rest[n_obst:]
+    letters = "bcde"[: int(rng.integers(2, 5))] if goal == "auto" else "bc"
     rows = []
-    for z in "bc":
-        for i in rng.choice(len(zone_cells), size=2, replace=False):
+    for z in letters:
+        for i in rng.choice(len(zone_cells), size=min(2, len(zone_cells)), replace=False):
             x, y = zone_cells[i]
             rows.append([x, y, z, float(rng.choice([0.6, 0.9]))])
+    if goal == "auto":
+        lits = [z if rng.random() < 0.8 else "!" + z for z in letters]
+        goal = " & ".join(lits)
     events = []
     for _ in range(n_events):
         kind = str(rng.choice(["instant", "change"]))
@@ -156,7 +166,8 @@ def random_scenario(seed, w, h, n, n_events, goal, supervisor, every_cells):
         what = rng.random()
         x, y = cells[int(rng.integers(len(cells)))]
         if what < 0.4:
-            ev["zone_rows"] = [[x, y, str(rng.choice(["b", "c"])), float(rng.choice([0.0, 0.9]))]]
+            z = str(rng.choice(list(letters)))
+            ev["zone_rows"] = [[x, y, z, float(rng.choice([0.0, 0.9]))]]
         elif what < 0.8:
             ev["obstacle_rows"] = [[x, y, float(rng.choice([0.0, 0.3, 1.0]))]]
         else:
@@ -168,9 +179,11 @@ def random_scenario(seed, w, h, n, n_events, goal, supervisor, every_cells):
         "seed": int(seed),
         "robots": [list(c) for c in robots],
         "grid": {"width": w, "height": h, "obstacle_rows": obstacles},
-        "zones": {"names": ["b", "c"], "rows": rows},
+        "zones": {"names": list(letters), "rows": rows},
         "mission": {"kind": "boolean", "formula": goal},
-        "planner": {"time_limit_s": 10.0},
+        # congested: sharing cells costs (almost) nothing, so paths cross (b > 1)
+        "planner": {"time_limit_s": 10.0}
+        | ({"congestion": "weighted", "lambda_b": 0.01} if congested else {}),
         "execution": {"supervisor": supervisor, "max_time_s": 400.0},
         "events": events,
     }
@@ -186,9 +199,11 @@ missions = st.builds(
     st.integers(4, 7),
     st.integers(2, 12),
     st.integers(0, 5),
-    st.sampled_from(["b", "b & c", "b | c", "b & !c", "!b", "true"]),
+    st.sampled_from(["auto", "auto", "b", "b | c", "b & !c", "!b", "true"]),
     st.sampled_from(["sync", "async"]),
     st.sampled_from([None, 3]),
+    st.sampled_from([0.1, 0.3]),
+    st.booleans(),
 )
 
 
@@ -213,7 +228,7 @@ def test_random_missions_hold_every_invariant(params, durations):
         return
     from rmpp.boolean import parse_boolean
 
-    check_goal(sc, trace, parse_boolean(sc.mission.formula, ["b", "c"]))
+    check_goal(sc, trace, parse_boolean(sc.mission.formula, sc.environment.zone_letters))
     json.dumps(trace.to_dict())
 
 
