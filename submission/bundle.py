@@ -44,11 +44,19 @@ def string_literal(text: str) -> str:
                     return lit
             except (SyntaxError, ValueError):
                 pass
-    escaped = text.replace("\\", "\\\\").replace("'''", "\\'\\'\\'").replace("\r", "\\r")
+    escaped = "".join(_escape_char(ch) for ch in text).replace("'''", "\\'\\'\\'")
     lit = f"'''{escaped}'''"
     if ast.literal_eval(lit) != text:  # pragma: no cover - would be a bug here
         raise BundleError("internal error: cannot embed a source as a string literal")
     return lit
+
+
+def _escape_char(ch: str) -> str:
+    if ch == "\\":
+        return "\\\\"
+    if ch in "\n\t" or (ch.isprintable() and ch != "\x7f"):
+        return ch
+    return ch.encode("unicode_escape").decode("ascii")
 
 
 def hoist_future_imports(source: str, tree: ast.Module) -> tuple[str, list[str]]:

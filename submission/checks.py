@@ -58,7 +58,11 @@ def check_python_310(tree: ast.Module, display: str) -> None:
     for node in ast.walk(tree):
         where = f"{display}, line {getattr(node, 'lineno', '?')}"
         if try_star is not None and isinstance(node, try_star):
-            raise BundleError(f"{where}: 'except*' needs Python 3.11; the server runs 3.10")
+            line = node.handlers[0].lineno if node.handlers else node.lineno
+            raise BundleError(
+                f"{display}, line {line}: 'except*' needs Python 3.11; the "
+                "server runs 3.10 (does not parse as Python 3.10)"
+            )
         if isinstance(node, ast.Subscript) and (
             isinstance(node.slice, ast.Starred)
             or (

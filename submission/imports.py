@@ -227,10 +227,20 @@ def parse_file(source: str, display: str) -> ast.Module:
     try:
         return ast.parse(source, filename=display, feature_version=(3, 10))
     except SyntaxError as exc:
-        raise BundleError(
-            f"{display}, line {exc.lineno}: does not parse as Python 3.10 (the Robotarium "
-            f"server's version): {exc.msg}"
-        ) from None
+        error = exc
+    # Newer syntax that this interpreter knows: name the construct and its own line.
+    try:
+        newer = ast.parse(source, filename=display)
+    except SyntaxError:
+        newer = None
+    if newer is not None:
+        from submission.checks import check_python_310
+
+        check_python_310(newer, display)
+    raise BundleError(
+        f"{display}, line {error.lineno}: does not parse as Python 3.10 (the Robotarium "
+        f"server's version): {error.msg}"
+    )
 
 
 @dataclass
