@@ -5,10 +5,6 @@ A Robotarium submission: run it as is on the testbed, or locally with
 """
 
 import rps_compat.robotarium as robotarium
-from rps_compat.utilities.barrier_certificates import *
-from rps_compat.utilities.controllers import *
-from rps_compat.utilities.transformations import *
-
 from rmpp.robotarium_mission import (
     make_view,
     robotarium_kwargs,
@@ -17,6 +13,9 @@ from rmpp.robotarium_mission import (
     script_options,
 )
 from rmpp.scenario import load_scenario
+from rps_compat.utilities.barrier_certificates import *
+from rps_compat.utilities.controllers import *
+from rps_compat.utilities.transformations import *
 
 NAME = "thesis_5_2"
 options = script_options()
