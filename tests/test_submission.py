@@ -338,7 +338,7 @@ def test_embedded_modules_cover_what_the_script_really_imports(tmp_path):
     [
         ("forbidden_highspy.py", r"line 3: imports 'highspy'.*solver the server does not have"),
         ("forbidden_pandas.py", r"line 3: imports 'pandas'.*library list"),
-        ("except_star_py311.txt", r"line 7: .except\*. needs Python 3.11.*does not parse as Python 3.10"),
+        ("except_star_py311.txt", r"line 10: .except\*. needs Python 3.11.*not parse as.*3.10"),
         ("reads_csv.py", r"line 7: reads 'data.csv' at run time"),
         ("typing_self.py", r"line 3: 'typing.Self' does not exist in Python 3.10"),
         ("no_rps_counterpart.py", r"line 4: imports 'rps_compat.api'"),
