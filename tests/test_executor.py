@@ -50,11 +50,13 @@ def check_trace_invariants(scenario, trace):
         for r in range(n):
             a, b = prev.cells[r], cur.cells[r]
             assert abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1, f"robot {r} jumped {a}->{b}"
-            if a != b:
-                # robot r entered b: never into a cell the current knowledge calls blocked
-                env = env_at(scenario, trace, prev.env_version)
-                if trace.mode == "sync":
-                    assert env.obstacle_prob[b[1], b[0]] <= tau_obs, (r, b)
+            if a != b and trace.mode == "sync":
+                # robot r entered b: never a cell that the plan it follows (made
+                # with every event applied so far: instants replan at once) calls
+                # blocked
+                last = max((p for p in trace.replans if p.seq < cur.seq), key=lambda p: p.seq)
+                env = env_at(scenario, trace, last.env_version)
+                assert env.obstacle_prob[b[1], b[0]] <= tau_obs, (r, b)
         for r in range(n):
             for s in range(r + 1, n):
                 assert not (
@@ -213,7 +215,7 @@ def acceptable_failure(trace):
     return "planner infeasible" in trace.reason
 
 
-@settings(max_examples=40)
+@settings(max_examples=100)
 @given(missions, st.sampled_from(["fixed", "random"]))
 def test_random_missions_hold_every_invariant(params, durations):
     sc = random_scenario(*params)
