@@ -306,7 +306,9 @@ class Recorder:
         self._calls = 0
         self.frames_written = 0
         use_mp4 = prefer == "mp4" or (prefer == "auto" and shutil.which("ffmpeg") is not None)
-        self.path = Path(path_stem).with_suffix(".mp4" if use_mp4 else ".gif")
+        # Append (not with_suffix): stems such as "thesis-5.2" contain dots.
+        stem = Path(path_stem)
+        self.path = stem.with_name(stem.name + (".mp4" if use_mp4 else ".gif"))
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = None
         self._gif: list = []

@@ -1,0 +1,7 @@
+"""``python -m rmpp``: the command line (:mod:`rmpp.cli`)."""
+
+import sys
+
+from rmpp.cli import main
+
+sys.exit(main())

@@ -1,0 +1,218 @@
+"""The ``rmpp`` command line: run a scenario on the simulated Robotarium, plan only, bundle.
+
+``rmpp run SCENARIO [--out DIR] [--show] [--api v1|v2] [--seed N] [--realtime]``
+    Run the mission on ``rps_compat`` robots, headless by default, and write the
+    video (mp4 with ffmpeg, else gif), the final PNG, the run log (``.npz``,
+    ``.csv``), the JSON summary and the trace into ``DIR`` (default
+    ``out/<scenario name>``).  ``--show`` opens a live window instead of
+    recording; ``--realtime`` paces the simulation at the testbed's 0.033 s per
+    step.  Exit status 0 when the mission holds and the end-of-script report has
+    no errors, 1 otherwise.
+``rmpp plan SCENARIO [--mode sync|async]``
+    Plan only: run the mission at cell level (no robots) and print every plan's
+    paths and probabilities.
+``rmpp bundle ...``
+    The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from rmpp.errors import RmppError
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="rmpp",
+        description="Probabilistic, specification-driven multi-robot missions on the "
+        "Robotarium (and rps_compat, its local simulator).",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scenario's mission on simulated robots")
+    run.add_argument("scenario", help="scenario file (.toml or .json)")
+    run.add_argument("--out", default=None, help="output directory (default out/<name>)")
+    run.add_argument("--show", action="store_true", help="open a live window (no video)")
+    run.add_argument(
+        "--api",
+        choices=("v1", "v2"),
+        default=None,
+        help="Robotarium API generation (default: the scenario's execution.api)",
+    )
+    run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    run.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace the simulation at 0.033 s per step, as on the testbed",
+    )
+    run.add_argument(
+        "--skip-init",
+        action="store_true",
+        help="v2: skip the initialization drive from the chargers",
+    )
+    run.add_argument(
+        "--mode",
+        choices=("async", "sync"),
+        default="async",
+        help="supervisor grants: asynchronous (default) or synchronous rounds",
+    )
+    run.add_argument(
+        "--video-every",
+        type=int,
+        default=8,
+        help="capture every k-th control step in the video (default 8)",
+    )
+    run.add_argument("--no-video", action="store_true", help="do not write a video")
+
+    plan = sub.add_parser("plan", help="plan only: print paths and probabilities")
+    plan.add_argument("scenario", help="scenario file (.toml or .json)")
+    plan.add_argument(
+        "--mode",
+        choices=("async", "sync"),
+        default=None,
+        help="cell-level supervisor mode (default: the scenario's)",
+    )
+    plan.add_argument("--json", action="store_true", help="print the plans as JSON")
+
+    sub.add_parser(
+        "bundle", help="package an experiment for the Robotarium (rmpp bundle -h)", add_help=False
+    )
+    return p
+
+
+def _make_robotarium(scenario, api: str, *, show: bool, realtime: bool, skip_init: bool):
+    import rps_compat.robotarium as robotarium
+    from rmpp.robotarium_mission import initial_conditions
+
+    init = initial_conditions(scenario)
+    n = scenario.n_robots
+    if api == "v1":
+        return robotarium.Robotarium(n, True, realtime, init)
+    kwargs = dict(
+        number_of_robots=n, show_figure=True, sim_in_real_time=realtime, initial_conditions=init
+    )
+    # Naming a v2-only keyword makes the simulator a v2 one whatever the default.
+    kwargs["skip_initialization"] = bool(skip_init)
+    return robotarium.Robotarium(**kwargs)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    if not args.show:
+        import matplotlib
+
+        matplotlib.use("Agg")
+    from rmpp.robotarium_mission import (
+        end_of_script_report,
+        make_view,
+        run_mission,
+        save_result,
+    )
+    from rmpp.scenario import load_scenario
+    from rps_compat import seed as seed_simulator
+
+    scenario = load_scenario(args.scenario)
+    if args.seed is not None:
+        scenario = dataclasses.replace(scenario, seed=args.seed)
+    seed_simulator(scenario.seed)
+    api = args.api or scenario.execution.api
+    out = Path(args.out) if args.out else Path("out") / scenario.name
+    out.mkdir(parents=True, exist_ok=True)
+    stem = scenario.name.replace(" ", "_")
+    print(
+        f"rmpp run: {scenario.name} ({scenario.n_robots} robots, {scenario.mission.kind} "
+        f"'{scenario.mission.formula}', API {api}) -> {out}/"
+    )
+    r = _make_robotarium(
+        scenario, api, show=args.show, realtime=args.realtime, skip_init=args.skip_init
+    )
+    video = None if (args.show or args.no_video) else out / stem
+    view = make_view(r, scenario, video=video, every=args.video_every)
+    result = run_mission(r, scenario, mode=args.mode, view=view)
+    end_of_script_report(r)
+    files = view.close(result.final_poses, out / f"{stem}.png")
+    files.update(save_result(result, out, stem))
+    s = result.summary
+    print(f"mission {'satisfied' if result.satisfied else 'NOT satisfied'}: {result.reason}")
+    print(
+        f"  stages {len(s['stages'])}, replans {len(s['replans'])}, waits {s['waits']}, "
+        f"cell moves {s['cell_moves']}"
+    )
+    print(
+        f"  makespan {result.makespan_s:.1f} s simulated, wall {result.wall_s:.1f} s, "
+        f"replan latency mean {s['replan_latency_s']['mean']} s"
+    )
+    print(f"  report: {s['report']}")
+    for key, path in sorted(files.items()):
+        print(f"  {key:8s} {path}")
+    report = s["report"]
+    ok = result.satisfied and report["too_close"] == 0 and report["boundary"] == 0
+    return 0 if ok else 1
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from rmpp.executor import run_mission as run_cells
+    from rmpp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    trace = run_cells(scenario, mode=args.mode)
+    if args.json:
+        print(json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str, indent=2))
+        return 0 if trace.success else 1
+    print(
+        f"{scenario.name}: {scenario.n_robots} robots, {scenario.mission.kind} "
+        f"'{scenario.mission.formula}'"
+    )
+    for st in trace.stages:
+        stay = f", stay {st.stay}" if st.stay else ""
+        print(f"  stage {st.stage}: goal {st.goal}{stay}")
+    for rec in trace.replans:
+        p = rec.success_probability
+        q = rec.obstacle_free_probability
+        ptxt = "-" if p is None else f"{p:.3f}"
+        qtxt = "-" if q is None else f"{q:.3f}"
+        print(
+            f"plan at t={rec.time_s:.1f} s (stage {rec.stage}, {rec.reason}): {rec.status}, "
+            f"P(success) = {ptxt}, P(obstacle-free) = {qtxt}, b = {rec.b}"
+        )
+        if rec.plan_reason and rec.status not in ("optimal", "feasible"):
+            print(f"    {rec.plan_reason}")
+        for i, path in enumerate(rec.paths or []):
+            cells = " ".join(f"({x},{y})" for x, y in path)
+            print(f"    robot {i}: {cells}")
+    print(
+        f"{'mission holds' if trace.success else 'mission fails'}: {trace.reason} "
+        f"(cell-level makespan {trace.makespan_s} s)"
+    )
+    return 0 if trace.success else 1
+
+
+def cmd_bundle(argv: Sequence[str]) -> int:
+    try:
+        from submission.cli import main as bundle_main
+    except ImportError as exc:  # the packager is a separate part of the project
+        print(f"rmpp bundle: the submission packager is not available ({exc})", file=sys.stderr)
+        return 2
+    return int(bundle_main(list(argv), prog="rmpp bundle") or 0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``rmpp`` and ``python -m rmpp``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "bundle":
+        return cmd_bundle(argv[1:])
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return cmd_run(args)
+        return cmd_plan(args)
+    except RmppError as exc:
+        print(f"rmpp {args.command}: {exc}", file=sys.stderr)
+        return 2
