@@ -229,7 +229,9 @@ def _stay_cubes(
     letter) is left at the robots' first step; the run then waits in a
     successor ``s`` that loops and can still take the goal to ``target``, so
     the guard is the disjunction of ``guard(q -> s) & loop(s)`` over such
-    ``s``.  None when there is no such state either.
+    ``s`` (other than ``target``).  Without such a state (an ``X`` step) the
+    guard is the literals shared by every way out of ``q`` and by the
+    target's self-loop (``G c & X b`` keeps ``c``); None when there are none.
     """
     loop = aut.self_loop(q)
     if loop is not None:
@@ -237,13 +239,22 @@ def _stay_cubes(
     out: list[Cube] = []
     for e in aut.out_edges(q):
         s = e.target
+        if s == target:
+            continue  # waiting in the target would mean the goal is already met
         sl = aut.self_loop(s)
         onward = aut.edges.get((s, target))
         if sl is None or onward is None or not _and_cubes(onward.cubes, goal):
             continue
         out.extend(_and_cubes(e.cubes, sl.cubes))
     if not out:
-        return None
+        # No stuttering successor (typically an X): keep what every way out
+        # of q requires and the target keeps anyway (G c & X b: keep c).
+        cubes = [c for e in aut.out_edges(q) for c in e.cubes]
+        common = frozenset.intersection(*cubes) if cubes else frozenset()
+        tl = aut.self_loop(target)
+        if tl is not None:
+            common = common & frozenset.intersection(*tl.cubes)
+        return (common,) if common else None
     return tuple(sorted(simplify_cubes(out), key=lambda c: (len(c), sorted(c))))
 
 

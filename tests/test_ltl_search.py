@@ -1,0 +1,170 @@
+"""Stage search: scenario feasibility of guards, stage goals, infeasibility reasons."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rmpp import logic
+from rmpp.environment import Environment
+from rmpp.errors import InfeasibleMission
+from rmpp.ltl import check_trace, iter_stage_sequences, parse_ltl, stage_goals, translate
+from rmpp.ltl.ast import (
+    FALSE,
+    TRUE,
+    And,
+    Atom,
+    Finally,
+    Globally,
+    Iff,
+    Implies,
+    Next,
+    Not,
+    Or,
+    Release,
+    Until,
+)
+from rmpp.ltl.search import GuardFeasibility
+
+ZONES = ("b", "c", "d")
+LETTERS = [frozenset(s) for r in range(4) for s in itertools.combinations(ZONES, r)]
+
+
+def env_with(cells: dict[tuple[int, int], dict[str, float]], w=4, h=3, obstacles=()):
+    zp = np.zeros((h, w, 3))
+    for (x, y), probs in cells.items():
+        for z, p in probs.items():
+            zp[y, x, ZONES.index(z)] = p
+    obs = np.zeros((h, w))
+    for x, y in obstacles:
+        obs[y, x] = 1.0
+    return Environment(w, h, zp, obs)
+
+
+DISJOINT = env_with({(3, 0): {"b": 0.9}, (0, 2): {"c": 0.9}, (3, 2): {"d": 0.9}})
+
+
+def cube(*lits: str) -> frozenset:
+    return frozenset((lit.lstrip("!"), not lit.startswith("!")) for lit in lits)
+
+
+def test_robot_count_and_shared_cells():
+    one = GuardFeasibility(DISJOINT, 1)
+    assert one.feasible(cube("b"))
+    assert "needs at least 2 robots" in one.why_not(cube("b", "c"))
+    assert GuardFeasibility(DISJOINT, 2).feasible(cube("b", "c"))
+    assert "at least 3 robots" in GuardFeasibility(DISJOINT, 2).why_not(cube("b", "c", "d"))
+    shared = env_with({(1, 1): {"b": 0.8, "c": 0.7}, (3, 2): {"d": 0.9}})
+    assert GuardFeasibility(shared, 1).feasible(cube("b", "c"))
+    assert not GuardFeasibility(shared, 1).feasible(cube("b", "c", "d"))
+    assert GuardFeasibility(shared, 2).feasible(cube("b", "c", "d"))
+
+
+def test_zero_probability_low_probability_and_obstacles():
+    env = env_with({(0, 0): {"b": 0.3}, (1, 0): {"b": 0.3}, (3, 2): {"c": 0.9}})
+    assert "zero probability" in GuardFeasibility(env, 3).why_not(cube("d"))
+    # Two cells of 0.3 give 1 - 0.7**2 = 0.51 >= 0.5: needs two robots.
+    assert "threshold" in GuardFeasibility(env, 1).why_not(cube("b"))
+    assert GuardFeasibility(env, 2).feasible(cube("b"))
+    blocked = env_with({(3, 2): {"c": 0.9}}, obstacles=[(3, 2)])
+    assert "zero probability in every usable cell" in GuardFeasibility(blocked, 2).why_not(
+        cube("c")
+    )
+
+
+def test_negated_zone_that_covers_the_positive_one():
+    env = env_with({(1, 1): {"b": 0.9, "c": 0.9}})
+    feas = GuardFeasibility(env, 2)
+    assert feas.feasible(cube("b", "c"))
+    assert "must stay inactive" in feas.why_not(cube("b", "!c"))
+    assert feas.feasible(cube("!b", "!c"))
+
+
+def _realise(stages):
+    """One observation per stage: the positive zones of the goal's first cube."""
+    return [frozenset(z for z, v in s.goal_cubes[0] if v) for s in stages]
+
+
+def test_thesis_mission_one_robot_and_two_robots():
+    aut = translate(parse_ltl("F(d & F(c)) & (!d U c) & !(b & c & d)"))
+    one = stage_goals(aut, DISJOINT, 1)
+    assert len(one) == 3
+    # Stage 1 reaches c without d; then d; then c again.
+    assert logic.evaluate(one[0].goal, {"c"}) and not logic.evaluate(one[0].goal, {"c", "d", "b"})
+    assert logic.evaluate(one[1].goal, {"d"}) and logic.evaluate(one[2].goal, {"c"})
+    # While moving to c, d must stay inactive.
+    assert one[0].stay is not None and not logic.evaluate(one[0].stay, {"d"})
+    assert check_trace(aut.formula, _realise(one))
+    two = stage_goals(aut, DISJOINT, 2)
+    assert len(two) == 1
+    assert {frozenset(a) for a in LETTERS if logic.evaluate(two[0].goal, a)} == {
+        frozenset({"c", "d"})
+    }
+
+
+def test_thesis_mission_g_c_d_x_b():
+    aut = translate(parse_ltl("G(c) & d & X(b)"))
+    stages = stage_goals(aut, DISJOINT, 2)
+    assert [logic.to_str(s.goal) for s in stages] == ["c & d", "b & c"]
+    assert stages[1].stay == logic.Var("c")  # c stays occupied while moving to b
+    assert check_trace(aut.formula, _realise(stages))
+
+
+@pytest.mark.parametrize(
+    "text, robots, words",
+    [
+        ("F(b & c & d)", 2, "needs at least 3 robots"),
+        ("b & !b", 3, "unsatisfiable"),
+        ("G F b & G F !b", 3, "self-loop"),
+        ("G(c) & d & X(b)", 1, "needs at least 2 robots"),
+    ],
+)
+def test_infeasible_missions_name_the_reason(text, robots, words):
+    with pytest.raises(InfeasibleMission, match=words):
+        stage_goals(translate(parse_ltl(text)), DISJOINT, robots)
+
+
+def test_next_best_sequences_are_longer_or_equal():
+    aut = translate(parse_ltl("F b & F c"))
+    lengths = [len(s) for s in itertools.islice(iter_stage_sequences(aut, DISJOINT, 2), 5)]
+    assert lengths == sorted(lengths) and lengths[0] == 1 and len(lengths) > 1
+
+
+_LEAF = st.sampled_from([Atom(z) for z in ZONES] + [TRUE, FALSE])
+
+
+def formulas(depth: int):
+    if depth == 0:
+        return _LEAF
+    sub = formulas(depth - 1)
+    unary = st.sampled_from([Not, Next, Finally, Globally])
+    binary = st.sampled_from([And, Or, Implies, Iff, Until, Release])
+    return st.one_of(
+        _LEAF,
+        st.builds(lambda op, a: op(a), unary, sub),
+        st.builds(lambda op, a, z: op(a, z), binary, sub, sub),
+    )
+
+
+@settings(max_examples=300)
+@given(st.integers(1, 4).flatmap(formulas), st.integers(1, 3))
+def test_every_stage_sequence_realises_the_formula(f, robots):
+    """Observations meeting each stage goal form a trace that satisfies the formula."""
+    aut = translate(f)
+    try:
+        seqs = list(itertools.islice(iter_stage_sequences(aut, DISJOINT, robots), 3))
+    except InfeasibleMission:
+        # Then no stay-put trace realisable with these robots may satisfy f.
+        for n in (1, 2):
+            for trace in itertools.product(LETTERS, repeat=n):
+                if all(len(o) <= robots for o in trace):
+                    assert not check_trace(f, list(trace)), (str(f), trace)
+        return
+    for stages in seqs:
+        trace = _realise(stages)
+        assert all(len(o) <= robots for o in trace)
+        assert check_trace(f, trace), (str(f), [logic.to_str(s.goal) for s in stages])
