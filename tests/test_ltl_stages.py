@@ -1,0 +1,188 @@
+"""Stage loop: each goal planned from the previous stage's end, stay guards as constraints.
+
+Two planners are used.  ``PlannerDouble`` is a TEST DOUBLE, not the MILP: it
+enumerates every choice of distinct final cells on a tiny grid, keeps those
+whose observation satisfies the goal, takes the one with the fewest moves and
+joins start and end with breadth-first paths that respect ``avoid_cells`` and
+``pinned_cells``.  It lets the stage logic be tested exactly and quickly.  The
+last tests run the real planner (:func:`rmpp.planner.plan`) and skip only when
+that module is missing.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from rmpp import logic
+from rmpp.environment import Environment
+from rmpp.errors import InfeasibleMission
+from rmpp.ltl import check_trace, observe, plan_ltl_mission
+from rmpp.ltl.stages import synchronous_step_trace
+
+THESIS_1 = "F(d & F(c)) & (!d U c) & !(b & c & d)"
+THESIS_2 = "G(c) & d & X(b)"
+
+
+def small_env() -> Environment:
+    """5 x 4 grid: b bottom-right, c top-left, d on the right edge (two cells)."""
+    w, h = 5, 4
+    zp = np.zeros((h, w, 3))
+    zp[0, 4, 0] = 0.9  # b at (4, 0)
+    zp[3, 0, 1] = 0.9  # c at (0, 3)
+    zp[3, 4, 2] = 0.9  # d at (4, 3) and (4, 2)
+    zp[2, 4, 2] = 0.8
+    return Environment(w, h, zp, np.zeros((h, w)))
+
+
+@dataclass
+class DoublePlan:
+    status: str
+    reason: str
+    paths: list
+    success_probability: float = 1.0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "optimal"
+
+
+class PlannerDouble:
+    """Brute-force stand-in for rmpp.planner.plan (see the module docstring)."""
+
+    def __init__(self, refuse=lambda goal: False):
+        self.calls: list[dict] = []
+        self.refuse = refuse
+
+    def __call__(self, env, starts, goal, params=None, *, avoid_cells=(), pinned_cells=()):
+        self.calls.append(
+            {
+                "starts": list(starts),
+                "goal": goal,
+                "avoid": set(avoid_cells),
+                "pinned": set(pinned_cells),
+            }
+        )
+        if self.refuse(goal):
+            return DoublePlan("infeasible", "refused by the test", [[s] for s in starts])
+        cells = [(x, y) for y in range(env.height) for x in range(env.width)]
+        avoid, pinned = set(avoid_cells), set(pinned_cells)
+        best = None
+        dist = [self._bfs(env, s, avoid | (pinned - {s})) for s in starts]
+        for finals in itertools.permutations(cells, len(starts)):
+            if any(s in pinned and f != s for s, f in zip(starts, finals)):
+                continue
+            if any(f not in d for f, d in zip(finals, dist)):
+                continue
+            if not logic.evaluate(goal, observe(env, finals, 0.5)):
+                continue
+            cost = sum(d[f][0] for f, d in zip(finals, dist))
+            if best is None or cost < best[0]:
+                best = (cost, finals)
+        if best is None:
+            return DoublePlan(
+                "infeasible", "no final cells satisfy the goal", [[s] for s in starts]
+            )
+        return DoublePlan("optimal", "", [d[f][1] for f, d in zip(best[1], dist)])
+
+    @staticmethod
+    def _bfs(env, start, blocked):
+        out = {start: (0, [start])}
+        q = deque([start])
+        while q:
+            c = q.popleft()
+            for n in env.neighbours(c):
+                if n not in out and n not in blocked:
+                    out[n] = (out[c][0] + 1, out[c][1] + [n])
+                    q.append(n)
+        return out
+
+
+def _chained(mission, starts):
+    cells = list(starts)
+    for sp in mission.stages:
+        assert sp.start_cells == cells
+        assert [p[0] for p in sp.plan.paths] == cells
+        cells = sp.final_cells
+        assert logic.evaluate(sp.stage.goal, sp.observation)
+
+
+def test_thesis_mission_one_robot_with_double():
+    env, double = small_env(), PlannerDouble()
+    m = plan_ltl_mission(env, [(0, 0)], THESIS_1, planner=double)
+    assert m.satisfied and check_trace(THESIS_1, m.trace)
+    assert [sorted(o) for o in m.trace] == [["c"], ["d"], ["c"]]
+    _chained(m, [(0, 0)])
+    # Stage 1 (!d U c): the cells of d are avoided on the way to c.
+    assert {(4, 3), (4, 2)} <= double.calls[0]["avoid"]
+    # X-free formula: the lock-step trace satisfies it too.
+    assert check_trace(THESIS_1, synchronous_step_trace(env, m))
+
+
+def test_thesis_mission_g_c_d_x_b_with_double():
+    env, double = small_env(), PlannerDouble()
+    m = plan_ltl_mission(env, [(0, 0), (1, 0)], THESIS_2, planner=double)
+    assert m.satisfied
+    assert [sorted(o) for o in m.trace] == [["c", "d"], ["b", "c"]]
+    _chained(m, [(0, 0), (1, 0)])
+    # Stage 2 keeps c occupied: the robot standing in c is pinned and does not move.
+    second = m.stages[1]
+    assert second.pinned_cells == {(0, 3)}
+    robot = second.start_cells.index((0, 3))
+    assert second.plan.paths[robot] == [(0, 3)]
+
+
+def test_falls_back_to_the_next_best_path():
+    env = small_env()
+    # Refuse any goal that needs c and d at once: the 1-stage plan is impossible.
+    double = PlannerDouble(
+        refuse=lambda g: (
+            logic.evaluate(g, {"c", "d"})
+            and not logic.evaluate(g, {"c"})
+            and not logic.evaluate(g, {"d"})
+        )
+    )
+    m = plan_ltl_mission(env, [(0, 0), (1, 0)], THESIS_1, planner=double)
+    assert m.satisfied and m.alternatives_tried > 1 and m.failures
+    assert len(m.stages) > 1
+
+
+def test_every_path_failing_is_an_infeasible_mission():
+    double = PlannerDouble(refuse=lambda g: True)
+    with pytest.raises(InfeasibleMission, match="no automaton path could be planned"):
+        plan_ltl_mission(small_env(), [(0, 0)], "F b", planner=double, max_sequences=3)
+
+
+def test_scenario_infeasibility_reaches_the_caller():
+    with pytest.raises(InfeasibleMission, match="needs at least 2 robots"):
+        plan_ltl_mission(small_env(), [(0, 0)], THESIS_2, planner=PlannerDouble())
+
+
+# --- the real planner -----------------------------------------------------------------
+
+
+def test_thesis_missions_with_the_real_planner():
+    planner = pytest.importorskip("rmpp.planner", reason="rmpp.planner (issue 4) is missing")
+    env = small_env()
+    m1 = plan_ltl_mission(env, [(0, 0)], THESIS_1, planner=planner.plan)
+    assert m1.satisfied and [sorted(o) for o in m1.trace] == [["c"], ["d"], ["c"]]
+    _chained(m1, [(0, 0)])
+    assert check_trace(THESIS_1, synchronous_step_trace(env, m1))
+    assert not any(c in {(4, 3), (4, 2)} for c in m1.stages[0].plan.paths[0])
+    m2 = plan_ltl_mission(env, [(0, 0), (1, 0)], THESIS_2, planner=planner.plan)
+    assert m2.satisfied and [sorted(o) for o in m2.trace] == [["c", "d"], ["b", "c"]]
+    _chained(m2, [(0, 0), (1, 0)])
+    second = m2.stages[1]
+    robot = second.start_cells.index((0, 3))
+    assert second.plan.paths[robot] == [(0, 3)]
+    assert 0.0 < m2.success_probability <= 1.0
+
+
+def test_default_planner_is_the_real_one():
+    pytest.importorskip("rmpp.planner", reason="rmpp.planner (issue 4) is missing")
+    m = plan_ltl_mission(small_env(), [(0, 0), (1, 0)], "F(b & c)")
+    assert m.satisfied and sorted(m.trace[-1]) == ["b", "c"]
