@@ -84,8 +84,9 @@ class PlannerParams:
         No transition may enter a cell whose obstacle probability exceeds
         ``tau_obs``.  In ``[0, 1]``.  Default 0.5.
     lambda_p:
-        Weight of the probability term ``J_P`` (cost units per nat of
-        ``log(1 - P(y_k))``; one move costs 1).  Default 10.
+        Weight of the probability term ``J_P = -lambda_p * log P`` (cost
+        units per nat of success probability; one move costs 1, so a move
+        is worth ``1 / lambda_p`` nats).  Default 10.
     lambda_obs:
         Weight of ``J_obs = -lambda_obs * w_obs . Post sigma``.  Default 1.
     lambda_b:
@@ -95,10 +96,6 @@ class PlannerParams:
         Lower bound of the log weights ``w = log(1 - P)``: probabilities are
         clipped to ``1 - exp(weight_floor)``.  Default ``log(1e-9)`` (about
         -20.7).  Must be negative.
-    p_reward_cap:
-        The reward of ``J_P`` for a zone stops growing once its probability
-        reaches this value, so spare robots do not crowd into a zone that is
-        already almost surely active.  In ``[tau, 1)``.  Default 0.999.
     activation_margin:
         ``x_k = 0`` requires ``w_k . m >= log(1 - tau) + margin`` (nats), so a
         zone exactly at the threshold counts as active.  Default 1e-6.
@@ -120,7 +117,6 @@ class PlannerParams:
     lambda_obs: float = 1.0
     lambda_b: float = 10.0
     weight_floor: float = math.log(1e-9)
-    p_reward_cap: float = 0.999
     activation_margin: float = 1e-6
     congestion: Literal["lexicographic", "weighted"] = "lexicographic"
     time_limit_s: float = 60.0
@@ -559,8 +555,6 @@ def _check_planner(p: PlannerParams, ctx: _Ctx) -> None:
         raise ctx.err(
             "tau is so close to 1 that log(1 - tau) is below weight_floor", "planner.tau", p.tau
         )
-    if not p.tau <= p.p_reward_cap < 1.0:
-        raise ctx.err("p_reward_cap must be in [tau, 1)", "planner.p_reward_cap", p.p_reward_cap)
     if p.congestion not in ("lexicographic", "weighted"):
         raise ctx.err(
             "congestion is 'lexicographic' or 'weighted'", "planner.congestion", p.congestion

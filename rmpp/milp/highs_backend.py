@@ -13,7 +13,7 @@ import numpy as np
 
 from rmpp.milp.model import MilpModel
 
-__all__ = ["available", "solve_raw"]
+__all__ = ["available", "solve_raw", "solve_lp"]
 
 
 def available() -> bool:
@@ -25,18 +25,14 @@ def available() -> bool:
     return True
 
 
-def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float):
-    """Solve; returns ``(status, z, objective, gap, seconds)``.
-
-    ``status`` is one of optimal / feasible / infeasible / time_limit / error.
-    """
+def _highs(model: MilpModel, time_limit_s: float, integer: bool):
     import highspy
 
     inf = highspy.kHighsInf
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("time_limit", float(time_limit_s))
-    h.setOptionValue("mip_rel_gap", float(mip_gap))
+    # one thread: the machine is shared and the models are small
     h.setOptionValue("threads", 1)
     lp = highspy.HighsLp()
     lp.num_col_ = model.n_cols
@@ -53,25 +49,53 @@ def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float):
     lp.a_matrix_.value_ = A.data.astype(float)
     lp.a_matrix_.num_col_ = model.n_cols
     lp.a_matrix_.num_row_ = model.n_rows
-    kint, kcont = highspy.HighsVarType.kInteger, highspy.HighsVarType.kContinuous
-    lp.integrality_ = [kint if v else kcont for v in model.integrality]
-    t0 = time.perf_counter()
+    if integer:
+        kint, kcont = highspy.HighsVarType.kInteger, highspy.HighsVarType.kContinuous
+        lp.integrality_ = [kint if v else kcont for v in model.integrality]
     h.passModel(lp)
-    h.run()
-    elapsed = time.perf_counter() - t0
-    st = h.getModelStatus()
+    return h
+
+
+def _status(h, has_sol: bool) -> str:
+    import highspy
+
     S = highspy.HighsModelStatus
+    st = h.getModelStatus()
+    if st == S.kOptimal:
+        return "optimal"
+    if st in (S.kInfeasible, S.kUnboundedOrInfeasible):
+        return "infeasible"
+    if st in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit, S.kInterrupt):
+        return "feasible" if has_sol else "time_limit"
+    return "error"
+
+
+def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float):
+    """Solve the MILP; returns ``(status, z, objective, gap, seconds)``.
+
+    ``status`` is one of optimal / feasible / infeasible / time_limit / error.
+    """
+    t0 = time.perf_counter()
+    h = _highs(model, time_limit_s, integer=True)
+    h.setOptionValue("mip_rel_gap", float(mip_gap))
+    h.run()
     info = h.getInfo()
     has_sol = info.primal_solution_status == 2  # kSolutionStatusFeasible
     z = np.asarray(h.getSolution().col_value) if has_sol else None
     obj = float(info.objective_function_value) if has_sol else float("nan")
     gap = float(getattr(info, "mip_gap", float("nan")))
-    if st == S.kOptimal:
-        status = "optimal"
-    elif st in (S.kInfeasible, S.kUnboundedOrInfeasible):
-        status = "infeasible"
-    elif st in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit, S.kInterrupt):
-        status = "feasible" if has_sol else "time_limit"
-    else:
-        status = "error"
-    return status, z, obj, gap, elapsed
+    return _status(h, has_sol), z, obj, gap, time.perf_counter() - t0
+
+
+def solve_lp(model: MilpModel, time_limit_s: float):
+    """Solve the LP relaxation; returns ``(status, z, objective, reduced_costs, seconds)``."""
+    t0 = time.perf_counter()
+    h = _highs(model, time_limit_s, integer=False)
+    h.run()
+    info = h.getInfo()
+    has_sol = info.primal_solution_status == 2
+    sol = h.getSolution()
+    z = np.asarray(sol.col_value) if has_sol else None
+    dj = np.asarray(sol.col_dual) if has_sol and info.dual_solution_status == 2 else None
+    obj = float(info.objective_function_value) if has_sol else float("nan")
+    return _status(h, has_sol), z, obj, dj, time.perf_counter() - t0

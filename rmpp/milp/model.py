@@ -23,13 +23,19 @@ Formulation (what is built, and why it is smaller than the textbook one):
   negative weights of zone ``k`` over the places a robot can end in: the
   smallest value ``w_k . m`` can take when ``m <= 1`` holds ``N_r`` tokens.
   A zone fixed by a unit clause gets only its own row, with no big-M.
-* ``J_P`` ("needs" read from the indicator the solver picks): for a goal
-  zone with ``x_k = 1`` the cost ``lambda_p * max(w_k . m, log(1 - p_cap))``
-  rewards probability up to ``p_reward_cap`` (nothing when ``x_k = 0``); with ``x_k = 0``
-  the cost
-  ``-lambda_p * w_k . m`` penalises it.  Zones outside the goal get no term,
-  so spare robots are not pulled into zones the goal does not mention.
-  Both pieces are linearised with one continuous column and one row each.
+* ``J_P = -lambda_p * log P(assignment x | m)``: the (negated, scaled) log
+  probability that the zones are active exactly as the indicators ``x`` the
+  solver picks say ("needs" is read from ``x``: a zone with ``x_k = 1`` is
+  needed active, one with ``x_k = 0`` needed inactive).  With
+  ``u_k = w_k . m = log(1 - P(y_k))`` the two pieces are
+  ``-log P(y_k) = -log(1 - e^u_k)`` (convex in ``u_k``: the maximum of a few
+  tangents, one continuous column and one row per tangent) and
+  ``-log(1 - P(y_k)) = -u_k`` (linear).  For a conjunction of literals (the
+  usual goal) this is exactly ``-lambda_p * log`` of the success probability
+  of section 4, so the MILP trades one move against ``1 / lambda_p`` nats of
+  success probability; gains fade as a zone approaches certainty, so spare
+  robots do not crowd into zones that are already almost surely active.
+  Zones outside the goal get no term.
 * ``J_sigma + J_obs`` is the per-transition cost
   ``1 + lambda_obs * (-w_obs[dst])``; ``J_col = lambda_b * b``.
 
@@ -105,6 +111,40 @@ class MilpModel:
         return out
 
 
+def _tangents(tau_p: float, lower: float, n: int = 14) -> list[tuple[float, float, float]]:
+    """Tangents ``(f(u_j), f'(u_j), u_j)`` of ``f(u) = -log(1 - e^u)``, u_j in [lower, tau_P].
+
+    ``f`` is convex and decreasing in ``u = log(1 - P)``, so the maximum of its
+    tangents is a lower approximation that an LP handles exactly.  Breakpoints
+    are geometric in ``1 - P`` from ``1 - tau`` down to ``1e-6``.
+    """
+    q = np.geomspace(math.exp(tau_p), 1e-6, n)
+    out = []
+    for j, qj in enumerate(q):
+        u_j = math.log(qj)
+        if u_j < lower and j > 0:
+            break
+        p_j = 1.0 - qj
+        out.append((-math.log(p_j), qj / p_j, u_j))
+    return out
+
+
+def _tangent_row(wk, src, dst, m0, f_j, g_j, u_j):
+    """Sigma coefficients of ``u = w . m`` for one tangent row, with clipped weights.
+
+    The tangent ``f_j + g_j (u - u_j)`` is <= 0 (so ``s >= 0`` already implies
+    the row) once ``u <= u0 = u_j - f_j / g_j``.  With ``m`` binary, clipping
+    every weight at ``u0`` keeps the row valid (a single cell at or below
+    ``u0`` makes it slack either way) and tightens the LP relaxation: a
+    fraction of a robot on a near-certain cell no longer buys a large share of
+    the reward.  Returns ``(columns, coefficients, w . m0)``.
+    """
+    wc = np.maximum(wk, u_j - f_j / g_j)
+    a = wc[dst] - wc[src]
+    nz = np.flatnonzero(a)
+    return nz, a[nz], float(wc @ m0)
+
+
 def _reachable(n_places: int, src: np.ndarray, dst: np.ndarray, starts: np.ndarray) -> np.ndarray:
     """Places reachable from any start along the given arcs (virtual super-source)."""
     s = n_places
@@ -165,7 +205,6 @@ def build_model(
     n_r = int(net.m0.sum())
     tau_p = math.log1p(-params.tau)
     margin = params.activation_margin
-    cap_p = math.log1p(-params.p_reward_cap)
     floor = params.weight_floor
     notes: list[str] = []
 
@@ -275,7 +314,7 @@ def build_model(
     for j in x_cols.values():
         col_hi[j] = 1.0
     for j in s_cols.values():
-        col_lo[j], col_hi[j] = cap_p, 0.0
+        col_lo[j] = 0.0
     for j in t_cols.values():
         col_lo[j], col_hi[j] = 0.0, max(-L[z], 0.0)
     integ = np.zeros(n_col, dtype=np.int8)
@@ -332,10 +371,27 @@ def build_model(
         nzc = np.flatnonzero(a)
         av = a[nzc]
         c0 = float(wk @ net.m0)
+        # Coefficient tightening for the "active" row: with m binary,
+        # sum w_i m_i <= tau_P holds iff sum max(w_i, tau_P) m_i <= tau_P (one cell
+        # at or below tau_P is enough on its own), and the clipped row is a much
+        # tighter LP relaxation: no fractional robot can reach the threshold.
+        wc = np.maximum(wk, tau_p)
+        ac = wc[dst] - wc[src]
+        nzcc = np.flatnonzero(ac)
+        acv = ac[nzcc]
+        c0c = float(wc @ net.m0)
         u = units.get(z)
         if u is True:
-            add_row(nzc, av, -np.inf, tau_p - c0)
-            add_row(np.append(nzc, s_cols[z]), np.append(-av, 1.0), c0, np.inf)
+            add_row(nzcc, acv, -np.inf, tau_p - c0c)
+            for f_j, g_j, u_j in _tangents(tau_p, L[z]):
+                # s >= f_j + g_j (u - u_j), u = c0 + a sigma (clipped weights, see _tangent_row)
+                ci_, cv_, c0_ = _tangent_row(wk, src, dst, net.m0, f_j, g_j, u_j)
+                add_row(
+                    np.append(ci_, s_cols[z]),
+                    np.append(-g_j * cv_, 1.0),
+                    f_j + g_j * (c0_ - u_j),
+                    np.inf,
+                )
         elif u is False:
             add_row(nzc, av, tau_p + margin - c0, np.inf)
             add_row(np.append(nzc, t_cols[z]), np.append(av, 1.0), -c0, np.inf)
@@ -343,17 +399,25 @@ def build_model(
             xj = x_cols[z]
             m0_big = tau_p + margin - L[z]
             # x = 1 => w.m <= tau_P ; big-M = -tau_P since w.m <= 0
-            add_row(np.append(nzc, xj), np.append(av, -tau_p), -np.inf, -c0)
+            add_row(np.append(nzcc, xj), np.append(acv, -tau_p), -np.inf, -c0c)
             if m0_big > 0:
                 add_row(np.append(nzc, xj), np.append(av, m0_big), tau_p + margin - c0, np.inf)
             else:  # the zone can never be active with these robots
                 col_hi[xj] = 0.0
                 notes.append(f"zone {names[z]} cannot become active; fixed inactive")
                 add_row(nzc, av, tau_p + margin - c0, np.inf)
-            # J_P pieces: s >= w.m and s >= cap x (so s = 0 when x = 0, since w.m <= 0);
-            # t >= -w.m + L x (so t = 0 when x = 1)
-            add_row(np.append(nzc, s_cols[z]), np.append(-av, 1.0), c0, np.inf)
-            add_row([s_cols[z], xj], [1.0, -cap_p], 0.0, np.inf)
+            # J_P pieces: s >= tangent_j(u) - M_j (1 - x), M_j = tangent_j(0) (the
+            # largest value on u <= 0), so s = 0 is allowed when x = 0;
+            # t >= -u + L x (so t = 0 when x = 1)
+            for f_j, g_j, u_j in _tangents(tau_p, L[z]):
+                big = f_j - g_j * u_j
+                ci_, cv_, c0_ = _tangent_row(wk, src, dst, net.m0, f_j, g_j, u_j)
+                add_row(
+                    np.concatenate([ci_, [s_cols[z], xj]]),
+                    np.concatenate([-g_j * cv_, [1.0, -big]]),
+                    f_j + g_j * (c0_ - u_j) - big,
+                    np.inf,
+                )
             add_row(
                 np.concatenate([nzc, [t_cols[z], xj]]),
                 np.concatenate([av, [1.0, -L[z]]]),

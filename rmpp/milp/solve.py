@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from rmpp.errors import PlanningError
@@ -27,12 +29,74 @@ def resolve_backend(backend: str) -> str:
     raise PlanningError(f"unknown MILP backend {backend!r} (use 'auto', 'highs' or 'scipy')")
 
 
-def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
+def _module(backend: str):
     if backend == "highs":
-        from rmpp.milp.highs_backend import solve_raw
+        from rmpp.milp import highs_backend as mod
     else:
-        from rmpp.milp.scipy_backend import solve_raw
-    return solve_raw(model, time_limit_s, mip_gap)
+        from rmpp.milp import scipy_backend as mod
+    return mod
+
+
+def _fixed_to_zero(model: MilpModel, mask: np.ndarray) -> MilpModel:
+    col_hi = model.col_hi.copy()
+    col_hi[mask] = np.minimum(col_hi[mask], 0.0)
+    return MilpModel(**{**model.__dict__, "col_hi": col_hi})
+
+
+def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
+    """Exact MILP solve with reduced-cost fixing around the LP relaxation.
+
+    Most columns of a planning MILP are moves no robot makes.  The LP
+    relaxation gives a bound ``z_LP`` and reduced costs ``d``; a solve over
+    the columns with (almost) zero reduced cost gives an incumbent ``UB``.
+    Any solution that fires a column with ``d_j > UB - z_LP`` costs more than
+    ``UB`` (LP duality), so those columns are fixed to 0 and the remaining,
+    much smaller, MILP is solved to optimality.  The result is optimal for the
+    full model (within ``mip_gap``); HiGHS does the same fixing internally,
+    but only after expensive root heuristics on the full model.
+    """
+    mod = _module(backend)
+    t0 = time.perf_counter()
+
+    def left() -> float:
+        return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
+
+    st, z_lp, obj_lp, dj, _ = mod.solve_lp(model, left())
+    if st == "infeasible":
+        return "infeasible", None, float("nan"), float("nan"), time.perf_counter() - t0
+    if st != "optimal" or dj is None:
+        status, z, obj, gap, _ = mod.solve_raw(model, left(), mip_gap)
+        return status, z, obj, gap, time.perf_counter() - t0
+    n_int = model.integrality.astype(bool)
+    if np.all(np.abs(z_lp[n_int] - np.rint(z_lp[n_int])) <= 1e-9):
+        # the tightened relaxation is often integral: that vertex is optimal
+        z = z_lp.copy()
+        z[n_int] = np.rint(z[n_int])
+        return "optimal", z, float(model.c @ z), 0.0, time.perf_counter() - t0
+    at_lo = n_int & (z_lp <= model.col_lo + 1e-9) & (model.col_lo == 0.0)
+    tol = 1e-7 * max(1.0, abs(obj_lp))
+    incumbent = None
+    for delta in (1e-7, 1.0, 4.0, 16.0):
+        sub = _fixed_to_zero(model, at_lo & (dj > delta + tol))
+        status, z, obj, gap, _ = mod.solve_raw(sub, left(), mip_gap)
+        if z is not None:
+            incumbent = (status, z, obj, gap, delta)
+            break
+        if status == "time_limit":
+            break
+    if incumbent is None:
+        status, z, obj, gap, _ = mod.solve_raw(model, left(), mip_gap)
+        return status, z, obj, gap, time.perf_counter() - t0
+    status, z, obj, gap, delta = incumbent
+    limit = obj - obj_lp + tol
+    if status == "optimal" and delta + tol >= limit:
+        # every column the restricted solve left out is provably useless
+        return status, z, obj, gap, time.perf_counter() - t0
+    sub = _fixed_to_zero(model, at_lo & (dj > limit))
+    s2, z2, o2, g2, _ = mod.solve_raw(sub, left(), mip_gap)
+    if z2 is not None and (o2 <= obj or status != "optimal"):
+        return s2, z2, o2, g2, time.perf_counter() - t0
+    return ("optimal" if s2 == "optimal" else "feasible"), z, obj, gap, time.perf_counter() - t0
 
 
 def solve_model(

@@ -1,0 +1,122 @@
+"""Planner benchmark: MILP build and solve times on MovingAI maps.
+
+Prints, per case, the RMPN size, model size, build time, solve time (both
+backends where requested), status, b, moves and success probability, and the
+replan time when only probabilities change between two solves.
+
+Scenario generator (seeded, ``rmpp.seeding.make_rng``): 4 zones, each a disc of
+radius 3 cells around a random free cell with probabilities uniform in
+[0.3, 0.95]; 5 % of the free cells get an obstacle probability uniform in
+[0, 0.6]; robots on distinct random free cells. Goal: ``b & c & d & !e``.
+
+Usage: ``python bench/bench_planner.py [--scipy] [--maps DIR] [--repeat N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rmpp.boolean import parse_boolean, to_cnf
+from rmpp.environment import Environment
+from rmpp.milp import build_model, solve_model
+from rmpp.movingai import read_map
+from rmpp.petri import build_rmpn
+from rmpp.planner import decompose
+from rmpp.probability import success_probability
+from rmpp.scenario import PlannerParams
+from rmpp.seeding import make_rng
+
+GOAL = "b & c & d & !e"
+
+
+def make_env(blocked: np.ndarray, n_zones: int, rng, radius: int = 3) -> Environment:
+    h, w = blocked.shape
+    free = np.argwhere(~blocked)  # (y, x)
+    zp = np.zeros((h, w, n_zones))
+    yy, xx = np.mgrid[0:h, 0:w]
+    for k in range(n_zones):
+        cy, cx = free[rng.integers(len(free))]
+        disc = ((yy - cy) ** 2 + (xx - cx) ** 2 <= radius**2) & ~blocked
+        zp[disc, k] = rng.uniform(0.3, 0.95, size=int(disc.sum()))
+    obst = blocked.astype(float)
+    pick = free[rng.random(len(free)) < 0.05]
+    obst[pick[:, 0], pick[:, 1]] = rng.uniform(0.0, 0.6, size=len(pick))
+    return Environment(w, h, zp, obst)
+
+
+def robots_on(env: Environment, n: int, rng) -> list[tuple[int, int]]:
+    free = np.argwhere(env.obstacle_prob < 1.0)
+    idx = rng.choice(len(free), size=n, replace=False)
+    return [(int(free[i, 1]), int(free[i, 0])) for i in idx]
+
+
+def run_case(map_path: Path, n_robots: int, seed: int, backends, repeat: int) -> None:
+    rng = make_rng(seed)
+    blocked = read_map(map_path)
+    env = make_env(blocked, 4, rng)
+    starts = robots_on(env, n_robots, rng)
+    goal = parse_boolean(GOAL)
+    cnf = to_cnf(goal)
+    params = PlannerParams()
+    t0 = time.perf_counter()
+    net = build_rmpn(env, starts)
+    t_net = time.perf_counter() - t0
+    for be in backends:
+        builds, solves = [], []
+        for _ in range(repeat):
+            model = build_model(net, cnf, params)
+            res = solve_model(
+                model, net, backend=be, time_limit_s=params.time_limit_s, mip_gap=params.mip_gap
+            )
+            builds.append(model.build_time_s)
+            solves.append(res.solve_time_s)
+        moves = int(res.sigma.sum()) if res.sigma is not None else -1
+        t1 = time.perf_counter()
+        paths, removed = decompose(net, res.sigma, starts) if res.ok else ([], 0)
+        t_dec = time.perf_counter() - t1
+        ps = success_probability(env, goal, [p[-1] for p in paths]) if res.ok else float("nan")
+        print(
+            f"{map_path.stem:16s} robots={n_robots:4d} places={net.n_places:5d} "
+            f"trans={net.n_transitions:5d} cols={model.n_cols:5d} rows={model.n_rows:5d} "
+            f"{be:5s} rmpn={t_net * 1e3:6.1f}ms build={min(builds) * 1e3:6.1f}ms "
+            f"solve={min(solves) * 1e3:7.1f}ms (median {np.median(solves) * 1e3:7.1f}ms) "
+            f"decomp={t_dec * 1e3:5.1f}ms status={res.status} b={res.b} moves={moves} "
+            f"removed={removed} P(goal)={ps:.3f}"
+        )
+    # replan: only probabilities change (same robots, same goal)
+    env2 = env.copy()
+    env2.zone_prob = np.clip(env2.zone_prob * rng.uniform(0.8, 1.2, env2.zone_prob.shape), 0, 1)
+    t0 = time.perf_counter()
+    net2 = build_rmpn(env2, starts)
+    model2 = build_model(net2, cnf, params)
+    res2 = solve_model(
+        model2, net2, backend=backends[0], time_limit_s=params.time_limit_s, mip_gap=params.mip_gap
+    )
+    t_re = time.perf_counter() - t0
+    print(
+        f"{'':16s} replan after a probability change ({backends[0]}): total={t_re * 1e3:.1f}ms "
+        f"(build {model2.build_time_s * 1e3:.1f}ms, solve {res2.solve_time_s * 1e3:.1f}ms) "
+        f"status={res2.status}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--maps", default="/work/shared/maps")
+    ap.add_argument("--scipy", action="store_true", help="also time the scipy backend")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cases", default="room-32-32-4:20,den312d:100,den312d:500")
+    args = ap.parse_args()
+    backends = ["highs"] + (["scipy"] if args.scipy else [])
+    for case in args.cases.split(","):
+        name, n = case.split(":")
+        run_case(Path(args.maps) / f"{name}.map", int(n), args.seed, backends, args.repeat)
+
+
+if __name__ == "__main__":
+    main()
