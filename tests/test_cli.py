@@ -1,0 +1,67 @@
+"""The rmpp command line: run (headless outputs), plan, bundle delegation, errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rmpp.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+CROSSING = ROOT / "experiments" / "thesis_5_2" / "scenario.toml"
+
+
+def test_plan_prints_paths_and_probabilities(capsys):
+    assert main(["plan", str(CROSSING)]) == 0
+    out = capsys.readouterr().out
+    assert "P(success) =" in out and "robot 0: (0,2)" in out and "robot 1: (2,0)" in out
+
+
+def test_run_writes_every_output_headless(tmp_path, capsys):
+    out_dir = tmp_path / "demo"
+    code = main(
+        [
+            "run",
+            str(CROSSING),
+            "--out",
+            str(out_dir),
+            "--skip-init",
+            "--seed",
+            "5",
+            "--video-every",
+            "20",
+        ]
+    )
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    names = {p.name for p in out_dir.iterdir()}
+    stem = "thesis-5.2"
+    for suffix in (".npz", ".csv", ".png", "_summary.json", "_trace.json"):
+        assert stem + suffix in names
+    assert stem + ".gif" in names or stem + ".mp4" in names
+    summary = json.loads((out_dir / f"{stem}_summary.json").read_text())
+    assert summary["seed"] == 5 and summary["satisfied"]
+    assert summary["report"]["too_close"] == 0 and summary["report"]["boundary"] == 0
+
+
+def test_run_with_the_v1_api(tmp_path, capsys):
+    code = main(["run", str(CROSSING), "--out", str(tmp_path), "--api", "v1", "--no-video"])
+    out = capsys.readouterr().out
+    assert code == 0 and "DEBUG OUTPUT" in out and "API v1" in out
+
+
+def test_bad_scenario_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('robots = [[0, 0]]\n[grid]\nwidth = 3\nheight = 3\n[mission]\nformula = "a"\n')
+    assert main(["plan", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "mission.formula" in err
+
+
+def test_bundle_delegates_to_the_packager(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["bundle", "--help"])
+    assert exc.value.code == 0
+    assert "rmpp bundle" in capsys.readouterr().out

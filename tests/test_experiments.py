@@ -1,0 +1,116 @@
+"""Acceptance: every experiment runs headless as a Robotarium script, to completion.
+
+Each script runs in-process (``runpy``) exactly as the testbed would run it,
+with the local-only options ``--fast`` (no real-time pacing) and
+``--skip-init`` (no initialization drive; ``test_mission.py`` runs one
+experiment with it).  The end-of-script report must show zero too-close steps,
+zero boundary steps and no actuator warnings, and the mission must hold by the
+independent trace checker.
+"""
+
+from __future__ import annotations
+
+import json
+import runpy
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ROOT / "experiments"
+MISSIONS = ["thesis_5_2", "thesis_5_3", "thesis_5_6", "large_mission"]
+
+
+def run_experiment(name: str, out: Path, *extra: str) -> None:
+    script = EXPERIMENTS / name / "experiment.py"
+    argv = sys.argv
+    sys.argv = [str(script), "--fast", "--out", str(out), *extra]
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    finally:
+        sys.argv = argv
+
+
+def _clean(report: dict) -> None:
+    assert report["too_close"] == 0, report
+    assert report["boundary"] == 0, report
+    assert report["actuator"] == 0, report
+
+
+def test_every_experiment_folder_is_a_script_with_its_scenario():
+    folders = sorted(p.name for p in EXPERIMENTS.iterdir() if p.is_dir() and p.name[0] != "_")
+    assert {
+        "thesis_5_1",
+        "thesis_5_2",
+        "thesis_5_3",
+        "thesis_5_4",
+        "thesis_5_5",
+        "thesis_5_6",
+        "large_mission",
+    } <= set(folders)
+    from rmpp.scenario import load_scenario
+
+    for name in folders:
+        assert (EXPERIMENTS / name / "experiment.py").is_file()
+        scenario = load_scenario(EXPERIMENTS / name / "scenario.toml")
+        assert 1 <= scenario.n_robots <= 20  # the testbed's limit
+        text = (EXPERIMENTS / name / "experiment.py").read_text()
+        assert 'load_scenario("scenario.toml", relative_to=__file__)' in text
+        assert "import rps_compat.robotarium as robotarium" in text
+        assert "r.debug()" in text
+    large = load_scenario(EXPERIMENTS / "large_mission" / "scenario.toml")
+    assert large.n_robots >= 10 and large.mission.kind == "ltl" and large.events
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MISSIONS)
+def test_mission_experiment_holds_with_a_clean_report(name, tmp_path, capsys):
+    run_experiment(name, tmp_path, "--skip-init")
+    printed = capsys.readouterr().out
+    assert "No errors or warnings in your simulation!" in printed
+    summary = json.loads((tmp_path / f"{name}_summary.json").read_text())
+    assert summary["success"] and summary["satisfied"], summary["reason"]
+    assert summary["checks"]["stage_trace"] is True
+    assert summary["checks"]["step_trace"] in (True, None)
+    _clean(summary["report"])
+    for suffix in (".npz", ".csv", ".png", "_trace.json"):
+        assert (tmp_path / f"{name}{suffix}").is_file()
+    if name == "thesis_5_2":
+        assert summary["waits"] >= 1  # the forced wait of the thesis happened
+    if name in ("thesis_5_3", "thesis_5_6", "large_mission"):
+        assert any(e["applied_by"] for e in summary["events"])  # dynamic updates applied
+        assert len(summary["replans"]) >= 2
+
+
+@pytest.mark.slow
+def test_boolean_goals_experiment_5_1(tmp_path, capsys):
+    run_experiment("thesis_5_1", tmp_path, "--skip-init")
+    assert "No errors or warnings in your simulation!" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "thesis_5_1_summary.json").read_text())
+    goals = summary["goals"]
+    assert len(goals) >= 4
+    for g in goals:
+        assert g["satisfied"], (g["mission"], g["reason"])
+    _clean(goals[-1]["report"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, key", [("thesis_5_4", "E_limit"), ("thesis_5_5", "points per")])
+def test_tracking_experiments_5_4_and_5_5(name, key, tmp_path):
+    run_experiment(name, tmp_path, "--skip-init")
+    summary = json.loads((tmp_path / f"{name}_summary.json").read_text())
+    _clean(summary["report"])
+    runs = summary["runs"]
+    assert len(runs) >= 3 and all(key in run["label"] for run in runs)
+    for run in runs:
+        assert run["max_error_m"] < 0.08  # the robot never leaves the curve's neighbourhood
+    if name == "thesis_5_4":
+        # Thesis 5.4: a larger tolerance cuts the corners more and finishes sooner.
+        errors = [run["mean_error_m"] for run in runs]
+        assert errors[0] < errors[-1]
+        assert runs[0]["duration_s"] > runs[-1]["duration_s"]
+    else:
+        # Thesis 5.5: more points per cell, slower robot.
+        assert runs[0]["mean_speed_mps"] > runs[-1]["mean_speed_mps"]
+    assert (tmp_path / f"{name}.png").is_file() and (tmp_path / f"{name}.npz").is_file()

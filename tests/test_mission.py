@@ -1,0 +1,103 @@
+"""The mission loop on simulated Robotariums: both generations, both grant modes."""
+
+from __future__ import annotations
+
+import json
+from itertools import combinations
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import rps_compat.robotarium as robotarium
+from rmpp.robotarium_mission import (
+    check_mission,
+    initial_conditions,
+    report_counts,
+    run_mission,
+)
+from rmpp.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+CROSSING = ROOT / "experiments" / "thesis_5_2" / "scenario.toml"
+
+
+def _v1(scenario):
+    return robotarium.Robotarium(scenario.n_robots, False, False, initial_conditions(scenario))
+
+
+def _v2(scenario):
+    return robotarium.Robotarium(
+        number_of_robots=scenario.n_robots,
+        show_figure=False,
+        sim_in_real_time=False,
+        initial_conditions=initial_conditions(scenario),
+        skip_initialization=True,
+    )
+
+
+@pytest.mark.parametrize("make, mode", [(_v1, "sync"), (_v2, "async"), (_v1, "async")])
+def test_crossing_mission_invariants(make, mode):
+    scenario = load_scenario(CROSSING)
+    r = make(scenario)
+    result = run_mission(r, scenario, mode=mode)
+    assert result.success and result.satisfied, result.reason
+    assert report_counts(r)["too_close"] == 0 and report_counts(r)["boundary"] == 0
+    assert report_counts(r)["actuator"] == 0
+    arrays = result.log.arrays()
+    cells = arrays["cells"]
+    # Never two robots in one cell, at any control step.
+    for k in range(len(cells)):
+        assert len({tuple(c) for c in cells[k]}) == scenario.n_robots
+    # Robots keep the platform's safety distance (offset centres > 0.135 m).
+    p = arrays["poses"]
+    off = p[:, :2, :] + 0.025 * np.stack([np.cos(p[:, 2, :]), np.sin(p[:, 2, :])], axis=1)
+    for i, j in combinations(range(scenario.n_robots), 2):
+        assert np.linalg.norm(off[:, :, i] - off[:, :, j], axis=1).min() > 0.135
+    # Someone waited for the crossing, and the robots end on their plan's last cells.
+    assert result.trace.waits
+    final = result.trace.replans[-1].paths
+    assert [tuple(c) for c in result.trace.steps[-1].cells] == [tuple(pth[-1]) for pth in final]
+    assert result.makespan_s > 0 and result.steps == len(arrays["t"]) + 1
+
+
+def test_trace_checker_rejects_a_violating_execution():
+    scenario = load_scenario(ROOT / "experiments" / "thesis_5_3" / "scenario.toml")
+    bad = SimpleNamespace(
+        stage_trace=lambda: [frozenset({"d"}), frozenset({"c", "d"})],
+        step_trace=lambda: [frozenset(), frozenset({"d"}), frozenset({"c", "d"})],
+    )
+    checks = check_mission(scenario, bad)
+    assert checks["stage_trace"] is False and checks["step_trace"] is False
+    good = SimpleNamespace(
+        stage_trace=lambda: [frozenset({"c"}), frozenset({"c", "d"})],
+        step_trace=lambda: [frozenset(), frozenset({"c"}), frozenset({"c", "d"})],
+    )
+    assert check_mission(scenario, good) == {"stage_trace": True, "step_trace": True}
+
+
+def test_robot_count_must_match(tmp_path):
+    scenario = load_scenario(CROSSING)
+    r = robotarium.Robotarium(
+        number_of_robots=1,
+        show_figure=False,
+        sim_in_real_time=False,
+        initial_conditions=initial_conditions(scenario)[:, :1],
+        skip_initialization=True,
+    )
+    with pytest.raises(ValueError, match="1 robots"):
+        run_mission(r, scenario)
+
+
+@pytest.mark.slow
+def test_v2_experiment_with_the_initialization_drive(tmp_path, capsys):
+    from test_experiments import run_experiment
+
+    run_experiment("thesis_5_2", tmp_path)  # no --skip-init: robots leave the chargers
+    out = capsys.readouterr().out
+    assert "Initializing" in out and "No errors or warnings in your simulation!" in out
+    summary = json.loads((tmp_path / "thesis_5_2_summary.json").read_text())
+    assert summary["satisfied"]
+    # The report counts include the initialization steps; the mission's own are fewer.
+    assert summary["report"]["iterations"] > summary["control_steps"]
