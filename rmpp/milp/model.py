@@ -57,7 +57,7 @@ from rmpp.boolean import CNF
 from rmpp.environment import Cell, zone_letter
 from rmpp.petri import RMPN
 
-__all__ = ["MilpModel", "build_model", "log_weights"]
+__all__ = ["MilpModel", "build_model", "jp_tangents", "log_weights"]
 
 
 def log_weights(p: np.ndarray, floor: float) -> np.ndarray:
@@ -111,21 +111,20 @@ class MilpModel:
         return out
 
 
-def _tangents(tau_p: float, lower: float, n: int = 14) -> list[tuple[float, float, float]]:
-    """Tangents ``(f(u_j), f'(u_j), u_j)`` of ``f(u) = -log(1 - e^u)``, u_j in [lower, tau_P].
+def jp_tangents(tau: float, n: int = 14) -> list[tuple[float, float, float]]:
+    """The tangents that define ``J_P``'s piece ``-log P(y_k)`` for an active zone.
 
-    ``f`` is convex and decreasing in ``u = log(1 - P)``, so the maximum of its
-    tangents is a lower approximation that an LP handles exactly.  Breakpoints
-    are geometric in ``1 - P`` from ``1 - tau`` down to ``1e-6``.
+    Returns ``(f(u_j), f'(u_j), u_j)`` for ``f(u) = -log(1 - e^u)``,
+    ``u = log(1 - P)``, at ``n`` breakpoints geometric in ``1 - P`` from
+    ``1 - tau`` down to ``1e-6``.  ``f`` is convex and decreasing, so the
+    maximum of the tangents is a lower approximation an LP handles exactly;
+    ``J_P`` is defined with this approximation (the reported success
+    probability is always the exact one of section 4).
     """
-    q = np.geomspace(math.exp(tau_p), 1e-6, n)
     out = []
-    for j, qj in enumerate(q):
-        u_j = math.log(qj)
-        if u_j < lower and j > 0:
-            break
+    for qj in np.geomspace(1.0 - tau, 1e-6, n):
         p_j = 1.0 - qj
-        out.append((-math.log(p_j), qj / p_j, u_j))
+        out.append((-math.log(p_j), qj / p_j, math.log(qj)))
     return out
 
 
@@ -383,7 +382,7 @@ def build_model(
         u = units.get(z)
         if u is True:
             add_row(nzcc, acv, -np.inf, tau_p - c0c)
-            for f_j, g_j, u_j in _tangents(tau_p, L[z]):
+            for f_j, g_j, u_j in jp_tangents(params.tau):
                 # s >= f_j + g_j (u - u_j), u = c0 + a sigma (clipped weights, see _tangent_row)
                 ci_, cv_, c0_ = _tangent_row(wk, src, dst, net.m0, f_j, g_j, u_j)
                 add_row(
@@ -409,7 +408,7 @@ def build_model(
             # J_P pieces: s >= tangent_j(u) - M_j (1 - x), M_j = tangent_j(0) (the
             # largest value on u <= 0), so s = 0 is allowed when x = 0;
             # t >= -u + L x (so t = 0 when x = 1)
-            for f_j, g_j, u_j in _tangents(tau_p, L[z]):
+            for f_j, g_j, u_j in jp_tangents(params.tau):
                 big = f_j - g_j * u_j
                 ci_, cv_, c0_ = _tangent_row(wk, src, dst, net.m0, f_j, g_j, u_j)
                 add_row(

@@ -1,0 +1,83 @@
+"""A reference model of the planning MILP in cvxpy, used only by tests.
+
+Written straight from ``method.md`` section 3 and the cost definition in
+``rmpp/milp/model.py``'s docstring, with none of the fast model's
+reformulations: ``m`` is a variable with the state equation as equality
+rows, every transition is a variable (obstacles, avoided and pinned cells are
+constraints ``eta^T sigma = 0``), the big-M constants are the loose
+``N_r * weight_floor`` ones, and no weight is clipped.  Its optimum must
+equal the fast model's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cvxpy as cp
+import numpy as np
+
+from rmpp.boolean import CNF
+from rmpp.milp.model import jp_tangents, log_weights
+from rmpp.petri import RMPN
+
+
+def reference_optimum(net: RMPN, cnf: CNF, params, *, avoid=(), pinned=()) -> float | None:
+    """Optimal cost of the planning MILP (lexicographic b), or None if infeasible."""
+    for b_fixed in (True, False):
+        val = _solve(net, cnf, params, b_fixed, avoid, pinned)
+        if val is not None:
+            return val
+    return None
+
+
+def _solve(net, cnf, params, b_fixed, avoid, pinned):
+    P, T = net.n_places, net.n_transitions
+    n_r = int(net.m0.sum())
+    pre, post = net.pre.toarray(), net.post.toarray()
+    C = post - pre
+    floor = params.weight_floor
+    tau_p = math.log1p(-params.tau)
+    W = log_weights(net.zone_prob, floor)
+    w_obs = log_weights(net.obstacle_prob, floor)
+
+    sigma = cp.Variable(T, integer=True)
+    m = cp.Variable(P, integer=True)
+    b = cp.Variable(integer=True)
+    cons = [sigma >= 0, m >= 0, m <= 1, m == net.m0 + C @ sigma, post @ sigma <= b, b >= 1]
+    cons.append(b == 1 if b_fixed else b <= max(n_r, 1))
+    eta = net.obstacle_prob > params.tau_obs  # places no transition may enter
+    for c in avoid:
+        eta[net.place(c)] = True
+    pin = np.zeros(P, dtype=bool)
+    for c in pinned:
+        pin[net.place(c)] = True
+    forbidden = (eta | pin)[net.t_dst] | pin[net.t_src]
+    if forbidden.any():
+        cons.append(sigma[np.flatnonzero(forbidden)] == 0)
+
+    zones = list(cnf.zones)
+    xs = {v: cp.Variable(boolean=True) for v in zones + list(cnf.aux)}
+    for clause in cnf.clauses:
+        cons.append(sum(xs[v] if pos else 1 - xs[v] for v, pos in clause) >= 1)
+    big = -n_r * floor + 1.0  # loose but valid: |w . m| <= N_r * |floor|
+    cost = (1.0 + params.lambda_obs * (-w_obs[net.t_dst])) @ sigma
+    for z in zones:
+        k = ord(z) - ord("b")
+        u = W[:, k] @ m
+        x = xs[z]
+        cons += [u <= tau_p + big * (1 - x), u >= tau_p + params.activation_margin - big * x]
+        s = cp.Variable(nonneg=True)
+        t = cp.Variable(nonneg=True)
+        for f_j, g_j, u_j in jp_tangents(params.tau):
+            m_j = f_j - g_j * u_j + g_j * big  # tangent bound over u in [-big, 0]
+            cons.append(s >= f_j + g_j * (u - u_j) - m_j * (1 - x))
+        cons.append(t >= -u - big * x)
+        cost = cost + params.lambda_p * (s + t)
+    if not b_fixed:
+        cost = cost + params.lambda_b * b
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    prob.solve(solver=cp.HIGHS)
+    if prob.status in ("infeasible", "infeasible_inaccurate"):
+        return None
+    assert prob.status == "optimal", prob.status
+    return float(prob.value)
