@@ -41,20 +41,27 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-#: OSQP stopping tolerances (absolute and relative) and polishing. With
-#: polishing the active set is solved exactly, so results agree with an
-#: interior-point reference to ~1e-9 m/s; without a successful polish they still
-#: agree to ~1e-6 (the tests state and check 1e-5 m/s).
+#: OSQP is run in two stages. Stage 1 stops ADMM at the loose tolerance EPS_FAST and
+#: polishes (solves the KKT system of the guessed active set); its point is accepted only
+#: if it passes an independent KKT test at KKT_TOL. Otherwise stage 2 continues from the
+#: current iterate to the tight tolerance EPS (absolute and relative) and polishes again.
+#: Either way the result agrees with an interior-point reference to about 1e-8 m/s (the
+#: tests state and check 1e-5 m/s).
 EPS = 1e-8
+EPS_FAST = 1e-4
+#: KKT test tolerance (stationarity in m/s, since P = 2I; complementarity |y|·slack).
+KKT_TOL = 1e-9
 #: A returned point may violate a kept constraint by at most this much (in the
 #: constraint's own units, (m/s)·m for pair rows) before it counts as a failure.
 FEAS_TOL = 1e-6
 MAX_ITER = 20000
+#: Further OSQP settings (chosen by bench/bench_barriers.py-style replays).
+TUNING: dict[str, object] = {"polish_refine_iter": 5}
 
 _OSQP_MAJOR: int | None = None
 
 
-def _osqp_settings() -> dict[str, object]:
+def _osqp_settings(eps: float = EPS) -> dict[str, object]:
     global _OSQP_MAJOR
     import osqp
 
@@ -62,13 +69,14 @@ def _osqp_settings() -> dict[str, object]:
         _OSQP_MAJOR = int(str(osqp.__version__).split(".")[0])
     common = dict(
         verbose=False,
-        eps_abs=EPS,
-        eps_rel=EPS,
+        eps_abs=eps,
+        eps_rel=eps,
         max_iter=MAX_ITER,
     )
+    common.update(TUNING)
     if _OSQP_MAJOR >= 1:
-        return dict(common, polishing=True, warm_starting=True, polish_refine_iter=5)
-    return dict(common, polish=True, warm_start=True, polish_refine_iter=5)
+        return dict(common, polishing=True, warm_starting=True)
+    return dict(common, polish=True, warm_start=True)
 
 
 def _solve(solver: object) -> object:
@@ -126,8 +134,9 @@ class PairQP:
         self._perm: np.ndarray | None = None
         self._a_mat: sp.csc_matrix | None = None
         self._x_prev: np.ndarray | None = None
-        #: number of OSQP set-ups so far (for tests and benchmarks)
+        #: number of OSQP set-ups and of stage-2 (tight) solves so far (for benchmarks)
         self.setups = 0
+        self.tight_solves = 0
 
     # -- pattern ---------------------------------------------------------------
 
@@ -243,6 +252,14 @@ class PairQP:
             # stale rows cost factorisation time; shrink the pattern now and then
             self._build(m, ri, rj, n_rows_agent, np.flatnonzero(keep | needed))
 
+        # If the unconstrained minimiser -P⁻¹q satisfies every row (kept or not), it is
+        # the answer; no solve needed (and OSQP's polisher, which prints a line to
+        # stdout whenever no constraint is active, is never reached in that case).
+        x_free = -np.linalg.solve(self._p_block, q.reshape(m, 2).T).T.ravel()
+        if self._satisfies_all(x_free, ri, rj, ci, cj, rl, ru, sc, sl, su):
+            self._x_prev = x_free
+            return QPResult(x_free, True, "solved")
+
         for _ in range(8):
             res = self._solve_pattern(q, ci, cj, rl, ru, sc, sl, su)
             if not res.ok:
@@ -266,6 +283,17 @@ class PairQP:
             self._build(m, ri, rj, n_rows_agent, np.flatnonzero(grow))
         return _fail("pattern did not settle", "left-out constraints kept being violated")
 
+    @staticmethod
+    def _satisfies_all(x, ri, rj, ci, cj, rl, ru, sc, sl, su) -> bool:
+        u2 = x.reshape(-1, 2)
+        lhs = np.einsum("kd,kd->k", ci, u2[ri])
+        has = rj >= 0
+        lhs[has] += np.einsum("kd,kd->k", cj[has], u2[rj[has]])
+        if np.any(lhs > ru) or np.any(lhs < rl):
+            return False
+        lhs_s = np.einsum("asd,ad->as", sc, u2)
+        return not (np.any(lhs_s > su) or np.any(lhs_s < sl))
+
     def _solve_pattern(self, q, ci, cj, rl, ru, sc, sl, su) -> QPResult:
         import osqp
 
@@ -278,20 +306,37 @@ class PairQP:
             # ½uᵀPu + qᵀu is -P⁻¹q, block by block.
             x = -np.linalg.solve(self._p_block, q.reshape(m, 2).T).T.ravel()
             return QPResult(x, True, "solved")
+        self._a_mat.data = ax
         try:
             if self._solver is None:
-                a_mat = self._a_mat.copy()
-                a_mat.data = ax
                 p_mat = sp.block_diag([sp.csc_matrix(np.triu(self._p_block))] * m, format="csc")
                 solver = osqp.OSQP()
-                solver.setup(p_mat, q, a_mat, lo, hi, **_osqp_settings())
+                solver.setup(p_mat, q, self._a_mat.copy(), lo, hi, **_osqp_settings(EPS_FAST))
                 if self._x_prev is not None and self._x_prev.size == q.size:
                     solver.warm_start(x=self._x_prev)
                 self._solver = solver
                 self.setups += 1
             else:
                 self._solver.update(q=q, l=lo, u=hi, Ax=ax)
+            # Stage 1: loose ADMM tolerance + polishing. Polishing solves the KKT system
+            # of the guessed active set exactly; the result is accepted only if it passes
+            # the KKT test below, which certifies optimality independently of OSQP.
             res = _solve(self._solver)
+            status = str(res.info.status)
+            ok = status in _MAYBE_USABLE and res.x is not None
+            if ok:
+                x = np.array(res.x, dtype=float)
+                y = np.array(res.y, dtype=float)
+                lhs = self._a_mat @ x
+                ok = self._kkt_ok(x, y, lhs, lo, hi, q)
+            if not ok and status not in ("primal infeasible", "dual infeasible"):
+                # Stage 2: continue from the current iterate to the tight tolerance.
+                self._solver.update_settings(eps_abs=EPS, eps_rel=EPS)
+                try:
+                    res = _solve(self._solver)
+                finally:
+                    self._solver.update_settings(eps_abs=EPS_FAST, eps_rel=EPS_FAST)
+                self.tight_solves += 1
         except Exception as exc:  # noqa: BLE001 - any solver error is a failed certificate
             self._solver = None
             return _fail("solver error", f"OSQP raised {type(exc).__name__}: {exc}")
@@ -301,13 +346,31 @@ class PairQP:
         x = np.array(res.x, dtype=float)
         if not np.all(np.isfinite(x)):
             return _fail(status, "OSQP returned a non-finite point")
-        self._a_mat.data = ax
         lhs = self._a_mat @ x
         worst = float(np.max(np.maximum(lo - lhs, lhs - hi), initial=0.0))
         if worst > FEAS_TOL:
             return _fail(status, f"OSQP status '{status}', constraint violation {worst:.2e}")
         self._x_prev = x
         return QPResult(x, True, status)
+
+    def _kkt_ok(self, x, y, lhs, lo, hi, q) -> bool:
+        """KKT certificate of ``x`` (with multipliers ``y``) to :data:`KKT_TOL`.
+
+        Stationarity P x + q + Aᵀy = 0, primal feasibility l <= Ax <= u, and
+        complementarity y_r > 0 only on rows at their upper bound, y_r < 0 only at the
+        lower one (|y_r|·slack_r small). For a strictly convex QP these imply that x is
+        the minimiser up to O(KKT_TOL / λ_min(P)).
+        """
+        m = x.size // 2
+        grad = (x.reshape(m, 2) @ self._p_block).ravel() + q + self._a_mat.T @ y
+        if np.max(np.abs(grad)) > KKT_TOL:
+            return False
+        if np.any(lhs - hi > KKT_TOL) or np.any(lo - lhs > KKT_TOL):
+            return False
+        with np.errstate(invalid="ignore"):
+            comp_u = np.where(y > 0, y * (hi - lhs), 0.0)
+            comp_l = np.where(y < 0, y * (lo - lhs), 0.0)
+        return bool(np.max(comp_u) <= KKT_TOL and np.max(comp_l) <= KKT_TOL)
 
 
 def solve_dense_qp(n_vars: int, q: np.ndarray, a_mat: np.ndarray, b: np.ndarray) -> QPResult:
@@ -324,6 +387,8 @@ def solve_dense_qp(n_vars: int, q: np.ndarray, a_mat: np.ndarray, b: np.ndarray)
     zero = ~np.any(a_mat, axis=1)
     if np.any(zero & (b < 0)):
         return _fail("primal infeasible", "an all-zero row with negative bound")
+    if np.all(a_mat @ (-q / 2.0) <= b):  # unconstrained minimiser feasible: it is the answer
+        return QPResult(-q / 2.0, True, "solved")
     try:
         solver = osqp.OSQP()
         solver.setup(

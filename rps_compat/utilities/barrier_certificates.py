@@ -574,46 +574,50 @@ class _DDBarrier:
         self.radius = float(safety_radius)
         self.boundary = boundary
         r, base = float(wheel_radius), float(base_length)
+        # (v, ω) = D w for wheel speeds w = (φL, φR). The QP is solved in the scaled
+        # unicycle coordinates z = (v, ℓω) = B w, B = diag(1, ℓ) D: the objective
+        # ‖B(w - ŵ)‖² becomes ‖z - ẑ‖² (P = 2I, well conditioned, in m/s), the point
+        # velocity is ṗ = M D w = R(θ) z, and the wheel box |w| <= w_lim becomes
+        # |B⁻¹ z| <= w_lim. A linear change of variables: the same QP.
         self.D = np.array([[r / 2, r / 2], [-r / base, r / base]])
-        self.D_inv = np.linalg.inv(self.D)
-        b = np.diag([1.0, self.ell]) @ self.D
-        self.qp = PairQP(2.0 * b.T @ b)
-        # ‖(2eᵀ M_i D)‖₁ <= 2‖e‖ c for every heading (M_i = R(θ) diag(1, ℓ)):
-        # for a unit vector w = R(θ)ᵀe/‖e‖, ‖wᵀ diag(1,ℓ) D‖₁ = |w₁r/2 - w₂ℓr/L| +
-        # |w₁r/2 + w₂ℓr/L| = 2 max(|w₁| r/2, |w₂| ℓr/L) <= max(r, 2ℓr/L) = c.
+        self.B = np.diag([1.0, self.ell]) @ self.D
+        self.B_inv = np.linalg.inv(self.B)
+        self.qp = PairQP(2.0 * np.eye(2))
+        # ‖a‖₁ for a = 2eᵀ M_i D = 2eᵀ R_i B: for the unit vector w = R_iᵀe/‖e‖,
+        # ‖wᵀB‖₁ = |w₁r/2 - w₂ℓr/L| + |w₁r/2 + w₂ℓr/L| = 2 max(|w₁|r/2, |w₂|ℓr/L)
+        # <= max(r, 2ℓr/L) = c, so ‖a‖₁ <= 2‖e‖c whatever the heading.
         self.c = max(r, 2 * self.ell * r / base)
 
     def solve(self, dxu: Array, x: Array, obstacles: Array) -> tuple[Array | None, QPResult]:
         n = dxu.shape[1]
-        th = x[2]
-        cos, sin = np.cos(th), np.sin(th)
+        cos, sin = np.cos(x[2]), np.sin(x[2])
         p = np.vstack([x[0] + self.ell * cos, x[1] + self.ell * sin])
-        # M_i D for every robot: M_i = [[c, -ℓ s], [s, ℓ c]]
-        md = np.empty((n, 2, 2))
-        md[:, 0, :] = np.outer(cos, self.D[0]) - self.ell * np.outer(sin, self.D[1])
-        md[:, 1, :] = np.outer(sin, self.D[0]) + self.ell * np.outer(cos, self.D[1])
+        rot = np.empty((n, 2, 2))
+        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = cos, -sin, sin, cos
         ii, jj = _pairs(n)
         e = p[:, ii] - p[:, jj]
-        a_i = 2.0 * np.einsum("dk,kdc->kc", e, md[ii])
-        a_j = -2.0 * np.einsum("dk,kdc->kc", e, md[jj])
+        # row a_i·w_i + a_j·w_j >= ..., written on z: coefficients g = a B⁻¹ = ±2eᵀR
+        g_i = 2.0 * np.einsum("dk,kdc->kc", e, rot[ii])
+        g_j = -2.0 * np.einsum("dk,kdc->kc", e, rot[jj])
         d2 = e[0] ** 2 + e[1] ** 2
         h = d2 - self.radius**2
-        # min over the 4 disturbance corners (±d, ±d) of a·δ is -d‖a‖₁
-        rl = -self.gain * h**3 + self.d * (np.abs(a_i).sum(1) + np.abs(a_j).sum(1))
-        ri, rj, ci, cj = ii, jj, a_i, a_j
+        # min over the 4 disturbance corners (±d, ±d) of a·δ is -d‖a‖₁, a = g B
+        l1 = np.abs(g_i @ self.B).sum(1) + np.abs(g_j @ self.B).sum(1)
+        rl = -self.gain * h**3 + self.d * l1
+        ri, rj, ci, cj = ii, jj, g_i, g_j
         k_per_metre = 4.0 * (self.w_lim + self.d) * self.c
         m_obs = obstacles.shape[1]
         if m_obs:
             oi = np.repeat(np.arange(n), m_obs)
             oo = np.tile(np.arange(m_obs), n)
             eo = p[:, oi] - obstacles[:, oo]
-            a_o = 2.0 * np.einsum("dk,kdc->kc", eo, md[oi])
+            g_o = 2.0 * np.einsum("dk,kdc->kc", eo, rot[oi])
             ho = eo[0] ** 2 + eo[1] ** 2 - self.radius**2
-            rl_o = -self.gain * ho**3 + self.d * np.abs(a_o).sum(1)
+            rl_o = -self.gain * ho**3 + self.d * np.abs(g_o @ self.B).sum(1)
             ri = np.concatenate([ii, oi])
             rj = np.concatenate([jj, np.full(oi.size, -1, dtype=np.int64)])
-            ci = np.vstack([a_i, a_o])
-            cj = np.vstack([a_j, np.zeros_like(a_o)])
+            ci = np.vstack([g_i, g_o])
+            cj = np.vstack([g_j, np.zeros_like(g_o)])
             rl = np.concatenate([rl, rl_o])
             d = np.sqrt(np.concatenate([d2, eo[0] ** 2 + eo[1] ** 2]))
             hh = np.concatenate([h, ho])
@@ -624,7 +628,7 @@ class _DDBarrier:
         else:
             d = np.sqrt(d2)
             hh = h
-            per_metre = np.full(ii.size, k_per_metre)
+            per_metre = k_per_metre
         ru = np.full(rl.size, np.inf)
         # Redundant rows. A row a_i·w_i + a_j·w_j >= -γh³ + d(‖a_i‖₁ + ‖a_j‖₁) holds for
         # every wheel vector in the box |w| <= w_lim (rows always in the solve) when
@@ -638,29 +642,26 @@ class _DDBarrier:
         keep = gam * (d_near**2 - self.radius**2) ** 3 < per_metre * d
 
         s_rows = 2 + (2 if self.boundary is not None else 0)
-        sc = np.zeros((n, s_rows, 2))
+        sc = np.empty((n, s_rows, 2))
         sl = np.empty((n, s_rows))
         su = np.empty((n, s_rows))
-        sc[:, 0, 0] = 1.0
-        sc[:, 1, 1] = 1.0
+        sc[:, :2, :] = self.B_inv  # wheel box on w = B⁻¹ z
         sl[:, :2] = -self.w_lim
         su[:, :2] = self.w_lim
         if self.boundary is not None:
             xmin, xmax, ymin, ymax = self.boundary
             k, half = 0.4 * gam, self.radius / 2
-            sc[:, 2, :] = md[:, 0, :]  # ṗ_x
-            sc[:, 3, :] = md[:, 1, :]  # ṗ_y
+            sc[:, 2:, :] = rot  # (ṗ_x, ṗ_y) = R z
             sl[:, 2] = -k * (p[0] - xmin - half) ** 3
             su[:, 2] = k * (xmax - half - p[0]) ** 3
             sl[:, 3] = -k * (p[1] - ymin - half) ** 3
             su[:, 3] = k * (ymax - half - p[1]) ** 3
-        w_hat = (self.D_inv @ dxu).T  # (n, 2)
-        q = -(w_hat @ self.qp._p_block).ravel()  # -P_block ŵ_i (P_block symmetric)
+        q = -2.0 * np.vstack([dxu[0], self.ell * dxu[1]]).T.ravel()
         res = self.qp.solve(q, ri, rj, ci, cj, rl, ru, needed, keep, sc, sl, su)
         if not res.ok:
             return None, res
-        w = res.x.reshape(n, 2).T
-        return self.D @ w, res
+        z = res.x.reshape(n, 2).T
+        return np.vstack([z[0], z[1] / self.ell]), res
 
     def __call__(self, dxu: Array, x: Array, obstacles: Array) -> Array:
         assert isinstance(dxu, np.ndarray) and dxu.ndim == 2 and dxu.shape[0] == 2, (
