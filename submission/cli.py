@@ -44,6 +44,12 @@ def build_parser(prog: str = "python -m submission") -> argparse.ArgumentParser:
         help="skip the local verification run (no duration estimate then)",
     )
     p.add_argument(
+        "--no-mission-check",
+        action="store_true",
+        help="do not require a mission verdict (scripts that are not missions; "
+        "default: required when the script calls run_mission)",
+    )
+    p.add_argument(
         "--timeout",
         type=float,
         default=1800.0,
@@ -69,6 +75,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m submission") 
                 out_dir=out_dir,
                 bundle_name=args.name,
                 verify=not args.no_verify,
+                require_verdict=False if args.no_mission_check else None,
                 timeout_s=args.timeout,
             )
         except BundleError as exc:

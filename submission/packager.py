@@ -62,14 +62,40 @@ def _display(path: Path) -> str:
         return path.as_posix()
 
 
-def _load_scenario(path: Path) -> tuple[dict, int]:
-    from rmpp.scenario import load_scenario, scenario_to_dict
+def _load_scenario(path: Path, notes: list[str]) -> tuple[dict, int]:
+    """The scenario as embeddable data, with the MILP backend forced to scipy."""
+    from rmpp.scenario import load_scenario, scenario_from_dict, scenario_to_dict
 
     try:
         scenario = load_scenario(path)
     except ScenarioError as exc:
         raise BundleError(f"cannot embed the scenario: {exc}") from exc
-    return scenario_to_dict(scenario), scenario.n_robots
+    data = scenario_to_dict(scenario)
+    planner = data.setdefault("planner", {})
+    if planner.get("backend", "auto") != "scipy":
+        if planner.get("backend") == "highs":
+            notes.append(
+                f"{path.name}: planner.backend 'highs' replaced by 'scipy' (the "
+                "server has no highspy)"
+            )
+        planner["backend"] = "scipy"
+    try:  # what the bundle will load must load
+        scenario_from_dict(data, source=path.name)
+    except ScenarioError as exc:  # pragma: no cover - a scenario_to_dict defect
+        raise BundleError(
+            f"{path}: the embedded form of the scenario does not load: {exc}"
+        ) from exc
+    return data, scenario.n_robots
+
+
+def is_mission_script(tree: ast.Module, source: str) -> bool:
+    """A script is a mission when it calls ``run_mission`` or prints the verdict line."""
+    calls = {
+        n.func.attr if isinstance(n.func, ast.Attribute) else getattr(n.func, "id", "")
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call)
+    }
+    return "run_mission" in calls or "rmpp mission verdict:" in source
 
 
 def package(
@@ -80,6 +106,7 @@ def package(
     out_dir: str | Path | None = None,
     bundle_name: str = DEFAULT_BUNDLE_NAME,
     verify: bool = True,
+    require_verdict: bool | None = None,
     root: Path | None = None,
     timeout_s: float = 1800.0,
 ) -> PackageResult:
@@ -100,6 +127,11 @@ def package(
     verify:
         Run the bundle locally (:func:`submission.verify.verify_bundle`) and
         refuse to write it unless the run is clean and the mission satisfied.
+    require_verdict:
+        Whether verification needs a satisfied mission verdict.  Default (None):
+        when the script is a mission, i.e. it calls ``run_mission`` or prints
+        ``rmpp mission verdict:`` itself; tracking runs (thesis 5.4/5.5) have no
+        mission and need only a clean exit and a clean end-of-script report.
     root:
         Directory holding the ``rmpp`` package to embed from (default: this install).
     timeout_s:
@@ -125,17 +157,18 @@ def package(
     scen_path = Path(scenario) if scenario is not None else None
     scen_data = scen_sha = None
     n_robots: int | None = None
+    notes: list[str] = []
     if scen_path is not None:
         if not scen_path.is_file():
             raise BundleError(f"scenario file not found: {scen_path}")
         scen_sha = hashlib.sha256(scen_path.read_bytes()).hexdigest()
-        scen_data, n_robots = _load_scenario(scen_path)
+        scen_data, n_robots = _load_scenario(scen_path, notes)
         checks.check_robots(n_robots, _display(scen_path))
     embedded = {scen_path.name} if scen_path is not None else set()
 
     root = default_root() if root is None else Path(root)
     graph = build_graph(tree, root=root, script_name=display)
-    notes = check_libraries(graph, script_name=display)
+    notes += check_libraries(graph, script_name=display)
     checks.check_file_reads(tree, display, embedded)
     checks.check_backend(tree, display)
     checks.check_data_files(tree, display)
@@ -175,7 +208,15 @@ def package(
     result: VerifyResult | None = None
     estimate: float | None = None
     if verify:
-        result = verify_bundle(built.text, api=api, bundle_name=bundle_name, timeout_s=timeout_s)
+        if require_verdict is None:
+            require_verdict = is_mission_script(tree, source)
+        result = verify_bundle(
+            built.text,
+            api=api,
+            bundle_name=bundle_name,
+            timeout_s=timeout_s,
+            require_verdict=require_verdict,
+        )
         if not result.ok:
             raise BundleError(
                 f"verification run of {display} failed:\n  - " + "\n  - ".join(result.problems)

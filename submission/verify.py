@@ -157,26 +157,36 @@ def parse_report(stdout: str, api: str) -> tuple[bool, float | None, list[str]]:
     return clean, float(m.group(1)), problems
 
 
-def parse_verdict(stdout: str, workdir: Path | None = None) -> bool | None:
-    """The mission verdict: the last ``rmpp mission verdict:`` line, else a JSON summary.
+def _json_verdicts(data: object) -> list[bool]:
+    """Top-level ``satisfied`` / ``mission_satisfied``, or those of a ``goals`` list."""
+    if not isinstance(data, dict):
+        return []
+    for key in ("satisfied", "mission_satisfied"):
+        if isinstance(data.get(key), bool):
+            return [data[key]]
+    goals = data.get("goals")
+    if isinstance(goals, list):
+        return [v for g in goals for v in _json_verdicts(g)]
+    return []
 
-    A JSON file in the run's working directory with a top-level boolean
-    ``"satisfied"`` (or ``"mission_satisfied"``) also counts.
+
+def parse_verdict(stdout: str, workdir: Path | None = None) -> bool | None:
+    """The mission verdict: True only if every recorded verdict says satisfied.
+
+    Verdicts are the ``rmpp mission verdict: satisfied|not satisfied`` lines of
+    the output and, in the run's working directory, every JSON file with a
+    top-level boolean ``"satisfied"`` (or ``"mission_satisfied"``, or a
+    ``"goals"`` list of such records): the summaries the mission runner saves.
+    None when there is no verdict at all.
     """
-    hits = VERDICT_RE.findall(stdout)
-    if hits:
-        return hits[-1].lower() == "satisfied"
+    verdicts = [hit.lower() == "satisfied" for hit in VERDICT_RE.findall(stdout)]
     if workdir is not None:
         for path in sorted(workdir.glob("*.json")):
             try:
-                data = json.loads(path.read_text(encoding="utf-8"))
+                verdicts += _json_verdicts(json.loads(path.read_text(encoding="utf-8")))
             except (OSError, ValueError):
                 continue
-            if isinstance(data, dict):
-                for key in ("satisfied", "mission_satisfied"):
-                    if isinstance(data.get(key), bool):
-                        return data[key]
-    return None
+    return all(verdicts) if verdicts else None
 
 
 def _sys_path(shim: Path, workdir: Path) -> list[str]:
@@ -199,6 +209,7 @@ def verify_bundle(
     api: str,
     bundle_name: str = "main.py",
     timeout_s: float = 1800.0,
+    require_verdict: bool = True,
     rps_compat_dir: Path | None = None,
     python: str | None = None,
 ) -> VerifyResult:
@@ -213,6 +224,9 @@ def verify_bundle(
         (``RPS_COMPAT_API``) and whose report is parsed.
     timeout_s:
         Wall-clock limit, seconds.
+    require_verdict:
+        Fail unless the run records a satisfied mission verdict (a run that
+        records an unsatisfied one fails regardless).
     rps_compat_dir:
         The ``rps_compat`` package to stand in for ``rps`` (default: this install's).
     """
@@ -261,14 +275,16 @@ def verify_bundle(
     if proc.returncode != 0:
         tail = "\n".join(proc.stderr.strip().splitlines()[-25:])
         problems.insert(0, f"the bundle exited with status {proc.returncode}:\n{tail}")
-    if satisfied is None:
+    if satisfied is None and require_verdict:
         problems.append(
             "the run printed no 'rmpp mission verdict:' line and saved no JSON "
             "summary with 'satisfied'"
         )
-    elif not satisfied:
-        problems.append("the mission was not satisfied")
-    ok = proc.returncode == 0 and report_ok and satisfied is True
+    elif satisfied is False:
+        lines = [ln for ln in proc.stdout.splitlines() if "satisf" in ln.lower()]
+        problems.append("the mission was not satisfied: " + " | ".join(lines[-5:]))
+    verdict_ok = satisfied is True or (satisfied is None and not require_verdict)
+    ok = proc.returncode == 0 and report_ok and verdict_ok
     return VerifyResult(
         ok,
         proc.returncode,

@@ -1,0 +1,115 @@
+"""Bundles of real experiments, each verified in a clean subprocess.
+
+Every ``experiments/<name>/experiment.py`` is bundled and its verification run
+must finish with a clean end-of-script report and (for missions) a satisfied
+mission.  The verification run is the whole mission without real-time pacing;
+the large mission is marked ``slow``.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import json
+from pathlib import Path
+
+import pytest
+
+from rmpp.errors import BundleError
+from rmpp.scenario import load_scenario
+from submission.packager import package
+from submission.verify import verify_bundle
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(__file__).parent / "data" / "submission"
+EXPERIMENTS = sorted(p.parent.name for p in (ROOT / "experiments").glob("*/experiment.py"))
+
+
+def _bundle_imports(text: str) -> set[str]:
+    tree = ast.parse(text, feature_version=(3, 10))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module)
+    return out
+
+
+def _check_written_bundle(res, out_dir: Path, scenario: Path | None) -> dict:
+    manifest = json.loads((out_dir / "manifest.json").read_text())
+    data = (out_dir / "main.py").read_bytes()
+    assert manifest["bundle_sha256"] == hashlib.sha256(data).hexdigest()
+    assert manifest["verified"] is True and res.verification.ok
+    assert 0 < manifest["estimated_duration_s"]
+    if scenario is not None:
+        assert manifest["robots"] == load_scenario(scenario).n_robots
+    imports = _bundle_imports(data.decode())
+    assert not any(m == "rps_compat" or m.startswith("rps_compat.") for m in imports)
+    assert any(m.startswith("rps.") for m in imports)
+    return manifest
+
+
+def _params():
+    out = []
+    for name in EXPERIMENTS:
+        marks = [pytest.mark.slow] if "large" in name else []
+        out.append(pytest.param(name, marks=marks, id=name))
+    return out
+
+
+@pytest.mark.parametrize("name", _params())
+def test_every_experiment_bundles_and_verifies(name, tmp_path):
+    exp = ROOT / "experiments" / name / "experiment.py"
+    res = package(exp, out_dir=tmp_path)
+    manifest = _check_written_bundle(res, tmp_path, exp.with_name("scenario.toml"))
+    # The run's data come back as files in the working directory.
+    assert any(f.endswith((".npz", ".npy")) for f in manifest["data_files"])
+    assert "rmpp.scenario" in manifest["rmpp_modules"]
+
+
+@pytest.mark.parametrize("api", ["v2", "v1"])
+def test_tiny_experiment_both_generations(api, tmp_path):
+    res = package(DATA / "tiny" / "experiment.py", api=api, out_dir=tmp_path)
+    manifest = _check_written_bundle(res, tmp_path, DATA / "tiny" / "scenario.toml")
+    text = res.text
+    if api == "v1":
+        assert "r.call_at_scripts_end()" in text and "No errors in your simulation!" in (
+            res.verification.stdout
+        )
+    else:
+        assert "r.debug()" in text and "No errors or warnings" in res.verification.stdout
+    assert manifest["data_files"] == ["tiny_data.npz"]
+    # v2's figure includes the initialization drive: more iterations than the loop.
+    assert manifest["estimated_duration_s"] >= 0.033
+
+
+def test_verification_hides_local_solvers_and_forces_scipy():
+    """Locally highspy/osqp/cvxpy are installed; bundle code must not see them."""
+    res = package(DATA / "probe" / "solver_probe.py", verify=False)
+    run = verify_bundle(res.text, api="v2")
+    assert run.ok, run.problems
+    lines = {ln.split(":")[0]: ln for ln in run.stdout.splitlines() if ln.startswith("probe")}
+    for solver in ("highspy", "osqp", "cvxpy"):
+        assert "absent" in lines[f"probe {solver}"]
+    assert lines["probe backend"].endswith("scipy")
+    assert lines["probe api"].endswith("v2")
+
+
+def test_rmpp_is_not_importable_in_the_verification_run():
+    res = package(DATA / "probe" / "dynamic_rmpp.py", verify=False)
+    assert "rmpp.supervisor" not in res.manifest.rmpp_modules
+    run = verify_bundle(res.text, api="v2", require_verdict=False)
+    assert not run.ok and run.returncode == 1
+    assert "rmpp.supervisor is not embedded in this bundle" in run.stderr
+
+
+def test_a_failing_mission_is_refused(tmp_path):
+    src = (DATA / "tiny" / "experiment.py").read_text()
+    bad = tmp_path / "experiment.py"
+    # Same script, but robot 0 is sent nowhere: the verdict is "not satisfied".
+    bad.write_text(src.replace("goals[:, 0] = arena.cell_center(goal_cell)", "pass"))
+    (tmp_path / "scenario.toml").write_text((DATA / "tiny" / "scenario.toml").read_text())
+    with pytest.raises(BundleError, match="mission was not satisfied"):
+        package(bad, out_dir=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
