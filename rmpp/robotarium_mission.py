@@ -112,7 +112,7 @@ def report_counts(robotarium: object) -> dict[str, int]:
 
 
 def end_of_script_report(robotarium: object) -> None:
-    """Print the generation's end-of-script report (v2 ``debug()``, v1 ``call_at_scripts_end()``)."""
+    """Print the end-of-script report: v2 ``debug()``, v1 ``call_at_scripts_end()``."""
     if api_generation(robotarium) == "v1":
         robotarium.call_at_scripts_end()
     else:
@@ -582,7 +582,7 @@ def _summary(scenario, result: MissionResult, robotarium, params: TrackingParams
 
 
 def save_result(result: MissionResult, out_dir: str | Path, stem: str | None = None) -> dict:
-    """Write the log (``.npz``, ``.csv``, ``_summary.json``) and the full trace (``_trace.json``)."""
+    """Write the log (``.npz``, ``.csv``, ``_summary.json``) and the trace (``_trace.json``)."""
     out_dir = Path(out_dir)
     stem = stem or result.scenario
     paths = result.log.save(out_dir / stem)
