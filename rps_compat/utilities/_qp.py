@@ -389,6 +389,12 @@ def solve_dense_qp(n_vars: int, q: np.ndarray, a_mat: np.ndarray, b: np.ndarray)
         return _fail("primal infeasible", "an all-zero row with negative bound")
     if np.all(a_mat @ (-q / 2.0) <= b):  # unconstrained minimiser feasible: it is the answer
         return QPResult(-q / 2.0, True, "solved")
+    # Unit-norm rows: the same half-planes, better conditioned for ADMM, and the
+    # feasibility tolerance below becomes a distance (m/s) whatever the caller's scaling.
+    norms = np.linalg.norm(a_mat, axis=1)
+    keep = norms > 0
+    a_mat = a_mat[keep] / norms[keep, None]
+    b = b[keep] / norms[keep]
     try:
         solver = osqp.OSQP()
         solver.setup(
