@@ -89,6 +89,7 @@ class GTERNALRobotPatch:
         data = gternal_patch() if patch_data is None else patch_data
         self.axes = axes
         self._tf = Affine2D()
+        self._led_colour: tuple | None = None
         self.patches: list[Polygon] = []
         for k, face in enumerate(data.faces):
             poly = Polygon(
@@ -110,9 +111,10 @@ class GTERNALRobotPatch:
 
     def set_led(self, rgb) -> None:
         """Colour the LED; ``rgb`` in 0-255 as on the robot."""
-        self.patches[self.LED_FACE_IDX].set_facecolor(
-            np.clip(np.asarray(rgb, float), 0, 255) / 255.0
-        )
+        colour = tuple(np.clip(np.asarray(rgb, dtype=float), 0, 255) / 255.0)
+        if colour != self._led_colour:  # recolouring every frame costs more than the move
+            self._led_colour = colour
+            self.patches[self.LED_FACE_IDX].set_facecolor(colour)
 
     def remove(self) -> None:
         for p in self.patches:
