@@ -179,8 +179,17 @@ class RobotariumV1(Robotarium, RobotariumABC):
         return self.poses.copy()
 
     def set_velocities(self, ids, velocities: np.ndarray) -> None:
-        """Replace the 2xN command (v m/s, ω rad/s); ``ids`` is ignored (v1)."""
-        self.velocities = velocities
+        """Replace the 2xN command (v m/s, ω rad/s); ``ids`` is ignored (v1).
+
+        The original stored any object and failed later inside ``step()``; a
+        command that is not 2xN is rejected here, naming the argument.
+        """
+        v = np.array(velocities, dtype=float)  # a copy: the caller's array stays theirs
+        assert v.shape == (2, self.number_of_robots), (
+            f"set_velocities: velocities must be a 2xN array with N = number_of_robots = "
+            f"{self.number_of_robots}. Got shape {v.shape}."
+        )
+        self.velocities = v
 
     def step(self) -> None:
         """Validate, threshold per wheel, integrate one 0.033 s Euler step, draw, pace."""
@@ -192,7 +201,7 @@ class RobotariumV1(Robotarium, RobotariumABC):
 
         self._errors = self._validate()
         self._iterations += 1
-        self.velocities = self._threshold(np.asarray(self.velocities, dtype=float))
+        self.velocities = self._threshold(self.velocities)
         kin.integrate(self.poses, self.velocities, self.time_step)
 
         if self.show_figure:
@@ -350,7 +359,13 @@ class RobotariumV2(Robotarium, ARobotarium):
             f"Column count of velocities ({velocities.shape[1]}) must be <= number_of_robots "
             f"({self.number_of_robots})"
         )
-        self._velocities[:, ids] = velocities
+        try:
+            self._velocities[:, ids] = velocities
+        except (IndexError, ValueError) as exc:
+            raise AssertionError(
+                f"set_velocities: ids {ids!r} do not address the {velocities.shape[1]} columns "
+                f"of velocities for {self.number_of_robots} robots ({exc})."
+            ) from None
 
     def step(self) -> None:
         """Validate (not while initializing), threshold, integrate, sense, draw, pace."""

@@ -569,3 +569,19 @@ def test_env_seed_is_used(monkeypatch):
     monkeypatch.setenv("RPS_COMPAT_SEED", "not a number")
     with pytest.raises(ValueError, match="RPS_COMPAT_SEED"):
         api.rng()
+
+
+def test_bad_velocity_commands_are_assertions():
+    r = v1([[0.0, 0.5], [0.0, 0.0], [0.0, 0.0]])
+    with pytest.raises(AssertionError, match="velocities must be a 2xN"):
+        r.set_velocities(np.arange(2), np.zeros((2, 3)))
+    cmd = np.array([[0.1, 0.1], [30.0, 0.0]])
+    r.set_velocities(np.arange(2), cmd)
+    r.get_poses()
+    r.step()
+    assert cmd[1, 0] == 30.0  # the caller's array is not thresholded in place
+    r2 = v2([[0.0, 0.5], [0.0, 0.0], [0.0, 0.0]])
+    with pytest.raises(AssertionError, match="ids"):
+        r2.set_velocities([0, 5], np.zeros((2, 2)))
+    with pytest.raises(AssertionError, match="2xN"):
+        r2.set_velocities([0], np.zeros(2))
