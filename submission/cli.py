@@ -31,7 +31,7 @@ def build_parser(prog: str = "python -m submission") -> argparse.ArgumentParser:
         "-o",
         "--out-dir",
         default=None,
-        help="output directory (default: bundle/<experiment folder name>)",
+        help="output directory (default: out/bundle/<experiment folder name>)",
     )
     p.add_argument(
         "--name",
@@ -64,7 +64,9 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m submission") 
 
     args = build_parser(prog).parse_args(argv)
     exp = Path(args.experiment)
-    out_dir = Path(args.out_dir) if args.out_dir else Path("bundle") / exp.resolve().parent.name
+    out_dir = (
+        Path(args.out_dir) if args.out_dir else Path("out") / "bundle" / exp.resolve().parent.name
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

@@ -170,6 +170,20 @@ def _json_verdicts(data: object) -> list[bool]:
     return []
 
 
+def unsatisfied_reasons(workdir: Path) -> list[str]:
+    """``"<file>: <reason>"`` of every JSON summary that records an unsatisfied mission."""
+    out = []
+    for path in sorted(workdir.glob("*.json")):
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if False in _json_verdicts(data):
+            reason = data.get("reason") if isinstance(data, dict) else None
+            out.append(f"{path.name}: {reason or 'not satisfied'}")
+    return out
+
+
 def parse_verdict(stdout: str, workdir: Path | None = None) -> bool | None:
     """The mission verdict: True only if every recorded verdict says satisfied.
 
@@ -272,6 +286,7 @@ def verify_bundle(
         files = sorted(p.name for p in workdir.iterdir() if p.name != bundle_name)
         report_ok, seconds, problems = parse_report(proc.stdout, api)
         satisfied = parse_verdict(proc.stdout, workdir)
+        reasons = unsatisfied_reasons(workdir) if satisfied is False else []
     if proc.returncode != 0:
         tail = "\n".join(proc.stderr.strip().splitlines()[-25:])
         problems.insert(0, f"the bundle exited with status {proc.returncode}:\n{tail}")
@@ -282,7 +297,7 @@ def verify_bundle(
         )
     elif satisfied is False:
         lines = [ln for ln in proc.stdout.splitlines() if "satisf" in ln.lower()]
-        problems.append("the mission was not satisfied: " + " | ".join(lines[-5:]))
+        problems.append("the mission was not satisfied: " + " | ".join(lines[-5:] + reasons))
     verdict_ok = satisfied is True or (satisfied is None and not require_verdict)
     ok = proc.returncode == 0 and report_ok and verdict_ok
     return VerifyResult(
