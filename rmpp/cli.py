@@ -8,9 +8,9 @@
     recording; ``--realtime`` paces the simulation at the testbed's 0.033 s per
     step.  Exit status 0 when the mission holds and the end-of-script report has
     no errors, 1 otherwise.
-``rmpp plan SCENARIO [--mode sync|async]``
-    Plan only: run the mission at cell level (no robots) and print every plan's
-    paths and probabilities.
+``rmpp plan SCENARIO [--json]``
+    Plan only: run the mission at cell level in synchronous rounds (no robots)
+    and print every plan's paths and probabilities.
 ``rmpp bundle ...``
     The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
 """
@@ -74,12 +74,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = sub.add_parser("plan", help="plan only: print paths and probabilities")
     plan.add_argument("scenario", help="scenario file (.toml or .json)")
-    plan.add_argument(
-        "--mode",
-        choices=("async", "sync"),
-        default=None,
-        help="cell-level supervisor mode (default: the scenario's)",
-    )
     plan.add_argument("--json", action="store_true", help="print the plans as JSON")
 
     sub.add_parser(
@@ -157,12 +151,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _plan_cells(scenario):
+    """The mission at cell level in synchronous rounds (the runtime the robots use)."""
+    from rmpp.robotarium_mission import mission_runtime
+
+    rt = mission_runtime(scenario, mode="sync")
+    t = 0.0
+    rt.start(t)
+    while not rt.done:
+        decision = rt.decide_round(t)
+        if decision is None:
+            break
+        if not decision.granted:
+            rt.abort(t, "deadlock: the supervisor granted nobody")
+            break
+        t += scenario.execution.seconds_per_cell
+        rt.complete_round(decision, t)
+    return rt.trace
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
-    from rmpp.executor import run_mission as run_cells
     from rmpp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    trace = run_cells(scenario, mode=args.mode)
+    trace = _plan_cells(scenario)
     if args.json:
         print(json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str, indent=2))
         return 0 if trace.success else 1
