@@ -44,6 +44,12 @@ and here:
   its approach re-armed; without these the original loops forever.
 - v2 ``initial_conditions`` of the wrong shape raise AssertionError naming it
   (the original failed later with an indexing error).
+- ``sim_in_real_time=True`` sleeps until 0.033 s have passed since the previous
+  step's sync instead of busy-waiting (same pacing, no spinning CPU core);
+  ``False`` runs as fast as possible.
+- ``set_velocities``: v1 stores a float copy of a 2xN command (the original
+  kept the caller's object and failed inside ``step()`` on a bad shape); both
+  generations reject malformed commands with an AssertionError.
 """
 
 from __future__ import annotations
