@@ -203,3 +203,49 @@ def test_unreachable_initial_conditions_fail_clearly(monkeypatch):
                 sim_in_real_time=False,
                 initial_conditions=np.array([[1.0], [0.5], [0.0]]),
             )
+
+
+def _scalar_reading(o, d, segs, centres, me, radius=0.055, rng_=1.2):
+    """Loop-based true distance of one ray (independent of the vectorised code)."""
+    best = rng_
+    for p, q in segs:
+        r = d * rng_
+        s = q - p
+        den = r[0] * s[1] - r[1] * s[0]
+        if abs(den) < 1e-10:
+            continue
+        qp = p - o
+        t = (qp[0] * s[1] - qp[1] * s[0]) / den
+        u = (qp[0] * r[1] - qp[1] * r[0]) / den
+        if 0 <= t <= 1 and 0 <= u <= 1:
+            best = min(best, t * rng_)
+    for j, c in enumerate(centres):
+        if j == me:
+            continue
+        rel = c - o
+        proj = rel @ d
+        perp2 = rel @ rel - proj * proj
+        if 0 <= proj <= rng_ and perp2 <= radius**2:
+            hit = proj - math.sqrt(radius**2 - perp2)
+            if hit >= 0:
+                best = min(best, hit)
+    return best if best < rng_ else -1.0
+
+
+def test_vectorised_sensors_match_a_scalar_oracle():
+    g = np.random.default_rng(42)
+    for _ in range(20):
+        n, m = int(g.integers(1, 6)), int(g.integers(0, 5))
+        poses = np.vstack((g.uniform(-1, 1, (2, n)), g.uniform(-np.pi, np.pi, n)))
+        segs = g.uniform(-1.2, 1.2, (m, 2, 2))
+        got = exact(poses, segs if m else None)
+        centres = (poses[:2] + 0.01 * np.vstack((np.cos(poses[2]), np.sin(poses[2])))).T
+        for i in range(n):
+            th = poses[2, i]
+            rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+            for k in range(7):
+                origin = centres[i] + rot @ SENSORS[:2, k]
+                heading = th + SENSORS[2, k]
+                direction = np.array([math.cos(heading), math.sin(heading)])
+                want = _scalar_reading(origin, direction, segs, centres, i)
+                assert got[k, i] == pytest.approx(want, abs=1e-12)
