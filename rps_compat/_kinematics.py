@@ -6,6 +6,8 @@ Pure numpy functions on 2xN / 3xN arrays, all vectorised (``step()`` runs every
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 ARENA = (-1.6, 1.6, -1.0, 1.0)  # x_min, x_max, y_min, y_max (m)
@@ -24,9 +26,10 @@ def uni_to_diff(dxu: np.ndarray, wheel_radius: float, base_length: float) -> np.
 
 def diff_to_uni(dxdd: np.ndarray, wheel_radius: float, base_length: float) -> np.ndarray:
     """Wheel speeds (φL, φR) -> (v, ω): v = r(φL + φR)/2, ω = r(φR - φL)/L."""
-    return np.vstack(
-        (wheel_radius * (dxdd[0] + dxdd[1]) / 2, wheel_radius * (dxdd[1] - dxdd[0]) / base_length)
-    )
+    out = np.empty((2, dxdd.shape[1]))
+    out[0] = wheel_radius * (dxdd[0] + dxdd[1]) / 2
+    out[1] = wheel_radius * (dxdd[1] - dxdd[0]) / base_length
+    return out
 
 
 def threshold(
@@ -65,10 +68,19 @@ def close_pairs(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray
     n = poses.shape[1]
     if n < 2:
         return np.zeros((n, n), dtype=bool)
-    p = poses[:2] + offset * np.vstack((np.cos(poses[2]), np.sin(poses[2])))
-    diff = p[:, :, None] - p[:, None, :]
-    d2 = diff[0] ** 2 + diff[1] ** 2
-    return np.triu(d2 <= diameter * diameter, k=1)
+    px = poses[0] + offset * np.cos(poses[2])
+    py = poses[1] + offset * np.sin(poses[2])
+    dx = px[:, None] - px[None, :]
+    dy = py[:, None] - py[None, :]
+    return (dx * dx + dy * dy <= diameter * diameter) & _upper(n)
+
+
+@lru_cache(maxsize=64)
+def _upper(n: int) -> np.ndarray:
+    """Strictly-upper-triangular (n, n) mask, cached: step() asks for it every 33 ms."""
+    m = np.triu(np.ones((n, n), dtype=bool), k=1)
+    m.setflags(write=False)
+    return m
 
 
 def exceeds_actuators(

@@ -435,34 +435,30 @@ class ARobotarium(ABC):
         (its "previous velocity" buffer is overwritten before the difference), so
         the reading is the centripetal term at the IMU offset, gravity and noise.
         """
-        w = self._velocities[1]
-        ox, oy = self.IMU_ORIENTATION[0], self.IMU_ORIENTATION[1]
+        w2 = self._velocities[1] ** 2
         n = self.number_of_robots
-        acc = np.vstack((-(w**2) * ox, -(w**2) * oy, np.full(n, -self.GRAVITY)))
-        self._accelerations = acc + self.ACCELEROMETER_NOISE_STDS[:, None] * rng().standard_normal(
-            (3, n)
-        )
+        acc = self.ACCELEROMETER_NOISE_STDS[:, None] * rng().standard_normal((3, n))
+        acc[0] -= w2 * self.IMU_ORIENTATION[0]
+        acc[1] -= w2 * self.IMU_ORIENTATION[1]
+        acc[2] -= self.GRAVITY
+        self._accelerations = acc
 
     def simulate_gyros(self) -> None:
         """Angular rates (0, 0, ω) + noise, rad/s."""
-        n = self.number_of_robots
-        base = np.vstack((np.zeros((2, n)), self._velocities[1]))
-        self._gyros = base + self.GYRO_NOISE_STDS[:, None] * rng().standard_normal((3, n))
+        gyro = self.GYRO_NOISE_STDS[:, None] * rng().standard_normal((3, self.number_of_robots))
+        gyro[2] += self._velocities[1]
+        self._gyros = gyro
 
     def simulate_magnetometers(self) -> None:
         """Magnetic field (µT): (B cos θ, -B sin θ, Bz) + noise."""
         th = self._poses[2]
-        n = self.number_of_robots
-        base = np.vstack(
-            (
-                self.MAGNETOMETER_XY_AVG * np.cos(th),
-                -self.MAGNETOMETER_XY_AVG * np.sin(th),
-                np.full(n, self.MAGNETOMETER_Z_AVG),
-            )
+        mag = self.MAGNETOMETER_NOISE_STDS[:, None] * rng().standard_normal(
+            (3, self.number_of_robots)
         )
-        self._magnetic_fields = base + self.MAGNETOMETER_NOISE_STDS[
-            :, None
-        ] * rng().standard_normal((3, n))
+        mag[0] += self.MAGNETOMETER_XY_AVG * np.cos(th)
+        mag[1] -= self.MAGNETOMETER_XY_AVG * np.sin(th)
+        mag[2] += self.MAGNETOMETER_Z_AVG
+        self._magnetic_fields = mag
 
     def simulate_orientations(self) -> None:
         """Fused yaw in degrees, [0, 360), with Gaussian noise."""
