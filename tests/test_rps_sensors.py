@@ -249,3 +249,16 @@ def test_vectorised_sensors_match_a_scalar_oracle():
                 direction = np.array([math.cos(heading), math.sin(heading)])
                 want = _scalar_reading(origin, direction, segs, centres, i)
                 assert got[k, i] == pytest.approx(want, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_initialization_drive_with_twelve_default_targets():
+    rps_compat.seed(2026)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = robotarium.Robotarium(number_of_robots=12, sim_in_real_time=False)
+    x = r.get_poses()
+    # default targets: spaced 0.5 m apart, so every robot is near a distinct one
+    d = np.linalg.norm(x[:2, :, None] - x[:2, None, :], axis=0)
+    assert d[np.triu_indices(12, 1)].min() > 0.35
+    assert r._errors == {} and r._iteration > 100
