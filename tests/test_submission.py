@@ -522,3 +522,55 @@ def test_cli_refuses_with_status_2(capsys, tmp_path):
     assert "bundle refused" in capsys.readouterr().err
     assert cli_main([str(TINY), "-o", str(tmp_path), "--no-verify", "--api", "v1"]) == 0
     assert "r.call_at_scripts_end()" in (tmp_path / "main.py").read_text()
+
+
+_RPS_MODULES = [
+    "robotarium",
+    "utilities.misc",
+    "utilities.controllers",
+    "utilities.graph",
+    "utilities.transformations",
+    "utilities.barrier_certificates",
+]
+
+
+@st.composite
+def _import_scripts(draw):
+    lines, expected = [], set()
+    for _ in range(draw(st.integers(1, 6))):
+        mod = draw(st.sampled_from(_RPS_MODULES))
+        form = draw(st.sampled_from(["import", "import_as", "from_star", "from_paren"]))
+        pad = draw(st.sampled_from(["", "  "]))
+        if form == "import":
+            lines.append(f"import{pad} rps_compat.{mod}")
+            lines.append(f"x = rps_compat.{mod}")
+        elif form == "import_as":
+            lines.append(f"import rps_compat.{mod} as m{len(lines)}  # rps_compat note")
+        elif form == "from_star":
+            lines.append(f"from{pad} rps_compat.{mod} import *")
+        else:
+            lines.append(f"from rps_compat.{mod} import (\n    a,\n    b)")
+        expected.add(f"rps.{mod}")
+    return "\n".join(lines) + "\n", expected
+
+
+@given(_import_scripts())
+def test_rewrite_property_every_form(case):
+    src, expected = case
+    out = rewrite_rps_compat(src, _tree(src), api="v2", display="x.py")
+    tree = _tree(out)  # still valid 3.10
+    assert out.count("\n") == src.count("\n")
+    mods = {r.module for r in scan_imports(tree)}
+    assert mods == expected
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    assert "rps_compat" not in names
+    assert out.count("# rps_compat note") == src.count("# rps_compat note")
+
+
+def test_bootstrap_is_stdlib_only_python_310():
+    from submission import bootstrap
+
+    src = Path(bootstrap.__file__).read_text()
+    tree = _tree(src)
+    checks.check_python_310(tree, "bootstrap.py")
+    assert {classify(r.top) for r in scan_imports(tree)} == {"stdlib"}

@@ -113,3 +113,12 @@ def test_a_failing_mission_is_refused(tmp_path):
     with pytest.raises(BundleError, match="mission was not satisfied"):
         package(bad, out_dir=tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.skipif("thesis_5_2" not in EXPERIMENTS, reason="experiment not present")
+def test_a_real_experiment_under_v1(tmp_path):
+    exp = ROOT / "experiments" / "thesis_5_2" / "experiment.py"
+    res = package(exp, api="v1", out_dir=tmp_path)
+    manifest = _check_written_bundle(res, tmp_path, exp.with_name("scenario.toml"))
+    assert manifest["api"] == "v1"
+    assert "No errors in your simulation!" in res.verification.stdout
