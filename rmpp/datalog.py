@@ -6,8 +6,9 @@ the data to a file when the simulation ends"):
 
 * ``<stem>.npz``: the arrays (``t`` (T,), ``poses`` (T, 3, N), ``commands``
   (T, 2, N), ``targets`` (T, 2, N), ``cells`` (T, N, 2), ``moving`` and
-  ``waiting`` (T, N) booleans, ``stage`` (T,)) plus ``events`` and ``summary``
-  as JSON text;
+  ``waiting`` (T, N) booleans, ``stage`` (T,), ``curve_error`` (T, N): distance
+  of each moving robot to its planned curve, NaN when it is not moving) plus
+  ``events`` and ``summary`` as JSON text;
 * ``<stem>.csv``: one row per step and robot, a table a spreadsheet opens;
 * ``<stem>_summary.json``: the mission summary (mission, stages, replans, waits,
   makespan, end-of-script report counts, success probabilities, seed).
@@ -44,6 +45,7 @@ _CSV_COLUMNS = (
     "moving",
     "waiting",
     "stage",
+    "curve_error_m",
 )
 
 
@@ -77,6 +79,7 @@ class RunLog:
     moving: list[np.ndarray] = field(default_factory=list)
     waiting: list[np.ndarray] = field(default_factory=list)
     stage: list[int] = field(default_factory=list)
+    curve_error: list[np.ndarray] = field(default_factory=list)
     events: list[dict] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
 
@@ -93,8 +96,9 @@ class RunLog:
         moving,
         waiting,
         stage: int,
+        curve_error=None,
     ) -> None:
-        """Append one control step (arrays are copied)."""
+        """Append one control step (arrays are copied; ``curve_error`` in metres, NaN = none)."""
         self.t.append(float(t))
         self.poses.append(np.array(poses[:3, : self.n], dtype=float))
         self.commands.append(np.array(commands[:2, : self.n], dtype=float))
@@ -103,6 +107,8 @@ class RunLog:
         self.moving.append(np.array(moving, dtype=bool).reshape(self.n))
         self.waiting.append(np.array(waiting, dtype=bool).reshape(self.n))
         self.stage.append(int(stage))
+        err = np.full(self.n, np.nan) if curve_error is None else curve_error
+        self.curve_error.append(np.array(err, dtype=float).reshape(self.n))
 
     def event(self, t: float, kind: str, **details: Any) -> None:
         """Record a mission event (grant, wait, replan, environment update, stage...)."""
@@ -125,6 +131,7 @@ class RunLog:
             "moving": stack(self.moving, (n,), bool),
             "waiting": stack(self.waiting, (n,), bool),
             "stage": np.asarray(self.stage, dtype=np.int32),
+            "curve_error": stack(self.curve_error, (n,), float),
         }
 
     # -- files ----------------------------------------------------------------------------
@@ -148,6 +155,7 @@ class RunLog:
             for k in range(len(self)):
                 p, u, g = arrays["poses"][k], arrays["commands"][k], arrays["targets"][k]
                 c, m, w = arrays["cells"][k], arrays["moving"][k], arrays["waiting"][k]
+                e = arrays["curve_error"][k]
                 for i in range(self.n):
                     writer.writerow(
                         [
@@ -166,6 +174,7 @@ class RunLog:
                             int(m[i]),
                             int(w[i]),
                             int(arrays["stage"][k]),
+                            "" if np.isnan(e[i]) else f"{e[i]:.5f}",
                         ]
                     )
         summary = save_summary(self.summary, stem.with_name(stem.name + "_summary.json"))
@@ -193,6 +202,10 @@ def load_run(npz_path: str | Path) -> RunLog:
         log.moving = list(data["moving"])
         log.waiting = list(data["waiting"])
         log.stage = [int(v) for v in data["stage"]]
+        if "curve_error" in data:
+            log.curve_error = list(data["curve_error"])
+        else:  # a log written before the field existed
+            log.curve_error = [np.full(n, np.nan) for _ in log.t]
         log.events = json.loads(str(data["events"]))
         log.summary = json.loads(str(data["summary"]))
     return log

@@ -41,6 +41,7 @@ import numpy as np
 from rmpp.arena import Arena
 from rmpp.datalog import RunLog, save_summary
 from rmpp.environment import Cell
+from rmpp.metrics import distance_to_polyline
 from rmpp.tracking import (
     RobotariumSession,
     TrackingParams,
@@ -353,6 +354,7 @@ class _Driver:
         self.ppc = scenario.execution.points_per_cell
         self.trajs: list[Trajectory] = []
         self.active: dict[int, Cell] = {}  # robot -> target cell of its current move
+        self.move_curve: dict[int, np.ndarray] = {}  # robot -> dense curve of that move
         self.n_replans = 0
         self.latencies: list[float] = []
         self._env = None
@@ -429,6 +431,7 @@ class _Driver:
             raise RuntimeError(f"grant of {cell} to robot {r} does not match its path {path}")
         self.tracker.set_waypoints(r, self.trajs[r].moves[k])
         self.active[r] = tuple(cell)
+        self.move_curve[r] = self.trajs[r].move_polyline(k, 0.01)
         self.log.event(self.now, "grant", robot=r, cell=cell)
 
     def control_step(self) -> None:
@@ -438,6 +441,9 @@ class _Driver:
         waiting = rt.waiting if rt.mode == "async" else {}
         if self.view is not None:
             self.view.figure.update_waiting({r: rt.cells[r] for r in waiting})
+        error = np.full(rt.n, np.nan)
+        for r in self.active:
+            error[r] = distance_to_polyline(poses[:2, r : r + 1], self.move_curve[r])[0]
         self.log.record(
             t=self.now,
             poses=poses,
@@ -447,6 +453,7 @@ class _Driver:
             moving=[r in self.active for r in range(rt.n)],
             waiting=[r in waiting for r in range(rt.n)],
             stage=rt.stage_number,
+            curve_error=error,
         )
         self.session.step(dxu)
         if self.view is not None:
@@ -653,8 +660,22 @@ def _summary(scenario, result: MissionResult, robotarium, params: TrackingParams
             "max": round(float(np.max(lat)), 4) if lat else None,
         },
         "tracking": dataclasses.asdict(params),
+        "tracking_error_m": _error_stats(result.log),
         "points_per_cell": scenario.execution.points_per_cell,
         "report": report_counts(robotarium),
+    }
+
+
+def _error_stats(log: RunLog) -> dict:
+    """Mean, 95th percentile and maximum distance of moving robots to their curves, m."""
+    err = log.arrays()["curve_error"]
+    err = err[np.isfinite(err)]
+    if err.size == 0:
+        return {"mean": None, "p95": None, "max": None}
+    return {
+        "mean": round(float(err.mean()), 4),
+        "p95": round(float(np.percentile(err, 95)), 4),
+        "max": round(float(err.max()), 4),
     }
 
 

@@ -251,12 +251,21 @@ class Trajectory:
         path[k+1]``, the last one on the checkpoint of ``path[k+1]``.
     points_per_cell:
         Waypoints per cell moved.
+    move_spans:
+        ``(s0, s1)``: the arc lengths (metres) where move ``k`` starts and ends.
     """
 
     path: list[Cell]
     curve: CellCurve
     moves: list[np.ndarray]
     points_per_cell: int
+    move_spans: list[tuple[float, float]] = field(default_factory=list)
+
+    def move_polyline(self, k: int, spacing: float = 0.005) -> np.ndarray:
+        """The curve of move ``k`` as a dense ``2 x m`` polyline (metres)."""
+        s0, s1 = self.move_spans[k]
+        n = max(2, int(np.ceil((s1 - s0) / spacing)) + 1)
+        return self.curve.points_at(np.linspace(s0, s1, n))
 
     @property
     def points(self) -> np.ndarray:
@@ -294,13 +303,16 @@ def build_trajectory(
     ppc = int(points_per_cell)
     curve = cell_curve(arena, path, turn_radius=turn_radius)
     moves: list[np.ndarray] = []
+    spans: list[tuple[float, float]] = []
     ci = 0  # index into curve.cells of the current cell
     for k in range(len(path) - 1):
         a, b = tuple(path[k]), tuple(path[k + 1])
         if a == b:
             moves.append(curve.points_at([curve.checkpoints[ci]]))
+            spans.append((float(curve.checkpoints[ci]), float(curve.checkpoints[ci])))
             continue
         s0, s1 = curve.checkpoints[ci], curve.checkpoints[ci + 1]
         moves.append(curve.points_at(s0 + (s1 - s0) * np.arange(1, ppc + 1) / ppc))
+        spans.append((float(s0), float(s1)))
         ci += 1
-    return Trajectory([tuple(c) for c in path], curve, moves, ppc)
+    return Trajectory([tuple(c) for c in path], curve, moves, ppc, spans)

@@ -264,6 +264,7 @@ class MissionFigure:
         if poses is not None:
             self.draw_robots(poses)
         path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
         self.figure.savefig(path, dpi=110)
         return path
 

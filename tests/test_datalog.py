@@ -77,3 +77,25 @@ def test_empty_log_saves_and_loads(tmp_path):
     paths = log.save(tmp_path / "empty")
     back = load_run(paths["npz"])
     assert len(back) == 0 and back.arrays()["poses"].shape == (0, 3, 4)
+
+
+def test_curve_error_is_logged_with_nan_for_robots_not_moving(tmp_path):
+    log = RunLog(2)
+    z = np.zeros((3, 2))
+    log.record(
+        0.0,
+        z,
+        z[:2],
+        z[:2],
+        [(0, 0), (1, 0)],
+        [True, False],
+        [False, True],
+        1,
+        curve_error=[0.012, np.nan],
+    )
+    paths = log.save(tmp_path / "e")
+    back = load_run(paths["npz"]).arrays()["curve_error"]
+    assert back[0, 0] == 0.012 and np.isnan(back[0, 1])
+    with open(paths["csv"], newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows[0]["curve_error_m"] == "0.01200" and rows[1]["curve_error_m"] == ""

@@ -145,3 +145,13 @@ def test_path_of_length_one_is_a_point():
 def test_bad_input_is_rejected(path, ppc):
     with pytest.raises(ValueError):
         build_trajectory(ARENA, path, ppc)
+
+
+@given(walks(allow_wait=False))
+def test_move_polylines_join_the_waypoints(path):
+    traj = build_trajectory(ARENA, path, 3)
+    for k, pts in enumerate(traj.moves):
+        poly = traj.move_polyline(k, 0.002)
+        assert np.allclose(poly[:, -1], pts[:, -1])  # ends on the move's last waypoint
+        if k:
+            assert np.allclose(poly[:, 0], traj.moves[k - 1][:, -1])  # starts on the previous
