@@ -153,3 +153,49 @@ def test_trace_checker_and_automata_agree_with_flloat(f, traces):
         expected = ref.truth([{z: z in o for z in ZONES} for o in trace], 0)
         assert check_trace(f, trace) == expected, (str(f), trace)
         assert aut.accepts_stay_put(trace) == expected, (str(f), trace)
+
+
+def _patterns(sub):
+    """Mission-like building blocks, where the translator's GF rewriting acts."""
+    return st.one_of(
+        st.builds(lambda a: Globally(Finally(a)), sub),
+        st.builds(Finally, sub),
+        st.builds(lambda a, z: Globally(Implies(a, Finally(z))), sub, sub),
+        st.builds(lambda a: Finally(Globally(a)), sub),
+        st.builds(lambda a: Next(Finally(a)), sub),
+        st.builds(Until, sub, sub),
+        st.builds(Globally, sub),
+    )
+
+
+MISSIONS = st.lists(_patterns(formulas(1)), min_size=1, max_size=4).map(
+    lambda parts: parts[0] if len(parts) == 1 else _conj(parts)
+)
+
+
+def _conj(parts):
+    out = parts[0]
+    for p in parts[1:]:
+        out = And(out, p)
+    return out
+
+
+@needs_lbt
+@settings(max_examples=150)
+@given(MISSIONS, st.lists(st.tuples(WORDS, LOOPS), min_size=6, max_size=6))
+def test_mission_patterns_agree_with_lbt(f, lassos):
+    ours, theirs = translate(f), _lbt(f)
+    for prefix, loop in lassos:
+        assert ours.accepts_lasso(prefix, loop) == theirs.accepts_lasso(prefix, loop), (
+            str(f),
+            prefix,
+            loop,
+        )
+
+
+@settings(max_examples=150)
+@given(MISSIONS, st.lists(TRACES, min_size=6, max_size=6))
+def test_mission_patterns_agree_with_trace_checker(f, traces):
+    aut = translate(f)
+    for trace in traces:
+        assert aut.accepts_stay_put(trace) == check_trace(f, trace), (str(f), trace)

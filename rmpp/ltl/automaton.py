@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import networkx as nx
 
@@ -29,12 +30,26 @@ def cube_holds(cube: Iterable[Literal], letter: Collection[str]) -> bool:
 
 
 def cubes_to_formula(cubes: Iterable[Iterable[Literal]]) -> logic.Formula:
-    """The DNF formula of a set of cubes (sorted, so the text is deterministic)."""
-    terms = []
+    """The DNF formula of a set of cubes (sorted, so the text is deterministic).
+
+    Built with the plain node constructors: cubes are consistent and free of
+    duplicates already, so the smart constructors' checks are not needed (and
+    they dominate the translation time on large automata).
+    """
+    terms: list[logic.Formula] = []
     for cube in sorted((sorted(c) for c in cubes), key=lambda c: (len(c), c)):
-        lits = [logic.Var(n) if v else logic.Not(logic.Var(n)) for n, v in cube]
-        terms.append(logic.and_(*lits))
-    return logic.or_(*terms)
+        if not cube:
+            return logic.TRUE
+        lits = tuple(logic.Var(n) if v else logic.Not(logic.Var(n)) for n, v in cube)
+        terms.append(lits[0] if len(lits) == 1 else logic.And(lits))
+    if not terms:
+        return logic.FALSE
+    return terms[0] if len(terms) == 1 else logic.Or(tuple(terms))
+
+
+@lru_cache(maxsize=65536)
+def _guard_of(cubes: tuple) -> logic.Formula:
+    return cubes_to_formula(cubes)
 
 
 @dataclass(frozen=True)
@@ -44,7 +59,11 @@ class Edge:
     source: int
     target: int
     cubes: tuple[Cube, ...]
-    guard: logic.Formula = field(compare=False)
+
+    @property
+    def guard(self) -> logic.Formula:
+        """The guard as an :mod:`rmpp.logic` formula (built on first use)."""
+        return _guard_of(self.cubes)
 
     def holds(self, letter: Collection[str]) -> bool:
         return any(cube_holds(c, letter) for c in self.cubes)

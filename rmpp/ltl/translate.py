@@ -52,7 +52,7 @@ from rmpp.ltl.ast import (
     Release,
     Until,
 )
-from rmpp.ltl.automaton import BuchiAutomaton, Cube, Edge, cubes_to_formula
+from rmpp.ltl.automaton import BuchiAutomaton, Cube, Edge
 from rmpp.ltl.nnf import to_nnf
 from rmpp.ltl.parser import parse_ltl
 
@@ -112,6 +112,7 @@ class _Vwaa:
     def __init__(self) -> None:
         self._delta: dict[LTL, list[tuple[Cube, frozenset]]] = {}
         self._state_delta: dict[LTL, list[_Trans]] = {}
+        self._succ: dict[LTL, frozenset] = {}
 
     def bar(self, f: LTL) -> list[frozenset]:
         """The initial configurations of ``f``: a DNF over VWAA states."""
@@ -159,6 +160,41 @@ class _Vwaa:
         self._delta[f] = out
         return out
 
+    def successors(self, q: LTL) -> frozenset:
+        """VWAA states that ``q`` can put into a target in one step."""
+        hit = self._succ.get(q)
+        if hit is None:
+            hit = frozenset().union(*(e for _, e in self.delta(q)))
+            self._succ[q] = hit
+        return hit
+
+    def normalise(self, config: frozenset) -> frozenset:
+        """Drop states that a ``G y`` of the configuration already carries.
+
+        If ``s`` is a top-level conjunct of ``y`` for some ``G y`` in the
+        configuration and no other member can put ``s`` into a target, the
+        configuration has exactly the transitions (guards, targets and
+        acceptance marks) of the configuration without ``s``: each of ``s``'s
+        branches taken twice dominates every mixed choice.  E.g.
+        ``{G F b, F b} -> {G F b}``, which keeps ``GF`` conjunctions linear.
+        """
+        cur = set(config)
+        changed = True
+        while changed:
+            changed = False
+            for g in [q for q in cur if isinstance(q, Globally)]:
+                for s in _top_conjuncts(g.arg):
+                    if (
+                        s in cur
+                        and s != g
+                        and not any(
+                            s in self.successors(r) for r in cur if r is not s and r is not g
+                        )
+                    ):
+                        cur.discard(s)
+                        changed = True
+        return frozenset(cur)
+
     def state_delta(self, q: LTL) -> list[_Trans]:
         """Transitions of VWAA state ``q`` with the 'discharged' flag."""
         hit = self._state_delta.get(q)
@@ -167,6 +203,12 @@ class _Vwaa:
             hit = [(g, e, ev and q not in e) for g, e in self.delta(q)]
             self._state_delta[q] = hit
         return hit
+
+
+def _top_conjuncts(f: LTL) -> list[LTL]:
+    if isinstance(f, And):
+        return _top_conjuncts(f.left) + _top_conjuncts(f.right)
+    return [f]
 
 
 def _minimal_sets(sets: list[frozenset]) -> list[frozenset]:
@@ -226,7 +268,7 @@ def _build_gba(nnf: LTL):
     evs = _eventualities(nnf)
     index = {u: i for i, u in enumerate(evs)}
     k = len(evs)
-    inits = vwaa.bar(nnf)
+    inits = list(dict.fromkeys(vwaa.normalise(c) for c in vwaa.bar(nnf)))
     trans: dict[frozenset, list[tuple[Cube, frozenset, frozenset]]] = {}
     todo = list(inits)
     while todo:
@@ -236,7 +278,8 @@ def _build_gba(nnf: LTL):
         out = []
         for g, target, discharged in _gba_transitions(vwaa, cfg):
             acc = frozenset(index[u] for u in evs if u not in target or u in discharged)
-            out.append((g, target, acc))
+            # Acceptance is read on the raw target; the state is its normal form.
+            out.append((g, vwaa.normalise(target), acc))
         # Final dominance with the real acceptance sets.
         trans[cfg] = _prune(out)
         for _, target, _ in trans[cfg]:
@@ -443,14 +486,16 @@ def _simplify_ba(n, initial, accepting, edges, labels):
     alive = (useful & reach) | {initial}
     edges = {(s, t): c for (s, t), c in edges.items() if s in alive and t in alive}
     # Bisimulation: refine blocks by (accepting, {block: guard}).
+    out_of: dict[int, list[tuple[int, set]]] = {q: [] for q in alive}
+    for (s, t), c in edges.items():
+        out_of[s].append((t, c))
     block = {q: (q in accepting) for q in alive}
     while True:
         sig = {}
         for q in alive:
             out: dict[object, set] = {}
-            for (s, t), c in edges.items():
-                if s == q:
-                    out.setdefault(block[t], set()).update(c)
+            for t, c in out_of[q]:
+                out.setdefault(block[t], set()).update(c)
             sig[q] = (block[q], frozenset((b, simplify_cubes(cs)) for b, cs in out.items()))
         names: dict[object, int] = {}
         new_block = {q: names.setdefault(sig[q], len(names)) for q in sorted(alive)}
@@ -480,15 +525,38 @@ def _translate_nnf(nnf: LTL) -> tuple:
     inits, trans = _useful_gba(inits, trans, k)
     if not inits:
         return 1, 0, frozenset(), {}, {0: "false"}
+    longest = _longest_requirement(trans, k)
+    variants = [(True, False)]
+    if longest >= 1:
+        variants.append((False, False))
+    if longest >= 2:
+        variants += [(True, True), (False, True)]
     best = None
-    for enter_top, reverse in ((True, False), (False, False), (True, True), (False, True)):
-        if reverse and k < 2:
-            continue
+    for enter_top, reverse in variants:
         cand = _finish_ba(*_degeneralise(inits, trans, k, enter_top, reverse))
         key = (cand[0], sum(len(c) for c in cand[3].values()))
         if best is None or key < best[0]:
             best = (key, cand)
     return best[1]
+
+
+def _longest_requirement(trans, k: int) -> int:
+    """Most acceptance sets the counter must track in one component.
+
+    When it is 0 or 1 the degeneralisation variants coincide in part, and the
+    caller skips the redundant ones.
+    """
+    g = nx.DiGraph()
+    g.add_nodes_from(trans)
+    for s, ts in trans.items():
+        for _, t, _ in ts:
+            g.add_edge(s, t)
+    longest = 0
+    for comp in nx.strongly_connected_components(g):
+        internal = [acc for s in comp for _, t, acc in trans[s] if t in comp]
+        if internal and len(frozenset().union(*internal)) == k:
+            longest = max(longest, sum(1 for i in range(k) if not all(i in a for a in internal)))
+    return longest
 
 
 def _finish_ba(n, init_ids, accepting, edges, labels):
@@ -504,7 +572,10 @@ def _finish_ba(n, init_ids, accepting, edges, labels):
             if s in init_ids:
                 edges.setdefault((initial, t), set()).update(c)
     n, initial, accepting, edges, labels = _simplify_ba(n, initial, accepting, edges, labels)
-    frozen = {st: simplify_cubes(c) for st, c in edges.items()}
+    frozen = {
+        st: tuple(sorted(simplify_cubes(c), key=lambda c: (len(c), sorted(c))))
+        for st, c in edges.items()
+    }
     return n, initial, frozenset(accepting), frozen, labels
 
 
@@ -526,12 +597,7 @@ def translate(formula: LTL | str, zones=None) -> BuchiAutomaton:
     """
     ast = parse_ltl(formula, zones) if isinstance(formula, str) else formula
     n, initial, accepting, edges, labels = _translate_nnf(to_nnf(ast))
-    edge_objs = {
-        (s, t): Edge(
-            s, t, tuple(sorted(cubes, key=lambda c: (len(c), sorted(c)))), cubes_to_formula(cubes)
-        )
-        for (s, t), cubes in edges.items()
-    }
+    edge_objs = {(s, t): Edge(s, t, cubes) for (s, t), cubes in edges.items()}
     return BuchiAutomaton(
         n_states=n,
         initial=initial,
