@@ -337,6 +337,18 @@ def build_graph(
     return graph
 
 
+def server_libraries(graph: ImportGraph) -> list[str]:
+    """Top-level third-party modules the bundle imports unconditionally (all on the server)."""
+    return sorted(
+        {
+            rec.top
+            for recs in graph.imports.values()
+            for rec in recs
+            if not rec.guarded and classify(rec.top) == "server"
+        }
+    )
+
+
 def check_libraries(graph: ImportGraph, script_name: str = "<experiment>") -> list[str]:
     """Reject imports the server cannot satisfy; return notes on tolerated ones.
 

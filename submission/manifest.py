@@ -36,6 +36,8 @@ class Manifest:
         The bundle file's name and the sha256 of its bytes.
     rmpp_modules:
         The embedded ``rmpp`` modules, in bundle order.
+    server_libraries:
+        Third-party top-level modules the bundle imports (all in the server's list).
     data_files:
         Files the verification run wrote to its working directory (what the
         Robotarium returns as Data Files).
@@ -56,6 +58,7 @@ class Manifest:
     bundle: str
     bundle_sha256: str
     rmpp_modules: list[str]
+    server_libraries: list[str] = field(default_factory=list)
     data_files: list[str] = field(default_factory=list)
     verified: bool | None = None
     notes: list[str] = field(default_factory=list)

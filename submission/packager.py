@@ -17,7 +17,13 @@ from pathlib import Path
 from rmpp.errors import BundleError, ScenarioError
 from submission import checks
 from submission.bundle import BundleText, assemble, hoist_future_imports, sha256_text
-from submission.imports import build_graph, check_libraries, default_root, parse_file
+from submission.imports import (
+    build_graph,
+    check_libraries,
+    default_root,
+    parse_file,
+    server_libraries,
+)
 from submission.manifest import Manifest
 from submission.rewrite import Api, rewrite_experiment, rewrite_rps_compat
 from submission.verify import VerifyResult, verify_bundle
@@ -199,6 +205,7 @@ def package(
         scenario_data=scen_data if register else None,
         scenario_sha=scen_sha,
         header_notes=notes,
+        libraries=server_libraries(graph),
     )
     # The assembled file must itself be valid 3.10 (catches packager mistakes too).
     final_tree = parse_file(built.text, bundle_name)
@@ -237,6 +244,7 @@ def package(
         bundle=bundle_name,
         bundle_sha256=sha256_text(built.text),
         rmpp_modules=list(graph.modules),
+        server_libraries=server_libraries(graph),
         data_files=result.data_files if result else [],
         verified=result.ok if result else None,
         notes=notes,
