@@ -113,5 +113,6 @@ def test_thesis_5_3_runs_in_two_stages_c_then_d():
     rt.start(0.0)
     assert len(rt.stages) == 2
     first, second = rt.stages
-    assert evaluate(first.goal, {"c"}) and not evaluate(first.goal, {"c", "d"})
+    assert evaluate(first.goal, {"c"}) and not evaluate(first.goal, {"d"})
+    assert first.stay is not None and not evaluate(first.stay, {"d"})  # no d before c
     assert evaluate(second.goal, {"c", "d"}) and not evaluate(second.goal, {"d"})
