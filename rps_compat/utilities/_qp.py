@@ -59,6 +59,7 @@ MAX_ITER = 20000
 TUNING: dict[str, object] = {"polish_refine_iter": 5}
 
 _OSQP_MAJOR: int | None = None
+_INF = 1e30  # OSQP's infinity (OSQP_INFTY); the Python wrapper clips to it too
 
 
 def _osqp_settings(eps: float = EPS) -> dict[str, object]:
@@ -134,6 +135,7 @@ class PairQP:
         self._perm: np.ndarray | None = None
         self._a_mat: sp.csc_matrix | None = None
         self._x_prev: np.ndarray | None = None
+        self._low: object | None = None
         #: number of OSQP set-ups and of stage-2 (tight) solves so far (for benchmarks)
         self.setups = 0
         self.tight_solves = 0
@@ -166,6 +168,9 @@ class PairQP:
         a_mat.sort_indices()
         self._perm = a_mat.data.astype(np.int64) - 1
         self._a_mat = a_mat
+        self._coo_rows = rows
+        self._coo_cols = cols
+        self._n_rows = n_rows
         self._pattern = pattern
         self._has_j = has_j
         in_pattern = np.zeros(ri.size, dtype=bool)
@@ -174,8 +179,9 @@ class PairQP:
         self._solver = None  # set up lazily with the first values
 
     def _values(self, ci: np.ndarray, cj: np.ndarray, sc: np.ndarray) -> np.ndarray:
+        """The nonzeros of A in COO (``_build``) order."""
         p = self._pattern
-        return np.concatenate([ci[p].ravel(), cj[p][self._has_j].ravel(), sc.ravel()])[self._perm]
+        return np.concatenate([ci[p].ravel(), cj[p][self._has_j].ravel(), sc.ravel()])
 
     # -- solve -----------------------------------------------------------------
 
@@ -217,28 +223,15 @@ class PairQP:
         """
         m = q.size // 2
         n_rows_agent = sc.shape[1]
-        if not (
-            np.all(np.isfinite(q))
-            and np.all(np.isfinite(ci))
-            and np.all(np.isfinite(cj))
-            and np.all(np.isfinite(sc))
-            and not np.any(np.isnan(rl))
-            and not np.any(np.isnan(ru))
-            and not np.any(np.isnan(sl))
-            and not np.any(np.isnan(su))
-        ):
-            return _fail("non-finite data", "non-finite input or state")
         if m == 0:
             return QPResult(np.zeros(0), True, "solved")
+        # (callers reject non-finite states and inputs before building the rows)
 
-        # Rows that no point can satisfy: l > u, or an all-zero row whose bounds
-        # exclude 0 (two robots at the same point). OSQP would need many
-        # iterations to certify this; it is a one-line test here.
-        zero_i = ~np.any(ci, axis=1) & ((rj < 0) | ~np.any(cj, axis=1))
-        bad = (rl > ru) | (zero_i & ((rl > 0) | (ru < 0)))
-        zero_s = ~np.any(sc, axis=2)
-        bad_s = (sl > su) | (zero_s & ((sl > 0) | (su < 0)))
-        if np.any(bad) or np.any(bad_s):
+        # Rows that no point can satisfy: l > u, or an all-zero pair row whose bounds
+        # exclude 0 (two robots at the same point). OSQP would need many iterations to
+        # certify this; it is a one-line test here. (Agent rows are never all-zero.)
+        zero_i = (np.abs(ci).sum(1) + np.abs(cj).sum(1)) == 0
+        if np.any((rl > ru) | (zero_i & ((rl > 0) | (ru < 0)))) or np.any(sl > su):
             return _fail("primal infeasible", "a constraint row admits no input")
 
         key = (m, ri.size, n_rows_agent)
@@ -298,7 +291,8 @@ class PairQP:
         import osqp
 
         m = q.size // 2
-        ax = self._values(ci, cj, sc)
+        vals = self._values(ci, cj, sc)
+        ax = vals[self._perm]
         lo = np.concatenate([rl[self._pattern], sl.ravel()])
         hi = np.concatenate([ru[self._pattern], su.ravel()])
         if lo.size == 0:
@@ -306,54 +300,75 @@ class PairQP:
             # ½uᵀPu + qᵀu is -P⁻¹q, block by block.
             x = -np.linalg.solve(self._p_block, q.reshape(m, 2).T).T.ravel()
             return QPResult(x, True, "solved")
-        self._a_mat.data = ax
+        np.clip(lo, -_INF, _INF, out=lo)
+        np.clip(hi, -_INF, _INF, out=hi)
         try:
             if self._solver is None:
                 p_mat = sp.block_diag([sp.csc_matrix(np.triu(self._p_block))] * m, format="csc")
+                a_mat = self._a_mat.copy()
+                a_mat.data = ax
                 solver = osqp.OSQP()
-                solver.setup(p_mat, q, self._a_mat.copy(), lo, hi, **_osqp_settings(EPS_FAST))
+                solver.setup(p_mat, q, a_mat, lo, hi, **_osqp_settings(EPS_FAST))
                 if self._x_prev is not None and self._x_prev.size == q.size:
                     solver.warm_start(x=self._x_prev)
                 self._solver = solver
+                self._low = getattr(solver, "_solver", None) if _OSQP_MAJOR >= 1 else None
                 self.setups += 1
+            elif self._low is not None:
+                # osqp >= 1: the extension object directly (the Python wrapper adds
+                # ~50 µs of bookkeeping per call for derivative support we do not use)
+                self._low.update_data_vec(q=q, l=lo, u=hi)
+                self._low.update_data_mat(P_x=None, P_i=None, A_x=ax, A_i=None)
             else:
                 self._solver.update(q=q, l=lo, u=hi, Ax=ax)
             # Stage 1: loose ADMM tolerance + polishing. Polishing solves the KKT system
             # of the guessed active set exactly; the result is accepted only if it passes
             # the KKT test below, which certifies optimality independently of OSQP.
-            res = _solve(self._solver)
-            status = str(res.info.status)
-            ok = status in _MAYBE_USABLE and res.x is not None
-            if ok:
-                x = np.array(res.x, dtype=float)
-                y = np.array(res.y, dtype=float)
-                lhs = self._a_mat @ x
-                ok = self._kkt_ok(x, y, lhs, lo, hi, q)
-            if not ok and status not in ("primal infeasible", "dual infeasible"):
+            status, x, y = self._run()
+            lhs = None
+            if status in _MAYBE_USABLE and x is not None:
+                lhs = self._lhs(vals, x)
+                if self._kkt_ok(vals, x, y, lhs, lo, hi, q):
+                    self._x_prev = x
+                    return QPResult(x, True, status)
+            if status not in ("primal infeasible", "dual infeasible"):
                 # Stage 2: continue from the current iterate to the tight tolerance.
                 self._solver.update_settings(eps_abs=EPS, eps_rel=EPS)
                 try:
-                    res = _solve(self._solver)
+                    status, x, y = self._run()
                 finally:
                     self._solver.update_settings(eps_abs=EPS_FAST, eps_rel=EPS_FAST)
                 self.tight_solves += 1
         except Exception as exc:  # noqa: BLE001 - any solver error is a failed certificate
             self._solver = None
             return _fail("solver error", f"OSQP raised {type(exc).__name__}: {exc}")
-        status = str(res.info.status)
-        if status not in _MAYBE_USABLE or res.x is None:
+        if status not in _MAYBE_USABLE or x is None:
             return _fail(status, f"OSQP status '{status}'")
-        x = np.array(res.x, dtype=float)
         if not np.all(np.isfinite(x)):
             return _fail(status, "OSQP returned a non-finite point")
-        lhs = self._a_mat @ x
+        lhs = self._lhs(vals, x)
         worst = float(np.max(np.maximum(lo - lhs, lhs - hi), initial=0.0))
         if worst > FEAS_TOL:
             return _fail(status, f"OSQP status '{status}', constraint violation {worst:.2e}")
         self._x_prev = x
         return QPResult(x, True, status)
 
-    def _kkt_ok(self, x, y, lhs, lo, hi, q) -> bool:
+    def _run(self) -> tuple[str, np.ndarray | None, np.ndarray | None]:
+        if self._low is not None:
+            self._low.solve()
+            status = str(self._low.info.status)
+            sol = self._low.solution
+            return status, np.array(sol.x, dtype=float), np.array(sol.y, dtype=float)
+        res = _solve(self._solver)
+        if res.x is None:
+            return str(res.info.status), None, None
+        return str(res.info.status), np.array(res.x, dtype=float), np.array(res.y, dtype=float)
+
+    def _lhs(self, vals: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """A x from the COO triplets (faster than a scipy product at these sizes)."""
+        return np.bincount(self._coo_rows, vals * x[self._coo_cols], minlength=self._n_rows)
+
+    def _kkt_ok(self, vals, x, y, lhs, lo, hi, q) -> bool:
         """KKT certificate of ``x`` (with multipliers ``y``) to :data:`KKT_TOL`.
 
         Stationarity P x + q + Aᵀy = 0, primal feasibility l <= Ax <= u, and
@@ -362,15 +377,14 @@ class PairQP:
         the minimiser up to O(KKT_TOL / λ_min(P)).
         """
         m = x.size // 2
-        grad = (x.reshape(m, 2) @ self._p_block).ravel() + q + self._a_mat.T @ y
+        aty = np.bincount(self._coo_cols, vals * y[self._coo_rows], minlength=2 * m)
+        grad = (x.reshape(m, 2) @ self._p_block).ravel() + q + aty
         if np.max(np.abs(grad)) > KKT_TOL:
             return False
-        if np.any(lhs - hi > KKT_TOL) or np.any(lo - lhs > KKT_TOL):
+        if max(np.max(lhs - hi), np.max(lo - lhs)) > KKT_TOL:
             return False
-        with np.errstate(invalid="ignore"):
-            comp_u = np.where(y > 0, y * (hi - lhs), 0.0)
-            comp_l = np.where(y < 0, y * (lo - lhs), 0.0)
-        return bool(np.max(comp_u) <= KKT_TOL and np.max(comp_l) <= KKT_TOL)
+        comp = np.maximum(y, 0.0) * (hi - lhs) - np.minimum(y, 0.0) * (lhs - lo)
+        return bool(np.max(comp) <= KKT_TOL)
 
 
 def solve_dense_qp(n_vars: int, q: np.ndarray, a_mat: np.ndarray, b: np.ndarray) -> QPResult:

@@ -111,6 +111,7 @@ Array = np.ndarray
 PATTERN_MARGIN = 0.06
 
 _FAIL_TEXT = "QP failed. Commanding zero velocities."
+_NON_FINITE = QPResult(None, False, "non-finite data", "non-finite command or state")
 
 _triu_cache: dict[int, tuple[Array, Array]] = {}
 
@@ -297,6 +298,8 @@ class _SIBarrier:
     def solve(self, dxi: Array, x: Array) -> tuple[Array | None, QPResult]:
         """Certified 2xM velocities for nominal ``dxi`` (2xM, m/s) at points ``x`` (2xM, m)."""
         m = dxi.shape[1]
+        if not (np.isfinite(dxi).all() and np.isfinite(x).all()):
+            return None, _NON_FINITE
         ii, jj = _pairs(m)
         e = x[:, ii] - x[:, jj]  # (2, K)
         d2 = e[0] ** 2 + e[1] ** 2
@@ -590,6 +593,8 @@ class _DDBarrier:
 
     def solve(self, dxu: Array, x: Array, obstacles: Array) -> tuple[Array | None, QPResult]:
         n = dxu.shape[1]
+        if not (np.isfinite(dxu).all() and np.isfinite(x).all() and np.isfinite(obstacles).all()):
+            return None, _NON_FINITE
         cos, sin = np.cos(x[2]), np.sin(x[2])
         p = np.vstack([x[0] + self.ell * cos, x[1] + self.ell * sin])
         rot = np.empty((n, 2, 2))

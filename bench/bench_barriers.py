@@ -1,0 +1,107 @@
+"""Milliseconds per control step of the go-to-point loop with the unicycle barrier.
+
+The loop of the baseline figures (``reference/baselines.md``): SI proportional
+position controller, ``si_to_uni`` dynamics, unicycle barrier certificate with boundary,
+``set_velocities`` + ``step()``, no figure, no real-time wait; mean over 300 steps.
+Robots start on a jittered grid (0.3 m x 0.36 m cells) and drive to a random
+permutation of the grid points, so paths cross and the barrier is busy.
+
+v1 (``Robotarium(N, False, False, ic)``, ``create_unicycle_barrier_certificate_with_boundary``)
+runs for every robot count; v2 (``skip_initialization=True``,
+``create_uni_barrier_certificate_with_boundary``) for N <= 20 (the v2 staging slots hold
+at most 22 robots). Each configuration runs ``--repeats`` times; the best mean is printed
+(the machine is shared, so the best run is the least disturbed one), with the
+barrier-only time of that run.
+
+Usage: ``python bench/bench_barriers.py [--repeats 3] [--steps 300] [--robots 5 10 20 40 50]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from rmpp.seeding import make_rng
+
+
+def _grid(n: int, rng: np.random.Generator) -> np.ndarray:
+    cols = int(np.ceil(np.sqrt(n * 3.0 / 1.8)))
+    rows = int(np.ceil(n / cols))
+    xs = (np.arange(cols) - (cols - 1) / 2) * 0.3
+    ys = (np.arange(rows) - (rows - 1) / 2) * 0.36
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.vstack([gx.ravel(), gy.ravel()])[:, :n]
+    return pts + rng.uniform(-0.03, 0.03, pts.shape)
+
+
+def run_once(gen: str, n: int, steps: int, seed: int) -> tuple[float, float, int, int]:
+    """One 300-step run; returns (ms/step total, ms/step barrier, OSQP setups, tight solves)."""
+    from rps_compat import api
+
+    api.set_generation(gen)
+    from rps_compat.robotarium import Robotarium
+    from rps_compat.utilities import barrier_certificates as bc
+    from rps_compat.utilities import transformations as tf
+    from rps_compat.utilities.controllers import create_si_position_controller
+
+    rng = make_rng(seed)
+    start = _grid(n, rng)
+    ic = np.vstack([start, rng.uniform(-np.pi, np.pi, n)])
+    goals = start[:, rng.permutation(n)]
+    if gen == "v1":
+        r = Robotarium(n, False, False, ic)
+        barrier = bc.create_unicycle_barrier_certificate_with_boundary()
+        si_to_uni = tf.create_si_to_uni_dynamics_v1()
+    else:
+        r = Robotarium(
+            number_of_robots=n,
+            show_figure=False,
+            sim_in_real_time=False,
+            initial_conditions=ic,
+            skip_initialization=True,
+        )
+        barrier = bc.create_uni_barrier_certificate_with_boundary()
+        si_to_uni = tf.create_si_to_uni_dynamics_v2()
+    controller = create_si_position_controller()
+    ids = np.arange(n)
+    t_barrier = 0.0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        x = r.get_poses()
+        dxu = si_to_uni(controller(x[:2], goals), x)
+        tb = time.perf_counter()
+        dxu = barrier(dxu, x)
+        t_barrier += time.perf_counter() - tb
+        r.set_velocities(ids, dxu)
+        r.step()
+    total = time.perf_counter() - t0
+    qp = barrier.core.qp
+    api.set_generation(None)
+    return total / steps * 1e3, t_barrier / steps * 1e3, qp.setups, qp.tight_solves
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--robots", type=int, nargs="+", default=[5, 10, 20, 40, 50])
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    print(f"mean ms per control step over {args.steps} steps, best of {args.repeats} runs")
+    print(f"{'API':>4} {'robots':>6} {'step ms':>8} {'barrier ms':>10} {'setups':>6} {'tight':>6}")
+    for gen in ("v1", "v2"):
+        for n in args.robots:
+            if gen == "v2" and n > 20:
+                continue
+            runs = [run_once(gen, n, args.steps, args.seed) for _ in range(args.repeats)]
+            best = min(runs, key=lambda t: t[0])
+            print(
+                f"{gen:>4} {n:>6} {best[0]:>8.3f} {best[1]:>10.3f} {best[2]:>6} {best[3]:>6}",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()
