@@ -23,7 +23,7 @@ from pathlib import Path
 
 from rmpp.errors import BundleError
 from submission import bootstrap
-from submission.imports import ImportGraph, ModuleSource
+from submission.imports import ModuleSource
 from submission.rewrite import Api
 
 _BOOTSTRAP_SOURCE = Path(bootstrap.__file__).read_text(encoding="utf-8")
@@ -205,8 +205,3 @@ def _header(
     out += [f"# note: {n}" for n in notes]
     out.append("# ruff: noqa")
     return out
-
-
-def graph_module_list(graph: ImportGraph) -> list[ModuleSource]:
-    """Embedded modules in import-safe order (packages before their children)."""
-    return list(graph.modules.values())

@@ -210,7 +210,6 @@ def package(
     # The assembled file must itself be valid 3.10 (catches packager mistakes too).
     final_tree = parse_file(built.text, bundle_name)
     checks.check_python_310(final_tree, bundle_name)
-    ast.fix_missing_locations(final_tree)
 
     result: VerifyResult | None = None
     estimate: float | None = None

@@ -19,7 +19,6 @@ in your simulation!"), and the mission verdict says satisfied.
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import subprocess
@@ -30,7 +29,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rmpp.errors import BundleError
-from submission.checks import ITERATION_S
 from submission.libraries import SERVER_IMPORTS, STDLIB_310
 
 #: Lines the mission prints (see docs/submission.md, "Mission verdict").
@@ -47,7 +45,21 @@ cfg = json.loads(os.environ.pop("RMPP_VERIFY_CONFIG"))
 sys.path[:] = cfg["path"]
 BUNDLE = cfg["bundle"]
 ALLOWED = set(cfg["allowed"])
-assert importlib.util.find_spec("rmpp") is None, "rmpp must not be importable here"
+
+
+class HideRmpp(importlib.abc.MetaPathFinder):
+    """A non-editable install would put rmpp in site-packages: hide it too."""
+    def find_spec(self, name, path=None, target=None):
+        if name == "rmpp" or name.startswith("rmpp."):
+            raise ModuleNotFoundError(f"No module named {name!r} (verification run)", name=name)
+        return None
+
+sys.meta_path.insert(0, HideRmpp())
+try:
+    importlib.util.find_spec("rmpp")
+    raise SystemExit("verification set-up error: rmpp is importable")
+except ModuleNotFoundError:
+    pass
 
 def _importer_frame():
     f = sys._getframe(2)
@@ -84,7 +96,7 @@ class RpsAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         # importlib set module.__spec__ to the alias spec; give the module its own back.
         module.__spec__ = module.__spec__._real_spec
 
-sys.meta_path[:0] = [ServerOnly(), RpsAlias()]
+sys.meta_path[1:1] = [ServerOnly(), RpsAlias()]
 import rps_compat.robotarium as _rc
 if hasattr(_rc, "_wait_for_real_time"):
     _rc._wait_for_real_time = lambda previous, dt: time.perf_counter()
@@ -311,8 +323,3 @@ def verify_bundle(
         proc.stderr,
         files,
     )
-
-
-def estimate_from_iterations(iterations: int) -> float:
-    """Seconds on the testbed for ``iterations`` steps (one per 0.033 s)."""
-    return math.ceil(iterations * ITERATION_S * 100) / 100
