@@ -22,7 +22,9 @@ import importlib.machinery
 import os
 import sys
 
-_rmpp_bundle_file = globals().get("__file__") or (sys.argv[0] if sys.argv else "") or "main.py"
+# Without __file__ (a runner that exec()s the text), "main.py" in the working directory
+# is still the uploaded file; sys.argv[0] could be the runner and show wrong lines.
+_rmpp_bundle_file = globals().get("__file__") or "main.py"
 #: (first bundle line, last bundle line, original file) of every embedded part.
 _rmpp_bundle_spans = []
 _rmpp_bundle_sources = {}
