@@ -165,55 +165,61 @@ def decompose(net: RMPN, sigma: np.ndarray, starts: Sequence[Cell]) -> tuple[lis
         net.t_src, np.arange(n_p + 1)
     )  # out-transitions of p: [first[p], first[p+1])
     pos = [net.place(c) for c in starts]
-    occ = np.zeros(n_p, dtype=np.int64)
-    for p in pos:
-        occ[p] += 1
+    # robots per place in arrival order: when a rotation forces a robot into an
+    # occupied cell, the robot that was there first is the one that leaves it
+    here: dict[int, list[int]] = {}
+    for r, p in enumerate(pos):
+        here.setdefault(p, []).append(r)
     trace: list[list[int]] = [[p] for p in pos]
     waiting: dict[int, list[int]] = {}
     queue = deque(range(len(pos)))
     queued = [True] * len(pos)
 
+    def push(r: int) -> None:
+        if not queued[r]:
+            queued[r] = True
+            queue.append(r)
+
     def fire(r: int, t: int) -> None:
         p = pos[r]
         q = int(net.t_dst[t])
         rem[t] -= 1
-        occ[p] -= 1
-        occ[q] += 1
+        here[p].remove(r)
+        here.setdefault(q, []).append(r)
         pos[r] = q
         trace[r].append(q)
         for s in waiting.pop(p, []):  # robots waiting for p may go now
-            if not queued[s]:
-                queued[s] = True
-                queue.append(s)
-        if not queued[r]:
-            queued[r] = True
-            queue.append(r)
+            push(s)
+        for s in here[p]:
+            push(s)
+        push(r)
+
+    def out(p: int) -> list[int]:
+        return [t for t in range(first[p], first[p + 1]) if rem[t] > 0]
 
     while True:
         while queue:
             r = queue.popleft()
             queued[r] = False
             p = pos[r]
-            ts = [t for t in range(first[p], first[p + 1]) if rem[t] > 0]
+            ts = out(p)
             if not ts:
                 continue
-            free = [t for t in ts if occ[net.t_dst[t]] == 0]
+            r = here[p][0]  # the earliest arrival at p moves first
+            free = [t for t in ts if not here.get(int(net.t_dst[t]))]
             if free:
                 fire(r, free[0])
             else:
                 for t in ts:
                     waiting.setdefault(int(net.t_dst[t]), []).append(r)
         # nobody can move into a free cell: a rotation of robots, or done
-        stuck = [
-            (r, t)
-            for r in range(len(pos))
-            for t in range(first[pos[r]], first[pos[r] + 1])
-            if rem[t] > 0
-        ]
-        if not stuck:
+        stuck = next(
+            ((here[p][0], ts[0]) for p in sorted(here) if here[p] and (ts := out(p))), None
+        )
+        if stuck is None:
             break
         waiting.clear()
-        fire(*stuck[0])
+        fire(*stuck)
     removed = int(rem.sum())  # detached cycles (a circulation away from every robot)
     paths: list[list[Cell]] = []
     for tr in trace:

@@ -20,7 +20,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 
 from rmpp.environment import Cell, Environment
-from rmpp.logic import And, Const, Formula, Not, Or, Var, and_, not_, or_, variables
+from rmpp.logic import And, Const, Formula, Not, Or, Var, and_, evaluate, not_, or_, variables
 
 __all__ = [
     "zone_probabilities",
@@ -73,6 +73,8 @@ def formula_probability(f: Formula, p: Mapping[str, float]) -> float:
         if g in memo:
             return memo[g]
         vs = variables(g)
+        if not vs:  # a constant that was not folded (e.g. built without and_/or_)
+            return 1.0 if evaluate(g, ()) else 0.0
         while order[depth] not in vs:
             depth += 1
         z = order[depth]

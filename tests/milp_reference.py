@@ -34,13 +34,15 @@ def _solve(net, cnf, params, b_fixed, avoid, pinned):
     P, T = net.n_places, net.n_transitions
     n_r = int(net.m0.sum())
     pre, post = net.pre.toarray(), net.post.toarray()
+    pad = 1 if T == 0 else 0  # cvxpy has no empty variables: one inert column
+    pre, post = (np.hstack([a, np.zeros((P, pad))]) for a in (pre, post))
     C = post - pre
     floor = params.weight_floor
     tau_p = math.log1p(-params.tau)
     W = log_weights(net.zone_prob, floor)
     w_obs = log_weights(net.obstacle_prob, floor)
 
-    sigma = cp.Variable(T, integer=True)
+    sigma = cp.Variable(T + pad, integer=True)
     m = cp.Variable(P, integer=True)
     b = cp.Variable(integer=True)
     cons = [sigma >= 0, m >= 0, m <= 1, m == net.m0 + C @ sigma, post @ sigma <= b, b >= 1]
@@ -51,7 +53,7 @@ def _solve(net, cnf, params, b_fixed, avoid, pinned):
     pin = np.zeros(P, dtype=bool)
     for c in pinned:
         pin[net.place(c)] = True
-    forbidden = (eta | pin)[net.t_dst] | pin[net.t_src]
+    forbidden = np.append((eta | pin)[net.t_dst] | pin[net.t_src], [True] * pad)
     if forbidden.any():
         cons.append(sigma[np.flatnonzero(forbidden)] == 0)
 
@@ -60,7 +62,7 @@ def _solve(net, cnf, params, b_fixed, avoid, pinned):
     for clause in cnf.clauses:
         cons.append(sum(xs[v] if pos else 1 - xs[v] for v, pos in clause) >= 1)
     big = -n_r * floor + 1.0  # loose but valid: |w . m| <= N_r * |floor|
-    cost = (1.0 + params.lambda_obs * (-w_obs[net.t_dst])) @ sigma
+    cost = np.append(1.0 + params.lambda_obs * (-w_obs[net.t_dst]), [0.0] * pad) @ sigma
     for z in zones:
         k = ord(z) - ord("b")
         u = W[:, k] @ m

@@ -5,7 +5,7 @@
 returns a :class:`MilpResult`.  Neither backend is imported at module import.
 """
 
-from rmpp.milp.model import MilpModel, build_model, log_weights
+from rmpp.milp.model import MilpModel, build_model, jp_tangents, log_weights
 from rmpp.milp.result import MilpResult, MilpStatus
 from rmpp.milp.solve import resolve_backend, solve_model
 
@@ -14,6 +14,7 @@ __all__ = [
     "MilpResult",
     "MilpStatus",
     "build_model",
+    "jp_tangents",
     "log_weights",
     "resolve_backend",
     "solve_model",

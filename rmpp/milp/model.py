@@ -314,7 +314,7 @@ def build_model(
         col_hi[j] = 1.0
     for j in s_cols.values():
         col_lo[j] = 0.0
-    for j in t_cols.values():
+    for z, j in t_cols.items():
         col_lo[j], col_hi[j] = 0.0, max(-L[z], 0.0)
     integ = np.zeros(n_col, dtype=np.int8)
     integ[: n_s + 1] = 1

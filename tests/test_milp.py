@@ -1,0 +1,136 @@
+"""The MILP model and backends: structure, result record, exactness of the fast path."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from rmpp.boolean import parse_boolean, to_cnf
+from rmpp.environment import Environment
+from rmpp.errors import PlanningError
+from rmpp.milp import (
+    build_model,
+    highs_backend,
+    jp_tangents,
+    resolve_backend,
+    scipy_backend,
+    solve_model,
+)
+from rmpp.petri import build_rmpn
+from rmpp.scenario import PlannerParams, load_scenario
+
+sys.path.insert(0, str(Path(__file__).parent))
+from planner_oracles import instances  # noqa: E402
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture(scope="module")
+def thesis():
+    s = load_scenario(DATA / "thesis_5_1.toml")
+    return s, build_rmpn(s.environment, s.robots)
+
+
+def test_dropped_transitions(thesis):
+    s, net = thesis
+    model = build_model(
+        net, to_cnf(parse_boolean("b")), s.planner, avoid_cells=[(3, 0)], pinned_cells=[(0, 4)]
+    )
+    kept_dst = {net.cell(net.t_dst[t]) for t in model.kept}
+    kept_src = {net.cell(net.t_src[t]) for t in model.kept}
+    assert (3, 0) not in kept_dst
+    assert (0, 4) not in kept_dst and (0, 4) not in kept_src
+    assert model.n_cols == model.A.shape[1] and model.A.shape[0] == model.row_lo.size
+
+
+def test_uncertain_cells_follow_tau_obs(thesis):
+    s, net = thesis
+    cnf = to_cnf(parse_boolean("b"))
+    lo = build_model(net, cnf, PlannerParams(tau_obs=0.2))
+    hi = build_model(net, cnf, PlannerParams(tau_obs=0.5))
+    into = lambda m: {net.cell(net.t_dst[t]) for t in m.kept}  # noqa: E731
+    assert (4, 2) not in into(lo) and (4, 2) in into(hi)
+
+
+def test_result_record_consistent(thesis):
+    s, net = thesis
+    model = build_model(net, to_cnf(parse_boolean("b & c")), s.planner)
+    res = solve_model(model, net, backend="highs")
+    assert res.ok and res.status == "optimal" and res.backend == "highs"
+    assert res.sigma.shape == (net.n_transitions,) and res.sigma.min() >= 0
+    assert np.array_equal(res.m, net.m0 + net.incidence @ res.sigma)
+    assert res.m.max() == 1 and res.m.sum() == 2
+    assert res.x == {"b": 1, "c": 1} and res.b == 1
+    assert res.solve_time_s > 0 and res.build_time_s > 0
+    assert math.isclose(
+        res.objective,
+        float(model.c[: model.kept.size] @ res.sigma[model.kept])
+        + s.planner.lambda_p
+        * sum(
+            max(f + g * (u - uj) for f, g, uj in jp_tangents(s.planner.tau))
+            for u in [math.log(0.1), math.log(0.2)]
+        ),
+        rel_tol=1e-9,
+    )
+
+
+def test_backend_selection():
+    assert resolve_backend("auto") == ("highs" if highs_backend.available() else "scipy")
+    assert resolve_backend("scipy") == "scipy"
+    with pytest.raises(PlanningError, match="unknown MILP backend"):
+        resolve_backend("cplex")
+
+
+def test_big_m_is_tight_for_x_free(thesis):
+    """With x free, the inactive big-M uses the N_r most negative weights only."""
+    s, net = thesis
+    model = build_model(net, to_cnf(parse_boolean("b | c")), s.planner)
+    xb = model.x_cols["b"]
+    col = model.A[:, xb].toarray().ravel()
+    tau_p = math.log1p(-s.planner.tau)
+    # two robots: the two best b cells have p = 0.9 and 0.6
+    expect = tau_p + s.planner.activation_margin - (math.log(0.1) + math.log(0.4))
+    assert np.any(np.isclose(col, expect)) and np.max(np.abs(col)) < 60
+
+
+@settings(max_examples=25)
+@given(instances())
+def test_fast_path_equals_plain_solve(inst):
+    """Reduced-cost fixing around the LP returns the plain MILP optimum, both backends."""
+    env, starts, goal, params = inst
+    net = build_rmpn(env, starts)
+    model = build_model(net, to_cnf(parse_boolean(goal)), params)
+    if model.precheck:
+        return
+    plain = model.with_b(1, 1, 0.0)
+    for mod, name in ((highs_backend, "highs"), (scipy_backend, "scipy")):
+        st, _, obj, _, _ = mod.solve_raw(plain, 30, 1e-9)
+        res = solve_model(model, net, backend=name)
+        if st == "infeasible":
+            assert res.status == "infeasible" or res.b > 1
+        else:
+            assert res.b == 1 and math.isclose(res.objective, obj, rel_tol=1e-6, abs_tol=1e-6)
+
+
+def test_scipy_lp_reduced_costs_match_highs(thesis):
+    s, net = thesis
+    model = build_model(net, to_cnf(parse_boolean("b & !c")), s.planner).with_b(1, 1, 0)
+    a = highs_backend.solve_lp(model, 10)
+    b = scipy_backend.solve_lp(model, 10)
+    assert a[0] == b[0] == "optimal" and math.isclose(a[2], b[2], rel_tol=1e-9, abs_tol=1e-9)
+
+
+def test_unreachable_zone_is_reported():
+    zp = np.zeros((1, 3, 1))
+    zp[0, 2, 0] = 0.9
+    env = Environment(3, 1, zp, np.array([[0.0, 1.0, 0.0]]))
+    net = build_rmpn(env, [(0, 0)])
+    model = build_model(net, to_cnf(parse_boolean("b")), PlannerParams())
+    assert model.precheck and "cannot reach probability" in model.precheck
+    res = solve_model(model, net)
+    assert res.status == "infeasible" and res.reason == model.precheck

@@ -1,0 +1,232 @@
+"""plan(): thesis 5.1 known answers, random-grid properties, flow decomposition."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from rmpp.boolean import to_cnf
+from rmpp.environment import Environment
+from rmpp.logic import evaluate
+from rmpp.petri import build_rmpn
+from rmpp.planner import decompose, plan
+from rmpp.scenario import PlannerParams, load_scenario
+
+sys.path.insert(0, str(Path(__file__).parent))
+from milp_reference import reference_optimum  # noqa: E402
+from planner_oracles import (  # noqa: E402
+    active_zones,
+    brute_force_feasible,
+    check_paths,
+    instances,
+)
+
+DATA = Path(__file__).parent / "data"
+
+# Thesis 5.1 (tests/data/thesis_5_1.toml): robot 0 at (0, 0), robot 1 at (0, 4);
+# zone b (green): (5,0) 0.9, (6,0) 0.6, (6,1) 0.4; zone c (blue): (5,4) 0.8, (6,4) 0.7.
+# Straight runs along y = 0 and y = 4 are free, so the nearest b cell is 5 moves from
+# robot 0 and the nearest c cell 5 moves from robot 1.  With lambda_p = 10 one move
+# is worth 0.1 nats; a second robot in a zone gains at most log(0.94 / 0.8) = 0.16
+# nats for 10 moves, so each zone gets exactly one robot, on its best cell.
+KNOWN = [
+    # goal, final cells, moves, success probability
+    ("b", [(5, 0), (0, 4)], 5, 0.9),
+    ("c", [(0, 0), (5, 4)], 5, 0.8),
+    ("b & c", [(5, 0), (5, 4)], 10, 0.9 * 0.8),
+    ("b & !c", [(5, 0), (0, 4)], 5, 0.9),
+    ("!b & !c", [(0, 0), (0, 4)], 0, 1.0),
+    # one zone is enough: the second costs 5 more moves for log(0.98 / 0.9) nats
+    ("b | c", [(5, 0), (0, 4)], 5, 0.9),
+]
+
+
+@pytest.fixture(scope="module")
+def thesis():
+    return load_scenario(DATA / "thesis_5_1.toml")
+
+
+@pytest.mark.parametrize("goal, finals, moves, prob", KNOWN, ids=[k[0] for k in KNOWN])
+@pytest.mark.parametrize("backend", ["highs", "scipy"])
+def test_thesis_5_1_known_answers(thesis, goal, finals, moves, prob, backend):
+    s = thesis
+    p = plan(s.environment, s.robots, goal, s.planner, backend=backend)
+    assert p.status == "optimal" and p.ok and p.backend == backend
+    check_paths(s.environment, s.robots, p.paths, s.planner.tau_obs)
+    assert p.final_cells == finals
+    assert p.n_moves == moves and p.b == 1 and p.removed_moves == 0
+    assert math.isclose(p.success_probability, prob, rel_tol=1e-12)
+    assert p.obstacle_free_probability == 1.0
+    assert evaluate(p.goal, active_zones(s.environment, p.final_cells, s.planner.tau))
+    # objective = moves + J_P, with J_P a lower approximation of -lambda_p log P
+    assert moves - 1e-9 <= p.objective <= moves - s.planner.lambda_p * math.log(prob) + 1e-9
+    net = build_rmpn(s.environment, s.robots)
+    ref = reference_optimum(net, to_cnf(p.goal), s.planner)
+    assert math.isclose(p.objective, ref, rel_tol=1e-6, abs_tol=1e-6)
+
+
+def test_zone_names_and_probabilities(thesis):
+    p = plan(thesis.environment, thesis.robots, "green & !blue", thesis.planner)
+    assert p.final_cells == [(5, 0), (0, 4)]
+    assert p.zone_probabilities == pytest.approx({"b": 0.9, "c": 0.0})
+
+
+def test_uncertain_obstacle_avoided_and_reported():
+    # 3 x 2 grid; the direct route to the zone crosses (1, 0) with obstacle p = 0.4
+    zp = np.zeros((2, 3, 1))
+    zp[0, 2, 0] = 0.9
+    obst = np.array([[0.0, 0.4, 0.0], [0.0, 0.0, 0.0]])
+    env = Environment(3, 2, zp, obst)
+    params = PlannerParams(lambda_obs=10.0)
+    p = plan(env, [(0, 0)], "b", params)
+    assert p.paths[0] == [(0, 0), (0, 1), (1, 1), (2, 1), (2, 0)]  # detour: 4 moves
+    p2 = plan(env, [(0, 0)], "b", PlannerParams(lambda_obs=0.0))
+    assert p2.paths[0] == [(0, 0), (1, 0), (2, 0)]
+    assert math.isclose(p2.obstacle_free_probability, 0.6)
+    p3 = plan(env, [(0, 0)], "b", PlannerParams(tau_obs=0.3, lambda_obs=0.0))
+    assert (1, 0) not in p3.paths[0]
+
+
+def test_avoid_and_pinned_cells(thesis):
+    s = thesis
+    p = plan(s.environment, s.robots, "b & c", s.planner, avoid_cells=[(3, 0)])
+    check_paths(s.environment, s.robots, p.paths, s.planner.tau_obs, avoid={(3, 0)})
+    assert p.ok and p.n_moves > 10
+    p = plan(s.environment, s.robots, "b", s.planner, pinned_cells=[(0, 0)])
+    check_paths(s.environment, s.robots, p.paths, s.planner.tau_obs, pinned={(0, 0)})
+    assert p.paths[0] == [(0, 0)] and p.final_cells[1] in {(5, 0), (6, 0)}
+    p = plan(s.environment, s.robots, "b & c", s.planner, pinned_cells=[(0, 0)])
+    assert p.status == "infeasible" and p.paths == [[(0, 0)], [(0, 4)]]
+
+
+def test_infeasible_reasons(thesis):
+    s = thesis
+    env = s.environment
+    three = Environment(
+        env.width,
+        env.height,
+        np.concatenate([env.zone_prob, np.zeros((env.height, env.width, 1))], axis=2),
+        env.obstacle_prob,
+    )
+    three.zone_prob[2, 3, 2] = 0.9
+    p = plan(three, s.robots, "b & c & d", s.planner)
+    assert p.status == "infeasible" and not p.ok
+    assert "goal needs 3 robots in distinct zones" in p.reason and "has 2" in p.reason
+    three.zone_prob[:, :, 2] = 0.0
+    p = plan(three, s.robots, "b & d", s.planner)
+    assert p.status == "infeasible" and "zone d has zero probability everywhere" in p.reason
+    p = plan(env, s.robots, "b & !b | c & !c", s.planner)
+    assert p.status == "infeasible" and "unsatisfiable" in p.reason
+    weak = PlannerParams(tau=0.95)
+    p = plan(env, s.robots[:1], "c", weak)
+    assert p.status == "infeasible" and "cannot reach probability tau = 0.95" in p.reason
+
+
+def test_congestion_fallback_when_b1_infeasible():
+    # a 1-wide corridor: robots at x = 0, 1 must end at x = 2 (zone c) and 3 (zone b)
+    zp = np.zeros((1, 4, 2))
+    zp[0, 3, 0] = 0.9
+    zp[0, 2, 1] = 0.9
+    env = Environment(4, 1, zp, np.zeros((1, 4)))
+    p = plan(env, [(0, 0), (1, 0)], "b & c", PlannerParams())
+    assert p.status == "optimal" and p.b == 2 and "b free" in p.reason
+    check_paths(env, [(0, 0), (1, 0)], p.paths, 0.5)
+    assert sorted(p.final_cells) == [(2, 0), (3, 0)]
+    pw = plan(env, [(0, 0), (1, 0)], "b & c", PlannerParams(congestion="weighted"))
+    assert pw.b == 2 and math.isclose(pw.objective, p.objective, rel_tol=1e-9)
+
+
+# --- decomposition -----------------------------------------------------------------
+
+
+def _sigma(net, moves):
+    sig = np.zeros(net.n_transitions, dtype=np.int64)
+    for a, b in moves:
+        i, j = net.place(a), net.place(b)
+        t = np.flatnonzero((net.t_src == i) & (net.t_dst == j))[0]
+        sig[t] += 1
+    return sig
+
+
+def _row_env(w, h=1):
+    return Environment(w, h, np.zeros((h, w, 1)), np.zeros((h, w)))
+
+
+def test_decompose_moves_the_robot_that_leaves():
+    env = _row_env(3)
+    net = build_rmpn(env, [(0, 0), (1, 0)])
+    paths, removed = decompose(
+        net, _sigma(net, [((0, 0), (1, 0)), ((1, 0), (2, 0))]), [(0, 0), (1, 0)]
+    )
+    assert paths == [[(0, 0), (1, 0)], [(1, 0), (2, 0)]] and removed == 0
+
+
+def test_decompose_rotation_of_robots():
+    env = _row_env(2, 2)
+    starts = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    net = build_rmpn(env, starts)
+    cyc = [((0, 0), (1, 0)), ((1, 0), (1, 1)), ((1, 1), (0, 1)), ((0, 1), (0, 0))]
+    paths, removed = decompose(net, _sigma(net, cyc), starts)
+    assert removed == 0 and all(len(p) == 2 for p in paths)
+    assert sorted(p[-1] for p in paths) == sorted(starts)
+
+
+def test_decompose_reports_detached_cycles_and_loops():
+    env = _row_env(5)
+    net = build_rmpn(env, [(0, 0)])
+    sig = _sigma(
+        net,
+        [
+            ((3, 0), (4, 0)),
+            ((4, 0), (3, 0)),  # detached 2-cycle
+            ((0, 0), (1, 0)),
+            ((1, 0), (0, 0)),
+            ((0, 0), (1, 0)),
+            ((1, 0), (2, 0)),
+        ],
+    )  # a loop inside the robot's path
+    paths, removed = decompose(net, sig, [(0, 0)])
+    assert paths == [[(0, 0), (1, 0), (2, 0)]]
+    assert removed == 4
+    final = net.fire(sig)
+    assert final[net.place((2, 0))] == 1  # the state equation agrees with the path
+
+
+# --- random grids ------------------------------------------------------------------
+
+
+@settings(max_examples=60)
+@given(instances())
+def test_random_plans_meet_goal_and_backends_agree(inst):
+    env, starts, goal, params = inst
+    p = plan(env, starts, goal, params, backend="highs")
+    q = plan(env, starts, goal, params, backend="scipy")
+    assert p.status == q.status
+    feasible = brute_force_feasible(env, starts, p.goal, params.tau, params.tau_obs)
+    assert p.ok == feasible, p.reason
+    if not p.ok:
+        assert p.reason
+        return
+    check_paths(env, starts, p.paths, params.tau_obs)
+    assert evaluate(p.goal, active_zones(env, p.final_cells, params.tau))
+    assert p.removed_moves == 0
+    assert math.isclose(p.objective, q.objective, rel_tol=1e-6, abs_tol=1e-6)
+    assert 0.0 <= p.success_probability <= 1.0
+
+
+@settings(max_examples=15)
+@given(instances())
+def test_random_plans_match_cvxpy_reference(inst):
+    env, starts, goal, params = inst
+    p = plan(env, starts, goal, params)
+    net = build_rmpn(env, starts)
+    ref = reference_optimum(net, to_cnf(p.goal), params)
+    if not p.ok:
+        assert ref is None
+    else:
+        assert ref is not None and math.isclose(p.objective, ref, rel_tol=1e-6, abs_tol=1e-6)
