@@ -9,6 +9,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rps_compat.robotarium as robotarium
 from rmpp.robotarium_mission import (
@@ -116,3 +118,49 @@ def test_thesis_5_3_runs_in_two_stages_c_then_d():
     assert evaluate(first.goal, {"c"}) and not evaluate(first.goal, {"d"})
     assert first.stay is not None and not evaluate(first.stay, {"d"})  # no d before c
     assert evaluate(second.goal, {"c", "d"}) and not evaluate(second.goal, {"d"})
+
+
+@st.composite
+def small_scenarios(draw):
+    """Random 6 x 4 maps, 2-3 robots, one or two zones, a Boolean goal."""
+    from rmpp.scenario import scenario_from_dict
+
+    w, h = 6, 4
+    cells = [(x, y) for x in range(w) for y in range(h)]
+    n = draw(st.integers(2, 3))
+    picks = draw(st.lists(st.sampled_from(cells), min_size=n + 2, max_size=n + 2, unique=True))
+    robots, zone_cells = picks[:n], picks[n:]
+    obstacles = [[0.0] * w for _ in range(h)]
+    for x, y in draw(st.lists(st.sampled_from(cells), max_size=4, unique=True)):
+        if (x, y) not in picks:
+            obstacles[h - 1 - y][x] = draw(st.sampled_from([0.3, 1.0]))
+    rows = [
+        [zone_cells[0][0], zone_cells[0][1], "b", 0.9],
+        [zone_cells[1][0], zone_cells[1][1], "c", 0.8],
+    ]
+    goal = draw(st.sampled_from(["b", "c", "b & c", "b & !c", "b | c"]))
+    return scenario_from_dict(
+        {
+            "name": "random",
+            "seed": 0,
+            "robots": [list(r) for r in robots],
+            "grid": {"width": w, "height": h, "obstacles": obstacles},
+            "zones": {"rows": rows},
+            "mission": {"kind": "boolean", "formula": goal},
+            "execution": {"supervisor": "async"},
+        }
+    )
+
+
+@settings(max_examples=6, deadline=None)
+@given(small_scenarios())
+def test_random_missions_agree_with_the_cell_level_executor(scenario):
+    from rmpp.executor import run_mission as run_cells
+
+    cell_level = run_cells(scenario, mode="async")
+    r = _v2(scenario)
+    result = run_mission(r, scenario)
+    assert result.success == cell_level.success, (result.reason, cell_level.reason)
+    assert result.satisfied == result.success
+    counts = report_counts(r)
+    assert counts["too_close"] == 0 and counts["boundary"] == 0 and counts["actuator"] == 0
