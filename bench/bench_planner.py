@@ -9,7 +9,11 @@ radius 3 cells around a random free cell with probabilities uniform in
 [0.3, 0.95]; 5 % of the free cells get an obstacle probability uniform in
 [0, 0.6]; robots on distinct random free cells. Goal: ``b & c & d & !e``.
 
-Usage: ``python bench/bench_planner.py [--scipy] [--maps DIR] [--repeat N]``
+Cases are ``map:robots``; ``synthetic-WxH`` is a seeded random map with 20 % blocked
+cells (largest free component), for the design scale beyond the shared maps, e.g.
+``--cases synthetic-100x100:1000`` (about 7,500 places).
+
+Usage: ``python bench/bench_planner.py [--scipy] [--maps DIR] [--repeat N] [--cases ...]``
 """
 
 from __future__ import annotations
@@ -54,9 +58,24 @@ def robots_on(env: Environment, n: int, rng) -> list[tuple[int, int]]:
     return [(int(free[i, 1]), int(free[i, 0])) for i in idx]
 
 
+def synthetic_map(w: int, h: int, density: float, rng) -> np.ndarray:
+    """A random ``h x w`` grid with ``density`` blocked cells, largest component kept free."""
+    from scipy.ndimage import label
+
+    blocked = rng.random((h, w)) < density
+    lab, n = label(~blocked)
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    return lab != int(np.argmax(sizes))
+
+
 def run_case(map_path: Path, n_robots: int, seed: int, backends, repeat: int) -> None:
     rng = make_rng(seed)
-    blocked = read_map(map_path)
+    if map_path.stem.startswith("synthetic-"):
+        w, h = (int(v) for v in map_path.stem.split("-")[1].split("x"))
+        blocked = synthetic_map(w, h, 0.2, rng)
+    else:
+        blocked = read_map(map_path)
     env = make_env(blocked, 4, rng)
     starts = robots_on(env, n_robots, rng)
     goal = parse_boolean(GOAL)

@@ -91,6 +91,8 @@ def solve_lp(model: MilpModel, time_limit_s: float):
     """Solve the LP relaxation; returns ``(status, z, objective, reduced_costs, seconds)``."""
     t0 = time.perf_counter()
     h = _highs(model, time_limit_s, integer=False)
+    # presolve costs more than it saves on these flow LPs (measured: 2-3x slower)
+    h.setOptionValue("presolve", "off")
     h.run()
     info = h.getInfo()
     has_sol = info.primal_solution_status == 2

@@ -37,23 +37,48 @@ def _module(backend: str):
     return mod
 
 
-def _fixed_to_zero(model: MilpModel, mask: np.ndarray) -> MilpModel:
-    col_hi = model.col_hi.copy()
-    col_hi[mask] = np.minimum(col_hi[mask], 0.0)
-    return MilpModel(**{**model.__dict__, "col_hi": col_hi})
+def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
+    """The model restricted to the columns in ``keep`` (the others fixed at 0)."""
+    return MilpModel(
+        **{
+            **model.__dict__,
+            "c": model.c[keep],
+            "A": model.A[:, keep].tocsr(),
+            "col_lo": model.col_lo[keep],
+            "col_hi": model.col_hi[keep],
+            "integrality": model.integrality[keep],
+        }
+    )
+
+
+def _solve_columns(mod, model: MilpModel, keep: np.ndarray, time_limit_s: float, gap: float):
+    status, z, obj, g, dt = mod.solve_raw(_columns(model, keep), time_limit_s, gap)
+    if z is not None:
+        full = np.zeros(model.n_cols)
+        full[keep] = z
+        z = full
+    return status, z, obj, g, dt
+
+
+# Reduced-cost thresholds of the restricted solves.  Every move costs at least 1, so
+# the reduced costs of the columns the LP leaves at 0 cluster at 0 and at >= 1.
+_DELTAS = (0.5, 2.0, 8.0)
 
 
 def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
     Most columns of a planning MILP are moves no robot makes.  The LP
-    relaxation gives a bound ``z_LP`` and reduced costs ``d``; a solve over
-    the columns with (almost) zero reduced cost gives an incumbent ``UB``.
-    Any solution that fires a column with ``d_j > UB - z_LP`` costs more than
-    ``UB`` (LP duality), so those columns are fixed to 0 and the remaining,
-    much smaller, MILP is solved to optimality.  The result is optimal for the
-    full model (within ``mip_gap``); HiGHS does the same fixing internally,
-    but only after expensive root heuristics on the full model.
+    relaxation gives a bound ``z_LP`` and reduced costs ``d``.  A MILP over
+    the columns with ``d_j <= delta`` gives an incumbent ``UB``; a solution
+    that fires a column with ``d_j > UB - z_LP`` costs more than ``UB`` (LP
+    duality), so when ``UB - z_LP <= delta`` the incumbent is optimal for the
+    full model, and otherwise the columns with ``d_j > UB - z_LP`` are
+    dropped and the rest solved to optimality.  Either way the result is
+    optimal for the full model (within ``mip_gap``).  The restricted models
+    hold only a few hundred columns, so this costs one LP plus one or two
+    small MILPs; HiGHS does the same fixing internally, but only after
+    expensive root heuristics on the full model.
     """
     mod = _module(backend)
     t0 = time.perf_counter()
@@ -61,42 +86,39 @@ def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
     def left() -> float:
         return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
 
+    def done(status, z, obj, gap):
+        return status, z, obj, gap, time.perf_counter() - t0
+
     st, z_lp, obj_lp, dj, _ = mod.solve_lp(model, left())
     if st == "infeasible":
-        return "infeasible", None, float("nan"), float("nan"), time.perf_counter() - t0
+        return done("infeasible", None, float("nan"), float("nan"))
     if st != "optimal" or dj is None:
-        status, z, obj, gap, _ = mod.solve_raw(model, left(), mip_gap)
-        return status, z, obj, gap, time.perf_counter() - t0
+        return done(*mod.solve_raw(model, left(), mip_gap)[:4])
     n_int = model.integrality.astype(bool)
     if np.all(np.abs(z_lp[n_int] - np.rint(z_lp[n_int])) <= 1e-9):
         # the tightened relaxation is often integral: that vertex is optimal
         z = z_lp.copy()
         z[n_int] = np.rint(z[n_int])
-        return "optimal", z, float(model.c @ z), 0.0, time.perf_counter() - t0
-    at_lo = n_int & (z_lp <= model.col_lo + 1e-9) & (model.col_lo == 0.0)
+        return done("optimal", z, float(model.c @ z), 0.0)
+    # columns that may be fixed at 0: integer, at their lower bound 0 in the LP
+    fixable = n_int & (z_lp <= 1e-9) & (model.col_lo == 0.0)
     tol = 1e-7 * max(1.0, abs(obj_lp))
-    incumbent = None
-    for delta in (1e-7, 1.0, 4.0, 16.0):
-        sub = _fixed_to_zero(model, at_lo & (dj > delta + tol))
-        status, z, obj, gap, _ = mod.solve_raw(sub, left(), mip_gap)
-        if z is not None:
-            incumbent = (status, z, obj, gap, delta)
-            break
+    for delta in _DELTAS:
+        keep = ~(fixable & (dj > delta + tol))
+        status, z, obj, gap, _ = _solve_columns(mod, model, keep, left(), mip_gap)
         if status == "time_limit":
-            break
-    if incumbent is None:
-        status, z, obj, gap, _ = mod.solve_raw(model, left(), mip_gap)
-        return status, z, obj, gap, time.perf_counter() - t0
-    status, z, obj, gap, delta = incumbent
-    limit = obj - obj_lp + tol
-    if status == "optimal" and delta + tol >= limit:
-        # every column the restricted solve left out is provably useless
-        return status, z, obj, gap, time.perf_counter() - t0
-    sub = _fixed_to_zero(model, at_lo & (dj > limit))
-    s2, z2, o2, g2, _ = mod.solve_raw(sub, left(), mip_gap)
-    if z2 is not None and (o2 <= obj or status != "optimal"):
-        return s2, z2, o2, g2, time.perf_counter() - t0
-    return ("optimal" if s2 == "optimal" else "feasible"), z, obj, gap, time.perf_counter() - t0
+            return done(status, None, float("nan"), float("nan"))
+        if z is None:
+            continue
+        limit = obj - obj_lp + tol
+        if status == "optimal" and limit <= delta + tol:
+            return done(status, z, obj, gap)  # the dropped columns are provably useless
+        keep2 = ~(fixable & (dj > limit))
+        s2, z2, o2, g2, _ = _solve_columns(mod, model, keep2, left(), mip_gap)
+        if z2 is not None and o2 <= obj + tol:
+            return done(s2, z2, o2, g2)
+        return done("optimal" if s2 == "optimal" else "feasible", z, obj, gap)
+    return done(*mod.solve_raw(model, left(), mip_gap)[:4])
 
 
 def solve_model(
