@@ -193,13 +193,15 @@ def _runtime_with_stage_fallback():
                         return False
                     self.cells = [tuple(p[-1]) for p in result.paths]
                 return True
+            except TypeError:  # the runtime's internals changed: keep its own choice
+                return True
             finally:
                 self.cells = saved
 
-        def _stay_constraints(self, stay):
+        def _stay_constraints(self, stay, *args, **kwargs):
             if stay is not None and not evaluate(stay, self._observation()):
                 return set(), set()  # a guard already broken cannot be kept
-            return super()._stay_constraints(stay)
+            return super()._stay_constraints(stay, *args, **kwargs)
 
     return StageFallbackRuntime
 
