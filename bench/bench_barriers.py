@@ -11,7 +11,8 @@ runs for every robot count; v2 (``skip_initialization=True``,
 ``create_uni_barrier_certificate_with_boundary``) for N <= 20 (the v2 staging slots hold
 at most 22 robots). Each configuration runs ``--repeats`` times; the best mean is printed
 (the machine is shared, so the best run is the least disturbed one), with the
-barrier-only time of that run.
+barrier-only wall time and the process CPU time per step of that run (CPU time is less
+disturbed by other processes), the number of OSQP set-ups and of stage-2 (tight) solves.
 
 Usage: ``python bench/bench_barriers.py [--repeats 3] [--steps 300] [--robots 5 10 20 40 50]``
 """
@@ -37,7 +38,7 @@ def _grid(n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def run_once(gen: str, n: int, steps: int, seed: int) -> tuple[float, float, int, int]:
-    """One 300-step run; returns (ms/step total, ms/step barrier, OSQP setups, tight solves)."""
+    """One run; returns ms/step (wall total, wall barrier, CPU total), OSQP setups, tight solves."""
     from rps_compat import api
 
     api.set_generation(gen)
@@ -67,6 +68,7 @@ def run_once(gen: str, n: int, steps: int, seed: int) -> tuple[float, float, int
     controller = create_si_position_controller()
     ids = np.arange(n)
     t_barrier = 0.0
+    c0 = time.process_time()
     t0 = time.perf_counter()
     for _ in range(steps):
         x = r.get_poses()
@@ -77,9 +79,16 @@ def run_once(gen: str, n: int, steps: int, seed: int) -> tuple[float, float, int
         r.set_velocities(ids, dxu)
         r.step()
     total = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     qp = barrier.core.qp
     api.set_generation(None)
-    return total / steps * 1e3, t_barrier / steps * 1e3, qp.setups, qp.tight_solves
+    return (
+        total / steps * 1e3,
+        t_barrier / steps * 1e3,
+        cpu / steps * 1e3,
+        qp.setups,
+        qp.tight_solves,
+    )
 
 
 def main() -> None:

@@ -249,7 +249,13 @@ def _run(f, *args):
     return out, sum(diagnostics.barrier_failures().values()) > before
 
 
-def _compare(status, ours, ref, failed, scale=1.0):
+def _compare(status, ours, ref, failed, scale=1.0, *, always_feasible=False):
+    """``always_feasible``: v1 SI-type QPs have no speed rows, and u_a = c·x_a with c large
+    satisfies every pair row whenever no two points coincide, so an "infeasible" reference
+    is a numerical artefact there (it happens for the 1e6 unsafe gain, which asks for
+    km/s separations) and nothing can be concluded from it."""
+    if always_feasible and status == "infeasible":
+        assume(False)
     if status == "optimal":
         assert not failed, "certificate reported a failure where the reference QP is solved"
         ok, err = _close(ours, ref, scale)
@@ -285,7 +291,7 @@ def test_v1_si_matches_reference(scene, kind):
     assume(_separated(pos))
     status, ref = ref_si(_prescale(nominal), pos, 100, 0.17, **kw)
     ours, failed = _run(f, nominal.copy(), pos.copy())
-    _compare(status, ours, ref, failed)
+    _compare(status, ours, ref, failed, always_feasible=kind != "boundary")
 
 
 # ---------------------------------------------------------------------------
@@ -344,7 +350,7 @@ def test_v1_unicycle_matches_reference(scene, kind):
         # compare point velocities where ω is not clipped, (v, ω) otherwise
         _compare(status, ours, ref, failed, scale=1 / ell)
     else:
-        _compare(status, ours, None, failed)
+        _compare(status, ours, None, failed, always_feasible=kind != "boundary")
 
 
 @SETTINGS

@@ -128,12 +128,13 @@ def _redundant_radius_rule(
 ) -> tuple[Array, Array]:
     """Which pair rows may be left out (``needed`` is False) and which to keep in the pattern.
 
-    A pair row reads ``g·(stacked u_i, u_j) <= rhs`` with ``|g·(u_i, u_j)| <= K‖e‖`` for
-    every input the QP allows or, for v1 SI, for the QP's minimiser (``K =
-    lhs_per_metre``, derived by each caller). When ``rhs >= K‖e‖`` the row holds for
-    every such input, so removing it does not change the feasible set (or, for v1, the
-    minimiser) and therefore not the answer. Pairs that are far apart have a large h and
-    therefore a large γh³ compared with K‖e‖: these are the rows left out.
+    A pair row reads ``g·(u_i, u_j) <= rhs`` with ``|g·(u_i, u_j)| <= K‖e‖`` for every
+    input the QP allows (``K = lhs_per_metre``, derived by each caller from the speed rows
+    of its variant). When ``rhs >= K‖e‖`` the row holds for every such input, so removing
+    it does not change the feasible set and therefore not the answer. Far pairs have a
+    large h and so a large γh³ compared with K‖e‖: these are the rows left out. Where a
+    variant has no speed rows (v1 SI) K is a heuristic and exactness rests on the check
+    of every left-out row after the solve (:class:`rps_compat.utilities._qp.PairQP`).
 
     Parameters
     ----------
@@ -319,18 +320,18 @@ class _SIBarrier:
         # |2eᵀ(u_i - u_j)| <= 2‖e‖(‖u_i‖ + ‖u_j‖) <= 4‖e‖U whenever ‖u_a‖ <= U for all a.
         # * v2: the octagon rows are in every solve and bound every feasible u_a by its
         #   circumradius U, so the row is implied by them when γh³ >= 4‖e‖U.
-        # * v1 (no speed rows): if every pair has h >= 0 and every boundary row admits
-        #   u = 0, then u = 0 is feasible for the full and for any reduced QP, so each
-        #   minimiser u' satisfies ‖u' - û‖ <= ‖û‖ (distance to the feasible point 0),
-        #   hence ‖u'_a‖ <= U := max_a‖û_a‖ + ‖û‖. The reduced minimiser then lies in
-        #   the set {‖u_a‖ <= U}, where the left-out rows hold, so it is feasible for the
-        #   full QP and therefore equal to its minimiser. Otherwise U is only a
-        #   heuristic and the a-posteriori check in PairQP keeps the answer exact.
+        # * v1 (no speed rows): nothing in the QP bounds the speeds, so no row can be
+        #   shown redundant before solving. (When every h >= 0 and u = 0 satisfies the
+        #   boundary rows, 0 is feasible and ‖u*_a‖ <= max_a‖û_a‖ + ‖û‖ is a valid U,
+        #   but at 40 robots that is ~1.5 m/s and keeps ~30 % more rows than needed.)
+        #   Rows are left out with the heuristic U = 2 max_a‖û_a‖ (û is pre-scaled to
+        #   <= 0.2 m/s), and the answer is made exact by the a-posteriori check in
+        #   PairQP: a left-out row that the reduced minimiser violates is added and the
+        #   QP solved again (relaxation argument in rps_compat.utilities._qp).
         if self.speed_bound is not None:
             bound = self.speed_bound
         else:
-            norms = np.sqrt(dxi[0] ** 2 + dxi[1] ** 2)
-            bound = float(np.max(norms, initial=0.0) + np.sqrt(np.sum(norms**2)))
+            bound = 2.0 * float(np.sqrt(np.max(dxi[0] ** 2 + dxi[1] ** 2, initial=0.0)))
         needed, keep = _redundant_radius_rule(
             d, rhs, lambda dd: self._rhs(dd**2 - self.radius**2), 4.0 * bound
         )
