@@ -51,6 +51,128 @@ RPS_MODULES: dict[str, frozenset[str]] = {
     ),
 }
 
+_TRANSFORMATIONS = {
+    "v1": {
+        "create_si_to_uni_dynamics",
+        "create_si_to_uni_dynamics_with_backwards_motion",
+        "create_si_to_uni_mapping",
+        "create_uni_to_si_dynamics",
+    },
+    "v2": {
+        "create_si_to_uni_dynamics",
+        "create_si_to_uni_dynamics_with_backwards_motion",
+        "create_si_to_uni_mapping",
+        "create_uni_to_si_mapping",
+    },
+}
+#: Public names of the server's ``rps`` modules per generation (robotarium_api.md A1, B1),
+#: including what a module star-imports from another.
+RPS_NAMES: dict[str, dict[str, frozenset[str]]] = {
+    "v1": {
+        "rps.robotarium": frozenset({"Robotarium", "RobotariumABC"}),
+        "rps.robotarium_abc": frozenset({"RobotariumABC"}),
+        "rps.utilities.transformations": frozenset(_TRANSFORMATIONS["v1"]),
+        "rps.utilities.barrier_certificates": frozenset(
+            _TRANSFORMATIONS["v1"]
+            | {
+                "create_single_integrator_barrier_certificate",
+                "create_single_integrator_barrier_certificate_with_boundary",
+                "create_single_integrator_barrier_certificate2",
+                "create_unicycle_barrier_certificate",
+                "create_unicycle_barrier_certificate_with_boundary",
+                "create_unicycle_barrier_certificate2",
+                "create_unicycle_differential_drive_barrier_certificate",
+                "create_unicycle_differential_drive_barrier_certificate_with_boundary",
+            }
+        ),
+        "rps.utilities.barrier_certificates2": frozenset({"create_robust_barriers"}),
+        "rps.utilities.controllers": frozenset(
+            {
+                "create_si_position_controller",
+                "create_clf_unicycle_position_controller",
+                "create_clf_unicycle_pose_controller",
+                "create_hybrid_unicycle_pose_controller",
+            }
+        ),
+        "rps.utilities.misc": frozenset(
+            {
+                "generate_initial_conditions",
+                "at_pose",
+                "at_position",
+                "determine_marker_size",
+                "determine_font_size",
+            }
+        ),
+        "rps.utilities.graph": frozenset(
+            {
+                "cycle_GL",
+                "lineGL",
+                "completeGL",
+                "random_connectedGL",
+                "randomGL",
+                "topological_neighbors",
+                "delta_disk_neighbors",
+            }
+        ),
+    },
+    "v2": {
+        "rps.robotarium": frozenset({"Robotarium"}),
+        "rps.robotarium_abc": frozenset({"ARobotarium"}),
+        "rps.utilities.transformations": frozenset(_TRANSFORMATIONS["v2"]),
+        "rps.utilities.barrier_certificates": frozenset(
+            {
+                "create_si_barrier_certificate",
+                "create_si_barrier_certificate_with_boundary",
+                "create_uni_barrier_certificate",
+                "create_uni_barrier_certificate_with_boundary",
+                "_solve_qp",
+            }
+        ),
+        "rps.utilities.controllers": frozenset(
+            _TRANSFORMATIONS["v2"]
+            | {
+                "create_si_position_controller",
+                "create_uni_position_controller",
+                "create_pose_controller_clf",
+                "create_pose_controller_hybrid",
+                "create_pose_parking_controller_clf",
+                "create_pose_parking_controller_hybrid",
+            }
+        ),
+        "rps.utilities.misc": frozenset(
+            {
+                "determine_font_size",
+                "generate_initial_poses",
+                "generate_random_poses",
+                "generate_random_positions",
+                "create_at_pose",
+                "create_at_position",
+                "rotation_matrix",
+                "unique_filename",
+            }
+        ),
+        "rps.utilities.graph": frozenset(
+            {
+                "completeGL",
+                "cycleGL",
+                "lineGL",
+                "random_connectedGL",
+                "randomGL",
+                "delta_disk_neighbors",
+                "topological_neighbors",
+            }
+        ),
+        "rps.utilities.sensors": frozenset(
+            {"simulate_distance_sensors", "simulate_distance_sensors_without_robots"}
+        ),
+        "rps.patch_creation.gternal_patch": frozenset(
+            {"GTERNALPatchData", "gternal_patch", "GTERNALRobotPatch"}
+        ),
+    },
+}
+#: Modules the rps modules import under a short name, reachable through ``from rps.x import``.
+_INCIDENTAL = frozenset({"np", "plt", "math", "time", "random", "matplotlib", "patches"})
+
 #: Constructor keywords only v2 accepts (v1's constructor raises TypeError on them).
 V2_ONLY_KWARGS = frozenset(
     {
@@ -146,6 +268,22 @@ def _rps_compat_edits(source: str, tree: ast.Module, *, api: Api, display: str) 
                 "the server only has " + ", ".join(sorted(RPS_MODULES[api]))
             )
 
+    def check_names(node: ast.ImportFrom) -> None:
+        mapped = "rps" + node.module[len("rps_compat") :]
+        known = RPS_NAMES[api].get(mapped)
+        if known is None:
+            return
+        other = "v1" if api == "v2" else "v2"
+        for alias in node.names:
+            name = alias.name
+            if name == "*" or name in known or name in _INCIDENTAL:
+                continue
+            hint = f" (it is the {other} name)" if name in RPS_NAMES[other].get(mapped, ()) else ""
+            raise BundleError(
+                f"{display}, line {node.lineno}: the Robotarium's {api} {mapped} has no "
+                f"{name!r}{hint}; it has " + ", ".join(sorted(known))
+            )
+
     def edit_at(lineno: int, byte_col: int) -> None:
         col = _char_col(lines, lineno, byte_col)
         if lines[lineno - 1][col : col + 10] != "rps_compat":
@@ -168,6 +306,7 @@ def _rps_compat_edits(source: str, tree: ast.Module, *, api: Api, display: str) 
             and (node.module == "rps_compat" or node.module.startswith("rps_compat."))
         ):
             target(node.module, node.lineno)
+            check_names(node)
             if node.module == "rps_compat":
                 for alias in node.names:
                     if alias.name == "*" or f"rps.{alias.name}" not in RPS_MODULES[api]:

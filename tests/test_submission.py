@@ -549,7 +549,11 @@ def _import_scripts(draw):
         elif form == "from_star":
             lines.append(f"from{pad} rps_compat.{mod} import *")
         else:
-            lines.append(f"from rps_compat.{mod} import (\n    a,\n    b)")
+            from submission.rewrite import RPS_NAMES
+
+            names = sorted(RPS_NAMES["v2"][f"rps.{mod}"])
+            a, b = names[0], names[-1]
+            lines.append(f"from rps_compat.{mod} import (\n    {a},\n    {b})")
         expected.add(f"rps.{mod}")
     return "\n".join(lines) + "\n", expected
 
@@ -574,3 +578,40 @@ def test_bootstrap_is_stdlib_only_python_310():
     tree = _tree(src)
     checks.check_python_310(tree, "bootstrap.py")
     assert {classify(r.top) for r in scan_imports(tree)} == {"stdlib"}
+
+
+@pytest.mark.parametrize(
+    ("src", "api", "match"),
+    [
+        ("from rps_compat.utilities.misc import at_pose\n", "v2", "no 'at_pose' .it is the v1"),
+        ("from rps_compat.utilities.misc import create_at_pose\n", "v1", "it is the v2 name"),
+        ("from rps_compat.utilities.graph import cycleGL, lineGL\n", "v1", "'cycleGL'"),
+        ("from rps_compat.utilities.misc import typo_name\n", "v2", "no 'typo_name';"),
+    ],
+)
+def test_names_missing_from_the_generations_rps_are_refused(src, api, match):
+    with pytest.raises(BundleError, match=match):
+        rewrite_rps_compat(src, _tree(src), api=api, display="x.py")
+
+
+def test_valid_names_pass():
+    src = (
+        "from rps_compat.utilities.misc import create_at_pose, generate_initial_poses\n"
+        "from rps_compat.utilities.controllers import create_si_to_uni_dynamics\n"
+    )
+    rewrite_rps_compat(src, _tree(src), api="v2", display="x.py")
+
+
+def test_rps_name_table_exists_in_the_simulator():
+    """Every name the table promises is served by rps_compat (which serves both)."""
+    import importlib
+
+    from submission.rewrite import RPS_NAMES
+
+    for gen, modules in RPS_NAMES.items():
+        for mod, names in modules.items():
+            if mod == "rps.utilities.barrier_certificates2":
+                continue  # needs quadprog upstream; rps_compat does not provide it
+            sim = importlib.import_module("rps_compat" + mod[3:])
+            missing = {n for n in names if not hasattr(sim, n)}
+            assert not missing, (gen, mod, missing)
