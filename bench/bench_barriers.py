@@ -99,7 +99,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     print(f"mean ms per control step over {args.steps} steps, best of {args.repeats} runs")
-    print(f"{'API':>4} {'robots':>6} {'step ms':>8} {'barrier ms':>10} {'setups':>6} {'tight':>6}")
+    print(
+        f"{'API':>4} {'robots':>6} {'step ms':>8} {'barrier ms':>10} {'CPU ms':>7} "
+        f"{'setups':>6} {'tight':>6}"
+    )
     for gen in ("v1", "v2"):
         for n in args.robots:
             if gen == "v2" and n > 20:
@@ -107,7 +110,8 @@ def main() -> None:
             runs = [run_once(gen, n, args.steps, args.seed) for _ in range(args.repeats)]
             best = min(runs, key=lambda t: t[0])
             print(
-                f"{gen:>4} {n:>6} {best[0]:>8.3f} {best[1]:>10.3f} {best[2]:>6} {best[3]:>6}",
+                f"{gen:>4} {n:>6} {best[0]:>8.3f} {best[1]:>10.3f} {best[2]:>7.3f} "
+                f"{best[3]:>6} {best[4]:>6}",
                 flush=True,
             )
 
