@@ -68,10 +68,19 @@ def test_every_experiment_bundles_and_verifies(name, tmp_path):
     assert "rmpp.scenario" in manifest["rmpp_modules"]
 
 
+@pytest.fixture(scope="module")
+def tiny_bundles(tmp_path_factory):
+    out = {}
+    for api in ("v2", "v1"):
+        d = tmp_path_factory.mktemp(f"tiny_{api}")
+        out[api] = (package(DATA / "tiny" / "experiment.py", api=api, out_dir=d), d)
+    return out
+
+
 @pytest.mark.parametrize("api", ["v2", "v1"])
-def test_tiny_experiment_both_generations(api, tmp_path):
-    res = package(DATA / "tiny" / "experiment.py", api=api, out_dir=tmp_path)
-    manifest = _check_written_bundle(res, tmp_path, DATA / "tiny" / "scenario.toml")
+def test_tiny_experiment_both_generations(api, tiny_bundles):
+    res, out_dir = tiny_bundles[api]
+    manifest = _check_written_bundle(res, out_dir, DATA / "tiny" / "scenario.toml")
     text = res.text
     if api == "v1":
         assert "r.call_at_scripts_end()" in text and "No errors in your simulation!" in (
@@ -80,8 +89,33 @@ def test_tiny_experiment_both_generations(api, tmp_path):
     else:
         assert "r.debug()" in text and "No errors or warnings" in res.verification.stdout
     assert manifest["data_files"] == ["tiny_data.npz"]
-    # v2's figure includes the initialization drive: more iterations than the loop.
-    assert manifest["estimated_duration_s"] >= 0.033
+    # The embedded scenario pins the planner to scipy.optimize.milp.
+    assert '"backend": "scipy"' in text
+
+
+def test_v2_estimate_includes_the_initialization_drive(tiny_bundles):
+    """Same mission: v2 adds the drive from the chargers (hundreds of 0.033 s steps)."""
+    v1 = tiny_bundles["v1"][0].manifest.estimated_duration_s
+    v2 = tiny_bundles["v2"][0].manifest.estimated_duration_s
+    assert v2 > v1 + 3.0
+
+
+def test_rmpp_bundle_command_delegates_here(tmp_path, capsys):
+    from rmpp.cli import main as rmpp_main
+
+    status = rmpp_main(
+        [
+            "bundle",
+            str(DATA / "tiny" / "experiment.py"),
+            "--no-verify",
+            "-o",
+            str(tmp_path),
+            "--api",
+            "v1",
+        ]
+    )
+    assert status == 0
+    assert json.loads((tmp_path / "manifest.json").read_text())["api"] == "v1"
 
 
 def test_verification_hides_local_solvers_and_forces_scipy():
