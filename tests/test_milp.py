@@ -134,3 +134,52 @@ def test_unreachable_zone_is_reported():
     assert model.precheck and "cannot reach probability" in model.precheck
     res = solve_model(model, net)
     assert res.status == "infeasible" and res.reason == model.precheck
+
+
+def test_time_limit_and_solver_failure_are_statuses(thesis, monkeypatch):
+    s, net = thesis
+    model = build_model(net, to_cnf(parse_boolean("b & c")), s.planner)
+    nan = float("nan")
+    monkeypatch.setattr(highs_backend, "solve_lp", lambda m, t: ("time_limit", None, nan, None, t))
+    monkeypatch.setattr(
+        highs_backend, "solve_raw", lambda m, t, g: ("time_limit", None, nan, nan, t)
+    )
+    res = solve_model(model, net, backend="highs", time_limit_s=0.5)
+    assert res.status == "time_limit" and not res.ok and "time limit of 0.5 s" in res.reason
+    monkeypatch.setattr(highs_backend, "solve_raw", lambda m, t, g: ("error", None, nan, nan, t))
+    res = solve_model(model, net, backend="highs")
+    assert res.status == "error" and res.reason
+
+
+def test_incumbent_at_time_limit_is_feasible(thesis, monkeypatch):
+    s, net = thesis
+    model = build_model(net, to_cnf(parse_boolean("b")), s.planner)
+    real = highs_backend.solve_raw
+
+    def limited(m, t, g):
+        st, z, obj, gap, dt = real(m, t, g)
+        return "feasible", z, obj, 0.5, dt
+
+    nan = float("nan")
+    monkeypatch.setattr(highs_backend, "solve_lp", lambda m, t: ("time_limit", None, nan, None, t))
+    monkeypatch.setattr(highs_backend, "solve_raw", limited)
+    res = solve_model(model, net, backend="highs")
+    assert res.status == "feasible" and res.ok and "time limit" in res.reason
+    assert res.sigma.sum() == 5
+
+
+@settings(max_examples=20)
+@given(instances())
+def test_auxiliary_cnf_variables_give_the_same_optimum(inst):
+    """Plaisted-Greenbaum CNF (aux x columns) and distributed CNF: same MILP optimum."""
+    env, starts, goal, params = inst
+    net = build_rmpn(env, starts)
+    f = parse_boolean(goal)
+    small = to_cnf(f, max_clauses=0)
+    if not small.aux:
+        small = to_cnf(f | f, max_clauses=0)
+    a = solve_model(build_model(net, to_cnf(f), params), net)
+    b = solve_model(build_model(net, small, params), net)
+    assert a.status == b.status
+    if a.ok:
+        assert math.isclose(a.objective, b.objective, rel_tol=1e-6, abs_tol=1e-6)

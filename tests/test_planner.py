@@ -12,6 +12,7 @@ from hypothesis import given, settings
 
 from rmpp.boolean import to_cnf
 from rmpp.environment import Environment
+from rmpp.errors import FormulaError, PlanningError
 from rmpp.logic import evaluate
 from rmpp.petri import build_rmpn
 from rmpp.planner import decompose, plan
@@ -230,3 +231,21 @@ def test_random_plans_match_cvxpy_reference(inst):
         assert ref is None
     else:
         assert ref is not None and math.isclose(p.objective, ref, rel_tol=1e-6, abs_tol=1e-6)
+
+
+def test_robot_on_new_certain_obstacle_can_leave():
+    zp = np.zeros((1, 3, 1))
+    zp[0, 2, 0] = 0.9
+    env = Environment(3, 1, zp, np.array([[1.0, 0.0, 0.0]]))  # an obstacle appeared under it
+    p = plan(env, [(0, 0)], "b")
+    assert p.ok and p.paths == [[(0, 0), (1, 0), (2, 0)]]
+
+
+def test_bad_robot_input_raises():
+    env = _row_env(3)
+    with pytest.raises(PlanningError, match="outside"):
+        plan(env, [(5, 0)], "true")
+    with pytest.raises(PlanningError, match="share a cell"):
+        plan(env, [(0, 0), (0, 0)], "true")
+    with pytest.raises(FormulaError, match="not defined"):
+        plan(env, [(0, 0)], "c")
