@@ -100,6 +100,8 @@ sys.meta_path[1:1] = [ServerOnly(), RpsAlias()]
 import rps_compat.robotarium as _rc
 if hasattr(_rc, "_wait_for_real_time"):
     _rc._wait_for_real_time = lambda previous, dt: time.perf_counter()
+else:
+    print("verification note: could not switch off real-time pacing", file=sys.stderr)
 sys.argv = [BUNDLE]
 runpy.run_path(BUNDLE, run_name="__main__")
 '''
