@@ -46,10 +46,15 @@ v2 unicycle boundary defaults (0.18 on points 0.03 ahead).
 
 Differences from the originals (documented on purpose):
 
-- **Solver.** OSQP with tolerances 1e-8 and polishing instead of cvxopt at reltol
-  1e-2: the returned input is the QP's minimiser to about 1e-9 m/s, not a 1 % answer.
-  The QP is set up once per certificate object and robot count and updated in place,
-  warm-started from the previous call.
+- **Solver.** OSQP instead of cvxopt at reltol 1e-2: the returned input is the QP's
+  minimiser to about 1e-8 m/s, not a 1 % answer. Each solve first runs OSQP at a loose
+  tolerance with polishing and accepts the point only if it passes an independent KKT
+  test (stationarity, feasibility, complementarity to 1e-9); otherwise OSQP continues to
+  1e-8. If the nominal input already satisfies every row it is returned without a
+  solve (it is then the minimiser). The QP is set up once per certificate object and
+  robot count and updated in place (q, A values, l/u), warm-started from the previous
+  call; it is set up again only when the set of pairs that may interact outgrows the
+  kept sparsity pattern.
 - **Far pairs.** Pair rows that are provably redundant are left out of the solve; every
   left-out row is still checked against the returned input and, if violated, added and
   the QP solved again, so the answer is that of the full QP (proofs in
