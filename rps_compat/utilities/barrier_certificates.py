@@ -30,8 +30,9 @@ h = ‖e‖² - r_s², γ the barrier gain):
   ``create_si_barrier_certificate`` and m·cos(π/8) elsewhere;
 - unicycle variants certify the point ℓ ahead of each robot (v1 radius r_s + ℓ, ω
   clipped to ±π on the way back; v2 radius r_s + 2ℓ, no clip);
-- differential drive: wheel speeds as variables, the robust pair/obstacle rows of the
-  original with the disturbance box ±d, wheel box ±``wheel_vel_limit``.
+- differential drive: the robust pair/obstacle rows of the original with the disturbance
+  box ±d and the wheel box ±``wheel_vel_limit``, on the wheel speeds w (solved in the
+  equivalent coordinates z = (v, ℓω), where the objective is ‖z - ẑ‖²).
 
 Two one-sided rows with opposite normals are passed to OSQP as one two-sided row
 (the same feasible set).
@@ -41,8 +42,10 @@ for the barrier's points (the robots' positions for SI variants, the projected p
 for unicycle and differential-drive variants) and the barrier's radius (the inner
 radius listed above); the boundary rows keep those points inside the boundary shrunk
 by r_s/2. The simulator's collision check (offset 0.025 m, 0.135 m) and boundary
-check (centre strictly inside the arena) are separate and are met with margin by the
-v2 unicycle boundary defaults (0.18 on points 0.03 ahead).
+check (centre strictly inside the arena) are separate: the v2 unicycle boundary defaults
+(0.18 on points 0.03 ahead) imply >= 0.17 m between the collision-check points, but the
+v1 unicycle defaults (0.17 on points 0.05 ahead) imply only 0.12 m < 0.135 m, so a v1
+head-on encounter can be counted as a collision while the barrier holds (as upstream).
 
 Differences from the originals (documented on purpose):
 
@@ -55,10 +58,13 @@ Differences from the originals (documented on purpose):
   robot count and updated in place (q, A values, l/u), warm-started from the previous
   call; it is set up again only when the set of pairs that may interact outgrows the
   kept sparsity pattern.
-- **Far pairs.** Pair rows that are provably redundant are left out of the solve; every
-  left-out row is still checked against the returned input and, if violated, added and
-  the QP solved again, so the answer is that of the full QP (proofs in
-  :func:`_redundant_radius_rule` and :mod:`rps_compat.utilities._qp`).
+- **Far pairs.** Rows of far-apart pairs are left out of the solve: in v2 and the
+  differential-drive variants only rows proven redundant by the speed-octagon or
+  wheel-box rows (proofs in :meth:`_SIBarrier.solve` and :meth:`_DDBarrier.solve`); in
+  v1 SI/unicycle variants, which have no speed rows, by a heuristic speed bound. In
+  every variant each left-out row is checked against the returned input and, if
+  violated, added and the QP solved again, so the answer is that of the full QP
+  (relaxation argument in :mod:`rps_compat.utilities._qp`).
 - **Failure is never silent.** v1 used whatever cvxopt returned, even unsolved; v2
   warned and returned zeros. Here, when OSQP reports infeasible or unsolved (or its
   point violates the constraints), the certificate commands **every robot to stop**
