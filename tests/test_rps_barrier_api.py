@@ -309,3 +309,37 @@ def test_no_warning_and_no_failure_in_normal_use():
             out = f(dxu, poses)
             assert out.shape == (2, 10)
     assert diagnostics.barrier_failures() == {}
+
+
+def test_left_out_row_that_binds_is_added_and_the_qp_solved_again():
+    from rps_compat.utilities._qp import PairQP
+
+    # two agents heading for each other, one pair row that binds; the caller (wrongly)
+    # claims it redundant: the a-posteriori check must catch it and re-solve
+    qp = PairQP(2.0 * np.eye(2))
+    e = np.array([-0.3, 0.0])  # x_0 - x_1
+    ci, cj = (-2 * e)[None, :], (2 * e)[None, :]
+    ri, rj = np.array([0]), np.array([1])
+    q = -2.0 * np.array([0.2, 0.0, -0.2, 0.0])  # nominal: closing at 0.4 m/s
+    rhs = np.array([0.01])
+    sc = np.zeros((2, 0, 2))
+    empty = np.zeros((2, 0))
+    res = qp.solve(
+        q,
+        ri,
+        rj,
+        ci,
+        cj,
+        np.array([-np.inf]),
+        rhs,
+        np.array([False]),
+        np.array([False]),
+        sc,
+        empty,
+        empty,
+    )
+    assert res.ok
+    # the full-QP answer: project the nominal onto 0.6 (u_0x - u_1x) <= 0.01
+    closing = 0.01 / 0.6
+    assert np.allclose(res.x, [closing / 2, 0.0, -closing / 2, 0.0], atol=1e-8)
+    assert qp._in_pattern[0]  # the row joined the pattern

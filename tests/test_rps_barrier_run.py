@@ -97,3 +97,30 @@ def test_v1_antipodal_swap_is_clean(capsys):
     assert "Barrier certificate QP failures" not in report
     assert diagnostics.barrier_failures() == {}
     assert np.max(np.hypot(*(final[:2] - goals))) < 0.05
+
+
+def test_failure_shows_in_the_end_of_script_report(capsys):
+    import warnings
+
+    from rps_compat.robotarium import Robotarium
+
+    api.set_generation("v2")
+    diagnostics.reset()
+    ic = np.array([[0.0, 0.0], [0.0, 0.0], [0.5, 0.5]])  # two robots on one spot
+    r = Robotarium(
+        number_of_robots=2,
+        show_figure=False,
+        sim_in_real_time=False,
+        initial_conditions=ic,
+        skip_initialization=True,
+    )
+    barrier = bc.create_uni_barrier_certificate_with_boundary()
+    x = r.get_poses()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        dxu = barrier(np.array([[0.1, 0.1], [0.0, 0.0]]), x)
+    assert np.all(dxu == 0.0)
+    r.set_velocities(np.arange(2), dxu)
+    r.step()
+    r.debug()
+    assert "Barrier certificate QP failures" in capsys.readouterr().out
