@@ -15,10 +15,11 @@
 from __future__ import annotations
 
 import itertools
+import subprocess
 from functools import cache
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rmpp.ltl import check_trace, translate
@@ -69,8 +70,18 @@ needs_lbt = pytest.mark.skipif(
 
 
 @cache
+def _lbt_or_none(f: LTL):
+    try:
+        return lbt_translate(f, ZONES, timeout_s=10)
+    except subprocess.TimeoutExpired:
+        return None
+
+
 def _lbt(f: LTL):
-    return lbt_translate(f, ZONES)
+    """lbt's automaton; formulas on which lbt itself blows up are not examples."""
+    aut = _lbt_or_none(f)
+    assume(aut is not None)
+    return aut
 
 
 @needs_lbt

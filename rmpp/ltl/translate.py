@@ -172,7 +172,8 @@ class _Vwaa:
         """Drop states that a ``G y`` of the configuration already carries.
 
         If ``s`` is a top-level conjunct of ``y`` for some ``G y`` in the
-        configuration and no other member can put ``s`` into a target, the
+        configuration and nothing else (no other member, no other conjunct of
+        ``y``) can put ``s`` into a target, the
         configuration has exactly the transitions (guards, targets and
         acceptance marks) of the configuration without ``s``: each of ``s``'s
         branches taken twice dominates every mixed choice.  E.g.
@@ -183,14 +184,15 @@ class _Vwaa:
         while changed:
             changed = False
             for g in [q for q in cur if isinstance(q, Globally)]:
-                for s in _top_conjuncts(g.arg):
-                    if (
-                        s in cur
-                        and s != g
-                        and not any(
-                            s in self.successors(r) for r in cur if r is not s and r is not g
-                        )
-                    ):
+                conjuncts = _top_conjuncts(g.arg)
+                for s in conjuncts:
+                    if s not in cur or s == g:
+                        continue
+                    # Nothing else may put s into a target: neither another
+                    # member nor another conjunct of y (G(F b & (!b | X F b))).
+                    others = [r for r in cur if r != s and r != g]
+                    others += [c for c in conjuncts if c != s]
+                    if not any(s in self.successors(r) for r in others):
                         cur.discard(s)
                         changed = True
         return frozenset(cur)
