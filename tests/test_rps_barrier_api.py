@@ -343,3 +343,39 @@ def test_left_out_row_that_binds_is_added_and_the_qp_solved_again():
     closing = 0.01 / 0.6
     assert np.allclose(res.x, [closing / 2, 0.0, -closing / 2, 0.0], atol=1e-8)
     assert qp._in_pattern[0]  # the row joined the pattern
+
+
+ALL_UNICYCLE = [
+    bc.create_unicycle_barrier_certificate,
+    bc.create_unicycle_barrier_certificate_with_boundary,
+    bc.create_unicycle_barrier_certificate2,
+    bc.create_uni_barrier_certificate,
+    bc.create_uni_barrier_certificate_with_boundary,
+    lambda: bc.create_unicycle_differential_drive_barrier_certificate(max_num_robots=50),
+    lambda: bc.create_unicycle_differential_drive_barrier_certificate_with_boundary(
+        max_num_robots=50
+    ),
+]
+ALL_SI = [
+    bc.create_single_integrator_barrier_certificate,
+    bc.create_single_integrator_barrier_certificate_with_boundary,
+    bc.create_single_integrator_barrier_certificate2,
+    bc.create_si_barrier_certificate,
+    bc.create_si_barrier_certificate_with_boundary,
+]
+
+
+@pytest.mark.parametrize("n", [1, 2, 50])
+def test_every_certificate_handles_one_to_fifty_robots(n):
+    rng = make_rng(n)
+    gx, gy = np.meshgrid(np.linspace(-1.35, 1.35, 10), np.linspace(-0.75, 0.75, 5))
+    pts = np.vstack([gx.ravel(), gy.ravel()])[:, :n]
+    poses = np.vstack([pts, rng.uniform(-np.pi, np.pi, n)])
+    diagnostics.reset()
+    for factory in ALL_UNICYCLE:
+        out = factory()(np.vstack([np.full(n, 0.1), rng.uniform(-1, 1, n)]), poses.copy())
+        assert out.shape == (2, n) and np.all(np.isfinite(out))
+    for factory in ALL_SI:
+        out = factory()(rng.uniform(-0.2, 0.2, (2, n)), pts.copy())
+        assert out.shape == (2, n) and np.all(np.isfinite(out))
+    assert diagnostics.barrier_failures() == {}
