@@ -351,9 +351,14 @@ ALL_UNICYCLE = [
     bc.create_unicycle_barrier_certificate2,
     bc.create_uni_barrier_certificate,
     bc.create_uni_barrier_certificate_with_boundary,
-    lambda: bc.create_unicycle_differential_drive_barrier_certificate(max_num_robots=50),
+    # The robust DD rows with the default disturbance (5 rad/s per wheel) demand that
+    # pairs closer than about 0.35 m separate, which 50 robots on a 0.3 m grid cannot all
+    # do (the reference QP is infeasible too), so the size check uses 2 rad/s.
+    lambda: bc.create_unicycle_differential_drive_barrier_certificate(
+        max_num_robots=50, disturbance=2
+    ),
     lambda: bc.create_unicycle_differential_drive_barrier_certificate_with_boundary(
-        max_num_robots=50
+        max_num_robots=50, disturbance=2
     ),
 ]
 ALL_SI = [
