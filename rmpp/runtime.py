@@ -182,6 +182,7 @@ class ReplanRecord:
     b: int | None
     repaired: bool  # paths changed by repair_paths
     solve_time_s: float | None
+    build_time_s: float | None = None
     env_version: int = 0  # events applied when it planned (trace.applied_order[:env_version])
     seq: int = 0
 
@@ -871,6 +872,7 @@ class MissionRuntime:
                 b=getattr(result, "b", None),
                 repaired=repaired,
                 solve_time_s=getattr(result, "solve_time_s", None),
+                build_time_s=getattr(result, "build_time_s", None),
                 env_version=len(self.trace.applied_order),
                 seq=self._next_seq(),
             )

@@ -587,7 +587,11 @@ def decide_exhaustive(
 
 
 def repair_paths(
-    paths: Sequence[Sequence[Cell]], index: Sequence[int] | None = None, *, max_swaps: int = 32
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int] | None = None,
+    *,
+    max_swaps: int = 32,
+    max_trials: int = 2000,
 ) -> tuple[list[list[Cell]], Safety]:
     """Try to make an unsafe state safe by exchanging tails of crossing paths.
 
@@ -597,8 +601,9 @@ def repair_paths(
     exchange creates are cut).  Local search: among the robots left on cycles, every
     pair joined by a precedence arc and every shared cell of their paths is tried,
     and the exchange that most reduces (robots on cycles, arcs, total length) is
-    kept; at most ``max_swaps`` exchanges.  A heuristic: it may fail, and then the
-    caller replans.
+    kept; at most ``max_swaps`` exchanges and ``max_trials`` evaluated candidates
+    (each costs one graph construction, ``O(n L)``).  A heuristic: it may fail, and
+    then the caller replans.
 
     Returns
     -------
@@ -610,12 +615,15 @@ def repair_paths(
         index = [0] * len(paths)
     rest = [list(p[k:]) for p, k in zip(paths, index)]
     score, left, g = _score(rest)
-    swaps = 0
-    while left and swaps < max_swaps:
+    swaps = trials = 0
+    while left and swaps < max_swaps and trials < max_trials:
         best = None
         for a in sorted(left):
             for b in sorted(g.succ[a] & left):
                 for cand in _exchanges(rest[a], rest[b]):
+                    trials += 1
+                    if trials > max_trials:
+                        break
                     trial = list(rest)
                     trial[a], trial[b] = cand
                     sc, tleft, tg = _score(trial)

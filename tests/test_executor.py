@@ -355,7 +355,7 @@ def test_runtime_determinism_and_json():
     b = run_mission(sc, durations="random", seed=3).to_dict()
     for t in (a, b):
         for r in t["replans"]:
-            r.pop("solve_time_s")
+            r.pop("solve_time_s"), r.pop("build_time_s")
     assert a == b
     json.dumps(a)
 
