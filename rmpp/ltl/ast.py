@@ -9,13 +9,24 @@ letters in lower case (``"b"``, ``"c"``, ...).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 
 class LTL:
-    """Base class of LTL formulas."""
+    """Base class of LTL formulas.
+
+    Nodes cache their hash: the translator keys dictionaries by sub-formulas
+    and a recomputed recursive hash dominated its running time.
+    """
 
     __slots__ = ()
+
+    def __post_init__(self) -> None:
+        parts = tuple(getattr(self, f.name) for f in fields(self) if f.name != "_h")
+        object.__setattr__(self, "_h", hash((type(self).__name__,) + parts))
+
+    def _cached_hash(self) -> int:
+        return self._h
 
     def __str__(self) -> str:
         return to_str(self)
@@ -24,6 +35,7 @@ class LTL:
 @dataclass(frozen=True, slots=True)
 class Const(LTL):
     value: bool
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -34,6 +46,7 @@ class Atom(LTL):
     """A zone letter (lower case)."""
 
     name: str
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -42,6 +55,7 @@ class Atom(LTL):
 @dataclass(frozen=True, slots=True)
 class Not(LTL):
     arg: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -50,6 +64,7 @@ class Not(LTL):
 @dataclass(frozen=True, slots=True)
 class Next(LTL):
     arg: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -58,6 +73,7 @@ class Next(LTL):
 @dataclass(frozen=True, slots=True)
 class Finally(LTL):
     arg: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -66,6 +82,7 @@ class Finally(LTL):
 @dataclass(frozen=True, slots=True)
 class Globally(LTL):
     arg: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -75,6 +92,7 @@ class Globally(LTL):
 class And(LTL):
     left: LTL
     right: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -84,6 +102,7 @@ class And(LTL):
 class Or(LTL):
     left: LTL
     right: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -93,6 +112,7 @@ class Or(LTL):
 class Implies(LTL):
     left: LTL
     right: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -102,6 +122,7 @@ class Implies(LTL):
 class Iff(LTL):
     left: LTL
     right: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -111,6 +132,7 @@ class Iff(LTL):
 class Until(LTL):
     left: LTL
     right: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
@@ -120,10 +142,14 @@ class Until(LTL):
 class Release(LTL):
     left: LTL
     right: LTL
+    _h: int = field(init=False, repr=False, compare=False)
 
     def __str__(self) -> str:
         return to_str(self)
 
+
+for _cls in (Const, Atom, Not, Next, Finally, Globally, And, Or, Implies, Iff, Until, Release):
+    _cls.__hash__ = LTL._cached_hash  # type: ignore[method-assign]
 
 TRUE = Const(True)
 FALSE = Const(False)

@@ -432,8 +432,21 @@ def _degeneralise(inits, trans, k, enter_top: bool = True, reverse: bool = False
     return len(ids), init_ids, accepting, edges, labels
 
 
+_SIMPLIFIED: dict[frozenset, frozenset] = {}
+
+
 def simplify_cubes(cubes: Iterable[Cube]) -> frozenset:
     """A smaller equivalent set of cubes: absorption and merging ``x&l | x&!l``."""
+    key = frozenset(cubes)
+    hit = _SIMPLIFIED.get(key)
+    if hit is None:
+        if len(_SIMPLIFIED) > 100_000:  # bound the memo in long-running processes
+            _SIMPLIFIED.clear()
+        hit = _SIMPLIFIED[key] = _simplify_cubes(key)
+    return hit
+
+
+def _simplify_cubes(cubes: frozenset) -> frozenset:
     cur = set(cubes)
     changed = True
     while changed:
