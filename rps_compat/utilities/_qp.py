@@ -18,9 +18,11 @@ solution; OSQP is set up again only when the agent count changes or a pair row
 that the caller marks as *needed* is not in the pattern (then the pattern is
 rebuilt from the caller's wider *keep* set, so the next few calls fit again).
 
-Pair rows outside the pattern are left out of the solve. That is exact because
-the caller only leaves out rows it has proven redundant (see the callers), and
-it is also checked after every solve: the reduced QP is a relaxation of the
+Pair rows outside the pattern are left out of the solve. The callers leave out
+rows they have proven redundant (v2 and differential-drive variants, whose speed
+rows bound every input) or, where nothing bounds the speeds (v1 SI), rows they
+expect to be inactive. Either way it is checked after every solve: the reduced
+QP is a relaxation of the
 full one (same objective, a subset of the constraints), so its minimiser
 ``u_r`` satisfies ``f(u_r) <= f(u*)``; if ``u_r`` also satisfies every left-out
 row, it is feasible for the full QP, hence ``f(u_r) = f(u*)`` and, P being
