@@ -28,6 +28,11 @@ class LTL:
     def _cached_hash(self) -> int:
         return self._h
 
+    def __reduce__(self):
+        # Rebuild through the constructor: string hashes differ between
+        # processes, so a pickled or copied node must recompute its hash.
+        return (type(self), tuple(getattr(self, f.name) for f in fields(self) if f.name != "_h"))
+
     def __str__(self) -> str:
         return to_str(self)
 
