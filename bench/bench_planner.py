@@ -69,16 +69,24 @@ def synthetic_map(w: int, h: int, density: float, rng) -> np.ndarray:
     return lab != int(np.argmax(sizes))
 
 
-def run_case(map_path: Path, n_robots: int, seed: int, backends, repeat: int) -> None:
+def run_case(
+    map_path: Path,
+    n_robots: int,
+    seed: int,
+    backends,
+    repeat: int,
+    radius: int = 3,
+    goal_text: str = GOAL,
+) -> None:
     rng = make_rng(seed)
     if map_path.stem.startswith("synthetic-"):
         w, h = (int(v) for v in map_path.stem.split("-")[1].split("x"))
         blocked = synthetic_map(w, h, 0.2, rng)
     else:
         blocked = read_map(map_path)
-    env = make_env(blocked, 4, rng)
+    env = make_env(blocked, 4, rng, radius)
     starts = robots_on(env, n_robots, rng)
-    goal = parse_boolean(GOAL)
+    goal = parse_boolean(goal_text)
     cnf = to_cnf(goal)
     params = PlannerParams()
     t0 = time.perf_counter()
@@ -130,11 +138,21 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", default="room-32-32-4:20,den312d:100,den312d:500")
+    ap.add_argument("--radius", type=int, default=3, help="zone disc radius, cells")
+    ap.add_argument("--goal", default=GOAL)
     args = ap.parse_args()
     backends = ["highs"] + (["scipy"] if args.scipy else [])
     for case in args.cases.split(","):
         name, n = case.split(":")
-        run_case(Path(args.maps) / f"{name}.map", int(n), args.seed, backends, args.repeat)
+        run_case(
+            Path(args.maps) / f"{name}.map",
+            int(n),
+            args.seed,
+            backends,
+            args.repeat,
+            args.radius,
+            args.goal,
+        )
 
 
 if __name__ == "__main__":

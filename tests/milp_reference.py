@@ -22,9 +22,15 @@ from rmpp.petri import RMPN
 
 
 def reference_optimum(net: RMPN, cnf: CNF, params, *, avoid=(), pinned=()) -> float | None:
-    """Optimal cost of the planning MILP (lexicographic b), or None if infeasible."""
-    for b_fixed in (True, False):
-        val = _solve(net, cnf, params, b_fixed, avoid, pinned)
+    """Optimal cost of the planning MILP, or None if infeasible.
+
+    ``congestion = "lexicographic"``: the least cost at the smallest feasible
+    ``b`` (tried upwards); ``"weighted"``: one MILP with ``b`` free.
+    """
+    if params.congestion == "weighted":
+        return _solve(net, cnf, params, None, avoid, pinned)
+    for b in range(1, max(int(net.m0.sum()), 1) + 1):
+        val = _solve(net, cnf, params, b, avoid, pinned)
         if val is not None:
             return val
     return None
@@ -46,7 +52,7 @@ def _solve(net, cnf, params, b_fixed, avoid, pinned):
     m = cp.Variable(P, integer=True)
     b = cp.Variable(integer=True)
     cons = [sigma >= 0, m >= 0, m <= 1, m == net.m0 + C @ sigma, post @ sigma <= b, b >= 1]
-    cons.append(b == 1 if b_fixed else b <= max(n_r, 1))
+    cons.append(b == b_fixed if b_fixed is not None else b <= max(n_r, 1))
     eta = net.obstacle_prob > params.tau_obs  # places no transition may enter
     for c in avoid:
         eta[net.place(c)] = True
@@ -75,8 +81,7 @@ def _solve(net, cnf, params, b_fixed, avoid, pinned):
             cons.append(s >= f_j + g_j * (u - u_j) - m_j * (1 - x))
         cons.append(t >= -u - big * x)
         cost = cost + params.lambda_p * (s + t)
-    if not b_fixed:
-        cost = cost + params.lambda_b * b
+    cost = cost + params.lambda_b * b
     prob = cp.Problem(cp.Minimize(cost), cons)
     prob.solve(solver=cp.HIGHS)
     if prob.status in ("infeasible", "infeasible_inaccurate"):

@@ -69,7 +69,8 @@ def test_result_record_consistent(thesis):
     assert res.solve_time_s > 0 and res.build_time_s > 0
     assert math.isclose(
         res.objective,
-        float(model.c[: model.kept.size] @ res.sigma[model.kept])
+        s.planner.lambda_b * 1
+        + float(model.c[: model.kept.size] @ res.sigma[model.kept])
         + s.planner.lambda_p
         * sum(
             max(f + g * (u - uj) for f, g, uj in jp_tangents(s.planner.tau))
@@ -107,7 +108,7 @@ def test_fast_path_equals_plain_solve(inst):
     model = build_model(net, to_cnf(parse_boolean(goal)), params)
     if model.precheck:
         return
-    plain = model.with_b(1, 1, 0.0)
+    plain = model.with_b(1, 1, params.lambda_b)
     for mod, name in ((highs_backend, "highs"), (scipy_backend, "scipy")):
         st, _, obj, _, _ = mod.solve_raw(plain, 30, 1e-9)
         res = solve_model(model, net, backend=name)

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rmpp.boolean import to_cnf
 from rmpp.environment import Environment
@@ -64,8 +66,10 @@ def test_thesis_5_1_known_answers(thesis, goal, finals, moves, prob, backend):
     assert math.isclose(p.success_probability, prob, rel_tol=1e-12)
     assert p.obstacle_free_probability == 1.0
     assert evaluate(p.goal, active_zones(s.environment, p.final_cells, s.planner.tau))
-    # objective = moves + J_P, with J_P a lower approximation of -lambda_p log P
-    assert moves - 1e-9 <= p.objective <= moves - s.planner.lambda_p * math.log(prob) + 1e-9
+    # objective = moves + J_P + lambda_b * b, with J_P a lower approximation of
+    # -lambda_p log P
+    j = p.objective - s.planner.lambda_b * p.b
+    assert moves - 1e-9 <= j <= moves - s.planner.lambda_p * math.log(prob) + 1e-9
     net = build_rmpn(s.environment, s.robots)
     ref = reference_optimum(net, to_cnf(p.goal), s.planner)
     assert math.isclose(p.objective, ref, rel_tol=1e-6, abs_tol=1e-6)
@@ -135,7 +139,7 @@ def test_congestion_fallback_when_b1_infeasible():
     zp[0, 2, 1] = 0.9
     env = Environment(4, 1, zp, np.zeros((1, 4)))
     p = plan(env, [(0, 0), (1, 0)], "b & c", PlannerParams())
-    assert p.status == "optimal" and p.b == 2 and "b free" in p.reason
+    assert p.status == "optimal" and p.b == 2 and "smallest feasible b = 2" in p.reason
     check_paths(env, [(0, 0), (1, 0)], p.paths, 0.5)
     assert sorted(p.final_cells) == [(2, 0), (3, 0)]
     pw = plan(env, [(0, 0), (1, 0)], "b & c", PlannerParams(congestion="weighted"))
@@ -220,10 +224,15 @@ def test_random_plans_meet_goal_and_backends_agree(inst):
     assert 0.0 <= p.success_probability <= 1.0
 
 
-@settings(max_examples=15)
-@given(instances())
-def test_random_plans_match_cvxpy_reference(inst):
+@settings(max_examples=20)
+@given(
+    instances(),
+    st.sampled_from(["lexicographic", "weighted"]),
+    st.sampled_from([0.3, 10.0]),
+)
+def test_random_plans_match_cvxpy_reference(inst, congestion, lambda_b):
     env, starts, goal, params = inst
+    params = replace(params, congestion=congestion, lambda_b=lambda_b)
     p = plan(env, starts, goal, params)
     net = build_rmpn(env, starts)
     ref = reference_optimum(net, to_cnf(p.goal), params)
@@ -231,6 +240,32 @@ def test_random_plans_match_cvxpy_reference(inst):
         assert ref is None
     else:
         assert ref is not None and math.isclose(p.objective, ref, rel_tol=1e-6, abs_tol=1e-6)
+
+
+def test_weighted_congestion_trades_b_for_moves():
+    # two robots cross a wall to zones on the far side: sharing the middle gap (b = 2)
+    # saves the detour through the far-left gap, worth it only when lambda_b is small
+    obst = np.array(
+        [
+            [0, 0, 0, 0, 0, 0, 0],
+            [0, 1, 1, 0, 1, 1, 1],
+            [0, 0, 0, 0, 0, 0, 0],
+        ],
+        dtype=float,
+    )[::-1]
+    zp = np.zeros((3, 7, 2))
+    zp[2, 2, 0] = zp[2, 4, 1] = 0.9  # top row
+    env = Environment(7, 3, zp, obst)
+    starts = [(2, 0), (4, 0)]
+    cheap = plan(env, starts, "b & c", PlannerParams(congestion="weighted", lambda_b=0.5))
+    lex = plan(env, starts, "b & c", PlannerParams(congestion="lexicographic", lambda_b=0.5))
+    assert cheap.b == 2 and lex.b == 1
+    assert cheap.objective < lex.objective
+    net = build_rmpn(env, starts)
+    ref = reference_optimum(
+        net, to_cnf(cheap.goal), PlannerParams(congestion="weighted", lambda_b=0.5)
+    )
+    assert math.isclose(cheap.objective, ref, rel_tol=1e-6)
 
 
 def test_robot_on_new_certain_obstacle_can_leave():

@@ -32,8 +32,9 @@ def _highs(model: MilpModel, time_limit_s: float, integer: bool):
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("time_limit", float(time_limit_s))
-    # one thread: the machine is shared and the models are small
-    h.setOptionValue("threads", 1)
+    # No "threads" option: HiGHS keeps one process-wide scheduler, and asking
+    # for a thread count other than the one it was first started with (e.g. by
+    # cvxpy's HiGHS interface in the same process) makes run() fail.
     lp = highspy.HighsLp()
     lp.num_col_ = model.n_cols
     lp.num_row_ = model.n_rows

@@ -121,6 +121,54 @@ def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
     return done(*mod.solve_raw(model, left(), mip_gap)[:4])
 
 
+def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
+    """Solve over ``b``; returns ``(status, z, objective, gap, note)``."""
+    t0 = time.perf_counter()
+    cache: dict[int, tuple] = {}
+
+    def left() -> float:
+        return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
+
+    def at(b: int):
+        if b not in cache:
+            cache[b] = _raw(model.with_b(b, b, model.lambda_b), backend, left(), mip_gap)[:4]
+        return cache[b]
+
+    def feasible(b: int) -> bool:
+        return at(b)[0] != "infeasible"
+
+    hi = model.b_max
+    if at(1)[0] in ("time_limit", "error") or feasible(1):
+        b_min = 1
+    elif not feasible(hi):
+        st = at(hi)
+        return (*st, "infeasible even when cells may be entered by every robot")
+    else:
+        lo, step = 1, 1  # feasibility is monotone in b: exponential, then binary search
+        while lo + step < hi and not feasible(lo + step):
+            lo, step = lo + step, step * 2
+        hi = min(lo + step, hi)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
+        b_min = hi
+    best_b = b_min
+    if b_min == 1:
+        note = "b = 1 (no cell entered twice)"
+    else:
+        note = f"b = 1 infeasible; smallest feasible b = {b_min}"
+    if model.congestion == "weighted" and np.isfinite(at(b_min)[2]):
+        free = model.with_b(1, model.b_max, 0.0)
+        st, _, lb, _, _ = _module(backend).solve_lp(free, left())
+        b = b_min + 1
+        while st == "optimal" and b <= model.b_max and lb + model.lambda_b * b < at(best_b)[2]:
+            if at(b)[2] < at(best_b)[2]:
+                best_b = b
+            b += 1
+        note += f"; weighted cost: b = {best_b}"
+    return (*at(best_b), note)
+
+
 def solve_model(
     model: MilpModel,
     net: RMPN,
@@ -131,11 +179,18 @@ def solve_model(
 ) -> MilpResult:
     """Solve a built model and decode the solution.
 
-    With ``model.congestion == "lexicographic"`` the model is solved with
-    ``b = 1`` first (collision-free plans, and a pure unit-capacity flow);
-    only when that is infeasible is ``b`` freed with cost ``lambda_b``.
-    ``"weighted"`` solves once with ``b`` in ``[1, N_r]`` and cost
-    ``lambda_b`` (thesis A.20).
+    ``b`` is never left free in a MILP: with ``b`` fixed the congestion rows
+    are plain capacities and the model stays a flow with side rows, whose LP
+    relaxation is nearly integral, while a free ``b`` makes it fractional
+    (measured: 25 s instead of 60 ms on den312d with 500 robots).
+
+    * ``"lexicographic"``: the smallest feasible ``b`` (``b = 1`` first:
+      collision-free plans), then the least cost at that ``b``.
+    * ``"weighted"``: the least ``J + lambda_b * b`` (thesis A.20), by trying
+      ``b`` upwards from the smallest feasible one until ``lambda_b * b`` plus
+      a lower bound of the other terms exceeds the best cost found.
+
+    The objective always includes ``J_col = lambda_b * b``.
 
     Returns
     -------
@@ -147,21 +202,9 @@ def solve_model(
     if model.precheck is not None:
         base.reason = model.precheck
         return base
-    if model.congestion == "weighted":
-        stages = [(model.with_b(1, model.b_max, model.lambda_b), "b free (weighted cost)")]
-    else:
-        stages = [
-            (model.with_b(1, 1, 0.0), "b = 1 (no cell entered twice)"),
-            (model.with_b(1, model.b_max, model.lambda_b), "b = 1 infeasible; b free"),
-        ]
-    total = 0.0
-    status, z, obj, gap, note = "infeasible", None, float("nan"), float("nan"), ""
-    for mdl, stage_note in stages:
-        status, z, obj, gap, dt = _raw(mdl, name, max(time_limit_s - total, 1e-3), mip_gap)
-        total += dt
-        note = stage_note
-        if status != "infeasible":
-            break
+    t0 = time.perf_counter()
+    status, z, obj, gap, note = _congestion_search(model, name, time_limit_s, mip_gap)
+    total = time.perf_counter() - t0
     res = MilpResult(
         status=status,
         objective=obj,
