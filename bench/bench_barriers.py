@@ -82,6 +82,9 @@ def run_once(gen: str, n: int, steps: int, seed: int) -> tuple[float, float, int
     cpu = time.process_time() - c0
     qp = barrier.core.qp
     api.set_generation(None)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")  # the v1 simulator builds its (hidden) figure even without show_figure
     return (
         total / steps * 1e3,
         t_barrier / steps * 1e3,
