@@ -137,6 +137,8 @@ class StageSpec:
     goal: Formula
     stay: Formula | None = None
     label: str = ""
+    from_state: int | None = None  # LTL: automaton states before and after the stage
+    to_state: int | None = None
 
 
 @dataclass
@@ -282,6 +284,16 @@ class MissionTrace:
 PlanFn = Callable[..., Any]
 
 
+@dataclass(frozen=True)
+class _NoPlan:
+    """A stage that could not be planned (the planner's Plan for the same case)."""
+
+    status: str
+    reason: str
+    ok: bool = False
+    paths: tuple = ()
+
+
 class MissionRuntime:
     """The mission state machine; see the module docstring for how to drive it.
 
@@ -383,8 +395,7 @@ class MissionRuntime:
         if self.t0 is not None:
             raise RuntimeError("MissionRuntime.start() called twice")
         self.t0 = now_s
-        self.stages = self._mission_stages()
-        self.trace.stages.append(self._stage_record())
+        self.stages = self._boolean_stage() if self.scenario.mission.kind == "boolean" else []
         self._record_step(now_s, granted=[], waits=[])
         self._fire(now_s)
         self.replan_due = None  # the first plan applies everything that fired at 0
@@ -530,22 +541,13 @@ class MissionRuntime:
         k = self.index[r]
         return self.paths[r][k + 1] if k + 1 < len(self.paths[r]) else None
 
-    def _mission_stages(self) -> list[StageSpec]:
-        mission = self.scenario.mission
+    def _boolean_stage(self) -> list[StageSpec]:
+        from rmpp.boolean import parse_boolean
+
         zones = {name: letter for name, letter in zip(self.env.zone_names, self.env.zone_letters)}
         zones.update({letter: letter for letter in self.env.zone_letters})
-        if mission.kind == "boolean":
-            from rmpp.boolean import parse_boolean
-
-            return [StageSpec(parse_boolean(mission.formula, zones), None, mission.formula)]
-        from rmpp import ltl
-
-        formula = ltl.parse_ltl(mission.formula, zones)
-        automaton = ltl.translate(formula)
-        stages = ltl.stage_goals(automaton, self.env, self.n)
-        return [
-            StageSpec(s.goal, getattr(s, "stay", None), getattr(s, "label", "")) for s in stages
-        ]
+        formula = self.scenario.mission.formula
+        return [StageSpec(parse_boolean(formula, zones), None, formula)]
 
     def _stage_record(self) -> StageRecord:
         spec = self.stages[self.stage]
@@ -700,30 +702,6 @@ class MissionRuntime:
 
     # ------------------------------------------------------------------ planning
 
-    def _stay_constraints(self, stay: Formula | None) -> tuple[set[Cell], set[Cell]]:
-        """Planner constraints that keep every observation inside ``stay``.
-
-        Conservative: a zone whose activation would break the guard may not be
-        entered at all (no robot enters a cell with ``P > 0`` for it); a zone whose
-        deactivation would break it keeps the robots that make it active in place.
-        """
-        if stay is None:
-            return set(), set()
-        now = self._observation()
-        avoid: set[Cell] = set()
-        pinned: set[Cell] = set()
-        letters = self.env.zone_letters
-        for k, z in enumerate(letters):
-            if z not in now and not evaluate(stay, now | {z}):
-                ys, xs = np.nonzero(self.env.zone_prob[:, :, k] > 0)
-                avoid.update((int(x), int(y)) for x, y in zip(xs, ys))
-            if z in now and not evaluate(stay, now - {z}):
-                for c in self.cells:
-                    if self.env.zone_prob[c[1], c[0], k] > 0:
-                        pinned.add(c)
-        avoid -= set(self.cells)
-        return avoid, pinned
-
     def _blocked(self, c: Cell) -> bool:
         return bool(self.env.obstacle_prob[c[1], c[0]] > self.params.tau_obs)
 
@@ -782,10 +760,15 @@ class MissionRuntime:
                 )
                 self._install(rest)
                 return
-        spec = self.stages[self.stage]
-        avoid, pinned = self._stay_constraints(spec.stay)
-        result = self._plan(spec.goal, avoid, pinned)
-        if not result.ok:
+        result, avoid, pinned = self._plan_stage()
+        spec = self.stages[self.stage] if self.stage < len(self.stages) else None
+        if spec is not None:
+            if not self.trace.stages or self.trace.stages[-1].stage != self.stage_number:
+                self.trace.stages.append(self._stage_record())
+            # an LTL replan may have picked another automaton path: record its goal
+            self.trace.stages[-1].goal = str(spec.goal)
+            self.trace.stages[-1].stay = None if spec.stay is None else str(spec.stay)
+        if not result.ok or spec is None:
             self._record_replan(now_s, reason, applied, result.status, result.reason, None, result)
             self._fail(
                 now_s, f"stage {self.stage_number}: planner {result.status}: {result.reason}"
@@ -821,6 +804,48 @@ class MissionRuntime:
             now_s, reason, applied, result.status, result.reason, rest, result, repaired
         )
         self._install(rest)
+
+    def _plan_stage(self):
+        """Plan the current stage from the current cells: (plan, avoid, pinned).
+
+        LTL: :func:`rmpp.ltl.plan_ltl_mission` from the automaton state the stage
+        starts in plans every remaining stage (trying other automaton paths when one
+        cannot be planned) and turns stay guards into ``avoid_cells`` and
+        ``pinned_cells``; the runtime keeps its first stage's plan and the new
+        remaining stages (an environment change may change the path).
+        """
+        if self.scenario.mission.kind == "boolean":
+            return self._plan(self.stages[self.stage].goal, set(), set()), set(), set()
+        from rmpp.errors import InfeasibleMission
+        from rmpp.ltl import plan_ltl_mission
+
+        start_state = self.stages[self.stage].from_state if self.stages else None
+        try:
+            mission = plan_ltl_mission(
+                self.env,
+                list(self.cells),
+                self.scenario.mission.formula,
+                self.params,
+                start_state=start_state,
+                backend=self.backend,
+            )
+        except InfeasibleMission as e:
+            return _NoPlan("infeasible", e.reason), set(), set()
+        done = self.stages[: self.stage]
+        self.stages = done + [
+            StageSpec(
+                sp.stage.goal,
+                sp.stage.stay,
+                "",
+                sp.stage.from_state,
+                sp.stage.to_state,
+            )
+            for sp in mission.stages
+        ]
+        if not mission.stages:  # already in an accepting state: nothing to move
+            return _NoPlan("infeasible", "no stage to plan"), set(), set()
+        first = mission.stages[0]
+        return first.plan, set(first.avoid_cells), set(first.pinned_cells)
 
     def _plan(self, goal: Formula, avoid: set[Cell], pinned: set[Cell]):
         from rmpp.planner import plan

@@ -1,0 +1,194 @@
+"""The mission runtime driven by hand, as the Robotarium driver drives it: the
+asynchronous request/arrived protocol, waits and blockers, scheduled replans,
+timers, and errors on misuse."""
+
+from __future__ import annotations
+
+import pytest
+
+from rmpp.events import EventQueue
+from rmpp.runtime import MissionRuntime, observe
+from rmpp.scenario import scenario_from_dict
+
+
+def crossing(**execution):
+    return scenario_from_dict(
+        {
+            "name": "crossing",
+            "robots": [[0, 1], [1, 0]],
+            "grid": {"width": 3, "height": 3, "obstacles": [[1, 0, 1], [0, 0, 0], [1, 0, 1]]},
+            "zones": {"rows": [[2, 1, "b", 0.9], [1, 2, "c", 0.9]]},
+            "mission": {"kind": "boolean", "formula": "b & c"},
+            "execution": execution,
+        }
+    )
+
+
+def test_async_protocol_by_hand():
+    rt = MissionRuntime(crossing(), mode="async")
+    rt.start(10.0)  # the caller's clock need not start at 0
+    paths = rt.remaining_paths()
+    assert all(p[1] == (1, 1) for p in paths)  # both must cross the centre
+    first = 0  # equal path lengths: the lower robot number goes first
+    other = 1 - first
+    assert rt.request(first, 10.0) == (1, 1)
+    assert rt.request(first, 10.1) == (1, 1)  # asking again while moving: same grant
+    assert rt.request(other, 10.1) is None
+    assert rt.waiting[other].blocker == first and rt.waiting[other].reason == "occupied"
+    with pytest.raises(ValueError, match="grant"):
+        rt.arrived(other, (1, 1), 10.5)
+    rt.arrived(first, (1, 1), 11.0)
+    assert rt.request(other, 11.0) is None  # still standing in the centre
+    nxt = rt.request(first, 11.0)
+    assert nxt == paths[first][2]
+    assert rt.request(other, 11.5) is None  # it holds the centre until it arrives
+    rt.arrived(first, nxt, 12.0)
+    assert rt.request(other, 12.0) == (1, 1)
+    assert other not in rt.waiting
+    rt.arrived(other, (1, 1), 13.0)
+    last = rt.request(other, 13.0)
+    rt.arrived(other, last, 14.0)
+    assert rt.done and rt.success
+    tr = rt.trace
+    assert tr.makespan_s == pytest.approx(4.0)
+    assert [s.time_s for s in tr.steps] == pytest.approx([0.0, 1.0, 2.0, 3.0, 4.0])
+    assert {w.wait.blocker for w in tr.waits} == {first}
+    assert tr.stages[0].observation == frozenset({"b", "c"}) and tr.stages[0].goal_holds
+
+
+def test_sync_round_protocol_and_misuse():
+    rt = MissionRuntime(crossing(), mode="sync")
+    with pytest.raises(RuntimeError, match="start"):
+        rt.decide_round(0.0)
+    rt.start(0.0)
+    with pytest.raises(RuntimeError, match="start\\(\\) called twice"):
+        rt.start(0.0)
+    with pytest.raises(RuntimeError, match="async"):
+        rt.request(0, 0.0)
+    d = rt.decide_round(0.0)
+    assert len(d.granted) == 1 and len(d.waits) == 1
+    rt.complete_round(d, 1.0)
+    assert set(rt.waiting) == {d.waits[0].robot}
+    while not rt.done:
+        d = rt.decide_round(rt.trace.steps[-1].time_s)
+        rt.complete_round(d, rt.trace.steps[-1].time_s + 1.0)
+    assert rt.success and rt.trace.makespan_s == 3.0
+    with pytest.raises(ValueError, match="mode"):
+        MissionRuntime(crossing(), mode="lockstep")
+
+
+def test_temporal_and_spatial_replans():
+    sc = scenario_from_dict(
+        {
+            "name": "long",
+            "robots": [[0, 0]],
+            "grid": {"width": 8, "height": 1},
+            "zones": {"rows": [[7, 0, "b", 0.9]]},
+            "mission": {"formula": "b"},
+            "execution": {"replan_period_s": 2.5},
+        }
+    )
+    rt = MissionRuntime(sc, mode="sync")
+    rt.start(0.0)
+    assert rt.next_timer(0.0) == pytest.approx(2.5)
+    t = 0.0
+    while not rt.done:
+        d = rt.decide_round(t)
+        t += 1.0
+        rt.complete_round(d, t)
+    reasons = [(r.reason, r.time_s) for r in rt.trace.replans]
+    assert reasons == [("start", 0.0), ("period", 3.0), ("period", 6.0)]
+    assert rt.success and rt.trace.moves == 7
+
+    sc2 = scenario_from_dict(
+        {
+            "name": "long2",
+            "robots": [[0, 0]],
+            "grid": {"width": 8, "height": 1},
+            "zones": {"rows": [[7, 0, "b", 0.9]]},
+            "mission": {"formula": "b"},
+            "execution": {"replan_every_cells": 3},
+        }
+    )
+    rt = MissionRuntime(sc2, mode="async")
+    rt.start(0.0)
+    t = 0.0
+    while not rt.done:
+        cell = rt.request(0, t)
+        t += 1.0
+        rt.arrived(0, cell, t)
+    assert [r.reason for r in rt.trace.replans] == ["start", "cells", "cells"]
+    assert [r.starts[0] for r in rt.trace.replans] == [(0, 0), (3, 0), (6, 0)]
+
+
+def test_timed_event_fires_at_its_time_and_instant_replans():
+    sc = scenario_from_dict(
+        {
+            "name": "moving-goal",
+            "robots": [[0, 0]],
+            "grid": {"width": 6, "height": 1},
+            "zones": {"rows": [[5, 0, "b", 0.9]]},
+            "mission": {"formula": "b"},
+            "events": [
+                {
+                    "kind": "instant",
+                    "time_s": 2.0,
+                    "replace_zones": True,
+                    "zone_rows": [[0, 0, "b", 0.9]],
+                }
+            ],
+        }
+    )
+    rt = MissionRuntime(sc, mode="async")
+    rt.start(0.0)
+    assert rt.next_timer(0.0) == 2.0
+    cell = rt.request(0, 0.0)
+    rt.arrived(0, cell, 1.0)
+    cell = rt.request(0, 1.0)
+    rt.tick(2.0)  # the event fires while the robot moves: applied, replan waits
+    ev = rt.trace.events[0]
+    assert ev.fired_time_s == 2.0 and ev.applied_by == "instant"
+    assert len(rt.trace.replans) == 1 and rt.replan_due == "instant"
+    assert rt.request(0, 2.0) == cell  # moving: keeps its grant
+    rt.arrived(0, cell, 2.5)  # arrival: the replan runs, the robot turns back
+    assert [r.reason for r in rt.trace.replans] == ["start", "instant"]
+    t = 2.5
+    while not rt.done:
+        c = rt.request(0, t)
+        t += 1.0
+        rt.arrived(0, c, t)
+    assert rt.success and rt.cells == [(0, 0)]
+
+
+def test_observe_activation_rule():
+    sc = crossing()
+    env = sc.environment
+    assert observe(env, [(2, 1)], 0.5) == frozenset({"b"})
+    assert observe(env, [(2, 1), (1, 2)], 0.95) == frozenset()
+    assert observe(env, [], 0.5) == frozenset()
+
+
+def test_event_queue_books():
+    sc = scenario_from_dict(
+        {
+            "name": "q",
+            "robots": [[0, 0]],
+            "grid": {"width": 3, "height": 1},
+            "zones": {"rows": [[2, 0, "b", 0.9]]},
+            "events": [
+                {"kind": "change", "time_s": 1.0, "zone_rows": [[1, 0, "b", 0.5]]},
+                {"kind": "instant", "stage": 1, "cells": 2, "zone_rows": [[1, 0, "b", 0.1]]},
+                {"kind": "change", "time_s": 1.0, "zone_rows": [[0, 0, "b", 0.5]]},
+                {"kind": "change", "stage": 2, "cells": 0, "zone_rows": [[0, 0, "b", 0.2]]},
+            ],
+        }
+    )
+    q = EventQueue(sc.events)
+    assert q.next_time() == 1.0
+    assert q.fire(0.5, 1, 0) == []
+    fired = q.fire(1.0, 1, 1)
+    assert [f.position for f in fired] == [0, 2]
+    assert [f.position for f in q.buffered] == [0, 2]
+    assert [f.position for f in q.fire(1.5, 1, 2)] == [1]
+    assert [f.position for f in q.take_buffer()] == [0, 2] and q.buffered == ()
+    assert q.unfired(1, 2, 3.0) == [(3, "mission ended in stage 1, before stage 2")]
