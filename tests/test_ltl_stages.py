@@ -123,6 +123,16 @@ def test_thesis_mission_one_robot_with_double():
     assert check_trace(THESIS_1, synchronous_step_trace(env, m))
 
 
+def test_thesis_mission_two_robots_orders_c_before_d():
+    """One stage c & d cannot keep !d until c; the thesis's c, then c & d can."""
+    env, double = small_env(), PlannerDouble()
+    m = plan_ltl_mission(env, [(0, 0), (1, 0)], THESIS_1, planner=double)
+    assert m.satisfied
+    assert [sorted(o) for o in m.trace] == [["c"], ["c", "d"]]
+    assert {(4, 3), (4, 2)} <= double.calls[0]["avoid"]
+    assert check_trace(THESIS_1, synchronous_step_trace(env, m))
+
+
 def test_thesis_mission_g_c_d_x_b_with_double():
     env, double = small_env(), PlannerDouble()
     m = plan_ltl_mission(env, [(0, 0), (1, 0)], THESIS_2, planner=double)
@@ -173,6 +183,9 @@ def test_thesis_missions_with_the_real_planner():
     _chained(m1, [(0, 0)])
     assert check_trace(THESIS_1, synchronous_step_trace(env, m1))
     assert not any(c in {(4, 3), (4, 2)} for c in m1.stages[0].plan.paths[0])
+    m12 = plan_ltl_mission(env, [(0, 0), (1, 0)], THESIS_1, planner=planner.plan)
+    assert m12.satisfied and [sorted(o) for o in m12.trace] == [["c"], ["c", "d"]]
+    assert check_trace(THESIS_1, synchronous_step_trace(env, m12))
     m2 = plan_ltl_mission(env, [(0, 0), (1, 0)], THESIS_2, planner=planner.plan)
     assert m2.satisfied and [sorted(o) for o in m2.trace] == [["c", "d"], ["b", "c"]]
     _chained(m2, [(0, 0), (1, 0)])
@@ -186,3 +199,15 @@ def test_default_planner_is_the_real_one():
     pytest.importorskip("rmpp.planner", reason="rmpp.planner (issue 4) is missing")
     m = plan_ltl_mission(small_env(), [(0, 0), (1, 0)], "F(b & c)")
     assert m.satisfied and sorted(m.trace[-1]) == ["b", "c"]
+
+
+def test_unenforceable_stages_are_detected():
+    from rmpp.ltl import parse_ltl, stage_goals, translate
+    from rmpp.ltl.stages import unenforceable_stages
+
+    aut = translate(parse_ltl(THESIS_1))
+    one_stage = stage_goals(aut, small_env(), 2)
+    assert len(one_stage) == 1
+    assert unenforceable_stages(one_stage, frozenset()) == [0]
+    three = stage_goals(aut, small_env(), 1)
+    assert unenforceable_stages(three, frozenset()) == []

@@ -252,8 +252,9 @@ def _stay_cubes(
         cubes = [c for e in aut.out_edges(q) for c in e.cubes]
         common = frozenset.intersection(*cubes) if cubes else frozenset()
         tl = aut.self_loop(target)
-        if tl is not None:
-            common = common & frozenset.intersection(*tl.cubes)
+        if tl is None:
+            return None  # nothing persists across this step
+        common = common & frozenset.intersection(*tl.cubes)
         return (common,) if common else None
     return tuple(sorted(simplify_cubes(out), key=lambda c: (len(c), sorted(c))))
 

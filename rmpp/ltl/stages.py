@@ -20,8 +20,13 @@ becomes planner constraints:
   cells with ``P[cell, k] > 0`` keep them (``pinned_cells``), so ``P(y_k)``
   never drops during the stage.
 
-If a stage cannot be planned, the next-best automaton path is tried (up to
-``max_sequences``); when none works :class:`~rmpp.errors.InfeasibleMission`
+Of the ``max_sequences`` shortest automaton paths, those whose stay guards
+the constraints can enforce are tried first: a stay term that forbids a zone
+the stage's goal needs (``!d`` while the goal is ``c & d`` for
+``!d U c``) would need the robots to arrive in order, which one MILP does not
+express, so for ``F(d & F c) & (!d U c)`` the two stages ``c`` then ``c & d``
+are preferred to the single stage ``c & d``.  If a stage cannot be planned,
+the next path is tried; when none works :class:`~rmpp.errors.InfeasibleMission`
 names the reasons.  Observations are the zones with ``P(y_k) >= tau`` at a
 stage's final cells; the stage trace is checked by the independent trace
 checker (:func:`rmpp.ltl.trace.check_trace`).
@@ -29,6 +34,7 @@ checker (:func:`rmpp.ltl.trace.check_trace`).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 
@@ -44,7 +50,14 @@ from rmpp.ltl.search import Stage, iter_stage_sequences
 from rmpp.ltl.trace import check_trace
 from rmpp.ltl.translate import translate
 
-__all__ = ["LtlMissionPlan", "StagePlan", "observe", "plan_ltl_mission", "synchronous_step_trace"]
+__all__ = [
+    "LtlMissionPlan",
+    "StagePlan",
+    "observe",
+    "plan_ltl_mission",
+    "synchronous_step_trace",
+    "unenforceable_stages",
+]
 
 Planner = Callable[..., object]
 
@@ -212,11 +225,19 @@ def plan_ltl_mission(
     run = planner if planner is not None else _default_planner()
     failures: list[str] = []
     tried = 0
-    for stages in iter_stage_sequences(
-        aut, env, len(starts), tau=tau, tau_obs=tau_obs, start_state=start_state
-    ):
-        if tried >= max_sequences:
-            break
+    candidates = list(
+        itertools.islice(
+            iter_stage_sequences(
+                aut, env, len(starts), tau=tau, tau_obs=tau_obs, start_state=start_state
+            ),
+            max_sequences,
+        )
+    )
+    start_obs = observe(env, starts, tau)
+    # Sequences whose stay guards the planner can enforce come first (stable,
+    # so shortest first within each group): see ``unenforceable_stages``.
+    candidates.sort(key=lambda seq: bool(unenforceable_stages(seq, start_obs)))
+    for stages in candidates:
         tried += 1
         result = _plan_sequence(env, list(starts), stages, params, run, tau, backend)
         if isinstance(result, str):
@@ -235,6 +256,37 @@ def plan_ltl_mission(
     raise InfeasibleMission(
         "mission cannot be satisfied: no automaton path could be planned: " + "; ".join(failures)
     )
+
+
+def _stay_conflict(stage: Stage, obs: frozenset[str]) -> bool:
+    """True when the stay term to keep forbids a zone the goal needs active.
+
+    Avoided cells cannot express "enter d only after c": one MILP does not
+    order arrivals, so such a stage's stay guard is not enforced.
+    """
+    term = _choose_term(stage, obs)
+    if term is None:
+        return False
+    needed = {z for z, v in stage.goal_cubes[0] if v} if stage.goal_cubes else set()
+    for c in stage.goal_cubes[1:]:
+        needed &= {z for z, v in c if v}
+    return any(not v and z in needed for z, v in term)
+
+
+def unenforceable_stages(stages: Sequence[Stage], start_obs: frozenset[str]) -> list[int]:
+    """0-based indices of stages whose stay guard avoided cells cannot enforce.
+
+    The observation at the start of a later stage is predicted as the positive
+    zones of the previous goal's first term (what a plan of that goal shows).
+    """
+    out = []
+    obs = start_obs
+    for i, stage in enumerate(stages):
+        if _stay_conflict(stage, obs):
+            out.append(i)
+        if stage.goal_cubes:
+            obs = frozenset(z for z, v in stage.goal_cubes[0] if v)
+    return out
 
 
 def _plan_sequence(env, cells, stages, params, run, tau, backend) -> list[StagePlan] | str:
