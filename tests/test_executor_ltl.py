@@ -1,0 +1,138 @@
+"""LTL missions executed at cell level: the independent trace checker must accept the
+stage trace of every executed mission and, for X-free formulas, the step trace
+(stutter-invariant, so waits and asynchronous arrivals cannot change the verdict)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_executor import check_events, check_trace_invariants
+
+from rmpp.executor import run_mission
+from rmpp.ltl import check_trace, parse_ltl
+from rmpp.ltl.ast import has_next
+from rmpp.scenario import load_scenario, scenario_from_dict
+
+
+def accept(sc, trace):
+    f = parse_ltl(sc.mission.formula, sc.environment)
+    stages = trace.stage_trace()
+    assert stages, "a finished mission has at least one stage observation"
+    assert check_trace(f, stages), (sc.mission.formula, [sorted(o) for o in stages])
+    if not has_next(f):
+        # the observations after every step (the start state is not part of the trace)
+        steps = trace.step_trace()[1:] or stages
+        assert check_trace(f, steps), (sc.mission.formula, [sorted(o) for o in steps])
+
+
+@pytest.mark.parametrize("name", ["thesis_5_3", "thesis_5_6", "large_mission"])
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_experiment_missions_accepted(name, mode):
+    sc = load_scenario(f"experiments/{name}/scenario.toml")
+    if sc.mission.kind != "ltl":
+        pytest.skip(f"{name} is not an LTL mission")
+    trace = run_mission(sc, mode=mode, durations="random")
+    assert trace.success, trace.reason
+    check_trace_invariants(sc, trace)
+    check_events(sc, trace)
+    accept(sc, trace)
+
+
+def test_two_stage_mission_known_answer():
+    """``G(c) & d & X(b)`` (thesis 5.6) on a corridor: stage 1 ends with robots in c
+    and d, stage 2 keeps c and adds b; the robot in c never moves."""
+    sc = scenario_from_dict(
+        {
+            "name": "g-c-d-x-b",
+            "robots": [[0, 0], [1, 0]],
+            "grid": {"width": 6, "height": 1},
+            "zones": {"rows": [[2, 0, "c", 0.9], [4, 0, "d", 0.9], [5, 0, "b", 0.9]]},
+            "mission": {"kind": "ltl", "formula": "G(c) & d & X(b)"},
+        }
+    )
+    for mode in ("sync", "async"):
+        trace = run_mission(sc, mode=mode)
+        assert trace.success, trace.reason
+        check_trace_invariants(sc, trace)
+        assert [sorted(o) for o in trace.stage_trace()] == [["c", "d"], ["b", "c"]]
+        accept(sc, trace)
+        # the robot that reached c in stage 1 stays there through stage 2
+        end1 = trace.stages[0].end_step
+        in_c = [r for r, c in enumerate(trace.steps[end1].cells) if c == (2, 0)]
+        assert len(in_c) == 1
+        assert all(s.cells[in_c[0]] == (2, 0) for s in trace.steps[end1:])
+
+
+FORMULAS = [
+    "F b & F c",
+    "F(b & F(c))",
+    "!c U b",
+    "(!b U c) & F b",
+    "G(!d) & F(b & c)",
+    "F(c) & G(!b)",
+    "G(c) & b & X(d)",
+    "F(d & F(c)) & (!d U c) & !(b & c & d)",
+]
+
+
+def random_ltl(seed, w, h, n, formula, mode, n_events):
+    rng = np.random.default_rng(seed)
+    cells = [(x, y) for x in range(w) for y in range(h)]
+    order = rng.permutation(len(cells))
+    robots = [list(cells[i]) for i in order[:n]]
+    rest = [cells[i] for i in order[n:]]
+    rows = []
+    for k, z in enumerate("bcd"):
+        for x, y in rest[3 * k : 3 * k + 2]:
+            rows.append([x, y, z, 0.9])
+    events = []
+    for _ in range(n_events):
+        x, y = rest[int(rng.integers(9, len(rest)))]
+        ev = {
+            "kind": str(rng.choice(["instant", "change"])),
+            # obstacles away from the zones, so the step trace stays the robots' doing
+            "obstacle_rows": [[x, y, float(rng.choice([0.0, 1.0]))]],
+        }
+        if rng.random() < 0.5:
+            ev["time_s"] = float(rng.integers(0, 6))
+        else:
+            ev["stage"] = int(rng.integers(1, 3))
+            ev["cells"] = int(rng.integers(0, 4))
+        events.append(ev)
+    return scenario_from_dict(
+        {
+            "name": f"ltl-{seed}",
+            "seed": int(seed),
+            "robots": robots,
+            "grid": {"width": w, "height": h},
+            "zones": {"names": ["b", "c", "d"], "rows": rows},
+            "mission": {"kind": "ltl", "formula": formula},
+            "execution": {"supervisor": mode, "replan_every_cells": 4},
+            "events": events,
+        }
+    )
+
+
+@settings(max_examples=30)
+@given(
+    st.integers(0, 2**31 - 1),
+    st.integers(4, 6),
+    st.integers(4, 6),
+    st.integers(2, 6),
+    st.sampled_from(FORMULAS),
+    st.sampled_from(["sync", "async"]),
+    st.integers(0, 3),
+)
+def test_random_ltl_missions_accepted(seed, w, h, n, formula, mode, n_events):
+    sc = random_ltl(seed, w, h, n, formula, mode, n_events)
+    trace = run_mission(sc, durations="random")
+    assert trace.done
+    check_trace_invariants(sc, trace)
+    check_events(sc, trace)
+    if not trace.success:
+        # only the LTL planner may declare the mission impossible here
+        assert "infeasible" in trace.reason, trace.reason
+        return
+    accept(sc, trace)
