@@ -76,9 +76,9 @@ zone the guard needs active).  The observation of a set of cells is the set of z
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -95,6 +95,9 @@ from rmpp.supervisor import (
     repair_paths,
     validate_paths,
 )
+
+if TYPE_CHECKING:  # the runtime only reads a scenario's fields
+    from rmpp.scenario import Scenario
 
 __all__ = [
     "EventRecord",
@@ -274,14 +277,10 @@ class MissionTrace:
         out = {}
         for k, v in asdict(self).items():
             out[k] = conv(v)
-        # asdict turns Wait into dicts already; re-express their cells as lists
         return out
 
 
 # --------------------------------------------------------------------------- runtime
-
-
-PlanFn = Callable[..., Any]
 
 
 @dataclass(frozen=True)
@@ -311,11 +310,30 @@ class MissionRuntime:
         in the same round leaves (see :mod:`rmpp.supervisor`).
     backend:
         Planner backend; default ``scenario.planner.backend``.
+
+    Attributes
+    ----------
+    cells : list of Cell
+        Each robot's current cell (a moving robot: the cell it is leaving).
+    paths, index : list
+        The installed plan: ``paths[r]`` starts at the cell robot ``r`` stood on
+        when it was planned; ``index[r]`` is its position on it.
+    moving : dict
+        Asynchronous mode: ``{robot: target cell}`` of the robots in motion.
+    env : Environment
+        The environment as the runtime knows it (INSTANT events and applied
+        CHANGE events included).
+    stages : list of StageSpec
+        The mission's stages (LTL: may be re-chosen by a replan).
+    done, success : bool
+        Whether the mission has ended, and whether every stage goal held.
+    trace : MissionTrace
+        Everything recorded so far.
     """
 
     def __init__(
         self,
-        scenario,
+        scenario: Scenario,
         *,
         mode: Mode | None = None,
         seed: int | None = None,
