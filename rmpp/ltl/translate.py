@@ -113,6 +113,7 @@ class _Vwaa:
         self._delta: dict[LTL, list[tuple[Cube, frozenset]]] = {}
         self._state_delta: dict[LTL, list[_Trans]] = {}
         self._succ: dict[LTL, frozenset] = {}
+        self._order: dict[LTL, int] = {}
 
     def bar(self, f: LTL) -> list[frozenset]:
         """The initial configurations of ``f``: a DNF over VWAA states."""
@@ -159,6 +160,10 @@ class _Vwaa:
         out = [(g, e) for g, e, _ in _prune((g, e, False) for g, e in out)]
         self._delta[f] = out
         return out
+
+    def order(self, q: LTL) -> int:
+        """A deterministic rank of ``q`` (first-seen order), cheaper than its text."""
+        return self._order.setdefault(q, len(self._order))
 
     def successors(self, q: LTL) -> frozenset:
         """VWAA states that ``q`` can put into a target in one step."""
@@ -235,7 +240,7 @@ def _gba_transitions(vwaa: _Vwaa, config: frozenset) -> list[_GTrans]:
     """Transitions of a GBA state (a set of VWAA states), pruned as built."""
     partial: list[_GTrans] = [(_EMPTY, frozenset(), frozenset())]
     # Fewest options first keeps the partial products small.
-    for q in sorted(config, key=lambda s: (len(vwaa.state_delta(s)), str(s))):
+    for q in sorted(config, key=lambda s: (len(vwaa.state_delta(s)), vwaa.order(s))):
         nxt = []
         for g1, e1, d1 in partial:
             for g2, e2, dis in vwaa.state_delta(q):
@@ -390,7 +395,7 @@ def _degeneralise(inits, trans, k, enter_top: bool = True, reverse: bool = False
             need[ci] = req[::-1] if reverse else req
 
     ids: dict[tuple, int] = {}
-    labels: dict[int, str] = {}
+    labels: dict[int, object] = {}
     accepting: set[int] = set()
     edges: dict[tuple[int, int], set] = {}
 
@@ -399,9 +404,7 @@ def _degeneralise(inits, trans, k, enter_top: bool = True, reverse: bool = False
         if key not in ids:
             ids[key] = len(ids)
             n = ids[key]
-            labels[n] = (
-                "{" + ", ".join(sorted(str(q) for q in s)) + "}" + (f"/{level}" if level else "")
-            )
+            labels[n] = (s, level)  # stringified once, for the final states only
             req = need[comp_of[s]]
             if req is not None and level == len(req):
                 accepting.add(n)
@@ -591,7 +594,15 @@ def _finish_ba(n, init_ids, accepting, edges, labels):
         st: tuple(sorted(simplify_cubes(c), key=lambda c: (len(c), sorted(c))))
         for st, c in edges.items()
     }
-    return n, initial, frozenset(accepting), frozen, labels
+    return n, initial, frozenset(accepting), frozen, {q: _label(v) for q, v in labels.items()}
+
+
+def _label(raw) -> str:
+    if isinstance(raw, str):
+        return raw
+    states, level = raw
+    text = "{" + ", ".join(sorted(str(q) for q in states)) + "}"
+    return f"{text}/{level}" if level else text
 
 
 def translate(formula: LTL | str, zones=None) -> BuchiAutomaton:
