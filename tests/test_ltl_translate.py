@@ -155,3 +155,27 @@ def test_simplify_cubes():
 def test_lasso_needs_a_loop():
     with pytest.raises(ValueError):
         translate(parse_ltl("F b")).accepts_lasso([{"b"}], [])
+
+
+def test_automaton_views_and_text_input():
+    aut = translate("F(b & F c)", zones="bc")
+    g = aut.graph()
+    assert g.number_of_nodes() == aut.n_states and g.number_of_edges() == aut.n_transitions
+    assert g.nodes[aut.initial]["initial"]
+    assert all(g.nodes[q]["accepting"] == (q in aut.accepting) for q in g.nodes)
+    dot = aut.to_dot()
+    assert dot.startswith("digraph") and "doublecircle" in dot
+    assert "Buchi automaton" in str(aut)
+    with pytest.raises(Exception, match="not defined"):
+        translate("F d", zones="bc")
+
+
+def test_lbt_output_parser_known_answer():
+    """The LBTT text of ``G F p0`` as printed by lbt 1.2.2 (no binary needed)."""
+    from rmpp.ltl.lbt import parse_lbt
+
+    text = "3 1\n0 1 -1\n1 p0\n2 t\n-1\n1 0 0 -1\n1 p0\n2 t\n-1\n2 0 -1\n1 p0\n2 t\n-1\n"
+    aut = parse_lbt(text)
+    assert (aut.n_states, aut.n_sets, aut.initial) == (3, 1, [0])
+    assert aut.accepts_lasso([], [{"p0"}, set()])
+    assert not aut.accepts_lasso([{"p0"}], [set()])
