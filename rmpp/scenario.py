@@ -100,9 +100,10 @@ class PlannerParams:
         ``x_k = 0`` requires ``w_k . m >= log(1 - tau) + margin`` (nats), so a
         zone exactly at the threshold counts as active.  Default 1e-6.
     congestion:
-        ``"lexicographic"`` (default): minimise ``b`` first (try ``b = 1``,
-        then free ``b``), then the rest of the cost; ``"weighted"``: one MILP
-        with ``lambda_b * b`` in the cost, as in thesis A.20.
+        ``"lexicographic"`` (default): the smallest feasible ``b`` first
+        (``b = 1``: no cell entered twice), then the least cost at that ``b``;
+        ``"weighted"``: the least total cost with ``lambda_b * b`` in it, as in
+        thesis A.20.  The reported objective always includes ``lambda_b * b``.
     time_limit_s:
         Solver wall-clock limit per MILP, seconds.  Default 60.
     mip_gap:

@@ -338,6 +338,11 @@ def build_model(
     ci += [cols, cols]
     vv += [np.ones(n_s), -np.ones(n_s)]
     m0t = net.m0[touched].astype(float)
+    # C restricted to the kept transitions, for per-place rows
+    Cs = (
+        sp.csr_matrix((np.ones(n_s), (dst, cols)), shape=(n_p, n_s))
+        - sp.csr_matrix((np.ones(n_s), (src, cols)), shape=(n_p, n_s))
+    ).tocsr()
     lo.append(-m0t)
     hi.append(1.0 - m0t)
     n_row += touched.size
@@ -379,6 +384,20 @@ def build_model(
         nzcc = np.flatnonzero(ac)
         acv = ac[nzcc]
         c0c = float(wc @ net.m0)
+        # Cells that alone make the zone active (w_i <= tau_P + margin) must be empty
+        # at the end when the zone is inactive: m_i <= x_k.  Implied for binary m by
+        # the inactive row, but the LP would otherwise let a fraction of a robot stay.
+        strong = np.flatnonzero((wk < tau_p + margin) & final_ok)
+        # Clique cuts of the same kind: any k cells with w_i < (tau_P + margin) / k
+        # together make the zone active, so an inactive zone has at most k - 1 robots
+        # on them.  The LP otherwise spreads fractions of robots over such cells.
+        cliques = []
+        for k in range(2, 7):
+            members = np.flatnonzero((wk < (tau_p + margin) / k) & final_ok)
+            if members.size >= k:
+                row = Cs[members].sum(axis=0).A1
+                nzr = np.flatnonzero(row)
+                cliques.append((k, members.size, nzr, row[nzr], float(net.m0[members].sum())))
         u = units.get(z)
         if u is True:
             add_row(nzcc, acv, -np.inf, tau_p - c0c)
@@ -394,8 +413,31 @@ def build_model(
         elif u is False:
             add_row(nzc, av, tau_p + margin - c0, np.inf)
             add_row(np.append(nzc, t_cols[z]), np.append(av, 1.0), -c0, np.inf)
+            for k, _, cidx, cval, m0s in cliques:
+                add_row(cidx, cval, -np.inf, (k - 1) - m0s)
+            for p in strong:
+                if row_of[p] >= 0:
+                    hi[0][row_of[p]] = min(hi[0][row_of[p]], -float(net.m0[p]))
+                elif net.m0[p] > 0 and precheck is None:
+                    precheck = (
+                        f"zone {names[z]} must be inactive but a robot that cannot move "
+                        f"stands on cell {net.cell(p)} (probability "
+                        f"{net.zone_prob[p, zidx[z]]:.3g} >= tau)"
+                    )
         else:
             xj = x_cols[z]
+            for p in strong:
+                if row_of[p] >= 0 or net.m0[p] > 0:
+                    row = Cs.getrow(p)
+                    add_row(
+                        np.append(row.indices, xj),
+                        np.append(row.data, -1.0),
+                        -np.inf,
+                        -float(net.m0[p]),
+                    )
+            for k, size, cidx, cval, m0s in cliques:
+                slack = min(size, n_r) - (k - 1)  # no restriction when x = 1
+                add_row(np.append(cidx, xj), np.append(cval, -slack), -np.inf, (k - 1) - m0s)
             m0_big = tau_p + margin - L[z]
             # x = 1 => w.m <= tau_P ; big-M = -tau_P since w.m <= 0
             add_row(np.append(nzcc, xj), np.append(acv, -tau_p), -np.inf, -c0c)

@@ -140,14 +140,15 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
     hi = model.b_max
     if at(1)[0] in ("time_limit", "error") or feasible(1):
         b_min = 1
-    elif not feasible(hi):
-        st = at(hi)
-        return (*st, "infeasible even when cells may be entered by every robot")
     else:
-        lo, step = 1, 1  # feasibility is monotone in b: exponential, then binary search
+        # feasibility is monotone in b: exponential search up from 2, then binary
+        # search (a blocked corridor usually needs b = 2: one extra solve)
+        lo, step = 1, 1
         while lo + step < hi and not feasible(lo + step):
             lo, step = lo + step, step * 2
         hi = min(lo + step, hi)
+        if not feasible(hi):
+            return (*at(hi), "infeasible even when every robot may enter every cell")
         while hi - lo > 1:
             mid = (lo + hi) // 2
             lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
