@@ -21,7 +21,7 @@ import pytest
 from rmpp import logic
 from rmpp.environment import Environment
 from rmpp.errors import InfeasibleMission
-from rmpp.ltl import check_trace, observe, plan_ltl_mission
+from rmpp.ltl import check_trace, observe, parse_ltl, plan_ltl_mission
 from rmpp.ltl.stages import synchronous_step_trace
 
 THESIS_1 = "F(d & F(c)) & (!d U c) & !(b & c & d)"
@@ -211,3 +211,39 @@ def test_unenforceable_stages_are_detected():
     assert unenforceable_stages(one_stage, frozenset()) == [0]
     three = stage_goals(aut, small_env(), 1)
     assert unenforceable_stages(three, frozenset()) == []
+
+
+@pytest.mark.parametrize(
+    "formula, robots, expected",
+    [
+        (THESIS_1, [[0, 0], [1, 0]], [["c"], ["c", "d"]]),
+        (THESIS_1, [[0, 0]], [["c"], ["d"], ["c"]]),
+        (THESIS_2, [[0, 0], [1, 0]], [["c", "d"], ["b", "c"]]),
+    ],
+)
+def test_thesis_missions_executed(formula, robots, expected):
+    """Executed at cell level (rmpp.executor, real planner, supervisor): the stage
+    trace is the expected one and the trace checker accepts it; for the X-free
+    mission the executed step trace is accepted too."""
+    executor = pytest.importorskip("rmpp.executor", reason="rmpp.executor is missing")
+    scenario = pytest.importorskip("rmpp.scenario", reason="rmpp.scenario is missing")
+    from rmpp.ltl.ast import has_next
+
+    sc = scenario.scenario_from_dict(
+        {
+            "name": "ltl-small",
+            "robots": robots,
+            "grid": {"width": 5, "height": 4},
+            "zones": {
+                "rows": [[4, 0, "b", 0.9], [0, 3, "c", 0.9], [4, 3, "d", 0.9], [4, 2, "d", 0.8]]
+            },
+            "mission": {"kind": "ltl", "formula": formula},
+        }
+    )
+    trace = executor.run_mission(sc, mode="sync")
+    assert trace.success, trace.reason
+    stages = trace.stage_trace()
+    assert [sorted(o) for o in stages] == expected
+    assert check_trace(formula, stages)
+    if not has_next(parse_ltl(formula)):
+        assert check_trace(formula, trace.step_trace()[1:])
