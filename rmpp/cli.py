@@ -151,30 +151,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
-def _plan_cells(scenario):
-    """The mission at cell level in synchronous rounds (the runtime the robots use)."""
-    from rmpp.robotarium_mission import mission_runtime
-
-    rt = mission_runtime(scenario, mode="sync")
-    t = 0.0
-    rt.start(t)
-    while not rt.done:
-        decision = rt.decide_round(t)
-        if decision is None:
-            break
-        if not decision.granted:
-            rt.abort(t, "deadlock: the supervisor granted nobody")
-            break
-        t += scenario.execution.seconds_per_cell
-        rt.complete_round(decision, t)
-    return rt.trace
-
-
 def cmd_plan(args: argparse.Namespace) -> int:
+    from rmpp.executor import run_mission as run_cells
     from rmpp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    trace = _plan_cells(scenario)
+    trace = run_cells(scenario, mode="sync")
     if args.json:
         print(json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str, indent=2))
         return 0 if trace.success else 1

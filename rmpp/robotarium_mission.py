@@ -52,7 +52,6 @@ from rmpp.tracking import (
 from rmpp.trajectory import Trajectory, build_trajectory
 
 __all__ = [
-    "mission_runtime",
     "MissionResult",
     "MissionView",
     "arena_of",
@@ -129,86 +128,6 @@ def next_scenario(scenario, session: RobotariumSession, **changes: Any):
     """
     cells = arena_of(scenario).cells_of(session.poses)
     return dataclasses.replace(scenario, robots=cells, **changes)
-
-
-# --------------------------------------------------------------------------- runtime
-
-
-def _runtime_with_stage_fallback():
-    """A :class:`~rmpp.runtime.MissionRuntime` that also tries next-best stage sequences.
-
-    Integration shim, to be removed once :mod:`rmpp.runtime` does this itself
-    (proposed to the runtime's owner).  Two gaps between the LTL stage search and
-    the runtime kept the thesis's LTL missions from running:
-
-    * the runtime plans only the shortest automaton path; for
-      ``F(d & F(c)) & (!d U c)`` that is one stage ``c & d`` whose stay guard
-      forbids entering d before c, which one MILP cannot order, so it is
-      infeasible, while the thesis's two stages (c, then c & d) are not tried;
-    * a stay guard the current observation already violates (``rmpp.ltl.search``
-      returns the edge guard for states without a self-loop, e.g. stage 1 of
-      ``G(c) & d & X(b)``) cannot be kept, but the runtime turns it into avoided
-      cells of the very zones the goal needs.
-
-    The shim picks, from :func:`rmpp.ltl.search.iter_stage_sequences` (shortest
-    first, at most 8), the first sequence whose stages can all be planned in turn
-    from the start cells with the runtime's own constraints, and drops stay
-    guards that the observation at a replan already violates.  Everything else
-    (events, replans, supervision, trace) is the runtime's.  Returns the plain
-    class when the runtime lacks the hooks it relies on.
-    """
-    from rmpp.logic import evaluate
-    from rmpp.runtime import MissionRuntime, StageSpec
-
-    hooks = ("_mission_stages", "_stay_constraints", "_plan", "_observation")
-    if not all(hasattr(MissionRuntime, h) for h in hooks):
-        return MissionRuntime
-
-    class StageFallbackRuntime(MissionRuntime):
-        def _mission_stages(self):
-            if self.scenario.mission.kind != "ltl":
-                return super()._mission_stages()
-            from rmpp import ltl
-            from rmpp.ltl.search import iter_stage_sequences
-
-            aut = ltl.translate(ltl.parse_ltl(self.scenario.mission.formula, _zone_map(self.env)))
-            first = None
-            sequences = iter_stage_sequences(
-                aut, self.env, self.n, tau=self.params.tau, tau_obs=self.params.tau_obs
-            )
-            for k, seq in enumerate(sequences):
-                specs = [StageSpec(st.goal, st.stay, "") for st in seq]
-                first = first or specs
-                if k >= 8 or self._plannable(specs):
-                    return specs
-            return first
-
-        def _plannable(self, specs) -> bool:
-            saved = self.cells
-            try:
-                for spec in specs:
-                    avoid, pinned = self._stay_constraints(spec.stay)
-                    result = self._plan(spec.goal, avoid, pinned)
-                    if not result.ok:
-                        return False
-                    self.cells = [tuple(p[-1]) for p in result.paths]
-                return True
-            except TypeError:  # the runtime's internals changed: keep its own choice
-                return True
-            finally:
-                self.cells = saved
-
-        def _stay_constraints(self, stay, *args, **kwargs):
-            if stay is not None and not evaluate(stay, self._observation()):
-                return set(), set()  # a guard already broken cannot be kept
-            return super()._stay_constraints(stay, *args, **kwargs)
-
-    return StageFallbackRuntime
-
-
-def mission_runtime(scenario, *, mode: str, **kwargs: Any):
-    """The mission state machine the Robotarium driver (and ``rmpp plan``) uses."""
-    return _runtime_with_stage_fallback()(scenario, mode=mode, **kwargs)
 
 
 # --------------------------------------------------------------------------- view
@@ -566,7 +485,9 @@ def run_mission(
     params = tracking or tracking_params(scenario)
     tools = platform_tools(session.robotarium, params)
     mode = mode or "async"
-    rt = mission_runtime(scenario, mode=mode, allow_follow=False, backend=backend)
+    from rmpp.runtime import MissionRuntime
+
+    rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
     tracker = WaypointTracker(session.n, tools, params, hold=session.poses[:2])
     log = log or RunLog(session.n)
     driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps)

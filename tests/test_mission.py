@@ -108,10 +108,10 @@ def test_v2_experiment_with_the_initialization_drive(tmp_path, capsys):
 def test_thesis_5_3_runs_in_two_stages_c_then_d():
     """The thesis's decomposition: c first (without d), then d while c stays visited."""
     from rmpp.logic import evaluate
-    from rmpp.robotarium_mission import mission_runtime
+    from rmpp.runtime import MissionRuntime
 
     scenario = load_scenario(ROOT / "experiments" / "thesis_5_3" / "scenario.toml")
-    rt = mission_runtime(scenario, mode="sync")
+    rt = MissionRuntime(scenario, mode="sync")
     rt.start(0.0)
     assert len(rt.stages) == 2
     first, second = rt.stages
