@@ -92,13 +92,17 @@ def _prune(trans: Iterable[tuple]) -> list[tuple]:
     field is a bool: treat ``True >= False``.
     """
     items = list(dict.fromkeys(trans))
-    items.sort(key=lambda t: (len(t[0]), len(t[1])))
+    # A dominator never sorts after what it dominates: fewer literals, fewer
+    # targets, then more discharges first.
+    items.sort(
+        key=lambda t: (len(t[0]), len(t[1]), -(t[2] if isinstance(t[2], bool) else len(t[2])))
+    )
     kept: list[tuple] = []
     for t in items:
         g2, e2, d2 = t
         dominated = False
         for g1, e1, d1 in kept:
-            if g1 <= g2 and e1 <= e2 and (d1 >= d2 if not isinstance(d1, bool) else d1 >= d2):
+            if g1 <= g2 and e1 <= e2 and d1 >= d2:  # bool or set inclusion
                 dominated = True
                 break
         if not dominated:
@@ -302,7 +306,7 @@ def _merge_gba(inits, trans):
         sig: dict[frozenset, frozenset] = {}
         changed = False
         for s in trans:
-            if rep[s] is not s and rep[s] != s:
+            if rep[s] != s:
                 continue
             key = frozenset((g, rep[t], a) for g, t, a in trans[s])
             if key in sig:
