@@ -207,7 +207,7 @@ def _search_graph(aut: BuchiAutomaton, feas: GuardFeasibility, start: int):
     for e in aut.edges.values():
         good = tuple(c for c in e.cubes if feas.feasible(c))
         if not good:
-            dropped.extend(f"{e.source}->{e.target}: {feas.why_not(c)}" for c in e.cubes)
+            dropped.extend(feas.why_not(c) for c in e.cubes)
         else:
             g.add_edge(e.source, e.target, weight=1, cubes=good)
         loop = aut.self_loop(e.target)
@@ -296,10 +296,12 @@ def iter_stage_sequences(
             "it cannot hold once the robots stay put"
         )
     if sink not in g or not nx.has_path(g, start, sink):
-        detail = "; ".join(dict.fromkeys(dropped)) or "no accepting state is reachable"
+        reasons = list(dict.fromkeys(dropped))
+        detail = "; ".join(reasons[:6]) + ("; ..." if len(reasons) > 6 else "")
+        detail = detail or "no accepting state is reachable"
         raise InfeasibleMission(
             f"mission cannot be satisfied in this scenario ({n_robots} robots, tau={tau:g}): "
-            f"{detail}"
+            f"every accepting run needs a step that is impossible here: {detail}"
         )
     for path in nx.shortest_simple_paths(g, start, sink, weight="weight"):
         nodes = path[:-1]  # drop the sink
