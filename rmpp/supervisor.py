@@ -284,19 +284,23 @@ class _Graph:
         if not out or not inn:
             return None
         if out & inn:
-            return next(iter(sorted(out & inn)))
+            return min(out & inn)
+        # one search from all new successors at once; each node remembers which
+        # successor reached it first, so the blocker can still be named
         succ = self.succ
-        for start in sorted(out):
-            seen = {k, start}
-            stack = [start]
-            while stack:
-                a = stack.pop()
-                for b in succ[a]:
-                    if b in inn:
-                        return start
-                    if b not in seen:
-                        seen.add(b)
-                        stack.append(b)
+        origin: dict[int, int] = {k: k}
+        stack: list[int] = []
+        for start in sorted(out, reverse=True):
+            origin[start] = start
+            stack.append(start)
+        while stack:
+            a = stack.pop()
+            for b in succ[a]:
+                if b in inn:
+                    return origin[a]
+                if b not in origin:
+                    origin[b] = origin[a]
+                    stack.append(b)
         return None
 
     def move(self, k: int, kpos: int, out: set[int], inn: set[int]) -> None:

@@ -366,3 +366,27 @@ def test_bad_arguments():
         run_mission(sc, durations="slow")
     with pytest.raises(ValueError, match="mode"):
         run_mission(sc, mode="lockstep")
+
+
+def test_instant_obstacle_on_path_is_routed_around():
+    d = {
+        "name": "detour",
+        "robots": [[0, 0]],
+        "grid": {"width": 6, "height": 2},
+        "zones": {"rows": [[5, 0, "b", 0.9]]},
+        "mission": {"kind": "boolean", "formula": "b"},
+        # after one move the straight route's cell (3, 0) becomes an obstacle
+        "events": [{"kind": "instant", "stage": 1, "cells": 1, "obstacle_rows": [[3, 0, 1.0]]}],
+    }
+    sc = scenario_from_dict(d)
+    for mode in ("sync", "async"):
+        trace = run_mission(sc, mode=mode)
+        assert trace.success, trace.reason
+        check_trace_invariants(sc, trace)
+        check_events(sc, trace)
+        assert trace.replans[0].paths[0] == [(x, 0) for x in range(6)]
+        assert [r.reason for r in trace.replans] == ["start", "instant"]
+        assert (3, 0) not in trace.replans[1].paths[0]
+        cells = [s.cells[0] for s in trace.steps]
+        assert (3, 0) not in cells and cells[-1] == (5, 0)
+        assert trace.moves == 7  # the detour through the top row costs two moves
