@@ -301,7 +301,7 @@ def iter_stage_sequences(
         detail = detail or "no accepting state is reachable"
         raise InfeasibleMission(
             f"mission cannot be satisfied in this scenario ({n_robots} robots, tau={tau:g}): "
-            f"every accepting run needs a step that is impossible here: {detail}"
+            f"no accepting run avoids the steps impossible here: {detail}"
         )
     for path in nx.shortest_simple_paths(g, start, sink, weight="weight"):
         nodes = path[:-1]  # drop the sink
