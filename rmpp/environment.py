@@ -134,7 +134,9 @@ class EnvironmentUpdate:
         """Cells whose probabilities this update may change."""
         if self.zone_dense is not None or self.obstacle_dense is not None or self.replace_zones:
             return {(x, y) for y in range(env.height) for x in range(env.width)}
-        return {(x, y) for x, y, _, _ in self.zone_rows} | {(x, y) for x, y, _ in self.obstacle_rows}
+        return {(x, y) for x, y, _, _ in self.zone_rows} | {
+            (x, y) for x, y, _ in self.obstacle_rows
+        }
 
 
 EventKind = Literal["instant", "change"]

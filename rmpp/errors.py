@@ -29,8 +29,14 @@ class ScenarioError(RmppError, ValueError):
 
     _MISSING = object()
 
-    def __init__(self, message: str, *, source: str | None = None, field: str | None = None,
-                 value: object = _MISSING):
+    def __init__(
+        self,
+        message: str,
+        *,
+        source: str | None = None,
+        field: str | None = None,
+        value: object = _MISSING,
+    ):
         self.message = message
         self.source = source
         self.field = field
