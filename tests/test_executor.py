@@ -215,7 +215,7 @@ def acceptable_failure(trace):
     return "planner infeasible" in trace.reason
 
 
-@settings(max_examples=100)
+@settings(max_examples=250)
 @given(missions, st.sampled_from(["fixed", "random"]))
 def test_random_missions_hold_every_invariant(params, durations):
     sc = random_scenario(*params)

@@ -115,7 +115,7 @@ def random_ltl(seed, w, h, n, formula, mode, n_events):
     )
 
 
-@settings(max_examples=30)
+@settings(max_examples=120)
 @given(
     st.integers(0, 2**31 - 1),
     st.integers(4, 6),

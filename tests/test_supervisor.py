@@ -178,7 +178,7 @@ def safe_instance(params):
 # ----------------------------------------------------------------------------- safety
 
 
-@settings(max_examples=150)
+@settings(max_examples=300)
 @given(st.integers(0, 2**32 - 1), st.integers(3, 5), st.integers(2, 5))
 def test_safety_matches_bruteforce_definition(seed, size, n):
     paths = random_instance(seed, size, size, n)
@@ -244,7 +244,7 @@ def test_validate_paths_rejects_bad_input():
 # ----------------------------------------------------------------------------- execution
 
 
-@settings(max_examples=120)
+@settings(max_examples=300)
 @given(instances, st.booleans())
 def test_sync_rounds_collision_free_deadlock_free_complete(params, follow):
     paths = safe_instance(params)
@@ -254,7 +254,7 @@ def test_sync_rounds_collision_free_deadlock_free_complete(params, follow):
     assert rounds >= max(len(p) - 1 for p in paths)
 
 
-@settings(max_examples=120)
+@settings(max_examples=300)
 @given(instances, st.integers(0, 1000))
 def test_async_grants_collision_free_deadlock_free_complete(params, seed):
     paths = safe_instance(params)
@@ -317,7 +317,7 @@ def test_async_mid_move_holds_both_cells():
 # ------------------------------------------------------------------- greedy vs all subsets
 
 
-@settings(max_examples=80)
+@settings(max_examples=150)
 @given(instances.filter(lambda p: p[3] <= 6))
 def test_greedy_is_valid_and_never_beats_exhaustive(params):
     paths = safe_instance(params)
