@@ -307,7 +307,9 @@ class MissionRuntime:
         default ``scenario.seed``.
     allow_follow:
         Synchronous rounds only: whether a robot may enter the cell a robot granted
-        in the same round leaves (see :mod:`rmpp.supervisor`).
+        in the same round leaves (see :mod:`rmpp.supervisor`).  A driver that
+        executes rounds with continuous robots, which do not move in lockstep,
+        should pass False (or use ``mode="async"``).
     backend:
         Planner backend; default ``scenario.planner.backend``.
 
