@@ -10,7 +10,9 @@ installed -- the size of lbt's generalised Buchi automaton for comparison
 LTL2BA: ``n + 1`` states for the nested ``F`` chain and ``2^n`` for the
 conjunction of ``F``.
 
-Usage: ``python bench/bench_ltl.py [--repeat 5] [--max-n 8] [--no-lbt]``
+Finally it times ``--random`` random formulas (depth 1-5 over b, c, d).
+
+Usage: ``python bench/bench_ltl.py [--repeat 5] [--max-n 8] [--no-lbt] [--random 1000]``
 """
 
 from __future__ import annotations
@@ -21,9 +23,27 @@ import subprocess
 import time
 
 from rmpp.ltl import parse_ltl, translate
-from rmpp.ltl.ast import atoms
+from rmpp.ltl.ast import (
+    BINARY,
+    UNARY,
+    And,
+    Atom,
+    Const,
+    Finally,
+    Globally,
+    Iff,
+    Implies,
+    Next,
+    Not,
+    Or,
+    Release,
+    Until,
+    atoms,
+    size,
+)
 from rmpp.ltl.lbt import lbt_available, lbt_translate
 from rmpp.ltl.translate import _translate_nnf
+from rmpp.seeding import make_rng
 
 LETTERS = "bcdefghi"
 
@@ -94,11 +114,49 @@ def lbt_size(text: str, use: bool) -> str:
     return f"{a.n_states}/{a.n_transitions}"
 
 
+def random_formula(rng, depth: int):
+    """A random formula over b, c, d of nesting depth at most ``depth``."""
+    if depth == 0 or rng.random() < 0.2:
+        return (
+            Const(bool(rng.random() < 0.5))
+            if rng.random() < 0.08
+            else Atom(rng.choice(["b", "c", "d"]))
+        )
+    ops = [Not, Next, Finally, Globally, And, Or, Implies, Iff, Until, Release]
+    op = ops[int(rng.integers(len(ops)))]
+    if op in UNARY:
+        return op(random_formula(rng, depth - 1))
+    assert op in BINARY
+    return op(random_formula(rng, depth - 1), random_formula(rng, depth - 1))
+
+
+def random_summary(count: int, seed: int) -> None:
+    rng = make_rng(seed)
+    rows = []
+    for _ in range(count):
+        f = random_formula(rng, int(rng.integers(1, 6)))
+        _translate_nnf.cache_clear()
+        t0 = time.perf_counter()
+        aut = translate(f)
+        rows.append(((time.perf_counter() - t0) * 1e3, aut.n_states, size(f)))
+    rows.sort()
+    ms = [r[0] for r in rows]
+    states = sorted(r[1] for r in rows)
+    q = lambda xs, p: xs[min(len(xs) - 1, int(p * len(xs)))]  # noqa: E731
+    print(
+        f"{count} random formulas (depth 1-5, zones b c d, seed {seed}): "
+        f"ms median {q(ms, 0.5):.2f}, p95 {q(ms, 0.95):.2f}, p99 {q(ms, 0.99):.2f}, "
+        f"max {ms[-1]:.1f} (formula size {rows[-1][2]}); over 50 ms: "
+        f"{sum(m > 50 for m in ms)}; states median {q(states, 0.5)}, max {states[-1]}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--max-n", type=int, default=8)
     ap.add_argument("--no-lbt", action="store_true")
+    ap.add_argument("--random", type=int, default=1000, help="random formulas to time")
     args = ap.parse_args()
     use_lbt = lbt_available() and not args.no_lbt
     head = f"{'formula':<34} {'n':>2} {'ms':>8} {'states':>7} {'trans':>7} {'lbt st/tr':>12}"
@@ -123,7 +181,8 @@ def main() -> None:
         worst6 = max(worst6, ms)
         print(f"{name:<34} {n:>2} {ms:>8.2f} {st:>7} {tr:>7} {lbt_size(text, use_lbt):>12}")
     print()
-    print(f"slowest formula with <= 6 zones: {worst6:.2f} ms (target < 50 ms)")
+    print(f"slowest family/pattern formula with <= 6 zones: {worst6:.2f} ms (target < 50 ms)")
+    random_summary(args.random, seed=0)
 
 
 if __name__ == "__main__":
