@@ -184,3 +184,16 @@ def test_auxiliary_cnf_variables_give_the_same_optimum(inst):
     assert a.status == b.status
     if a.ok:
         assert math.isclose(a.objective, b.objective, rel_tol=1e-6, abs_tol=1e-6)
+
+
+def test_auto_falls_back_to_scipy_without_highspy(thesis, monkeypatch):
+    """Bundles run where highspy is missing: "auto" must pick scipy, "highs" must say why."""
+    s, _ = thesis
+    monkeypatch.setattr(highs_backend, "available", lambda: False)
+    assert resolve_backend("auto") == "scipy"
+    with pytest.raises(PlanningError, match="highspy is not installed"):
+        resolve_backend("highs")
+    from rmpp.planner import plan
+
+    p = plan(s.environment, s.robots, "b & c", s.planner)
+    assert p.backend == "scipy" and p.ok and p.final_cells == [(5, 0), (5, 4)]
