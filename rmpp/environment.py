@@ -115,7 +115,7 @@ class Environment:
         return env
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # dense arrays: compare by identity
 class EnvironmentUpdate:
     """A change of zone and/or obstacle probabilities.
 
