@@ -48,8 +48,9 @@ Collisions
 * Synchronous rounds (:func:`decide_sync`): with ``allow_follow=True`` (default) a
   robot may enter the cell that a robot *granted in the same round* leaves for
   another cell ("follow the leader"; the thesis's rounds, in which every robot
-  advances at once and only the successor state is checked, allow it implicitly).  A follower is only granted after its leader, so the chain always ends
-  at a robot moving into a free cell and never closes into a swap or rotation.
+  advances at once and only the successor state is checked, allow it implicitly).
+  A follower is only granted after its leader, so the chain always ends at a robot
+  moving into a free cell and never closes into a swap or rotation.
   ``allow_follow=False`` demands that the target be free before the round (use it
   when rounds are executed by continuous robots that do not move in lockstep).
 * Asynchronous grants (:func:`decide_async`): a robot mid-move holds both its source
