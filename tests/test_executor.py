@@ -69,6 +69,12 @@ def check_trace_invariants(scenario, trace):
         env = env_at(scenario, trace, s.env_version)
         held = set(s.cells) | set(s.moving.values())
         assert s.observation == active(env, held, scenario.planner.tau)
+    # every replan starts from the robots' cells at that moment, with nobody moving
+    for rp in trace.replans:
+        before = [s for s in steps if s.seq < rp.seq]
+        assert rp.starts == before[-1].cells and not before[-1].moving
+        if rp.paths:
+            assert [p[0] for p in rp.paths] == rp.starts
     # the moves counted are the moves made
     moved = sum(sum(p != c for p, c in zip(a.cells, b.cells)) for a, b in zip(steps, steps[1:]))
     assert moved == trace.moves
