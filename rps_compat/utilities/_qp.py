@@ -407,8 +407,12 @@ def solve_dense_qp(n_vars: int, q: np.ndarray, a_mat: np.ndarray, b: np.ndarray)
         return QPResult(-q / 2.0, True, "solved")
     # Unit-norm rows: the same half-planes, better conditioned for ADMM, and the
     # feasibility tolerance below becomes a distance (m/s) whatever the caller's scaling.
-    norms = np.linalg.norm(a_mat, axis=1)
-    keep = norms > 0
+    # Scale by the largest entry first: squaring entries near 1e-200 underflows to 0 and
+    # would silently drop a non-zero (possibly infeasible) row.
+    peak = np.max(np.abs(a_mat), axis=1)
+    keep = peak > 0
+    norms = np.ones_like(peak)
+    norms[keep] = peak[keep] * np.linalg.norm(a_mat[keep] / peak[keep, None], axis=1)
     a_mat = a_mat[keep] / norms[keep, None]
     b = b[keep] / norms[keep]
     try:
