@@ -32,6 +32,7 @@ Differences from the originals (none observable by a working script):
 
 from __future__ import annotations
 
+import os
 import time
 from abc import ABC, abstractmethod
 
@@ -54,7 +55,13 @@ def _canvas_is_interactive(fig) -> bool:
 
 
 def _wait_for_real_time(previous: float, dt: float) -> float:
-    """Sleep until ``previous + dt`` (s, perf_counter clock); return the new sync time."""
+    """Sleep until ``previous + dt`` (s, perf_counter clock); return the new sync time.
+
+    ``RPS_COMPAT_REAL_TIME=0`` turns pacing off for the whole process (verification
+    runs, CI) without editing a script that asks for ``sim_in_real_time=True``.
+    """
+    if os.environ.get("RPS_COMPAT_REAL_TIME", "1").strip().lower() in ("0", "false", "no"):
+        return time.perf_counter()
     target = previous + dt
     now = time.perf_counter()
     if now < target:

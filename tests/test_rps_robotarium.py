@@ -495,6 +495,25 @@ def test_real_time_pacing(monkeypatch, real_time):
         assert clock.sleeps == []
 
 
+def test_real_time_pacing_switched_off_by_environment(monkeypatch):
+    import rps_compat.robotarium_abc as abc_mod
+
+    clock = FakeClock()
+    monkeypatch.setattr(abc_mod.time, "perf_counter", clock.perf_counter)
+    monkeypatch.setattr(abc_mod.time, "sleep", clock.sleep)
+    monkeypatch.setenv("RPS_COMPAT_REAL_TIME", "0")
+    r = robotarium.Robotarium(
+        number_of_robots=1,
+        sim_in_real_time=True,
+        skip_initialization=True,
+        initial_conditions=np.zeros((3, 1)),
+    )
+    for _ in range(3):
+        r.get_poses()
+        r.step()
+    assert clock.sleeps == []
+
+
 # --------------------------------------------------------------------------- figures
 
 
