@@ -257,7 +257,9 @@ def plan(
         Cells whose robot must not move; no other robot enters them.
     backend:
         ``"highs"``, ``"scipy"`` or ``"auto"``; ``"auto"`` defers to
-        ``params.backend`` and then prefers highspy.
+        ``params.backend``, then to the environment variable
+        ``RMPP_MILP_BACKEND`` (see :func:`rmpp.milp.resolve_backend`), and
+        then prefers highspy.
 
     Returns
     -------

@@ -14,6 +14,7 @@ from rmpp.boolean import parse_boolean, to_cnf
 from rmpp.environment import Environment
 from rmpp.errors import PlanningError
 from rmpp.milp import (
+    BACKEND_ENV,
     build_model,
     highs_backend,
     jp_tangents,
@@ -80,7 +81,8 @@ def test_result_record_consistent(thesis):
     )
 
 
-def test_backend_selection():
+def test_backend_selection(monkeypatch):
+    monkeypatch.delenv(BACKEND_ENV, raising=False)
     assert resolve_backend("auto") == ("highs" if highs_backend.available() else "scipy")
     assert resolve_backend("scipy") == "scipy"
     with pytest.raises(PlanningError, match="unknown MILP backend"):
@@ -189,6 +191,7 @@ def test_auxiliary_cnf_variables_give_the_same_optimum(inst):
 def test_auto_falls_back_to_scipy_without_highspy(thesis, monkeypatch):
     """Bundles run where highspy is missing: "auto" must pick scipy, "highs" must say why."""
     s, _ = thesis
+    monkeypatch.delenv(BACKEND_ENV, raising=False)
     monkeypatch.setattr(highs_backend, "available", lambda: False)
     assert resolve_backend("auto") == "scipy"
     with pytest.raises(PlanningError, match="highspy is not installed"):
@@ -197,3 +200,41 @@ def test_auto_falls_back_to_scipy_without_highspy(thesis, monkeypatch):
 
     p = plan(s.environment, s.robots, "b & c", s.planner)
     assert p.backend == "scipy" and p.ok and p.final_cells == [(5, 0), (5, 4)]
+
+
+@pytest.mark.parametrize("value, expect", [("scipy", "scipy"), (" SciPy ", "scipy"), ("", None)])
+def test_environment_variable_chooses_behind_auto(monkeypatch, value, expect):
+    """RMPP_MILP_BACKEND picks the backend for "auto"; an explicit request wins over it."""
+    assert BACKEND_ENV == "RMPP_MILP_BACKEND"
+    monkeypatch.setenv(BACKEND_ENV, value)
+    default = "highs" if highs_backend.available() else "scipy"
+    assert resolve_backend("auto") == (expect or default)
+    assert resolve_backend("scipy") == "scipy"
+    if highs_backend.available():
+        assert resolve_backend("highs") == "highs"
+
+
+def test_environment_variable_highs_and_auto(monkeypatch):
+    monkeypatch.setenv(BACKEND_ENV, "auto")
+    assert resolve_backend("auto") == ("highs" if highs_backend.available() else "scipy")
+    monkeypatch.setenv(BACKEND_ENV, "highs")
+    monkeypatch.setattr(highs_backend, "available", lambda: False)
+    with pytest.raises(PlanningError, match="requested by RMPP_MILP_BACKEND but highspy"):
+        resolve_backend("auto")
+    assert resolve_backend("scipy") == "scipy"
+
+
+def test_environment_variable_bad_value_is_named(monkeypatch):
+    monkeypatch.setenv(BACKEND_ENV, "gurobi")
+    with pytest.raises(PlanningError, match="RMPP_MILP_BACKEND='gurobi' is not a MILP backend"):
+        resolve_backend("auto")
+
+
+def test_environment_variable_reaches_plan(thesis, monkeypatch):
+    """plan() with backend and params.backend both "auto" follows the variable."""
+    s, _ = thesis
+    monkeypatch.setenv(BACKEND_ENV, "scipy")
+    from rmpp.planner import plan
+
+    p = plan(s.environment, s.robots, "b & c", s.planner)
+    assert p.backend == "scipy" and p.milp.backend == "scipy" and p.ok

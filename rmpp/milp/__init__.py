@@ -7,9 +7,10 @@ returns a :class:`MilpResult`.  Neither backend is imported at module import.
 
 from rmpp.milp.model import MilpModel, build_model, jp_tangents, log_weights
 from rmpp.milp.result import MilpResult, MilpStatus
-from rmpp.milp.solve import resolve_backend, solve_model
+from rmpp.milp.solve import BACKEND_ENV, resolve_backend, solve_model
 
 __all__ = [
+    "BACKEND_ENV",
     "MilpModel",
     "MilpResult",
     "MilpStatus",

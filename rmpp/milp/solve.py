@@ -11,22 +11,52 @@ from rmpp.milp.model import MilpModel
 from rmpp.milp.result import MilpResult
 from rmpp.petri import RMPN
 
-__all__ = ["resolve_backend", "solve_model"]
+__all__ = ["BACKEND_ENV", "resolve_backend", "solve_model"]
+
+
+#: Environment variable that chooses the backend behind ``"auto"``.  The bundle
+#: bootstrap sets it to ``"scipy"`` (the Robotarium server has no highspy).
+BACKEND_ENV = "RMPP_MILP_BACKEND"
+_NAMES = ("auto", "highs", "scipy")
 
 
 def resolve_backend(backend: str) -> str:
-    """``"auto"`` -> ``"highs"`` when highspy imports, else ``"scipy"``."""
+    """The concrete backend (``"highs"`` or ``"scipy"``) for a requested one.
+
+    ``"highs"`` and ``"scipy"`` are taken as they are (``"highs"`` raises when
+    highspy is missing).  ``"auto"`` first reads the environment variable
+    ``RMPP_MILP_BACKEND`` (``"highs"``, ``"scipy"`` or ``"auto"``; unset or
+    empty = ``"auto"``), so a deployment can force a backend without
+    touching scenarios or code; an explicit request always wins over it.
+    Then ``"auto"`` means highspy when it imports, else scipy.
+
+    Raises
+    ------
+    PlanningError
+        For an unknown name (argument or environment variable), or
+        ``"highs"`` without highspy.
+    """
+    import os
+
     from rmpp.milp import highs_backend
 
+    if backend not in _NAMES:
+        raise PlanningError(f"unknown MILP backend {backend!r} (use 'auto', 'highs' or 'scipy')")
+    origin = "requested"
+    if backend == "auto":
+        env = os.environ.get(BACKEND_ENV, "").strip().lower()
+        if env and env not in _NAMES:
+            raise PlanningError(
+                f"environment variable {BACKEND_ENV}={os.environ[BACKEND_ENV]!r} is not a "
+                "MILP backend (use 'auto', 'highs' or 'scipy')"
+            )
+        if env and env != "auto":
+            backend, origin = env, f"requested by {BACKEND_ENV}"
     if backend == "auto":
         return "highs" if highs_backend.available() else "scipy"
-    if backend == "highs":
-        if not highs_backend.available():
-            raise PlanningError("backend 'highs' requested but highspy is not installed")
-        return "highs"
-    if backend == "scipy":
-        return "scipy"
-    raise PlanningError(f"unknown MILP backend {backend!r} (use 'auto', 'highs' or 'scipy')")
+    if backend == "highs" and not highs_backend.available():
+        raise PlanningError(f"backend 'highs' {origin} but highspy is not installed")
+    return backend
 
 
 def _module(backend: str):
