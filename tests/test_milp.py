@@ -238,3 +238,24 @@ def test_environment_variable_reaches_plan(thesis, monkeypatch):
 
     p = plan(s.environment, s.robots, "b & c", s.planner)
     assert p.backend == "scipy" and p.milp.backend == "scipy" and p.ok
+
+
+@pytest.mark.skipif(not highs_backend.available(), reason="highspy not installed")
+def test_highs_backend_prints_nothing():
+    """No HiGHS banner or log on stdout/stderr from a process that only uses the planner."""
+    import subprocess
+
+    code = (
+        "from rmpp.scenario import load_scenario\n"
+        "from rmpp.planner import plan\n"
+        f"s = load_scenario({str(DATA / 'thesis_5_1.toml')!r})\n"
+        "p = plan(s.environment, s.robots, 'b & c', s.planner, backend='highs')\n"
+        "assert p.ok and p.backend == 'highs'\n"
+        "p = plan(s.environment, s.robots, 'b & !c', s.planner, backend='highs')\n"
+        "print('done')\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout == "done\n", out.stdout
+    assert "HiGHS" not in out.stderr, out.stderr

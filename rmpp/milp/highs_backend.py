@@ -25,12 +25,33 @@ def available() -> bool:
     return True
 
 
+def _new_highs():
+    """A silent HiGHS instance (no banner, no log).
+
+    HiGHS prints its banner at the first call on an instance other than
+    setting an option, so ``output_flag`` must be false before anything else
+    (HiGHS issue #1702).  ``highspy.Highs.__init__`` itself makes such a call
+    (it installs its Python callback handler), so with it the banner appears
+    once per process whatever the options.  The core class ``Highs`` derives
+    from, exported by highspy as ``_Highs`` (listed in its ``__all__``), has
+    every method used here and no such call; the wrapper's extras
+    (callbacks, the modelling layer) are not used.  Older highspy releases
+    without ``_Highs`` fall back to ``Highs``, banner included.  Nothing is
+    redirected: other threads' output is untouched.
+    """
+    import highspy
+
+    cls = getattr(highspy, "_Highs", None) or highspy.Highs
+    h = cls()
+    h.setOptionValue("output_flag", False)
+    return h
+
+
 def _highs(model: MilpModel, time_limit_s: float, integer: bool):
     import highspy
 
     inf = highspy.kHighsInf
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
+    h = _new_highs()
     h.setOptionValue("time_limit", float(time_limit_s))
     # No "threads" option: HiGHS keeps one process-wide scheduler, and asking
     # for a thread count other than the one it was first started with (e.g. by
