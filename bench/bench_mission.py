@@ -55,7 +55,7 @@ def _row(name, res, report):
 
 
 def main() -> int:
-    from rmpp.metrics import follow_path, rectangle_path
+    from rmpp.metrics import follow_path, rectangle_loop
     from rmpp.robotarium_mission import (
         arena_of,
         next_scenario,
@@ -87,12 +87,14 @@ def main() -> int:
         _row(f"thesis_5_1 [{goal}]", res, report_counts(r))
 
     print()
-    print(f"{'tracking (one lap)':24s} {'lap s':>9s} {'wall':>8s} {'mean err':>9s} {'max err':>8s}")
+    print(
+        f"{'tracking (one lap)':24s} {'lap s':>9s} {'wall':>8s} {'mean err':>9s} {'max err':>8s}"
+        f" {'worst corner':>12s}  verdict"
+    )
     for name, values in (("thesis_5_4", (0.02, 0.04, 0.06, 0.08)), ("thesis_5_5", (2, 4, 8, 12))):
         scenario = load_scenario(ROOT / "experiments" / name / "scenario.toml")
         arena = arena_of(scenario)
-        x0, y0 = scenario.robots[0]
-        loop = rectangle_path(x0, y0, arena.width - 1 - x0, arena.height - 1 - y0)
+        loop = rectangle_loop(arena, scenario.robots[0])
         session = RobotariumSession(_robotarium(scenario))
         for v in values:
             kw = {"tolerance": v} if name == "thesis_5_4" else {}
@@ -105,7 +107,8 @@ def main() -> int:
             label = f"{name} E={v}" if name == "thesis_5_4" else f"{name} ppc={v}"
             print(
                 f"{label:24s} {run.duration_s:9.1f} {wall:8.2f} {run.error.mean() * 100:7.2f}cm "
-                f"{run.error.max() * 100:6.2f}cm"
+                f"{run.error.max() * 100:6.2f}cm {run.corner_error.max() * 100:10.2f}cm  "
+                f"{'ok' if run.satisfied else run.checks()}"
             )
     return 0
 

@@ -103,12 +103,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-    from rmpp.robotarium_mission import (
-        end_of_script_report,
-        make_view,
-        run_mission,
-        save_result,
-    )
+    from rmpp.experiment import Experiment
+    from rmpp.robotarium_mission import end_of_script_report, run_mission
     from rmpp.scenario import load_scenario
     from rps_compat import seed as seed_simulator
 
@@ -118,8 +114,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     seed_simulator(scenario.seed)
     api = args.api or scenario.execution.api
     out = Path(args.out) if args.out else Path("out") / scenario.name
+    experiment = Experiment(
+        name=scenario.name.replace(" ", "_"),
+        scenario=scenario,
+        out=out,
+        realtime=args.realtime,
+        skip_init=args.skip_init,
+        video=not (args.show or args.no_video),
+        video_every=args.video_every,
+    )
     out.mkdir(parents=True, exist_ok=True)
-    stem = scenario.name.replace(" ", "_")
     print(
         f"rmpp run: {scenario.name} ({scenario.n_robots} robots, {scenario.mission.kind} "
         f"'{scenario.mission.formula}', API {api}) -> {out}/"
@@ -127,12 +131,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     r = _make_robotarium(
         scenario, api, show=args.show, realtime=args.realtime, skip_init=args.skip_init
     )
-    video = None if (args.show or args.no_video) else out / stem
-    view = make_view(r, scenario, video=video, every=args.video_every)
+    view = experiment.view(r)
     result = run_mission(r, scenario, mode=args.mode, view=view)
+    files = experiment.save(result, view)
     end_of_script_report(r)
-    files = view.close(result.final_poses, out / f"{stem}.png")
-    files.update(save_result(result, out, stem))
     s = result.summary
     print(f"mission {'satisfied' if result.satisfied else 'NOT satisfied'}: {result.reason}")
     print(

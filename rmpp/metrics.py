@@ -5,14 +5,18 @@
 * :func:`speeds`: speed over time from logged positions (m/s);
 * :func:`follow_path`: one robot tracks a cell path on a ``Robotarium`` and the
   error and speed are recorded at every step (used by experiments 5.4 and 5.5);
-* :func:`rectangle_path`: the closed rectangular cell path with 4 corners;
+* :func:`rectangle_path`, :func:`rectangle_loop`: the closed rectangular cell path
+  with 4 corners;
+* :meth:`TrackingRun.checks`, :func:`tracking_summary`: a tracking run's computed
+  verdict (lap completed, every checkpoint and corner within ``E_limit``, no cell
+  off the path entered), recorded like a mission's;
 * :func:`plot_tracking`: the two-panel figure (error and speed against time).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +30,9 @@ __all__ = [
     "distance_to_polyline",
     "speeds",
     "rectangle_path",
+    "rectangle_loop",
     "TrackingRun",
+    "tracking_summary",
     "follow_path",
     "plot_tracking",
 ]
@@ -86,7 +92,7 @@ class TrackingRun:
     label:
         What varied (e.g. ``"E_limit = 0.05 m"``).
     t:
-        Time since the run began, s (T,).
+        Time since the run began, s (T,); ``t[0] = 0`` is the start pose.
     positions:
         Robot positions, metres (2, T).
     error:
@@ -97,6 +103,19 @@ class TrackingRun:
         The planned curve as a dense polyline (2, M).
     duration_s:
         Simulated time to reach the last waypoint, s.
+    tolerance:
+        The tracker's ``E_limit``, metres.
+    completed:
+        Whether the robot reached the last waypoint within the step limit.
+    checkpoint_error:
+        For every cell checkpoint of the path (the centre of a straight or end
+        cell, the arc midpoint of a turn), the closest the recorded positions came
+        to it, metres (K,).
+    corner_error:
+        The same for the checkpoints of the turn cells only (the rectangle's 4
+        corners), metres.
+    off_path_steps:
+        Recorded positions that lie in a cell that is not on the path.
     """
 
     label: str
@@ -106,15 +125,94 @@ class TrackingRun:
     speed: np.ndarray
     curve: np.ndarray
     duration_s: float
+    tolerance: float = float("nan")
+    completed: bool = True
+    checkpoint_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    corner_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    off_path_steps: int = 0
+
+    def checks(self) -> dict[str, bool]:
+        """The run's verdict, one entry per condition (all must hold).
+
+        ``lap_completed``: the last waypoint was reached; ``checkpoints_reached``:
+        every cell checkpoint was passed within ``E_limit``, recomputed from the
+        recorded positions (not from the tracker's own bookkeeping);
+        ``corners_reached``: the same for the turn cells, and there is at least
+        one; ``stayed_in_path_cells``: the robot never entered a cell off its path
+        (at cell level that cell could belong to another robot).
+        """
+        tol = self.tolerance
+        return {
+            "lap_completed": bool(self.completed),
+            "checkpoints_reached": bool(self.checkpoint_error.size)
+            and bool(np.all(self.checkpoint_error < tol)),
+            "corners_reached": bool(self.corner_error.size)
+            and bool(np.all(self.corner_error < tol)),
+            "stayed_in_path_cells": self.off_path_steps == 0,
+        }
+
+    @property
+    def satisfied(self) -> bool:
+        return all(self.checks().values())
 
     def summary(self) -> dict:
+        checks = self.checks()
         return {
             "label": self.label,
+            "satisfied": all(checks.values()),
+            "checks": checks,
+            "tolerance_m": self.tolerance,
             "duration_s": round(self.duration_s, 3),
             "mean_error_m": float(np.mean(self.error)) if self.error.size else 0.0,
             "max_error_m": float(np.max(self.error)) if self.error.size else 0.0,
             "mean_speed_mps": float(np.mean(self.speed)) if self.speed.size else 0.0,
+            "worst_checkpoint_error_m": (
+                float(np.max(self.checkpoint_error)) if self.checkpoint_error.size else None
+            ),
+            "corner_error_m": [round(float(e), 4) for e in self.corner_error],
+            "off_path_steps": int(self.off_path_steps),
         }
+
+
+def tracking_summary(experiment: str, runs: Sequence[TrackingRun], **extra) -> dict:
+    """The summary of a tracking experiment, shaped like a mission's.
+
+    Top-level ``satisfied`` is True when every run's verdict holds
+    (:meth:`TrackingRun.checks`); ``reason`` names the first failed condition of
+    each failed run (or says that every run passed).
+    """
+    failed = [
+        f"{run.label or f'run {k}'}: " + ", ".join(c for c, ok in run.checks().items() if not ok)
+        for k, run in enumerate(runs)
+        if not run.satisfied
+    ]
+    satisfied = bool(runs) and not failed
+    if not runs:
+        reason = "no tracking run"
+    elif failed:
+        reason = "failed: " + "; ".join(failed)
+    else:
+        reason = (
+            f"all {len(runs)} laps completed, every checkpoint and corner within E_limit, "
+            "no cell off the path entered"
+        )
+    return {
+        "experiment": experiment,
+        "satisfied": satisfied,
+        "reason": reason,
+        "runs": [run.summary() for run in runs],
+        **extra,
+    }
+
+
+def rectangle_loop(arena: Arena, corner: Cell) -> list[Cell]:
+    """:func:`rectangle_path` with one corner at ``corner`` and the opposite one mirrored.
+
+    The rectangle is centred on the grid: its far corner is
+    ``(W - 1 - x0, H - 1 - y0)``.
+    """
+    x0, y0 = (int(v) for v in corner)
+    return rectangle_path(x0, y0, arena.width - 1 - x0, arena.height - 1 - y0)
 
 
 def follow_path(
@@ -133,8 +231,9 @@ def follow_path(
 
     The robot first drives to the path's start (not recorded), then follows the
     waypoints with :class:`~rmpp.tracking.WaypointTracker`; the run ends when the
-    last waypoint is reached.  Other robots (if any) hold still.
-    ``on_step(poses)`` is called after every step (e.g. to log or draw).
+    last waypoint is reached, or after ``max_steps`` control steps of either phase
+    (then ``completed`` is False and the verdict fails).  Other robots (if any)
+    hold still.  ``on_step(poses)`` is called after every step (e.g. to log or draw).
     """
     tools = tools or platform_tools(session.robotarium, params)
     traj = build_trajectory(arena, path, points_per_cell)
@@ -142,40 +241,63 @@ def follow_path(
     poses = session.poses
     tracker = WaypointTracker(n, tools, params, hold=np.array(poses[:2], dtype=float))
     dt = tools.time_step
+    ts: list[float] = []
+    ps: list[np.ndarray] = []
 
-    def run(record: bool) -> tuple[list[float], list[np.ndarray]]:
+    def drive(record: bool) -> bool:
+        """Step until robot 0 holds its last waypoint; False on the step limit."""
         nonlocal poses
-        ts: list[float] = []
-        ps: list[np.ndarray] = []
-        for k in range(max_steps):
+        for _ in range(max_steps):
             if tracker.idle(0) and np.hypot(*(poses[:2, 0] - tracker.hold_points[:, 0])) < (
                 params.tolerance
             ):
-                return ts, ps
+                return True
             poses = session.step(tracker.step(poses))
             if on_step is not None:
                 on_step(poses)
             if record:
-                ts.append((k + 1) * dt)
+                ts.append(len(ts) * dt)
                 ps.append(np.array(poses[:2, 0]))
-        raise RuntimeError(f"robot did not finish the path within {max_steps} steps")
+        return False
 
     tracker.set_waypoints(0, traj.start[:, None])
-    run(record=False)
-    tracker.set_waypoints(0, traj.points[:, 1:])
-    ts, ps = run(record=True)
+    completed = drive(record=False)
+    if completed:
+        tracker.set_waypoints(0, traj.points[:, 1:])
+        # The start pose is sample 0: the tracker may pop the first waypoint from it.
+        ts.append(0.0)
+        ps.append(np.array(poses[:2, 0]))
+        completed = drive(record=True)
     t = np.asarray(ts)
     pos = np.array(ps).T.reshape(2, -1)
     dense = traj.curve.dense(0.002)
+    curve = traj.curve
+    checkpoints = curve.points_at(curve.checkpoints)
+    corners = curve.points_at(curve.checkpoints[curve.arc_cells])
+    on_path = {tuple(c) for c in path}
+    off_path = sum(cell not in on_path for cell in arena.cells_of(pos)) if pos.size else 0
     return TrackingRun(
         label=label,
         t=t,
         positions=pos,
-        error=distance_to_polyline(pos, dense),
+        error=distance_to_polyline(pos, dense) if pos.size else np.zeros(0),
         speed=speeds(t, pos),
         curve=dense,
         duration_s=float(t[-1]) if t.size else 0.0,
+        tolerance=float(params.tolerance),
+        completed=completed,
+        checkpoint_error=_closest_approach(checkpoints, pos),
+        corner_error=_closest_approach(corners, pos),
+        off_path_steps=int(off_path),
     )
+
+
+def _closest_approach(targets: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """For each column of ``targets`` (2 x K), the least distance to any of ``positions``."""
+    if positions.size == 0:
+        return np.full(targets.shape[1], np.inf)
+    d = np.linalg.norm(targets.T[:, None, :] - positions.T[None, :, :], axis=2)
+    return d.min(axis=1)
 
 
 def plot_tracking(runs: Sequence[TrackingRun], title: str, path: str | Path) -> Path:

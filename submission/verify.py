@@ -18,6 +18,7 @@ in your simulation!"), and the mission verdict says satisfied.
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import re
@@ -169,6 +170,27 @@ def parse_report(stdout: str, api: str) -> tuple[bool, float | None, list[str]]:
         ]
         problems.append("the end-of-script report has errors: " + "; ".join(lines))
     return clean, float(m.group(1)), problems
+
+
+#: Calls after which a script records a mission verdict: ``run_mission`` (its
+#: ``NAME_summary.json``) and ``start_experiment`` (every experiment script built on
+#: :mod:`rmpp.experiment`, missions and the tracking runs of thesis 5.4 / 5.5 alike,
+#: saves a summary with ``satisfied`` and prints the verdict line).
+VERDICT_CALLS = frozenset({"run_mission", "start_experiment"})
+
+
+def records_verdict(tree: ast.Module, source: str) -> bool:
+    """Whether a script records a mission verdict, so its verification must find one.
+
+    True when it calls one of :data:`VERDICT_CALLS` or prints the
+    ``rmpp mission verdict:`` line itself.
+    """
+    calls = {
+        n.func.attr if isinstance(n.func, ast.Attribute) else getattr(n.func, "id", "")
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call)
+    }
+    return bool(calls & VERDICT_CALLS) or "rmpp mission verdict:" in source
 
 
 def _json_verdicts(data: object) -> list[bool]:

@@ -58,7 +58,13 @@ def test_every_experiment_folder_is_a_script_with_its_scenario():
         text = (EXPERIMENTS / name / "experiment.py").read_text()
         assert 'load_scenario("scenario.toml", relative_to=__file__)' in text
         assert "import rps_compat.robotarium as robotarium" in text
-        assert "r.debug()" in text
+        # Readable as a submission: the script itself creates the Robotarium, runs the
+        # mission (or the tracking laps) and ends with the end-of-script report; the
+        # shared plumbing (options, file names, saving) is rmpp.experiment's.
+        assert "r = robotarium.Robotarium(" in text
+        assert "run_mission(" in text or "follow_path(" in text
+        assert text.rstrip().endswith("r.debug()")
+        assert "start_experiment(NAME, scenario)" in text
     large = load_scenario(EXPERIMENTS / "large_mission" / "scenario.toml")
     assert large.n_robots >= 10 and large.mission.kind == "ltl" and large.events
 
@@ -69,6 +75,7 @@ def test_mission_experiment_holds_with_a_clean_report(name, tmp_path, capsys):
     run_experiment(name, tmp_path, "--skip-init")
     printed = capsys.readouterr().out
     assert "No errors or warnings in your simulation!" in printed
+    assert "rmpp mission verdict: satisfied" in printed
     summary = json.loads((tmp_path / f"{name}_summary.json").read_text())
     assert summary["success"] and summary["satisfied"], summary["reason"]
     assert summary["checks"]["stage_trace"] is True
@@ -86,25 +93,35 @@ def test_mission_experiment_holds_with_a_clean_report(name, tmp_path, capsys):
 @pytest.mark.slow
 def test_boolean_goals_experiment_5_1(tmp_path, capsys):
     run_experiment("thesis_5_1", tmp_path, "--skip-init")
-    assert "No errors or warnings in your simulation!" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "No errors or warnings in your simulation!" in printed
+    assert "rmpp mission verdict: satisfied" in printed
     summary = json.loads((tmp_path / "thesis_5_1_summary.json").read_text())
     goals = summary["goals"]
     assert len(goals) >= 4
-    for g in goals:
+    for k, g in enumerate(goals):
         assert g["satisfied"], (g["mission"], g["reason"])
+        assert json.loads((tmp_path / f"thesis_5_1_goal{k + 1}_summary.json").read_text()) == g
+    assert summary["satisfied"] is True
+    assert (tmp_path / "thesis_5_1.png").is_file()
     _clean(goals[-1]["report"])
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, key", [("thesis_5_4", "E_limit"), ("thesis_5_5", "points per")])
-def test_tracking_experiments_5_4_and_5_5(name, key, tmp_path):
+def test_tracking_experiments_5_4_and_5_5(name, key, tmp_path, capsys):
     run_experiment(name, tmp_path, "--skip-init")
+    assert "rmpp mission verdict: satisfied" in capsys.readouterr().out
     summary = json.loads((tmp_path / f"{name}_summary.json").read_text())
     _clean(summary["report"])
+    assert summary["satisfied"] is True, summary["reason"]
     runs = summary["runs"]
     assert len(runs) >= 3 and all(key in run["label"] for run in runs)
     for run in runs:
         assert run["max_error_m"] < 0.08  # the robot never leaves the curve's neighbourhood
+        assert run["satisfied"] and all(run["checks"].values()), run
+        assert len(run["corner_error_m"]) == 4  # the rectangle's 4 corners
+        assert max(run["corner_error_m"]) < run["tolerance_m"]
     if name == "thesis_5_4":
         # Thesis 5.4: a larger tolerance cuts the corners more and finishes sooner.
         errors = [run["mean_error_m"] for run in runs]

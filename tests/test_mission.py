@@ -164,3 +164,22 @@ def test_random_missions_agree_with_the_cell_level_executor(scenario):
     assert result.satisfied == result.success
     counts = report_counts(r)
     assert counts["too_close"] == 0 and counts["boundary"] == 0 and counts["actuator"] == 0
+
+
+def test_start_experiment_parses_local_options_and_names_outputs(tmp_path):
+    from rmpp.experiment import start_experiment
+
+    scenario = load_scenario(CROSSING)
+    on_testbed = start_experiment("thesis_5_2", scenario, argv=[])
+    assert on_testbed.out == Path(".") and on_testbed.realtime and not on_testbed.video
+    kwargs = on_testbed.robotarium_kwargs()
+    assert "skip_initialization" not in kwargs and kwargs["sim_in_real_time"] is True
+    assert np.allclose(kwargs["initial_conditions"], initial_conditions(scenario))
+    local = start_experiment(
+        "thesis_5_2", scenario, argv=["--fast", "--out", str(tmp_path), "--skip-init", "--x"]
+    )
+    assert local.path("_summary.json") == tmp_path / "thesis_5_2_summary.json"
+    assert local.robotarium_kwargs()["skip_initialization"] is True
+    assert local.robotarium_kwargs()["sim_in_real_time"] is False
+    with pytest.raises(ValueError, match="no mission result"):
+        local.save([])

@@ -18,7 +18,7 @@ import pytest
 from rmpp.errors import BundleError
 from rmpp.scenario import load_scenario
 from submission.packager import package
-from submission.verify import verify_bundle
+from submission.verify import records_verdict, verify_bundle
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data" / "submission"
@@ -61,7 +61,12 @@ def _params():
 @pytest.mark.parametrize("name", _params())
 def test_every_experiment_bundles_and_verifies(name, tmp_path):
     exp = ROOT / "experiments" / name / "experiment.py"
-    res = package(exp, out_dir=tmp_path)
+    # Every experiment records a verdict (the tracking runs of 5.4 / 5.5 too), so the
+    # verification requires a satisfied one whatever the packager guesses.
+    assert records_verdict(ast.parse(exp.read_text()), exp.read_text())
+    res = package(exp, out_dir=tmp_path, require_verdict=True)
+    assert res.verification.satisfied is True
+    assert "rmpp mission verdict: satisfied" in res.verification.stdout
     manifest = _check_written_bundle(res, tmp_path, exp.with_name("scenario.toml"))
     # The run's data come back as files in the working directory.
     assert any(f.endswith((".npz", ".npy")) for f in manifest["data_files"])
@@ -156,3 +161,28 @@ def test_a_real_experiment_under_v1(tmp_path):
     manifest = _check_written_bundle(res, tmp_path, exp.with_name("scenario.toml"))
     assert manifest["api"] == "v1"
     assert "No errors in your simulation!" in res.verification.stdout
+
+
+def test_a_tracking_run_that_misses_its_lap_is_refused(tmp_path):
+    """The tracking verdict is computed: a lap cut short records "not satisfied"."""
+    src = (ROOT / "experiments" / "thesis_5_5" / "experiment.py").read_text()
+    assert "label=f" in src
+    bad = tmp_path / "experiment.py"
+    # Same script, but each lap may take only 40 control steps: no lap is completed.
+    bad.write_text(src.replace("label=f", "max_steps=40,\n        label=f", 1))
+    (tmp_path / "scenario.toml").write_text(
+        (ROOT / "experiments" / "thesis_5_5" / "scenario.toml").read_text()
+    )
+    with pytest.raises(BundleError, match="lap_completed"):
+        package(bad, out_dir=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_records_verdict_knows_which_scripts_must_report_one():
+    def rec(src: str) -> bool:
+        return records_verdict(ast.parse(src), src)
+
+    assert rec("from rmpp.robotarium_mission import run_mission\nrun_mission(r, s)\n")
+    assert rec("import rmpp.experiment as e\nx = e.start_experiment('n', s)\n")
+    assert rec("print('rmpp mission verdict: satisfied')\n")
+    assert not rec("import numpy as np\nnp.savez('a.npz', x=np.zeros(2))\n")

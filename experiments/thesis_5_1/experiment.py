@@ -6,15 +6,8 @@ the previous one left them.  A Robotarium submission; locally:
 """
 
 import rps_compat.robotarium as robotarium
-from rmpp.datalog import save_summary
-from rmpp.robotarium_mission import (
-    make_view,
-    next_scenario,
-    robotarium_kwargs,
-    run_mission,
-    save_result,
-    script_options,
-)
+from rmpp.experiment import start_experiment
+from rmpp.robotarium_mission import next_scenario, run_mission
 from rmpp.scenario import Mission, load_scenario
 from rmpp.tracking import RobotariumSession
 from rps_compat.utilities.barrier_certificates import *
@@ -24,23 +17,17 @@ from rps_compat.utilities.transformations import *
 NAME = "thesis_5_1"
 GOALS = ("b & c", "b & !c", "!b & c", "b | c", "!b & !c")
 
-options = script_options()
 scenario = load_scenario("scenario.toml", relative_to=__file__)
+experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, ...), file names
 
-r = robotarium.Robotarium(**robotarium_kwargs(scenario, options))
+r = robotarium.Robotarium(**experiment.robotarium_kwargs())
 session = RobotariumSession(r)
-view = make_view(r, scenario, video=options.out / NAME if options.video else None)
+view = experiment.view(r)
 results = []
-for k, goal in enumerate(GOALS):
+for goal in GOALS:
+    # Each goal starts from the cells where the previous one left the robots.
     mission_scenario = next_scenario(scenario, session, mission=Mission("boolean", goal))
-    result = run_mission(session, mission_scenario, view=view)
-    results.append(result)
-    print(f"{NAME} goal {goal!r}: satisfied={result.satisfied} makespan={result.makespan_s:.1f} s")
-    save_result(result, options.out, f"{NAME}_goal{k + 1}")
-r.debug()
+    results.append(run_mission(session, mission_scenario, view=view))
 
-view.close(session.poses, options.out / f"{NAME}.png")
-save_summary(
-    {"experiment": NAME, "goals": [res.summary for res in results]},
-    options.out / f"{NAME}_summary.json",
-)
+experiment.save(results, view)  # NAME_goal<k>.* per goal, NAME_summary.json, NAME.png
+r.debug()

@@ -8,29 +8,20 @@ A Robotarium submission; locally:
 """
 
 import rps_compat.robotarium as robotarium
-from rmpp.robotarium_mission import (
-    make_view,
-    robotarium_kwargs,
-    run_mission,
-    save_result,
-    script_options,
-)
+from rmpp.experiment import start_experiment
+from rmpp.robotarium_mission import run_mission
 from rmpp.scenario import load_scenario
 from rps_compat.utilities.barrier_certificates import *
 from rps_compat.utilities.controllers import *
 from rps_compat.utilities.transformations import *
 
 NAME = "thesis_5_3"
-options = script_options()
 scenario = load_scenario("scenario.toml", relative_to=__file__)
+experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, ...), file names
 
-r = robotarium.Robotarium(**robotarium_kwargs(scenario, options))
-view = make_view(r, scenario, video=options.out / NAME if options.video else None)
+r = robotarium.Robotarium(**experiment.robotarium_kwargs())
+view = experiment.view(r)
 result = run_mission(r, scenario, view=view)
 
-stages = [s["observation"] for s in result.summary["stages"]]
-print(f"{NAME}: satisfied={result.satisfied} stages={stages} makespan={result.makespan_s:.1f} s")
+experiment.save(result, view)  # NAME.npz, .csv, _summary.json, _trace.json, .png
 r.debug()
-
-view.close(result.final_poses, options.out / f"{NAME}.png")
-save_result(result, options.out, NAME)

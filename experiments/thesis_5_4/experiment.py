@@ -7,18 +7,10 @@ and the figure of the thesis to ``thesis_5_4.png``.  A Robotarium submission;
 locally: ``python experiments/thesis_5_4/experiment.py --fast --out out/thesis_5_4``.
 """
 
-import numpy as np
-
 import rps_compat.robotarium as robotarium
-from rmpp.datalog import save_summary
-from rmpp.metrics import follow_path, plot_tracking, rectangle_path
-from rmpp.robotarium_mission import (
-    arena_of,
-    report_counts,
-    robotarium_kwargs,
-    script_options,
-    tracking_params,
-)
+from rmpp.experiment import start_experiment
+from rmpp.metrics import follow_path, rectangle_loop
+from rmpp.robotarium_mission import arena_of, tracking_params
 from rmpp.scenario import load_scenario
 from rmpp.tracking import RobotariumSession
 from rps_compat.utilities.barrier_certificates import *
@@ -28,17 +20,15 @@ from rps_compat.utilities.transformations import *
 NAME = "thesis_5_4"
 TOLERANCES_M = (0.02, 0.04, 0.06, 0.08)
 
-options = script_options()
 scenario = load_scenario("scenario.toml", relative_to=__file__)
+experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, ...), file names
 arena = arena_of(scenario)
-x0, y0 = scenario.robots[0]
-loop = rectangle_path(x0, y0, arena.width - 1 - x0, arena.height - 1 - y0)
+loop = rectangle_loop(arena, scenario.robots[0])  # 4 corners, centred on the grid
 
-r = robotarium.Robotarium(**robotarium_kwargs(scenario, options))
+r = robotarium.Robotarium(**experiment.robotarium_kwargs())
 session = RobotariumSession(r)
-runs = []
-for tol in TOLERANCES_M:
-    run = follow_path(
+runs = [
+    follow_path(
         session,
         arena,
         loop,
@@ -46,23 +36,15 @@ for tol in TOLERANCES_M:
         params=tracking_params(scenario, tolerance=tol),
         label=f"E_limit = {tol * 100:.0f} cm",
     )
-    runs.append(run)
-    print(NAME, run.summary())
-r.debug()
+    for tol in TOLERANCES_M
+]
 
-options.out.mkdir(parents=True, exist_ok=True)
-ppc = scenario.execution.points_per_cell
-plot_tracking(runs, f"rectangular loop, {ppc} points per cell", options.out / f"{NAME}.png")
-np.savez(
-    options.out / f"{NAME}.npz",
-    tolerances_m=np.array(TOLERANCES_M),
-    **{f"t_{k}": run.t for k, run in enumerate(runs)},
-    **{f"error_{k}": run.error for k, run in enumerate(runs)},
-    **{f"speed_{k}": run.speed for k, run in enumerate(runs)},
-    **{f"positions_{k}": run.positions for k, run in enumerate(runs)},
-    curve=runs[0].curve,
+# Verdict per lap: completed, every checkpoint and corner within E_limit, no cell off the loop.
+experiment.save_tracking(
+    runs,
+    r,
+    title=f"rectangular loop, {scenario.execution.points_per_cell} points per cell",
+    varied="tolerances_m",
+    values=TOLERANCES_M,
 )
-save_summary(
-    {"experiment": NAME, "runs": [run.summary() for run in runs], "report": report_counts(r)},
-    options.out / f"{NAME}_summary.json",
-)
+r.debug()

@@ -1,0 +1,232 @@
+"""The plumbing every experiment script shares: local options, output names, saving.
+
+An experiment script (``experiments/<name>/experiment.py``) is a Robotarium
+submission, and it should read like one: the script itself creates the
+``Robotarium``, runs the mission and calls the end-of-script report.  What is
+the same in every script lives here, once:
+
+* :func:`start_experiment` parses the local-only options (``--out``, ``--fast``,
+  ``--skip-init``, ``--video``; none is given on the testbed) and fixes the
+  output names: every file is ``<out>/<name><suffix>``, with ``out`` the
+  working directory by default, where the Robotarium collects data files;
+* :meth:`Experiment.robotarium_kwargs` and :meth:`Experiment.view`: the
+  ``Robotarium(...)`` keywords and the mission figure (with the video when asked);
+* :meth:`Experiment.save` (missions) and :meth:`Experiment.save_tracking`
+  (thesis 5.4 / 5.5) write the figure, the data and the JSON summary, print a
+  one-line result and the ``rmpp mission verdict:`` line (docs/submission.md).
+
+A typical script::
+
+    scenario = load_scenario("scenario.toml", relative_to=__file__)
+    experiment = start_experiment("thesis_5_2", scenario)
+
+    r = robotarium.Robotarium(**experiment.robotarium_kwargs())
+    view = experiment.view(r)
+    result = run_mission(r, scenario, view=view)
+
+    experiment.save(result, view)
+    r.debug()
+
+The same :class:`Experiment` serves ``rmpp run`` (:mod:`rmpp.cli`), which builds
+it from its own command line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rmpp.datalog import save_summary
+from rmpp.robotarium_mission import (
+    MissionResult,
+    MissionView,
+    make_view,
+    report_counts,
+    robotarium_kwargs,
+    save_result,
+    script_options,
+)
+
+__all__ = ["Experiment", "start_experiment", "VERDICT_PREFIX"]
+
+#: The line a run prints for the packager's verification (``submission.verify``).
+VERDICT_PREFIX = "rmpp mission verdict:"
+
+
+def _verdict_line(satisfied: bool) -> str:
+    return f"{VERDICT_PREFIX} {'satisfied' if satisfied else 'not satisfied'}"
+
+
+@dataclass
+class Experiment:
+    """One run of an experiment script: its name, scenario, options and outputs.
+
+    Attributes
+    ----------
+    name:
+        The stem of every output file (``<name>.npz``, ``<name>_summary.json``, ...).
+    scenario:
+        The scenario the script loaded (:class:`rmpp.scenario.Scenario`).
+    out:
+        The output directory (the working directory on the Robotarium).
+    realtime:
+        ``sim_in_real_time`` of the ``Robotarium`` (False with ``--fast``).
+    skip_init:
+        v2: skip the initialization drive (``--skip-init``; the testbed never does).
+    video:
+        Record the figure as a gif / mp4 (``--video``).
+    video_every:
+        Capture every ``video_every``-th control step.
+    """
+
+    name: str
+    scenario: Any
+    out: Path = Path(".")
+    realtime: bool = True
+    skip_init: bool = False
+    video: bool = False
+    video_every: int = 10
+
+    def path(self, suffix: str) -> Path:
+        """``<out>/<name><suffix>`` (e.g. ``suffix=".png"``)."""
+        return self.out / f"{self.name}{suffix}"
+
+    # -- before the run -----------------------------------------------------------------
+
+    def robotarium_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of the script's ``Robotarium(...)`` call."""
+        return robotarium_kwargs(self.scenario, self)
+
+    def view(self, robotarium: object) -> MissionView:
+        """The mission figure on ``robotarium``'s axes, recording ``<name>.gif`` if asked."""
+        video = self.out / self.name if self.video else None
+        return make_view(robotarium, self.scenario, video=video, every=self.video_every)
+
+    # -- after the run ------------------------------------------------------------------
+
+    def save(
+        self, results: MissionResult | Sequence[MissionResult], view: MissionView | None = None
+    ) -> dict[str, Path]:
+        """Write a mission's outputs, print its result line and verdict.
+
+        One result writes ``<name>.npz``, ``.csv``, ``_summary.json``,
+        ``_trace.json`` and ``.png`` (the figure, from ``view``).  Several results
+        (missions run one after the other on the same robots, thesis 5.1) write
+        those of mission ``k`` as ``<name>_goal<k>.*`` (from 1), and a
+        ``<name>_summary.json`` listing every mission's summary under ``goals``.
+
+        Returns
+        -------
+        dict
+            The written files by kind (``"png"``, ``"npz"``, ``"summary"``, ...).
+        """
+        single = isinstance(results, MissionResult)
+        runs = [results] if single else list(results)
+        if not runs:
+            raise ValueError(f"{self.name}: no mission result to save")
+        self.out.mkdir(parents=True, exist_ok=True)
+        files: dict[str, Path] = {}
+        for k, result in enumerate(runs):
+            stem = self.name if single else f"{self.name}_goal{k + 1}"
+            s = result.summary
+            stages = [st["observation"] for st in s.get("stages", [])]
+            goal = "" if single else f" goal {s['mission']['formula']!r}"
+            print(
+                f"{self.name}{goal}: satisfied={result.satisfied} stages={stages} "
+                f"waits={s.get('waits')} makespan={result.makespan_s:.1f} s"
+            )
+            written = save_result(result, self.out, stem)
+            files.update(written if single else {f"{key}_{k + 1}": p for key, p in written.items()})
+        if not single:
+            files["summary"] = save_summary(
+                {
+                    "experiment": self.name,
+                    "satisfied": all(res.satisfied for res in runs),
+                    "goals": [res.summary for res in runs],
+                },
+                self.path("_summary.json"),
+            )
+        if view is not None:
+            files.update(view.close(runs[-1].final_poses, self.path(".png")))
+        print(_verdict_line(all(res.satisfied for res in runs)))
+        return files
+
+    def save_tracking(
+        self, runs: Sequence, robotarium: object, *, title: str, varied: str, values: Sequence
+    ) -> dict[str, Path]:
+        """Write a tracking sweep's outputs (thesis 5.4 / 5.5), print each run and the verdict.
+
+        Parameters
+        ----------
+        runs:
+            The :class:`rmpp.metrics.TrackingRun` of each value, in order.
+        robotarium:
+            The ``Robotarium`` (its end-of-script report counts go into the summary).
+        title:
+            The figure's title.
+        varied, values:
+            What the sweep varied (e.g. ``"tolerances_m"``) and its values, one per run.
+
+        Writes ``<name>.png`` (error and speed against time), ``<name>.npz``
+        (``t_k``, ``error_k``, ``speed_k``, ``positions_k`` per run ``k``, the
+        planned ``curve`` and ``varied``) and ``<name>_summary.json`` (each run's
+        summary and verdict, the report counts, top-level ``satisfied``).
+        """
+        from rmpp.metrics import plot_tracking, tracking_summary
+
+        if len(runs) != len(values):
+            raise ValueError(f"{self.name}: {len(runs)} runs but {len(values)} {varied}")
+        for run in runs:
+            print(self.name, run.summary())
+        self.out.mkdir(parents=True, exist_ok=True)
+        files = {"png": plot_tracking(runs, title, self.path(".png"))}
+        files["npz"] = self.path(".npz")
+        np.savez(
+            files["npz"],
+            **{varied: np.array(values)},
+            **{f"t_{k}": run.t for k, run in enumerate(runs)},
+            **{f"error_{k}": run.error for k, run in enumerate(runs)},
+            **{f"speed_{k}": run.speed for k, run in enumerate(runs)},
+            **{f"positions_{k}": run.positions for k, run in enumerate(runs)},
+            curve=runs[0].curve,
+        )
+        summary = tracking_summary(
+            self.name,
+            runs,
+            seed=self.scenario.seed,
+            points_per_cell=self.scenario.execution.points_per_cell,
+            report=report_counts(robotarium),
+        )
+        files["summary"] = save_summary(summary, self.path("_summary.json"))
+        print(f"{self.name}: {summary['reason']}")
+        print(_verdict_line(summary["satisfied"]))
+        return files
+
+
+def start_experiment(name: str, scenario, argv: Sequence[str] | None = None) -> Experiment:
+    """The :class:`Experiment` of a script run: its options parsed, its outputs named.
+
+    Parameters
+    ----------
+    name:
+        Stem of the output files (the experiment folder's name, by convention).
+    scenario:
+        The scenario the script loaded.
+    argv:
+        The options; default ``sys.argv[1:]`` (see
+        :func:`rmpp.robotarium_mission.script_options`: unknown ones are ignored,
+        and on the Robotarium none is given).
+    """
+    options = script_options(argv)
+    return Experiment(
+        name=name,
+        scenario=scenario,
+        out=options.out,
+        realtime=options.realtime,
+        skip_init=options.skip_init,
+        video=options.video,
+    )
