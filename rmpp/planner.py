@@ -19,11 +19,21 @@ silently.  An optimal MILP solution has neither (every move costs at least 1).
 
 Robots are numbered in the order of ``starts``; each gets the token that
 starts in its cell.
+
+Replans: the part of the MILP that does not depend on zone probabilities
+(kept transitions, reachability, the marking and congestion rows:
+:class:`rmpp.milp.ModelStructure`) is kept in a small process-wide cache
+keyed on everything it depends on (grid, robot cells, cells above
+``tau_obs``, avoided and pinned cells).  A replan where only probabilities
+change reuses it and rebuilds only the probability rows; the model is the
+same, array for array, as one built from scratch, so the plan is too.
+``clear_model_cache`` empties the cache.
 """
 
 from __future__ import annotations
 
-from collections import deque
+import threading
+from collections import OrderedDict, deque
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 
@@ -33,12 +43,49 @@ from rmpp.boolean import parse_boolean, to_cnf
 from rmpp.environment import Cell, Environment
 from rmpp.errors import PlanningError
 from rmpp.logic import Formula, evaluate, variables
-from rmpp.milp import MilpResult, build_model, resolve_backend, solve_model
+from rmpp.milp import (
+    MilpResult,
+    ModelStructure,
+    build_model,
+    model_structure_key,
+    resolve_backend,
+    solve_model,
+)
 from rmpp.petri import RMPN, build_rmpn
 from rmpp.probability import obstacle_free_probability, success_probability, zone_probabilities
 from rmpp.scenario import PlannerParams
 
-__all__ = ["Plan", "plan", "decompose", "goal_formula"]
+__all__ = ["Plan", "plan", "decompose", "goal_formula", "clear_model_cache"]
+
+# Probability-independent model parts of recent plans (see the module docstring).
+# A few entries cover a mission's stages; each holds O(transitions) arrays.
+_CACHE_SIZE = 8
+_structures: OrderedDict[tuple, ModelStructure] = OrderedDict()
+_cache_lock = threading.Lock()
+
+
+def clear_model_cache() -> None:
+    """Forget every cached :class:`rmpp.milp.ModelStructure` (the next plans build afresh)."""
+    with _cache_lock:
+        _structures.clear()
+
+
+def _cached_structure(key: tuple) -> ModelStructure | None:
+    with _cache_lock:
+        st = _structures.get(key)
+        if st is not None:
+            _structures.move_to_end(key)
+        return st
+
+
+def _remember(st: ModelStructure | None) -> None:
+    if st is None:
+        return
+    with _cache_lock:
+        _structures[st.key] = st
+        _structures.move_to_end(st.key)
+        while len(_structures) > _CACHE_SIZE:
+            _structures.popitem(last=False)
 
 
 @dataclass
@@ -72,6 +119,9 @@ class Plan:
         ``"highs"`` or ``"scipy"``.
     removed_moves:
         Moves of ``sigma`` removed as spurious cycles (0 for optimal plans).
+    reused_structure:
+        True when the model's probability-independent part came from an
+        earlier plan (a replan after a probability change).
     goal:
         The goal formula.
     milp:
@@ -91,6 +141,7 @@ class Plan:
     backend: str = ""
     removed_moves: int = 0
     goal: Formula | None = None
+    reused_structure: bool = False
     milp: MilpResult | None = field(default=None, repr=False)
 
     @property
@@ -286,6 +337,7 @@ def plan(
     name = resolve_backend(params.backend if backend == "auto" else backend)
 
     net = build_rmpn(env, starts, keep_cells=pinned_cells)
+    cached = _cached_structure(model_structure_key(net, params, avoid_cells, pinned_cells))
     model = build_model(
         net,
         to_cnf(f),
@@ -293,7 +345,11 @@ def plan(
         avoid_cells=avoid_cells,
         pinned_cells=pinned_cells,
         zone_names=env.zone_names,
+        structure=cached,
     )
+    reused = cached is not None and model.structure is cached
+    if not reused:
+        _remember(model.structure)
     res = solve_model(
         model, net, backend=name, time_limit_s=params.time_limit_s, mip_gap=params.mip_gap
     )
@@ -312,6 +368,7 @@ def plan(
             backend=name,
             goal=f,
             milp=res,
+            reused_structure=reused,
         )
     paths, removed = decompose(net, res.sigma, starts)
     final = [p[-1] for p in paths]
@@ -336,4 +393,5 @@ def plan(
         removed_moves=removed,
         goal=f,
         milp=res,
+        reused_structure=reused,
     )

@@ -5,7 +5,14 @@
 returns a :class:`MilpResult`.  Neither backend is imported at module import.
 """
 
-from rmpp.milp.model import MilpModel, build_model, jp_tangents, log_weights
+from rmpp.milp.model import (
+    MilpModel,
+    ModelStructure,
+    build_model,
+    jp_tangents,
+    log_weights,
+    model_structure_key,
+)
 from rmpp.milp.result import MilpResult, MilpStatus
 from rmpp.milp.solve import BACKEND_ENV, resolve_backend, solve_model
 
@@ -14,9 +21,11 @@ __all__ = [
     "MilpModel",
     "MilpResult",
     "MilpStatus",
+    "ModelStructure",
     "build_model",
     "jp_tangents",
     "log_weights",
+    "model_structure_key",
     "resolve_backend",
     "solve_model",
 ]

@@ -57,7 +57,15 @@ from rmpp.boolean import CNF
 from rmpp.environment import Cell, zone_letter
 from rmpp.petri import RMPN
 
-__all__ = ["MilpModel", "build_model", "jp_tangents", "log_weights"]
+__all__ = [
+    "MilpModel",
+    "ModelStructure",
+    "build_model",
+    "jp_tangents",
+    "log_weights",
+    "model_structure_key",
+    "structure_key",
+]
 
 
 def log_weights(p: np.ndarray, floor: float) -> np.ndarray:
@@ -94,6 +102,7 @@ class MilpModel:
     units: dict[str, bool] = field(default_factory=dict)  # zones fixed by unit clauses
     precheck: str | None = None
     notes: list[str] = field(default_factory=list)
+    structure: ModelStructure | None = field(default=None, repr=False)
 
     @property
     def n_cols(self) -> int:
@@ -128,20 +137,26 @@ def jp_tangents(tau: float, n: int = 14) -> list[tuple[float, float, float]]:
     return out
 
 
-def _tangent_row(wk, src, dst, m0, f_j, g_j, u_j):
-    """Sigma coefficients of ``u = w . m`` for one tangent row, with clipped weights.
+def _tangent_rows(wk, src, dst, m0, tangents):
+    """Sigma coefficients of ``u = w . m`` for every tangent row, with clipped weights.
 
     The tangent ``f_j + g_j (u - u_j)`` is <= 0 (so ``s >= 0`` already implies
     the row) once ``u <= u0 = u_j - f_j / g_j``.  With ``m`` binary, clipping
     every weight at ``u0`` keeps the row valid (a single cell at or below
     ``u0`` makes it slack either way) and tightens the LP relaxation: a
     fraction of a robot on a near-certain cell no longer buys a large share of
-    the reward.  Returns ``(columns, coefficients, w . m0)``.
+    the reward.  Returns one ``(columns, coefficients, w . m0)`` per tangent,
+    all tangents computed in one pass over the transitions.
     """
-    wc = np.maximum(wk, u_j - f_j / g_j)
-    a = wc[dst] - wc[src]
-    nz = np.flatnonzero(a)
-    return nz, a[nz], float(wc @ m0)
+    u0 = np.array([u_j - f_j / g_j for f_j, g_j, u_j in tangents])
+    wc = np.maximum(wk[:, None], u0[None, :])  # (P, n_tangents)
+    a = (wc[dst] - wc[src]).T  # (n_tangents, n_sigma)
+    c0 = m0.astype(float) @ wc
+    out = []
+    for j in range(u0.size):
+        nz = np.flatnonzero(a[j])
+        out.append((nz, a[j, nz], float(c0[j])))
+    return out
 
 
 def _reachable(n_places: int, src: np.ndarray, dst: np.ndarray, starts: np.ndarray) -> np.ndarray:
@@ -164,6 +179,117 @@ def _min_robots(wk: np.ndarray, tau_p: float, n_r: int) -> int | None:
     return int(hit[0]) + 1 if hit.size else None
 
 
+@dataclass(frozen=True, eq=False)
+class ModelStructure:
+    """The part of a planning MILP that does not depend on zone probabilities.
+
+    Which transitions are kept, which places a robot can reach or end in,
+    and the marking and congestion rows depend only on the grid, the robots'
+    cells, the cells above ``tau_obs`` and the avoided / pinned cells:
+    :func:`structure_key`.  A replan where only probabilities change (and no
+    cell crosses ``tau_obs``) passes the previous model's ``structure`` to
+    :func:`build_model`, which then rebuilds only the probability rows; the
+    result is the same model, array for array, as a build from scratch.
+    The arrays are read-only (one structure serves many models).
+    """
+
+    key: tuple
+    kept: np.ndarray  # RMPN transition index of each sigma column
+    src: np.ndarray
+    dst: np.ndarray
+    starts: np.ndarray  # places holding robots
+    reach: np.ndarray  # (P,) bool: reachable by some robot
+    final_ok: np.ndarray  # (P,) bool: a robot can end here
+    touched: np.ndarray  # places with a marking row, in row order
+    row_of: np.ndarray  # (P,) marking row of a place, -1 without one
+    Cs: sp.csr_matrix  # C restricted to the kept transitions (P x n_sigma)
+    entered: np.ndarray  # places with a congestion row, in row order
+    rows: np.ndarray  # COO triplets of the marking + congestion rows;
+    cols: np.ndarray  # column -1 stands for the b column
+    vals: np.ndarray
+
+
+def _places_of(net: RMPN, cells: Collection[Cell]) -> np.ndarray:
+    out = []
+    for x, y in cells:
+        if 0 <= x < net.width and 0 <= y < net.height:
+            p = net.place_of[y * net.width + x]
+            if p >= 0:
+                out.append(p)
+    return np.asarray(out, dtype=np.int64)
+
+
+def _forbidden(net: RMPN, params, avoid_cells, pinned_cells) -> tuple[np.ndarray, np.ndarray]:
+    """``(no_enter, pinned)`` place masks: above ``tau_obs`` or avoided; pinned."""
+    no_enter = net.obstacle_prob > params.tau_obs
+    no_enter[_places_of(net, avoid_cells)] = True
+    pinned = np.zeros(net.n_places, dtype=bool)
+    pinned[_places_of(net, pinned_cells)] = True
+    return no_enter, pinned
+
+
+def structure_key(net: RMPN, no_enter: np.ndarray, pinned: np.ndarray) -> tuple:
+    """Everything :class:`ModelStructure` depends on, as a hashable value."""
+    return (
+        net.width,
+        net.height,
+        net.place_cells.tobytes(),
+        net.m0.tobytes(),
+        np.packbits(no_enter).tobytes(),
+        np.packbits(pinned).tobytes(),
+    )
+
+
+def model_structure_key(net: RMPN, params, avoid_cells=(), pinned_cells=()) -> tuple:
+    """The :func:`structure_key` of the model :func:`build_model` would build."""
+    return structure_key(net, *_forbidden(net, params, avoid_cells, pinned_cells))
+
+
+def _structure(net: RMPN, key: tuple, no_enter: np.ndarray, pinned: np.ndarray) -> ModelStructure:
+    n_p = net.n_places
+    keep = ~no_enter[net.t_dst] & ~pinned[net.t_dst] & ~pinned[net.t_src]
+    starts = np.flatnonzero(net.m0 > 0)
+    movable = starts[~pinned[starts]]
+    reach = _reachable(n_p, net.t_src[keep], net.t_dst[keep], movable)
+    keep &= reach[net.t_src]
+    kept = np.flatnonzero(keep)
+    src, dst = net.t_src[kept], net.t_dst[kept]
+    n_s = kept.size
+    # places a robot can end in: reachable ones and every robot's own place
+    final_ok = reach.copy()
+    final_ok[starts] = True
+    touched = np.unique(np.concatenate([src, dst]))
+    row_of = np.full(n_p, -1, dtype=np.int64)
+    row_of[touched] = np.arange(touched.size)
+    cols = np.arange(n_s)
+    Cs = (
+        sp.csr_matrix((np.ones(n_s), (dst, cols)), shape=(n_p, n_s))
+        - sp.csr_matrix((np.ones(n_s), (src, cols)), shape=(n_p, n_s))
+    ).tocsr()
+    entered = np.unique(dst)
+    crow = np.full(n_p, -1, dtype=np.int64)
+    crow[entered] = touched.size + np.arange(entered.size)
+    out = ModelStructure(
+        key=key,
+        kept=kept,
+        src=src,
+        dst=dst,
+        starts=starts,
+        reach=reach,
+        final_ok=final_ok,
+        touched=touched,
+        row_of=row_of,
+        Cs=Cs,
+        entered=entered,
+        rows=np.concatenate([row_of[dst], row_of[src], crow[dst], crow[entered]]),
+        cols=np.concatenate([cols, cols, cols, np.full(entered.size, -1)]),
+        vals=np.concatenate([np.ones(n_s), -np.ones(n_s), np.ones(n_s), -np.ones(entered.size)]),
+    )
+    for arr in (*(v for v in out.__dict__.values() if isinstance(v, np.ndarray)), Cs.data):
+        arr.flags.writeable = False
+    return out
+
+
 def build_model(
     net: RMPN,
     cnf: CNF,
@@ -172,6 +298,7 @@ def build_model(
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
     zone_names: Sequence[str] = (),
+    structure: ModelStructure | None = None,
 ) -> MilpModel:
     """Build the MILP for goal ``cnf`` on ``net`` (robots at ``net.m0``).
 
@@ -190,6 +317,9 @@ def build_model(
         No transition may enter or leave these cells (their tokens stay).
     zone_names:
         Names used in pre-check messages (defaults to letters).
+    structure:
+        The ``structure`` of an earlier model (a replan after a probability
+        change); reused when its key matches, ignored otherwise.
 
     Returns
     -------
@@ -200,39 +330,19 @@ def build_model(
     import time
 
     t0 = time.perf_counter()
-    n_p = net.n_places
     n_r = int(net.m0.sum())
     tau_p = math.log1p(-params.tau)
     margin = params.activation_margin
     floor = params.weight_floor
     notes: list[str] = []
 
-    # ---- transitions kept
-    def places_of(cells: Collection[Cell]) -> np.ndarray:
-        out = []
-        for x, y in cells:
-            if 0 <= x < net.width and 0 <= y < net.height:
-                p = net.place_of[y * net.width + x]
-                if p >= 0:
-                    out.append(p)
-        return np.asarray(out, dtype=np.int64)
-
-    blocked = net.obstacle_prob > params.tau_obs
-    no_enter = blocked.copy()
-    no_enter[places_of(avoid_cells)] = True
-    pinned = np.zeros(n_p, dtype=bool)
-    pinned[places_of(pinned_cells)] = True
-    keep = ~no_enter[net.t_dst] & ~pinned[net.t_dst] & ~pinned[net.t_src]
-    starts = np.flatnonzero(net.m0 > 0)
-    movable = starts[~pinned[starts]]
-    reach = _reachable(n_p, net.t_src[keep], net.t_dst[keep], movable)
-    keep &= reach[net.t_src]
-    kept = np.flatnonzero(keep)
-    src, dst = net.t_src[kept], net.t_dst[kept]
+    no_enter, pinned = _forbidden(net, params, avoid_cells, pinned_cells)
+    key = structure_key(net, no_enter, pinned)
+    st = structure if structure is not None and structure.key == key else None
+    if st is None:
+        st = _structure(net, key, no_enter, pinned)
+    kept, src, dst, final_ok = st.kept, st.src, st.dst, st.final_ok
     n_s = kept.size
-    # places a robot can end in: reachable ones and every robot's own place
-    final_ok = reach.copy()
-    final_ok[starts] = True
 
     # ---- zone weights
     letters = list(cnf.zones)
@@ -329,33 +439,17 @@ def build_model(
     hi: list[np.ndarray] = []
     n_row = 0
 
-    touched = np.unique(np.concatenate([src, dst]))
-    row_of = np.full(n_p, -1, dtype=np.int64)
-    row_of[touched] = np.arange(touched.size)
-    cols = np.arange(n_s)
-    # marking: in - out in [-m0, 1 - m0]
-    ri += [row_of[dst], row_of[src]]
-    ci += [cols, cols]
-    vv += [np.ones(n_s), -np.ones(n_s)]
+    touched, row_of, Cs, entered = st.touched, st.row_of, st.Cs, st.entered
+    # marking: in - out in [-m0, 1 - m0]; congestion: in - b <= 0 (structure only)
+    ri.append(st.rows)
+    ci.append(np.where(st.cols < 0, b_col, st.cols))
+    vv.append(st.vals)
     m0t = net.m0[touched].astype(float)
-    # C restricted to the kept transitions, for per-place rows
-    Cs = (
-        sp.csr_matrix((np.ones(n_s), (dst, cols)), shape=(n_p, n_s))
-        - sp.csr_matrix((np.ones(n_s), (src, cols)), shape=(n_p, n_s))
-    ).tocsr()
     lo.append(-m0t)
     hi.append(1.0 - m0t)
-    n_row += touched.size
-    # congestion: in - b <= 0
-    entered = np.unique(dst)
-    crow = np.full(n_p, -1, dtype=np.int64)
-    crow[entered] = n_row + np.arange(entered.size)
-    ri += [crow[dst], crow[entered]]
-    ci += [cols, np.full(entered.size, b_col)]
-    vv += [np.ones(n_s), -np.ones(entered.size)]
     lo.append(np.full(entered.size, -np.inf))
     hi.append(np.zeros(entered.size))
-    n_row += entered.size
+    n_row += touched.size + entered.size
 
     def add_row(cidx, vals, rlo, rhi):
         nonlocal n_row
@@ -369,6 +463,8 @@ def build_model(
         hi.append(np.array([rhi], dtype=float))
         n_row += 1
 
+    tangents = jp_tangents(params.tau)
+    tan_args = (src, dst, net.m0, tangents)
     for z in letters:
         wk = W[:, zidx[z]]
         a = wk[dst] - wk[src]  # w_k^T C on kept transitions
@@ -392,18 +488,21 @@ def build_model(
         # together make the zone active, so an inactive zone has at most k - 1 robots
         # on them.  The LP otherwise spreads fractions of robots over such cells.
         cliques = []
-        for k in range(2, 7):
-            members = np.flatnonzero((wk < (tau_p + margin) / k) & final_ok)
-            if members.size >= k:
-                row = Cs[members].sum(axis=0).A1
-                nzr = np.flatnonzero(row)
-                cliques.append((k, members.size, nzr, row[nzr], float(net.m0[members].sum())))
+        ks = np.arange(2, 7)
+        masks = (wk[:, None] < (tau_p + margin) / ks[None, :]) & final_ok[:, None]  # (P, 5)
+        sizes = masks.sum(axis=0)
+        if np.any(sizes >= ks):
+            rows_k = np.asarray(Cs.T @ masks.astype(float))  # (n_sigma, 5): sum of C rows
+            m0_k = net.m0.astype(float) @ masks
+            for i, k in enumerate(ks):
+                if sizes[i] >= k:
+                    nzr = np.flatnonzero(rows_k[:, i])
+                    cliques.append((int(k), int(sizes[i]), nzr, rows_k[nzr, i], float(m0_k[i])))
         u = units.get(z)
         if u is True:
             add_row(nzcc, acv, -np.inf, tau_p - c0c)
-            for f_j, g_j, u_j in jp_tangents(params.tau):
-                # s >= f_j + g_j (u - u_j), u = c0 + a sigma (clipped weights, see _tangent_row)
-                ci_, cv_, c0_ = _tangent_row(wk, src, dst, net.m0, f_j, g_j, u_j)
+            for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(tangents, _tangent_rows(wk, *tan_args)):
+                # s >= f_j + g_j (u - u_j), u = c0 + a sigma (clipped weights, see _tangent_rows)
                 add_row(
                     np.append(ci_, s_cols[z]),
                     np.append(-g_j * cv_, 1.0),
@@ -450,9 +549,8 @@ def build_model(
             # J_P pieces: s >= tangent_j(u) - M_j (1 - x), M_j = tangent_j(0) (the
             # largest value on u <= 0), so s = 0 is allowed when x = 0;
             # t >= -u + L x (so t = 0 when x = 1)
-            for f_j, g_j, u_j in jp_tangents(params.tau):
+            for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(tangents, _tangent_rows(wk, *tan_args)):
                 big = f_j - g_j * u_j
-                ci_, cv_, c0_ = _tangent_row(wk, src, dst, net.m0, f_j, g_j, u_j)
                 add_row(
                     np.concatenate([ci_, [s_cols[z], xj]]),
                     np.concatenate([-g_j * cv_, [1.0, -big]]),
@@ -509,6 +607,7 @@ def build_model(
         units=units,
         precheck=precheck,
         notes=notes,
+        structure=st,
     )
     model.build_time_s = time.perf_counter() - t0
     return model

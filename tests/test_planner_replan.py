@@ -1,0 +1,127 @@
+"""Replans after a probability change reuse the model structure and give the cold plan."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rmpp.boolean import parse_boolean, to_cnf
+from rmpp.environment import Environment
+from rmpp.milp import build_model
+from rmpp.petri import build_rmpn
+from rmpp.planner import clear_model_cache, plan
+from rmpp.scenario import PlannerParams, load_scenario
+
+sys.path.insert(0, str(Path(__file__).parent))
+from planner_oracles import check_paths, instances  # noqa: E402
+
+DATA = Path(__file__).parent / "data"
+
+
+def _same_model(a, b):
+    for f in ("c", "row_lo", "row_hi", "col_lo", "col_hi", "integrality", "kept"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert a.A.shape == b.A.shape and (a.A != b.A).nnz == 0
+    assert (a.x_cols, a.s_cols, a.t_cols, a.precheck) == (b.x_cols, b.s_cols, b.t_cols, b.precheck)
+
+
+def _perturbed(env: Environment, factors: np.ndarray, obst: np.ndarray) -> Environment:
+    out = env.copy()
+    out.zone_prob = np.clip(env.zone_prob * factors.reshape(env.zone_prob.shape), 0.0, 1.0)
+    out.obstacle_prob = np.where(
+        env.obstacle_prob < 1.0, obst.reshape(env.obstacle_prob.shape), 1.0
+    )
+    return out
+
+
+@st.composite
+def replans(draw):
+    env, starts, goal, params = draw(instances())
+    n = env.zone_prob.size
+    factors = np.array(
+        draw(st.lists(st.sampled_from([0.0, 0.5, 1.0, 1.3, 2.5]), min_size=n, max_size=n))
+    )
+    m = env.obstacle_prob.size
+    obst = np.array(draw(st.lists(st.sampled_from([0.0, 0.2, 0.6]), min_size=m, max_size=m)))
+    return env, _perturbed(env, factors, obst), starts, goal, params
+
+
+@settings(max_examples=40)
+@given(replans())
+def test_replan_with_reused_structure_equals_cold_plan(case):
+    """Same model arrays, same status, objective and paths as planning from scratch."""
+    env1, env2, starts, goal, params = case
+    clear_model_cache()
+    plan(env1, starts, goal, params, backend="highs")
+    warm = plan(env2, starts, goal, params, backend="highs")
+    same_key = np.array_equal(
+        env1.obstacle_prob > params.tau_obs, env2.obstacle_prob > params.tau_obs
+    )
+    assert warm.reused_structure == same_key
+    clear_model_cache()
+    cold = plan(env2, starts, goal, params, backend="highs")
+    assert not cold.reused_structure
+    assert (warm.status, warm.reason, warm.paths, warm.b) == (
+        cold.status,
+        cold.reason,
+        cold.paths,
+        cold.b,
+    )
+    assert warm.objective == cold.objective or (
+        np.isnan(warm.objective) and np.isnan(cold.objective)
+    )
+    if warm.ok:
+        check_paths(env2, starts, warm.paths, params.tau_obs)
+    net1, net2 = build_rmpn(env1, starts), build_rmpn(env2, starts)
+    cnf = to_cnf(parse_boolean(goal))
+    first = build_model(net1, cnf, params)
+    reused = build_model(net2, cnf, params, structure=first.structure)
+    _same_model(reused, build_model(net2, cnf, params))
+    assert (reused.structure is first.structure) == same_key
+
+
+def test_obstacle_crossing_tau_obs_rebuilds():
+    """A cell that becomes blocked changes the structure: no reuse, and it is avoided."""
+    s = load_scenario(DATA / "thesis_5_1.toml")
+    clear_model_cache()
+    p1 = plan(s.environment, s.robots, "b & c", s.planner)
+    env2 = s.environment.copy()
+    env2.zone_prob = env2.zone_prob * 0.99
+    p2 = plan(env2, s.robots, "b & c", s.planner)
+    assert not p1.reused_structure and p2.reused_structure and p2.ok
+    env3 = env2.copy()
+    env3.obstacle_prob[0, 3] = 0.9  # cell (3, 0) on robot 0's straight run
+    p3 = plan(env3, s.robots, "b & c", s.planner)
+    assert not p3.reused_structure and p3.ok
+    check_paths(env3, s.robots, p3.paths, s.planner.tau_obs)
+    assert all((3, 0) not in p for p in p3.paths)
+    # avoiding (3, 0) forbids the same transitions as blocking it: the same structure
+    p4 = plan(env2, s.robots, "b & c", s.planner, avoid_cells=[(3, 0)])
+    assert p4.reused_structure and p4.paths == p3.paths
+    # pinning a robot is another structure
+    p5 = plan(env2, s.robots, "b", s.planner, pinned_cells=[s.robots[1]])
+    assert not p5.reused_structure and p5.paths[1] == [s.robots[1]]
+
+
+def test_structure_of_another_net_is_ignored():
+    s = load_scenario(DATA / "thesis_5_1.toml")
+    cnf = to_cnf(parse_boolean("b"))
+    a = build_model(build_rmpn(s.environment, s.robots), cnf, s.planner)
+    net = build_rmpn(s.environment, s.robots[:1])
+    b = build_model(net, cnf, s.planner, structure=a.structure)
+    assert b.structure is not a.structure
+    _same_model(b, build_model(net, cnf, s.planner))
+
+
+def test_structure_arrays_are_read_only():
+    s = load_scenario(DATA / "thesis_5_1.toml")
+    m = build_model(
+        build_rmpn(s.environment, s.robots), to_cnf(parse_boolean("b")), PlannerParams()
+    )
+    with pytest.raises(ValueError):
+        m.structure.final_ok[0] = False
