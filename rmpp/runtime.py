@@ -70,13 +70,14 @@ A Boolean mission has one stage, its goal.  An LTL mission's stages come from
 satisfy its stay guard, which the planner is told as ``avoid_cells`` (cells of
 zones the guard forbids to become active) and ``pinned_cells`` (robots that keep a
 zone the guard needs active).  The observation of a set of cells is the set of zones
-``k`` with ``1 - prod(1 - P[i, k]) >= tau`` (the activation rule of section 3).
+``k`` with ``1 - prod(1 - P[i, k]) >= tau`` (the activation rule of section 3,
+:func:`rmpp.ltl.observe`).
 """
 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Collection, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -86,6 +87,7 @@ from rmpp.environment import Cell, Environment
 from rmpp.errors import PlanningError
 from rmpp.events import EventQueue, FiredEvent
 from rmpp.logic import Formula, evaluate
+from rmpp.ltl.observation import observe
 from rmpp.supervisor import (
     Decision,
     Wait,
@@ -108,25 +110,9 @@ __all__ = [
     "StageSpec",
     "StepRecord",
     "WaitRecord",
-    "observe",
 ]
 
 Mode = Literal["sync", "async"]
-
-
-def observe(env: Environment, cells: Collection[Cell], tau: float) -> frozenset[str]:
-    """Zones active when robots stand on ``cells`` (activation rule, method 3-4).
-
-    Zone ``k`` is active when ``1 - prod_{i in cells} (1 - P[i, k]) >= tau``.
-    """
-    if not cells or env.n_zones == 0:
-        return frozenset()
-    xs = np.fromiter((c[0] for c in cells), dtype=int)
-    ys = np.fromiter((c[1] for c in cells), dtype=int)
-    p = env.zone_prob[ys, xs, :]  # (n, Nz)
-    active = 1.0 - np.prod(1.0 - p, axis=0) >= tau - 1e-12
-    letters = env.zone_letters
-    return frozenset(letters[k] for k in np.flatnonzero(active))
 
 
 # --------------------------------------------------------------------------- records
@@ -384,6 +370,8 @@ class MissionRuntime:
         self._pending_granted: list[int] = []  # async grants since the last step
         self._evac_reason = ""
         self._seq = 0
+        self._ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of self.stages
+        self._ltl_env: Environment | None = None  # the env _ltl_stages were checked in
 
     # ------------------------------------------------------------------ public API
 
@@ -828,18 +816,48 @@ class MissionRuntime:
     def _plan_stage(self):
         """Plan the current stage from the current cells: (plan, avoid, pinned).
 
-        LTL: :func:`rmpp.ltl.plan_ltl_mission` from the automaton state the stage
-        starts in plans every remaining stage (trying other automaton paths when one
-        cannot be planned) and turns stay guards into ``avoid_cells`` and
-        ``pinned_cells``; the runtime keeps its first stage's plan and the new
-        remaining stages (an environment change may change the path).
+        LTL: while the automaton path chosen earlier is still feasible in the
+        current environment (:func:`rmpp.ltl.feasible_stages`; re-checked only
+        when the environment has changed), only the current stage is planned
+        (:func:`rmpp.ltl.plan_stage`: one or two MILPs, stay guard as
+        ``avoid_cells`` / ``pinned_cells``).  At the start, when that path has
+        become infeasible or the stage cannot be planned along it,
+        :func:`rmpp.ltl.plan_ltl_mission` searches again from the automaton state
+        the stage starts in, planning every remaining stage (and trying other
+        automaton paths); the runtime keeps its first stage's plan and the new
+        remaining stages.
         """
         if self.scenario.mission.kind == "boolean":
             return self._plan(self.stages[self.stage].goal, set(), set()), set(), set()
         from rmpp.errors import InfeasibleMission
+        from rmpp.ltl import feasible_stages, plan_stage
+
+        if self._ltl_stages:
+            rest = self._ltl_stages[self.stage :]
+            if self._ltl_env is not self.env:  # an event changed it: re-check the path
+                rest = feasible_stages(
+                    rest, self.env, self.n, tau=self.params.tau, tau_obs=self.params.tau_obs
+                )
+                self._ltl_env = self.env
+            if rest is not None:
+                try:
+                    sp = plan_stage(
+                        self.env, list(self.cells), rest[0], self.params, backend=self.backend
+                    )
+                except InfeasibleMission:
+                    pass  # another automaton path may still work: search again
+                else:
+                    self._set_ltl_stages(rest)
+                    return sp.plan, set(sp.avoid_cells), set(sp.pinned_cells)
+        return self._plan_ltl_mission()
+
+    def _plan_ltl_mission(self):
+        """Search and plan every remaining stage (:func:`rmpp.ltl.plan_ltl_mission`)."""
+        from rmpp.errors import InfeasibleMission
         from rmpp.ltl import plan_ltl_mission
 
         start_state = self.stages[self.stage].from_state if self.stages else None
+        self._ltl_env = self.env
         try:
             mission = plan_ltl_mission(
                 self.env,
@@ -851,21 +869,18 @@ class MissionRuntime:
             )
         except InfeasibleMission as e:
             return _NoPlan("infeasible", e.reason), set(), set()
-        done = self.stages[: self.stage]
-        self.stages = done + [
-            StageSpec(
-                sp.stage.goal,
-                sp.stage.stay,
-                "",
-                sp.stage.from_state,
-                sp.stage.to_state,
-            )
-            for sp in mission.stages
-        ]
+        self._set_ltl_stages([sp.stage for sp in mission.stages])
         if not mission.stages:  # already in an accepting state: nothing to move
             return _NoPlan("infeasible", "no stage to plan"), set(), set()
         first = mission.stages[0]
         return first.plan, set(first.avoid_cells), set(first.pinned_cells)
+
+    def _set_ltl_stages(self, rest) -> None:
+        """The automaton stages from the current one on (rmpp.ltl.Stage objects)."""
+        self._ltl_stages = self._ltl_stages[: self.stage] + list(rest)
+        self.stages = self.stages[: self.stage] + [
+            StageSpec(st.goal, st.stay, "", st.from_state, st.to_state) for st in rest
+        ]
 
     def _plan(self, goal: Formula, avoid: set[Cell], pinned: set[Cell]):
         from rmpp.planner import plan

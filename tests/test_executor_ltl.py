@@ -136,3 +136,72 @@ def test_random_ltl_missions_accepted(seed, w, h, n, formula, mode, n_events):
         assert "infeasible" in trace.reason, trace.reason
         return
     accept(sc, trace)
+
+
+def test_replans_keep_the_automaton_path_and_plan_one_stage(monkeypatch):
+    """With the environment unchanged, a replan plans the current stage only: the
+    start plans both stages of ``G(c) & d & X(b)``, every later replan one."""
+    import rmpp.planner
+
+    calls = []
+    real = rmpp.planner.plan
+
+    def counting(*args, **kwargs):
+        calls.append(args[2])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rmpp.planner, "plan", counting)
+    sc = scenario_from_dict(
+        {
+            "name": "g-c-d-x-b-replans",
+            "robots": [[0, 0], [1, 0]],
+            "grid": {"width": 6, "height": 2},
+            "zones": {"rows": [[2, 0, "c", 0.9], [4, 0, "d", 0.9], [5, 1, "b", 0.9]]},
+            "mission": {"kind": "ltl", "formula": "G(c) & d & X(b)"},
+            "execution": {"replan_every_cells": 1},
+        }
+    )
+    trace = run_mission(sc, mode="sync")
+    assert trace.success, trace.reason
+    accept(sc, trace)
+    reasons = [r.reason for r in trace.replans]
+    assert reasons[0] == "start" and len(reasons) > 3 and "unsafe" not in reasons
+    assert len(calls) == 2 + (len(reasons) - 1)
+    # each replan asked the goal of the stage it was made in
+    goals = {s.stage: s.goal for s in trace.stages}
+    assert [str(g) for g in calls[2:]] == [goals[r.stage] for r in trace.replans[1:]]
+
+
+def two_ways(events):
+    return scenario_from_dict(
+        {
+            "name": "two-ways",
+            "robots": [[0, 0]],
+            "grid": {"width": 6, "height": 3},
+            "zones": {
+                "rows": [[2, 0, "b", 0.9], [5, 0, "c", 0.9], [2, 2, "d", 0.9], [5, 2, "e", 0.9]]
+            },
+            "mission": {"kind": "ltl", "formula": "F(b & X c) | F(d & X e)"},
+            "events": events,
+        }
+    )
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_an_event_that_breaks_the_automaton_path_makes_a_new_search(mode):
+    plain = run_mission(two_ways([]), mode=mode)
+    assert plain.success and [s.goal for s in plain.stages] == ["b", "c"]
+    # zone c disappears during stage 1: b then c is impossible, d then e is not
+    ev = {"kind": "instant", "stage": 1, "cells": 1, "zone_rows": [[5, 0, "c", 0.0]]}
+    sc = two_ways([ev])
+    trace = run_mission(sc, mode=mode)
+    assert trace.success, trace.reason
+    assert [s.goal for s in trace.stages] == ["d", "e"]
+    assert [sorted(o) for o in trace.stage_trace()] == [["d"], ["e"]]
+    check_trace_invariants(sc, trace)
+    check_events(sc, trace)
+    accept(sc, trace)
+    # and when no path is left the mission stops as infeasible
+    gone = {"kind": "instant", "stage": 1, "cells": 1, "replace_zones": True, "zone_rows": []}
+    trace = run_mission(two_ways([gone]), mode=mode)
+    assert not trace.success and "infeasible" in trace.reason

@@ -247,3 +247,61 @@ def test_thesis_missions_executed(formula, robots, expected):
     assert check_trace(formula, stages)
     if not has_next(parse_ltl(formula)):
         assert check_trace(formula, trace.step_trace()[1:])
+
+
+# --- one stage at a time (what a replan mid-mission uses) ---------------------------
+
+
+@pytest.mark.parametrize("formula, starts", [(THESIS_1, [(0, 0)]), (THESIS_2, [(0, 0), (1, 0)])])
+def test_plan_stage_is_the_stage_loop_one_stage_at_a_time(formula, starts):
+    from rmpp.ltl import plan_stage, stay_constraints
+
+    env = small_env()
+    m = plan_ltl_mission(env, starts, formula, planner=PlannerDouble())
+    for sp in m.stages:
+        one = plan_stage(env, sp.start_cells, sp.stage, planner=PlannerDouble())
+        assert one.final_cells == sp.final_cells and one.observation == sp.observation
+        assert (one.avoid_cells, one.pinned_cells) == (sp.avoid_cells, sp.pinned_cells)
+        assert stay_constraints(env, sp.stage, sp.start_cells, 0.5) == (
+            sp.avoid_cells,
+            sp.pinned_cells,
+        )
+
+
+def test_stay_constraints_strict_and_relaxed_rules():
+    from rmpp.ltl import stage_goals, stay_constraints, translate
+
+    env = small_env()
+    env.zone_prob[1, 4, 2] = 0.3  # a weak cell of d at (4, 1): P > 0 but below tau
+    first = stage_goals(translate(parse_ltl(THESIS_1)), env, 1)[0]  # !d U c: avoid d
+    avoid, pinned = stay_constraints(env, first, [(0, 0)], 0.5)
+    assert avoid == {(4, 3), (4, 2), (4, 1)} and pinned == set()
+    avoid, _ = stay_constraints(env, first, [(0, 0)], 0.5, strict=False)
+    assert avoid == {(4, 3), (4, 2)}
+    # G c: the robot standing in c keeps it; the other one may move
+    second = stage_goals(translate(parse_ltl(THESIS_2)), env, 2)[1]
+    assert stay_constraints(env, second, [(0, 3), (4, 3)], 0.5) == (frozenset(), {(0, 3)})
+
+
+def test_plan_stage_failure_names_the_goal():
+    from rmpp.ltl import plan_stage, stage_goals, translate
+
+    stage = stage_goals(translate(parse_ltl("F b")), small_env(), 1)[0]
+    with pytest.raises(InfeasibleMission, match="stage goal b: refused by the test"):
+        plan_stage(small_env(), [(0, 0)], stage, planner=PlannerDouble(refuse=lambda g: True))
+
+
+def test_feasible_stages_follows_the_environment():
+    from rmpp.ltl import feasible_stages, stage_goals, translate
+
+    env = small_env()
+    aut = translate(parse_ltl("F(b | (c & d))"))
+    stages = stage_goals(aut, env, 2)
+    assert feasible_stages(stages, env, 2) == stages  # nothing changed
+    # with one robot c & d is out of reach: the goal keeps only b
+    (only_b,) = feasible_stages(stages, env, 1)
+    assert logic.evaluate(only_b.goal, {"b"}) and not logic.evaluate(only_b.goal, {"c", "d"})
+    assert only_b.goal_cubes == (frozenset({("b", True)}),)
+    no_b = env.copy()
+    no_b.zone_prob[:, :, 0] = 0.0
+    assert feasible_stages(stages, no_b, 1) is None  # neither b nor c & d any more

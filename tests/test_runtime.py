@@ -7,7 +7,8 @@ from __future__ import annotations
 import pytest
 
 from rmpp.events import EventQueue
-from rmpp.runtime import MissionRuntime, observe
+from rmpp.ltl import observe
+from rmpp.runtime import MissionRuntime
 from rmpp.scenario import scenario_from_dict
 
 

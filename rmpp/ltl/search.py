@@ -36,8 +36,9 @@ Usable cells are those a robot may stand on: obstacle probability at most
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import networkx as nx
@@ -49,7 +50,13 @@ from rmpp.errors import InfeasibleMission
 from rmpp.ltl.automaton import BuchiAutomaton, Cube, cubes_to_formula
 from rmpp.ltl.translate import simplify_cubes
 
-__all__ = ["GuardFeasibility", "Stage", "iter_stage_sequences", "stage_goals"]
+__all__ = [
+    "GuardFeasibility",
+    "Stage",
+    "feasible_stages",
+    "iter_stage_sequences",
+    "stage_goals",
+]
 
 
 @dataclass(frozen=True)
@@ -339,3 +346,43 @@ def stage_goals(
             automaton, env, n_robots, tau=tau, tau_obs=tau_obs, start_state=start_state
         )
     )
+
+
+def feasible_stages(
+    stages: Sequence[Stage],
+    env: Environment,
+    n_robots: int,
+    *,
+    tau: float = 0.5,
+    tau_obs: float = 0.5,
+) -> list[Stage] | None:
+    """A stage sequence re-checked against a (changed) environment.
+
+    Each stage's goal keeps the disjuncts this scenario may still meet (the
+    filter :func:`iter_stage_sequences` applies to every edge), so a stage
+    planned from the result asks the planner what a fresh search along the
+    same automaton path would ask.  Stay guards are kept as they are.
+
+    Parameters
+    ----------
+    stages:
+        From :func:`iter_stage_sequences` (their ``goal_cubes`` are read).
+    env, n_robots, tau, tau_obs:
+        The scenario as it is now (see the module doc).
+
+    Returns
+    -------
+    list of Stage or None
+        The stages with their goals restricted, or None when some stage has no
+        disjunct left: the sequence is infeasible here and a new search is due.
+    """
+    feas = GuardFeasibility(env, n_robots, tau, tau_obs)
+    out = []
+    for stage in stages:
+        good = tuple(c for c in stage.goal_cubes if feas.feasible(c))
+        if not good:
+            return None
+        if len(good) < len(stage.goal_cubes):
+            stage = dataclasses.replace(stage, goal=cubes_to_formula(good), goal_cubes=good)
+        out.append(stage)
+    return out

@@ -35,7 +35,7 @@ checker (:func:`rmpp.ltl.trace.check_trace`).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +45,7 @@ from rmpp.environment import Cell, Environment
 from rmpp.errors import InfeasibleMission
 from rmpp.ltl.ast import LTL
 from rmpp.ltl.automaton import BuchiAutomaton, Cube, cube_holds
+from rmpp.ltl.observation import observe
 from rmpp.ltl.parser import parse_ltl
 from rmpp.ltl.search import Stage, iter_stage_sequences
 from rmpp.ltl.trace import check_trace
@@ -53,26 +54,14 @@ from rmpp.ltl.translate import translate
 __all__ = [
     "LtlMissionPlan",
     "StagePlan",
-    "observe",
     "plan_ltl_mission",
+    "plan_stage",
+    "stay_constraints",
     "synchronous_step_trace",
     "unenforceable_stages",
 ]
 
 Planner = Callable[..., object]
-
-
-def observe(env: Environment, cells: Collection[Cell], tau: float) -> frozenset[str]:
-    """Zones active with robots on ``cells``: ``P(y_k) = 1 - prod (1 - P[i, k]) >= tau``."""
-    uniq = sorted(set(cells))
-    out = []
-    for k, letter in enumerate(env.zone_letters):
-        q = 1.0
-        for x, y in uniq:
-            q *= 1.0 - float(env.zone_prob[y, x, k])
-        if 1.0 - q >= tau - 1e-12:
-            out.append(letter)
-    return frozenset(out)
 
 
 @dataclass
@@ -142,7 +131,46 @@ def _choose_term(stage: Stage, obs: frozenset[str]) -> Cube | None:
     return terms[0]
 
 
-def _constraints(
+def stay_constraints(
+    env: Environment,
+    stage: Stage,
+    cells: Sequence[Cell],
+    tau: float,
+    *,
+    strict: bool = True,
+) -> tuple[frozenset[Cell], frozenset[Cell]]:
+    """Planner constraints that keep a stage's stay guard while its robots move.
+
+    The stay term is chosen for the observation at ``cells`` (the module doc
+    says how); its negative literals become ``avoid_cells`` and its positive
+    literals ``pinned_cells``.
+
+    Parameters
+    ----------
+    env:
+        Zone and obstacle probabilities.
+    stage:
+        The stage (its ``stay_cubes`` and ``goal_cubes`` are read).
+    cells:
+        Robot cells at the start of the stage, robot order.
+    tau:
+        Activation threshold of a zone, ``P(y_k) >= tau``.
+    strict:
+        True: avoid every cell with ``P[cell, k] > 0`` of a forbidden zone ``k``
+        (no robot that moves can raise ``P(y_k)``); False: only the cells with
+        ``P[cell, k] >= tau`` (the weaker rule, tried when the strict one
+        cannot be planned).
+
+    Returns
+    -------
+    avoid_cells, pinned_cells : frozenset of Cell
+        Both empty when the stage has no stay guard.
+    """
+    term = _choose_term(stage, observe(env, cells, tau))
+    return _term_constraints(env, stage, term, cells, strict, tau)
+
+
+def _term_constraints(
     env: Environment,
     stage: Stage,
     term: Cube | None,
@@ -289,34 +317,90 @@ def unenforceable_stages(stages: Sequence[Stage], start_obs: frozenset[str]) -> 
     return out
 
 
+def plan_stage(
+    env: Environment,
+    cells: Sequence[Cell],
+    stage: Stage,
+    params=None,
+    *,
+    planner: Planner | None = None,
+    backend: str = "auto",
+) -> StagePlan:
+    """Plan one stage from ``cells``, its stay guard as planner constraints.
+
+    One planner call with the strict avoidance rule, and one more with the
+    weaker rule when that fails and the stay term forbids a zone (see
+    :func:`stay_constraints`).  A plan counts only when the zones active at
+    its final cells satisfy the stage's goal.
+
+    Parameters
+    ----------
+    env:
+        Zone and obstacle probabilities.
+    cells:
+        Robot cells at the start of the stage, robot order.
+    stage:
+        The stage to plan (from :func:`rmpp.ltl.iter_stage_sequences` or a
+        previous :class:`LtlMissionPlan`).
+    params:
+        :class:`rmpp.scenario.PlannerParams` (``tau`` is read from it, default
+        0.5); passed on to the planner.
+    planner:
+        A function with the signature of :func:`rmpp.planner.plan`; default
+        the real planner.
+    backend:
+        Planner backend (``"auto"``: the planner's default).
+
+    Returns
+    -------
+    StagePlan
+        The stage's plan, final cells, observation and the constraints used.
+
+    Raises
+    ------
+    InfeasibleMission
+        When neither avoidance rule gives a plan whose final cells meet the goal;
+        ``reason`` names the goal and the planner's last reason.
+    """
+    tau = float(getattr(params, "tau", 0.5))
+    run = planner if planner is not None else _default_planner()
+    result = _try_stage(env, list(cells), stage, params, run, tau, backend)
+    if isinstance(result, str):
+        raise InfeasibleMission(f"stage goal {logic.to_str(stage.goal)}: {result}")
+    return result
+
+
+def _try_stage(env, cells, stage, params, run, tau, backend) -> StagePlan | str:
+    """The stage's plan, or the reason it could not be planned."""
+    term = _choose_term(stage, observe(env, cells, tau))
+    last_reason = ""
+    for strict in (True, False):
+        avoid, pinned = _term_constraints(env, stage, term, cells, strict, tau)
+        kwargs = {"avoid_cells": avoid, "pinned_cells": pinned}
+        if backend != "auto":
+            kwargs["backend"] = backend
+        plan = run(env, cells, stage.goal, params, **kwargs)
+        if plan.ok:
+            final = [p[-1] for p in plan.paths]
+            seen = observe(env, final, tau)
+            if logic.evaluate(stage.goal, seen):
+                return StagePlan(
+                    stage, plan, list(cells), final, seen, term, avoid, pinned, not strict
+                )
+            last_reason = f"final cells observe {sorted(seen)}, not the goal"
+        else:
+            last_reason = getattr(plan, "reason", "") or plan.status
+        if term is None or not any(not v for _, v in term):
+            break  # relaxing the avoidance rule changes nothing
+    return last_reason
+
+
 def _plan_sequence(env, cells, stages, params, run, tau, backend) -> list[StagePlan] | str:
     out: list[StagePlan] = []
     for i, stage in enumerate(stages, start=1):
-        obs = observe(env, cells, tau)
-        term = _choose_term(stage, obs)
-        last_reason = ""
-        done = None
-        for strict in (True, False):
-            avoid, pinned = _constraints(env, stage, term, cells, strict, tau)
-            kwargs = {"avoid_cells": avoid, "pinned_cells": pinned}
-            if backend != "auto":
-                kwargs["backend"] = backend
-            plan = run(env, cells, stage.goal, params, **kwargs)
-            if plan.ok:
-                final = [p[-1] for p in plan.paths]
-                seen = observe(env, final, tau)
-                if logic.evaluate(stage.goal, seen):
-                    done = StagePlan(
-                        stage, plan, list(cells), final, seen, term, avoid, pinned, not strict
-                    )
-                    break
-                last_reason = f"final cells observe {sorted(seen)}, not the goal"
-            else:
-                last_reason = getattr(plan, "reason", "") or plan.status
-            if term is None or not any(not v for _, v in term):
-                break  # relaxing the avoidance rule changes nothing
-        if done is None:
-            return f"stage {i} goal {logic.to_str(stage.goal)}: {last_reason}"
+        done = _try_stage(env, cells, stage, params, run, tau, backend)
+        if isinstance(done, str):
+            return f"stage {i} goal {logic.to_str(stage.goal)}: {done}"
         out.append(done)
         cells = done.final_cells
     return out
