@@ -16,14 +16,20 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from rmpp.arena import Arena
 from rmpp.environment import Cell
-from rmpp.tracking import RobotariumSession, TrackingParams, WaypointTracker, platform_tools
+from rmpp.tracking import (
+    RobotariumSession,
+    TrackingParams,
+    WaypointTracker,
+    limit_wheel_speeds,
+    platform_tools,
+)
 from rmpp.trajectory import build_trajectory
 
 __all__ = [
@@ -215,6 +221,12 @@ def rectangle_loop(arena: Arena, corner: Cell) -> list[Cell]:
     return rectangle_path(x0, y0, arena.width - 1 - x0, arena.height - 1 - y0)
 
 
+#: Every lap starts within this distance of the path's start (m) and this angle of its
+#: first direction (rad): laps run one after the other then start alike.
+_START_TOLERANCE_M = 0.01
+_START_HEADING_RAD = 0.05
+
+
 def follow_path(
     session: RobotariumSession,
     arena: Arena,
@@ -229,28 +241,28 @@ def follow_path(
 ) -> TrackingRun:
     """Drive robot 0 of ``session``'s Robotarium along ``path``; record error and speed.
 
-    The robot first drives to the path's start (not recorded), then follows the
-    waypoints with :class:`~rmpp.tracking.WaypointTracker`; the run ends when the
-    last waypoint is reached, or after ``max_steps`` control steps of either phase
-    (then ``completed`` is False and the verdict fails).  Other robots (if any)
-    hold still.  ``on_step(poses)`` is called after every step (e.g. to log or draw).
+    The robot first drives to the path's start and turns to face along the path
+    (not recorded), so every lap starts from the same pose whatever the previous
+    lap left; then it follows the waypoints with
+    :class:`~rmpp.tracking.WaypointTracker`.  The run ends when the last waypoint
+    is reached, or after ``max_steps`` control steps of any phase (then
+    ``completed`` is False and the verdict fails).  Other robots (if any) hold
+    still.  ``on_step(poses)`` is called after every step (e.g. to log or draw).
     """
     tools = tools or platform_tools(session.robotarium, params)
     traj = build_trajectory(arena, path, points_per_cell)
     n = session.n
     poses = session.poses
-    tracker = WaypointTracker(n, tools, params, hold=np.array(poses[:2], dtype=float))
     dt = tools.time_step
     ts: list[float] = []
     ps: list[np.ndarray] = []
 
-    def drive(record: bool) -> bool:
+    def drive(tracker: WaypointTracker, record: bool) -> bool:
         """Step until robot 0 holds its last waypoint; False on the step limit."""
         nonlocal poses
+        tol = tracker.params.tolerance
         for _ in range(max_steps):
-            if tracker.idle(0) and np.hypot(*(poses[:2, 0] - tracker.hold_points[:, 0])) < (
-                params.tolerance
-            ):
+            if tracker.idle(0) and np.hypot(*(poses[:2, 0] - tracker.hold_points[:, 0])) < tol:
                 return True
             poses = session.step(tracker.step(poses))
             if on_step is not None:
@@ -260,14 +272,41 @@ def follow_path(
                 ps.append(np.array(poses[:2, 0]))
         return False
 
-    tracker.set_waypoints(0, traj.start[:, None])
-    completed = drive(record=False)
+    def face(heading: float) -> bool:
+        """Turn robot 0 in place towards ``heading`` (rad); False on the step limit."""
+        nonlocal poses
+        for _ in range(max_steps):
+            err = float(np.angle(np.exp(1j * (heading - poses[2, 0]))))
+            if abs(err) < _START_HEADING_RAD:
+                return True
+            dxu = np.zeros((2, n))
+            dxu[1, 0] = np.clip(
+                2.0 * err, -params.angular_velocity_limit, params.angular_velocity_limit
+            )
+            dxu = np.nan_to_num(np.asarray(tools.barrier(dxu, poses), dtype=float))
+            limit = params.wheel_margin * tools.max_wheel_velocity
+            poses = session.step(
+                limit_wheel_speeds(dxu, tools.wheel_radius, tools.base_length, limit)
+            )
+            if on_step is not None:
+                on_step(poses)
+        return False
+
+    hold = np.array(poses[:2], dtype=float)
+    approach_params = replace(params, tolerance=min(params.tolerance, _START_TOLERANCE_M))
+    approach = WaypointTracker(n, tools, approach_params, hold=hold)
+    approach.set_waypoints(0, traj.start[:, None])
+    first = traj.points[:, 1] - traj.points[:, 0] if traj.points.shape[1] > 1 else np.zeros(2)
+    completed = drive(approach, record=False)
+    if completed and np.hypot(*first) > 0:
+        completed = face(float(np.arctan2(first[1], first[0])))
     if completed:
+        tracker = WaypointTracker(n, tools, params, hold=np.array(poses[:2], dtype=float))
         tracker.set_waypoints(0, traj.points[:, 1:])
         # The start pose is sample 0: the tracker may pop the first waypoint from it.
         ts.append(0.0)
         ps.append(np.array(poses[:2, 0]))
-        completed = drive(record=True)
+        completed = drive(tracker, record=True)
     t = np.asarray(ts)
     pos = np.array(ps).T.reshape(2, -1)
     dense = traj.curve.dense(0.002)

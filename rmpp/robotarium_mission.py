@@ -77,9 +77,24 @@ def arena_of(scenario) -> Arena:
     return Arena(env.width, env.height, secure_area=scenario.execution.secure_area)
 
 
+#: Optional ``[execution]`` fields -> :class:`TrackingParams` arguments; a field that is
+#: absent or None keeps the tracker's default (one source of truth for the defaults).
+_TRACKING_FIELDS = (("velocity_limit_mps", "velocity_limit"), ("position_gain", "gain"))
+
+
 def tracking_params(scenario, **overrides: Any) -> TrackingParams:
-    """Tracker parameters: the scenario's ``tolerance_m`` plus any ``overrides``."""
-    return TrackingParams(**{"tolerance": scenario.execution.tolerance_m, **overrides})
+    """Tracker parameters from ``scenario.execution``, plus any ``overrides``.
+
+    ``tolerance_m`` gives ``tolerance``; the optional ``velocity_limit_mps`` (m/s)
+    and ``position_gain`` (1/s) give ``velocity_limit`` and ``gain`` when set.
+    """
+    execution = scenario.execution
+    kwargs: dict[str, Any] = {"tolerance": execution.tolerance_m}
+    for field_name, arg in _TRACKING_FIELDS:
+        value = getattr(execution, field_name, None)
+        if value is not None:
+            kwargs[arg] = float(value)
+    return TrackingParams(**{**kwargs, **overrides})
 
 
 def initial_conditions(scenario, heading: float = 0.0) -> np.ndarray:
@@ -340,8 +355,13 @@ class _Driver:
                 p = rec.success_probability
                 break
         ptxt = "-" if p is None else f"{p:.2f}"
+        # Once the runtime is done there is no next goal: say how the mission ended.
+        if rt.done:
+            goal_txt = "mission complete" if rt.success else "mission failed"
+        else:
+            goal_txt = f"next goal: {goal}"
         self.view.figure.update_status(
-            f"stage {stage}/{max(1, len(rt.stages))} | next goal: {goal} | P(success) = {ptxt}"
+            f"stage {stage}/{max(1, len(rt.stages))} | {goal_txt} | P(success) = {ptxt}"
         )
 
     def give(self, r: int, cell: Cell) -> None:
@@ -635,8 +655,12 @@ def script_options(argv: Sequence[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def robotarium_kwargs(scenario, options: argparse.Namespace) -> dict[str, Any]:
-    """Keyword arguments of a v2-style ``Robotarium(...)`` call for ``scenario``."""
+def robotarium_kwargs(scenario, options: Any) -> dict[str, Any]:
+    """Keyword arguments of a v2-style ``Robotarium(...)`` call for ``scenario``.
+
+    ``options`` has ``realtime`` and ``skip_init`` (:func:`script_options`'s
+    namespace, or an :class:`rmpp.experiment.Experiment`).
+    """
     kwargs: dict[str, Any] = {
         "number_of_robots": scenario.n_robots,
         "show_figure": True,

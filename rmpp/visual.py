@@ -144,8 +144,10 @@ class MissionFigure:
 
         import matplotlib.pyplot as plt
 
-        cmap = plt.get_cmap("tab10")
-        self.colours = [cmap(i % 10) for i in range(self.n)]
+        # tab10 repeats after 10 robots: larger teams get tab20, so no two share a colour
+        # up to 20 (the testbed's limit).
+        cmap = plt.get_cmap("tab10" if self.n <= 10 else "tab20")
+        self.colours = [cmap(i % cmap.N) for i in range(self.n)]
         self.plan_lines = [
             ax.plot([], [], ls="--", lw=1.4, color=self.colours[i], zorder=_Z_PLAN)[0]
             for i in range(self.n)

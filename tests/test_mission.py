@@ -183,3 +183,25 @@ def test_start_experiment_parses_local_options_and_names_outputs(tmp_path):
     assert local.robotarium_kwargs()["sim_in_real_time"] is False
     with pytest.raises(ValueError, match="no mission result"):
         local.save([])
+
+
+def test_figure_gives_every_robot_its_own_colour_and_ends_with_the_outcome():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from rmpp.robotarium_mission import arena_of, make_view
+    from rmpp.visual import MissionFigure
+
+    large = load_scenario(ROOT / "experiments" / "large_mission" / "scenario.toml")
+    for n in (2, 10, 12, 20):
+        fig = MissionFigure(arena_of(large), large.environment, n)
+        assert len(set(fig.colours)) == n
+        matplotlib.pyplot.close(fig.figure)
+    scenario = load_scenario(CROSSING)
+    r = _v2(scenario)
+    view = make_view(r, scenario)
+    result = run_mission(r, scenario, view=view)
+    assert result.satisfied
+    status = view.figure.status.get_text()
+    assert "mission complete" in status and "next goal" not in status, status
+    matplotlib.pyplot.close(view.figure.figure)

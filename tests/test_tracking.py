@@ -7,7 +7,14 @@ import pytest
 
 import rps_compat.robotarium as robotarium
 from rmpp.arena import Arena
-from rmpp.metrics import distance_to_polyline, follow_path, rectangle_path, speeds
+from rmpp.metrics import (
+    TrackingRun,
+    distance_to_polyline,
+    follow_path,
+    rectangle_path,
+    speeds,
+    tracking_summary,
+)
 from rmpp.tracking import (
     RobotariumSession,
     TrackingParams,
@@ -133,3 +140,76 @@ def test_smaller_tolerance_tracks_closer_on_the_rectangle():
     assert runs[0].error.max() < 0.03  # never far from the curve
     assert runs[0].duration_s > runs[1].duration_s  # tighter tolerance, slower lap
     assert _counts(r) == (0, 0, 0)
+
+
+def test_lap_verdict_holds_on_a_full_lap_and_fails_on_a_cut_one():
+    r = _robotarium("v2", [(1, 1)])
+    session = RobotariumSession(r)
+    path = rectangle_path(1, 1, 4, 3)
+    params = TrackingParams(tolerance=0.04)
+    full = follow_path(session, ARENA, path, points_per_cell=4, params=params)
+    assert full.satisfied and all(full.checks().values())
+    assert full.t[0] == 0.0 and full.corner_error.size == 4
+    # Independent oracle: the corners are the arc midpoints of the 4 turn cells, each
+    # the cell's checkpoint; recompute the closest approach by brute force.
+    curve = build_trajectory(ARENA, path, 4).curve
+    corners = curve.points_at(curve.checkpoints[curve.arc_cells])
+    brute = [
+        min(np.hypot(*(full.positions[:, k] - corners[:, j])) for k in range(full.t.size))
+        for j in range(4)
+    ]
+    assert np.allclose(full.corner_error, brute)
+    assert {ARENA.cell_of(corners[:, j]) for j in range(4)} == {(1, 1), (4, 1), (4, 3), (1, 3)}
+
+    cut = follow_path(session, ARENA, path, points_per_cell=4, params=params, max_steps=60)
+    checks = cut.checks()
+    assert not cut.satisfied and not checks["lap_completed"]
+    assert not checks["checkpoints_reached"]  # the far checkpoints were never passed
+    summary = tracking_summary("probe", [full, cut])
+    assert summary["satisfied"] is False and "lap_completed" in summary["reason"]
+    assert tracking_summary("probe", [full])["satisfied"] is True
+
+
+def test_lap_verdict_catches_a_corner_missed_and_a_cell_off_the_path():
+    t = np.array([0.0, 0.1])
+    run = TrackingRun(
+        "probe",
+        t,
+        np.zeros((2, 2)),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros((2, 2)),
+        0.1,
+        tolerance=0.03,
+        checkpoint_error=np.array([0.01, 0.02]),
+        corner_error=np.array([0.01, 0.031]),
+    )
+    assert run.checks() == {
+        "lap_completed": True,
+        "checkpoints_reached": True,
+        "corners_reached": False,
+        "stayed_in_path_cells": True,
+    }
+    run.corner_error = np.array([0.01, 0.02])
+    assert run.satisfied
+    run.off_path_steps = 3
+    assert run.checks()["stayed_in_path_cells"] is False and not run.satisfied
+    run.off_path_steps, run.corner_error = 0, np.zeros(0)  # no corner at all is no verdict
+    assert run.checks()["corners_reached"] is False
+
+
+def test_tracking_params_take_the_optional_execution_fields():
+    from types import SimpleNamespace
+
+    from rmpp.robotarium_mission import tracking_params
+
+    def scenario(**execution):
+        return SimpleNamespace(execution=SimpleNamespace(tolerance_m=0.04, **execution))
+
+    default = TrackingParams()
+    p = tracking_params(scenario())
+    assert (p.tolerance, p.velocity_limit, p.gain) == (0.04, default.velocity_limit, default.gain)
+    p = tracking_params(scenario(velocity_limit_mps=0.1, position_gain=None))
+    assert (p.velocity_limit, p.gain) == (0.1, default.gain)
+    p = tracking_params(scenario(velocity_limit_mps=0.1, position_gain=2.0), tolerance=0.02)
+    assert (p.tolerance, p.velocity_limit, p.gain) == (0.02, 0.1, 2.0)
