@@ -2,7 +2,10 @@
 
 Prints, per case, the RMPN size, model size, build time, solve time (both
 backends where requested), status, b, moves and success probability, and the
-replan time when only probabilities change between two solves.
+replan time when only probabilities change between two solves: ``plan()``
+from scratch (cold) and with the model's probability-independent part reused
+(warm), and the replan's LP relaxation from scratch and from the previous
+optimal basis.
 
 Scenario generator (seeded, ``rmpp.seeding.make_rng``): 4 zones, each a disc of
 radius 3 cells around a random free cell with probabilities uniform in
@@ -29,7 +32,7 @@ from rmpp.environment import Environment
 from rmpp.milp import build_model, solve_model
 from rmpp.movingai import read_map
 from rmpp.petri import build_rmpn
-from rmpp.planner import decompose
+from rmpp.planner import clear_model_cache, decompose, plan
 from rmpp.probability import success_probability
 from rmpp.scenario import PlannerParams
 from rmpp.seeding import make_rng
@@ -114,20 +117,66 @@ def run_case(
             f"decomp={t_dec * 1e3:5.1f}ms status={res.status} b={res.b} moves={moves} "
             f"removed={removed} P(goal)={ps:.3f}"
         )
-    # replan: only probabilities change (same robots, same goal)
+    # replan: only probabilities change (same robots, same goal), through plan():
+    # cold = model built from scratch, warm = probability-independent part reused
     env2 = env.copy()
     env2.zone_prob = np.clip(env2.zone_prob * rng.uniform(0.8, 1.2, env2.zone_prob.shape), 0, 1)
-    t0 = time.perf_counter()
-    net2 = build_rmpn(env2, starts)
-    model2 = build_model(net2, cnf, params)
-    res2 = solve_model(
-        model2, net2, backend=backends[0], time_limit_s=params.time_limit_s, mip_gap=params.mip_gap
-    )
-    t_re = time.perf_counter() - t0
+    be = backends[0]
+    cold, warm = [], []
+    for _ in range(repeat):
+        clear_model_cache()
+        t0 = time.perf_counter()
+        pc = plan(env2, starts, goal, params, backend=be)
+        cold.append((time.perf_counter() - t0, pc.build_time_s, pc.solve_time_s))
+        clear_model_cache()
+        plan(env, starts, goal, params, backend=be)
+        t0 = time.perf_counter()
+        pw = plan(env2, starts, goal, params, backend=be)
+        warm.append((time.perf_counter() - t0, pw.build_time_s, pw.solve_time_s))
+        assert pw.reused_structure and pw.paths == pc.paths and pw.objective == pc.objective
+    for label, runs in (("cold", cold), ("warm", warm)):
+        tot, bld, sol = (min(r[i] for r in runs) * 1e3 for i in range(3))
+        print(
+            f"{'':16s} replan after a probability change, {label} ({be}): plan()={tot:6.1f}ms "
+            f"(build {bld:5.1f}ms, solve {sol:6.1f}ms) status={pc.status}"
+        )
+    if be == "highs":
+        lp_warm_start(net, build_rmpn(env2, starts), cnf, params)
+
+
+def lp_warm_start(net, net2, cnf, params) -> None:
+    """Times the replan's LP relaxation from scratch and from the previous optimal basis.
+
+    Measured to decide whether warm starts are worth it (they were not adopted:
+    see the figures).  Uses highspy directly.
+    """
+    from rmpp.milp import highs_backend
+
+    m1 = build_model(net, cnf, params).with_b(1, 1, params.lambda_b)
+    m2 = build_model(net2, cnf, params, structure=m1.structure).with_b(1, 1, params.lambda_b)
+    if m1.n_rows != m2.n_rows or m1.n_cols != m2.n_cols:
+        print(f"{'':16s} LP warm start: row layout changed, no basis to reuse")
+        return
+    h = highs_backend._highs(m1, 60.0, integer=False)
+    h.setOptionValue("presolve", "off")
+    h.run()
+    basis = h.getBasis()
+    out = {}
+    for label in ("cold", "warm"):
+        best = (float("inf"), 0)
+        for _ in range(3):
+            t0 = time.perf_counter()
+            h2 = highs_backend._highs(m2, 60.0, integer=False)
+            h2.setOptionValue("presolve", "off")
+            if label == "warm":
+                h2.setBasis(basis)
+            h2.run()
+            best = min(best, (time.perf_counter() - t0, h2.getInfo().simplex_iteration_count))
+        out[label] = best
     print(
-        f"{'':16s} replan after a probability change ({backends[0]}): total={t_re * 1e3:.1f}ms "
-        f"(build {model2.build_time_s * 1e3:.1f}ms, solve {res2.solve_time_s * 1e3:.1f}ms) "
-        f"status={res2.status}"
+        f"{'':16s} replan LP relaxation: from scratch {out['cold'][0] * 1e3:.1f}ms "
+        f"({out['cold'][1]} iterations), from the previous basis {out['warm'][0] * 1e3:.1f}ms "
+        f"({out['warm'][1]} iterations)"
     )
 
 
@@ -137,7 +186,9 @@ def main() -> None:
     ap.add_argument("--scipy", action="store_true", help="also time the scipy backend")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--cases", default="room-32-32-4:20,den312d:100,den312d:500")
+    ap.add_argument(
+        "--cases", default="room-32-32-4:20,den312d:100,den312d:500,synthetic-100x100:1000"
+    )
     ap.add_argument("--radius", type=int, default=3, help="zone disc radius, cells")
     ap.add_argument("--goal", default=GOAL)
     args = ap.parse_args()
