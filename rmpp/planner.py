@@ -20,14 +20,15 @@ silently.  An optimal MILP solution has neither (every move costs at least 1).
 Robots are numbered in the order of ``starts``; each gets the token that
 starts in its cell.
 
-Replans: the part of the MILP that does not depend on zone probabilities
-(kept transitions, reachability, the marking and congestion rows:
-:class:`rmpp.milp.ModelStructure`) is kept in a small process-wide cache
-keyed on everything it depends on (grid, robot cells, cells above
-``tau_obs``, avoided and pinned cells).  A replan where only probabilities
-change reuses it and rebuilds only the probability rows; the model is the
-same, array for array, as one built from scratch, so the plan is too.
-``clear_model_cache`` empties the cache.
+Replans: the part of the MILP that depends neither on probabilities nor on
+where exactly the robots stand (kept transitions, the marking and congestion
+rows: :class:`rmpp.milp.ModelStructure`) is kept in a small process-wide
+cache keyed on what it depends on (places, cells above ``tau_obs``, avoided
+and pinned cells; the region the robots can reach is checked on use).  A
+replan where only probabilities change, or where the robots have moved
+within the same region, reuses it and rebuilds only the other rows; the
+model is the same, array for array, as one built from scratch, so the plan
+is too.  ``clear_model_cache`` empties the cache.
 """
 
 from __future__ import annotations
@@ -120,8 +121,8 @@ class Plan:
     removed_moves:
         Moves of ``sigma`` removed as spurious cycles (0 for optimal plans).
     reused_structure:
-        True when the model's probability-independent part came from an
-        earlier plan (a replan after a probability change).
+        True when the model's structure came from an earlier plan (a replan
+        after a probability change or robot moves; see the module docstring).
     goal:
         The goal formula.
     milp:

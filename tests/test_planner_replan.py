@@ -43,46 +43,56 @@ def _perturbed(env: Environment, factors: np.ndarray, obst: np.ndarray) -> Envir
 def replans(draw):
     env, starts, goal, params = draw(instances())
     n = env.zone_prob.size
-    factors = np.array(
-        draw(st.lists(st.sampled_from([0.0, 0.5, 1.0, 1.3, 2.5]), min_size=n, max_size=n))
-    )
+    factors = draw(st.lists(st.sampled_from([0.0, 0.5, 1.0, 1.3, 2.5]), min_size=n, max_size=n))
     m = env.obstacle_prob.size
-    obst = np.array(draw(st.lists(st.sampled_from([0.0, 0.2, 0.6]), min_size=m, max_size=m)))
-    return env, _perturbed(env, factors, obst), starts, goal, params
+    obst = draw(st.lists(st.sampled_from([0.0, 0.2, 0.6]), min_size=m, max_size=m))
+    env2 = _perturbed(env, np.array(factors), np.array(obst))
+    starts2 = starts
+    if draw(st.booleans()):  # the robots have moved (to free cells of the first map)
+        free = [(x, y) for y in range(env.height) for x in range(env.width)]
+        free = [c for c in free if env.obstacle_prob[c[1], c[0]] < 1.0]
+        starts2 = draw(st.permutations(free))[: len(starts)]
+    return env, env2, starts, starts2, goal, params
 
 
-@settings(max_examples=40)
+@settings(max_examples=50)
 @given(replans())
 def test_replan_with_reused_structure_equals_cold_plan(case):
-    """Same model arrays, same status, objective and paths as planning from scratch."""
-    env1, env2, starts, goal, params = case
+    """Same model arrays, same status, reason, objective and paths as planning from scratch."""
+    env1, env2, starts1, starts2, goal, params = case
     clear_model_cache()
-    plan(env1, starts, goal, params, backend="highs")
-    warm = plan(env2, starts, goal, params, backend="highs")
-    same_key = np.array_equal(
-        env1.obstacle_prob > params.tau_obs, env2.obstacle_prob > params.tau_obs
-    )
-    assert warm.reused_structure == same_key
+    plan(env1, starts1, goal, params, backend="highs")
+    warm = plan(env2, starts2, goal, params, backend="highs")
     clear_model_cache()
-    cold = plan(env2, starts, goal, params, backend="highs")
+    cold = plan(env2, starts2, goal, params, backend="highs")
     assert not cold.reused_structure
-    assert (warm.status, warm.reason, warm.paths, warm.b) == (
-        cold.status,
-        cold.reason,
-        cold.paths,
-        cold.b,
-    )
-    assert warm.objective == cold.objective or (
-        np.isnan(warm.objective) and np.isnan(cold.objective)
-    )
+    assert (warm.status, warm.reason, warm.paths) == (cold.status, cold.reason, cold.paths)
+    assert warm.b == cold.b
+    assert warm.objective == cold.objective or np.isnan(warm.objective + cold.objective)
     if warm.ok:
-        check_paths(env2, starts, warm.paths, params.tau_obs)
-    net1, net2 = build_rmpn(env1, starts), build_rmpn(env2, starts)
+        check_paths(env2, starts2, warm.paths, params.tau_obs)
+    net1, net2 = build_rmpn(env1, starts1), build_rmpn(env2, starts2)
     cnf = to_cnf(parse_boolean(goal))
     first = build_model(net1, cnf, params)
     reused = build_model(net2, cnf, params, structure=first.structure)
     _same_model(reused, build_model(net2, cnf, params))
-    assert (reused.structure is first.structure) == same_key
+    same = (
+        np.array_equal(net1.place_cells, net2.place_cells)
+        and np.array_equal(env1.obstacle_prob > params.tau_obs, env2.obstacle_prob > params.tau_obs)
+        and np.array_equal(first.structure.reach, reused.structure.reach)
+    )
+    assert (reused.structure is first.structure) == same
+    assert warm.reused_structure == same
+
+
+def test_robots_moving_inside_their_region_reuse_the_structure():
+    s = load_scenario(DATA / "thesis_5_1.toml")
+    clear_model_cache()
+    p1 = plan(s.environment, s.robots, "b & c", s.planner)
+    moved = [p1.paths[0][2], p1.paths[1][3]]  # part-way along the plan
+    p2 = plan(s.environment, moved, "b & c", s.planner)
+    assert p2.reused_structure and p2.ok and p2.final_cells == p1.final_cells
+    assert p2.n_moves == p1.n_moves - 5
 
 
 def test_obstacle_crossing_tau_obs_rebuilds():
@@ -112,10 +122,18 @@ def test_structure_of_another_net_is_ignored():
     s = load_scenario(DATA / "thesis_5_1.toml")
     cnf = to_cnf(parse_boolean("b"))
     a = build_model(build_rmpn(s.environment, s.robots), cnf, s.planner)
+    # fewer robots in the same region: the same structure
     net = build_rmpn(s.environment, s.robots[:1])
     b = build_model(net, cnf, s.planner, structure=a.structure)
-    assert b.structure is not a.structure
+    assert b.structure is a.structure
     _same_model(b, build_model(net, cnf, s.planner))
+    # a certain obstacle removes a place: another structure
+    env = s.environment.copy()
+    env.obstacle_prob[0, 3] = 1.0  # cell (3, 0), free in the thesis map
+    net = build_rmpn(env, s.robots)
+    c = build_model(net, cnf, s.planner, structure=a.structure)
+    assert c.structure is not a.structure
+    _same_model(c, build_model(net, cnf, s.planner))
 
 
 def test_structure_arrays_are_read_only():
@@ -124,4 +142,4 @@ def test_structure_arrays_are_read_only():
         build_rmpn(s.environment, s.robots), to_cnf(parse_boolean("b")), PlannerParams()
     )
     with pytest.raises(ValueError):
-        m.structure.final_ok[0] = False
+        m.structure.reach[0] = False

@@ -179,27 +179,28 @@ def _min_robots(wk: np.ndarray, tau_p: float, n_r: int) -> int | None:
     return int(hit[0]) + 1 if hit.size else None
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class ModelStructure:
     """The part of a planning MILP that does not depend on zone probabilities.
 
-    Which transitions are kept, which places a robot can reach or end in,
-    and the marking and congestion rows depend only on the grid, the robots'
-    cells, the cells above ``tau_obs`` and the avoided / pinned cells:
-    :func:`structure_key`.  A replan where only probabilities change (and no
-    cell crosses ``tau_obs``) passes the previous model's ``structure`` to
-    :func:`build_model`, which then rebuilds only the probability rows; the
-    result is the same model, array for array, as a build from scratch.
+    Which transitions are kept and the marking and congestion rows depend
+    only on the places, the cells above ``tau_obs``, the avoided and pinned
+    cells (:func:`structure_key`) and the set of places the robots can reach
+    (``reach``), not on where exactly the robots stand.  A replan where only
+    probabilities change (no cell crossing ``tau_obs``), or where robots have
+    moved inside the same reachable region, passes the previous model's
+    ``structure`` to :func:`build_model`, which checks the key and ``reach``
+    and then rebuilds only the rows that depend on probabilities and robot
+    cells; the result is the same model, array for array, as a build from
+    scratch.
     The arrays are read-only (one structure serves many models).
     """
 
     key: tuple
+    reach: np.ndarray  # (P,) bool: reachable by some robot that may move
     kept: np.ndarray  # RMPN transition index of each sigma column
     src: np.ndarray
     dst: np.ndarray
-    starts: np.ndarray  # places holding robots
-    reach: np.ndarray  # (P,) bool: reachable by some robot
-    final_ok: np.ndarray  # (P,) bool: a robot can end here
     touched: np.ndarray  # places with a marking row, in row order
     row_of: np.ndarray  # (P,) marking row of a place, -1 without one
     Cs: sp.csr_matrix  # C restricted to the kept transitions (P x n_sigma)
@@ -229,12 +230,11 @@ def _forbidden(net: RMPN, params, avoid_cells, pinned_cells) -> tuple[np.ndarray
 
 
 def structure_key(net: RMPN, no_enter: np.ndarray, pinned: np.ndarray) -> tuple:
-    """Everything :class:`ModelStructure` depends on, as a hashable value."""
+    """What :class:`ModelStructure` depends on apart from ``reach``, as a hashable value."""
     return (
         net.width,
         net.height,
         net.place_cells.tobytes(),
-        net.m0.tobytes(),
         np.packbits(no_enter).tobytes(),
         np.packbits(pinned).tobytes(),
     )
@@ -245,19 +245,22 @@ def model_structure_key(net: RMPN, params, avoid_cells=(), pinned_cells=()) -> t
     return structure_key(net, *_forbidden(net, params, avoid_cells, pinned_cells))
 
 
-def _structure(net: RMPN, key: tuple, no_enter: np.ndarray, pinned: np.ndarray) -> ModelStructure:
-    n_p = net.n_places
-    keep = ~no_enter[net.t_dst] & ~pinned[net.t_dst] & ~pinned[net.t_src]
+def _allowed(net: RMPN, no_enter: np.ndarray, pinned: np.ndarray) -> np.ndarray:
+    """Transitions not into a forbidden cell and not touching a pinned one."""
+    return ~no_enter[net.t_dst] & ~pinned[net.t_dst] & ~pinned[net.t_src]
+
+
+def _reach(net: RMPN, allowed: np.ndarray, pinned: np.ndarray) -> np.ndarray:
     starts = np.flatnonzero(net.m0 > 0)
     movable = starts[~pinned[starts]]
-    reach = _reachable(n_p, net.t_src[keep], net.t_dst[keep], movable)
-    keep &= reach[net.t_src]
-    kept = np.flatnonzero(keep)
+    return _reachable(net.n_places, net.t_src[allowed], net.t_dst[allowed], movable)
+
+
+def _structure(net: RMPN, key: tuple, allowed: np.ndarray, reach: np.ndarray) -> ModelStructure:
+    n_p = net.n_places
+    kept = np.flatnonzero(allowed & reach[net.t_src])
     src, dst = net.t_src[kept], net.t_dst[kept]
     n_s = kept.size
-    # places a robot can end in: reachable ones and every robot's own place
-    final_ok = reach.copy()
-    final_ok[starts] = True
     touched = np.unique(np.concatenate([src, dst]))
     row_of = np.full(n_p, -1, dtype=np.int64)
     row_of[touched] = np.arange(touched.size)
@@ -271,12 +274,10 @@ def _structure(net: RMPN, key: tuple, no_enter: np.ndarray, pinned: np.ndarray) 
     crow[entered] = touched.size + np.arange(entered.size)
     out = ModelStructure(
         key=key,
+        reach=reach,
         kept=kept,
         src=src,
         dst=dst,
-        starts=starts,
-        reach=reach,
-        final_ok=final_ok,
         touched=touched,
         row_of=row_of,
         Cs=Cs,
@@ -338,11 +339,16 @@ def build_model(
 
     no_enter, pinned = _forbidden(net, params, avoid_cells, pinned_cells)
     key = structure_key(net, no_enter, pinned)
-    st = structure if structure is not None and structure.key == key else None
-    if st is None:
-        st = _structure(net, key, no_enter, pinned)
-    kept, src, dst, final_ok = st.kept, st.src, st.dst, st.final_ok
+    allowed = _allowed(net, no_enter, pinned)
+    reach = _reach(net, allowed, pinned)
+    st = structure
+    if st is None or st.key != key or not np.array_equal(st.reach, reach):
+        st = _structure(net, key, allowed, reach)
+    kept, src, dst = st.kept, st.src, st.dst
     n_s = kept.size
+    # places a robot can end in: reachable ones and every robot's own place
+    final_ok = reach.copy()
+    final_ok[net.m0 > 0] = True
 
     # ---- zone weights
     letters = list(cnf.zones)
