@@ -8,7 +8,6 @@ half-made bundle behind.
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import warnings
 from dataclasses import dataclass, field
@@ -26,7 +25,7 @@ from submission.imports import (
 )
 from submission.manifest import Manifest
 from submission.rewrite import Api, rewrite_experiment, rewrite_rps_compat
-from submission.verify import VerifyResult, verify_bundle
+from submission.verify import VerifyResult, records_verdict, verify_bundle
 
 DEFAULT_BUNDLE_NAME = "main.py"
 
@@ -92,16 +91,6 @@ def _load_scenario(path: Path, notes: list[str]) -> tuple[dict, int]:
             f"{path}: the embedded form of the scenario does not load: {exc}"
         ) from exc
     return data, scenario.n_robots
-
-
-def is_mission_script(tree: ast.Module, source: str) -> bool:
-    """A script is a mission when it calls ``run_mission`` or prints the verdict line."""
-    calls = {
-        n.func.attr if isinstance(n.func, ast.Attribute) else getattr(n.func, "id", "")
-        for n in ast.walk(tree)
-        if isinstance(n, ast.Call)
-    }
-    return "run_mission" in calls or "rmpp mission verdict:" in source
 
 
 def package(
@@ -215,7 +204,7 @@ def package(
     estimate: float | None = None
     if verify:
         if require_verdict is None:
-            require_verdict = is_mission_script(tree, source)
+            require_verdict = records_verdict(tree, source)
         result = verify_bundle(
             built.text,
             api=api,

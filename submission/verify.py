@@ -41,7 +41,7 @@ _V2_OK = ("No errors or warnings in your simulation!", "No hard errors detected"
 _V1_OK = "No errors in your simulation!"
 
 _BOOT = r'''
-import importlib.abc, importlib.util, json, os, runpy, sys, time
+import importlib.abc, importlib.util, json, os, runpy, sys
 cfg = json.loads(os.environ.pop("RMPP_VERIFY_CONFIG"))
 sys.path[:] = cfg["path"]
 BUNDLE = cfg["bundle"]
@@ -98,11 +98,7 @@ class RpsAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         module.__spec__ = module.__spec__._real_spec
 
 sys.meta_path[1:1] = [ServerOnly(), RpsAlias()]
-import rps_compat.robotarium as _rc
-if hasattr(_rc, "_wait_for_real_time"):
-    _rc._wait_for_real_time = lambda previous, dt: time.perf_counter()
-else:
-    print("verification note: could not switch off real-time pacing", file=sys.stderr)
+os.environ["RPS_COMPAT_REAL_TIME"] = "0"  # rps_compat's public switch: no 0.033 s pacing
 sys.argv = [BUNDLE]
 runpy.run_path(BUNDLE, run_name="__main__")
 '''
