@@ -14,13 +14,13 @@
 
 from __future__ import annotations
 
-import itertools
 import subprocess
 from functools import cache
 
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from ltl_helpers import LETTERS, ZONES, conj, formulas
 
 from rmpp.ltl import check_trace, translate
 from rmpp.ltl.ast import (
@@ -41,24 +41,6 @@ from rmpp.ltl.ast import (
     Until,
 )
 from rmpp.ltl.lbt import lbt_available, lbt_translate
-
-ZONES = ("b", "c", "d")
-LETTERS = [frozenset(s) for r in range(4) for s in itertools.combinations(ZONES, r)]
-_LEAF = st.sampled_from([Atom(z) for z in ZONES] + [Const(True), Const(False)])
-
-
-def formulas(depth: int):
-    if depth == 0:
-        return _LEAF
-    sub = formulas(depth - 1)
-    unary = st.sampled_from([Not, Next, Finally, Globally])
-    binary = st.sampled_from([And, Or, Implies, Iff, Until, Release])
-    return st.one_of(
-        _LEAF,
-        st.builds(lambda op, a: op(a), unary, sub),
-        st.builds(lambda op, a, z: op(a, z), binary, sub, sub),
-    )
-
 
 WORDS = st.lists(st.sampled_from(LETTERS), min_size=0, max_size=3)
 LOOPS = st.lists(st.sampled_from(LETTERS), min_size=1, max_size=3)
@@ -84,12 +66,8 @@ def _lbt(f: LTL):
     return aut
 
 
-@needs_lbt
-@settings(max_examples=250)
-@given(
-    st.integers(1, 4).flatmap(formulas), st.lists(st.tuples(WORDS, LOOPS), min_size=6, max_size=6)
-)
-def test_languages_agree_with_lbt(f, lassos):
+def _agree_on_lassos(f: LTL, lassos) -> None:
+    """Our automaton and lbt's accept the same lasso words ``prefix loop^omega``."""
     ours, theirs = translate(f), _lbt(f)
     for prefix, loop in lassos:
         assert ours.accepts_lasso(prefix, loop) == theirs.accepts_lasso(prefix, loop), (
@@ -97,6 +75,15 @@ def test_languages_agree_with_lbt(f, lassos):
             prefix,
             loop,
         )
+
+
+@needs_lbt
+@settings(max_examples=250)
+@given(
+    st.integers(1, 4).flatmap(formulas), st.lists(st.tuples(WORDS, LOOPS), min_size=6, max_size=6)
+)
+def test_languages_agree_with_lbt(f, lassos):
+    _agree_on_lassos(f, lassos)
 
 
 @needs_lbt
@@ -180,28 +167,15 @@ def _patterns(sub):
 
 
 MISSIONS = st.lists(_patterns(formulas(1)), min_size=1, max_size=4).map(
-    lambda parts: parts[0] if len(parts) == 1 else _conj(parts)
+    lambda parts: parts[0] if len(parts) == 1 else conj(parts)
 )
-
-
-def _conj(parts):
-    out = parts[0]
-    for p in parts[1:]:
-        out = And(out, p)
-    return out
 
 
 @needs_lbt
 @settings(max_examples=150)
 @given(MISSIONS, st.lists(st.tuples(WORDS, LOOPS), min_size=6, max_size=6))
 def test_mission_patterns_agree_with_lbt(f, lassos):
-    ours, theirs = translate(f), _lbt(f)
-    for prefix, loop in lassos:
-        assert ours.accepts_lasso(prefix, loop) == theirs.accepts_lasso(prefix, loop), (
-            str(f),
-            prefix,
-            loop,
-        )
+    _agree_on_lassos(f, lassos)
 
 
 @settings(max_examples=150)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from hypothesis import strategies as st
+from ltl_helpers import formulas
 
 from rmpp.environment import Environment
 from rmpp.errors import FormulaError
@@ -98,23 +98,7 @@ def test_non_string_is_rejected():
         parse_ltl(3)  # type: ignore[arg-type]
 
 
-_LEAF = st.sampled_from([b, c, d, TRUE, FALSE])
-
-
-def _formulas(depth: int):
-    if depth == 0:
-        return _LEAF
-    sub = _formulas(depth - 1)
-    unary = st.sampled_from([Not, Next, Finally, Globally])
-    binary = st.sampled_from([And, Or, Implies, Iff, Until, Release])
-    return st.one_of(
-        _LEAF,
-        st.builds(lambda op, a: op(a), unary, sub),
-        st.builds(lambda op, a, z: op(a, z), binary, sub, sub),
-    )
-
-
 @settings(max_examples=300)
-@given(_formulas(4))
+@given(formulas(4))
 def test_printing_round_trips(f):
     assert parse_ltl(to_str(f)) == f

@@ -8,30 +8,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from ltl_helpers import LETTERS, ZONES, formulas
 
 from rmpp import logic
 from rmpp.environment import Environment
 from rmpp.errors import InfeasibleMission
 from rmpp.ltl import check_trace, iter_stage_sequences, parse_ltl, stage_goals, translate
-from rmpp.ltl.ast import (
-    FALSE,
-    TRUE,
-    And,
-    Atom,
-    Finally,
-    Globally,
-    Iff,
-    Implies,
-    Next,
-    Not,
-    Or,
-    Release,
-    Until,
-)
 from rmpp.ltl.search import GuardFeasibility
-
-ZONES = ("b", "c", "d")
-LETTERS = [frozenset(s) for r in range(4) for s in itertools.combinations(ZONES, r)]
 
 
 def env_with(cells: dict[tuple[int, int], dict[str, float]], w=4, h=3, obstacles=()):
@@ -132,22 +115,6 @@ def test_next_best_sequences_are_longer_or_equal():
     aut = translate(parse_ltl("F b & F c"))
     lengths = [len(s) for s in itertools.islice(iter_stage_sequences(aut, DISJOINT, 2), 5)]
     assert lengths == sorted(lengths) and lengths[0] == 1 and len(lengths) > 1
-
-
-_LEAF = st.sampled_from([Atom(z) for z in ZONES] + [TRUE, FALSE])
-
-
-def formulas(depth: int):
-    if depth == 0:
-        return _LEAF
-    sub = formulas(depth - 1)
-    unary = st.sampled_from([Not, Next, Finally, Globally])
-    binary = st.sampled_from([And, Or, Implies, Iff, Until, Release])
-    return st.one_of(
-        _LEAF,
-        st.builds(lambda op, a: op(a), unary, sub),
-        st.builds(lambda op, a, z: op(a, z), binary, sub, sub),
-    )
 
 
 @settings(max_examples=300)

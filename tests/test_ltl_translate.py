@@ -7,45 +7,20 @@ import itertools
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from ltl_helpers import LETTERS, ZONES, conj, formulas
 
 from rmpp import logic
 from rmpp.ltl import check_trace, parse_ltl, translate
 from rmpp.ltl.ast import (
-    FALSE,
-    TRUE,
     And,
     Atom,
     Finally,
     Globally,
-    Iff,
-    Implies,
-    Next,
     Not,
-    Or,
-    Release,
     Until,
 )
 from rmpp.ltl.nnf import to_nnf
 from rmpp.ltl.translate import simplify_cubes
-
-ZONES = ("b", "c", "d")
-LETTERS = [frozenset(s) for r in range(4) for s in itertools.combinations(ZONES, r)]
-_LEAF = st.sampled_from([Atom(z) for z in ZONES] + [TRUE, FALSE])
-
-
-def formulas(depth: int):
-    """Random LTL formulas of nesting depth at most ``depth`` over b, c, d."""
-    if depth == 0:
-        return _LEAF
-    sub = formulas(depth - 1)
-    unary = st.sampled_from([Not, Next, Finally, Globally])
-    binary = st.sampled_from([And, Or, Implies, Iff, Until, Release])
-    return st.one_of(
-        _LEAF,
-        st.builds(lambda op, a: op(a), unary, sub),
-        st.builds(lambda op, a, z: op(a, z), binary, sub, sub),
-    )
-
 
 FORMULAS = st.integers(1, 5).flatmap(formulas)
 TRACES = st.lists(st.sampled_from(LETTERS), min_size=1, max_size=6)
@@ -98,13 +73,6 @@ def _chain_f(zs):
     return Finally(out)
 
 
-def _conj(parts):
-    out = parts[0]
-    for p in parts[1:]:
-        out = And(out, p)
-    return out
-
-
 def _chain_u(zs):
     out = Atom(zs[-1])
     for z in reversed(zs[:-1]):
@@ -119,9 +87,9 @@ LETTERS8 = "bcdefghi"
 def test_family_sizes_match_ltl2ba(n):
     zs = list(LETTERS8[:n])
     assert translate(_chain_f(zs)).n_states == n + 1
-    assert translate(_conj([Finally(Atom(z)) for z in zs])).n_states == 2**n
+    assert translate(conj([Finally(Atom(z)) for z in zs])).n_states == 2**n
     assert translate(_chain_u(zs)).n_states == max(n, 2)  # n = 1 is plain "b": init + sink
-    assert translate(_conj([Globally(Finally(Atom(z))) for z in zs])).n_states == n + 1
+    assert translate(conj([Globally(Finally(Atom(z))) for z in zs])).n_states == n + 1
 
 
 def test_thesis_missions_automata():

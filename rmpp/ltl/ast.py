@@ -42,9 +42,6 @@ class Const(LTL):
     value: bool
     _h: int = field(init=False, repr=False, compare=False)
 
-    def __str__(self) -> str:
-        return to_str(self)
-
 
 @dataclass(frozen=True, slots=True)
 class Atom(LTL):
@@ -53,114 +50,87 @@ class Atom(LTL):
     name: str
     _h: int = field(init=False, repr=False, compare=False)
 
-    def __str__(self) -> str:
-        return to_str(self)
-
 
 @dataclass(frozen=True, slots=True)
-class Not(LTL):
+class Unary(LTL):
+    """Base of the operators with one operand ``arg``."""
+
     arg: LTL
     _h: int = field(init=False, repr=False, compare=False)
 
-    def __str__(self) -> str:
-        return to_str(self)
-
 
 @dataclass(frozen=True, slots=True)
-class Next(LTL):
-    arg: LTL
-    _h: int = field(init=False, repr=False, compare=False)
+class Binary(LTL):
+    """Base of the operators with two operands ``left`` and ``right``."""
 
-    def __str__(self) -> str:
-        return to_str(self)
-
-
-@dataclass(frozen=True, slots=True)
-class Finally(LTL):
-    arg: LTL
-    _h: int = field(init=False, repr=False, compare=False)
-
-    def __str__(self) -> str:
-        return to_str(self)
-
-
-@dataclass(frozen=True, slots=True)
-class Globally(LTL):
-    arg: LTL
-    _h: int = field(init=False, repr=False, compare=False)
-
-    def __str__(self) -> str:
-        return to_str(self)
-
-
-@dataclass(frozen=True, slots=True)
-class And(LTL):
     left: LTL
     right: LTL
     _h: int = field(init=False, repr=False, compare=False)
 
-    def __str__(self) -> str:
-        return to_str(self)
+
+# The operators add no field: each is its own class so that equality (which
+# compares classes), hashing and printing tell them apart.
 
 
 @dataclass(frozen=True, slots=True)
-class Or(LTL):
-    left: LTL
-    right: LTL
-    _h: int = field(init=False, repr=False, compare=False)
-
-    def __str__(self) -> str:
-        return to_str(self)
+class Not(Unary):
+    """``!arg``."""
 
 
 @dataclass(frozen=True, slots=True)
-class Implies(LTL):
-    left: LTL
-    right: LTL
-    _h: int = field(init=False, repr=False, compare=False)
-
-    def __str__(self) -> str:
-        return to_str(self)
+class Next(Unary):
+    """``X arg``."""
 
 
 @dataclass(frozen=True, slots=True)
-class Iff(LTL):
-    left: LTL
-    right: LTL
-    _h: int = field(init=False, repr=False, compare=False)
-
-    def __str__(self) -> str:
-        return to_str(self)
+class Finally(Unary):
+    """``F arg``."""
 
 
 @dataclass(frozen=True, slots=True)
-class Until(LTL):
-    left: LTL
-    right: LTL
-    _h: int = field(init=False, repr=False, compare=False)
-
-    def __str__(self) -> str:
-        return to_str(self)
+class Globally(Unary):
+    """``G arg``."""
 
 
 @dataclass(frozen=True, slots=True)
-class Release(LTL):
-    left: LTL
-    right: LTL
-    _h: int = field(init=False, repr=False, compare=False)
-
-    def __str__(self) -> str:
-        return to_str(self)
+class And(Binary):
+    """``left & right``."""
 
 
-for _cls in (Const, Atom, Not, Next, Finally, Globally, And, Or, Implies, Iff, Until, Release):
+@dataclass(frozen=True, slots=True)
+class Or(Binary):
+    """``left | right``."""
+
+
+@dataclass(frozen=True, slots=True)
+class Implies(Binary):
+    """``left -> right``."""
+
+
+@dataclass(frozen=True, slots=True)
+class Iff(Binary):
+    """``left <-> right``."""
+
+
+@dataclass(frozen=True, slots=True)
+class Until(Binary):
+    """``left U right``."""
+
+
+@dataclass(frozen=True, slots=True)
+class Release(Binary):
+    """``left R right``."""
+
+
+UNARY = (Not, Next, Finally, Globally)
+BINARY = (And, Or, Implies, Iff, Until, Release)
+
+for _cls in (Const, Atom, *UNARY, *BINARY):
+    # the frozen dataclass decorator installs a recomputing __hash__ on each class
     _cls.__hash__ = LTL._cached_hash  # type: ignore[method-assign]
 
 TRUE = Const(True)
 FALSE = Const(False)
-
-UNARY = (Not, Next, Finally, Globally)
-BINARY = (And, Or, Implies, Iff, Until, Release)
 
 # Binding strength used by the parser and the printer (higher binds tighter).
 PRECEDENCE: dict[type, int] = {

@@ -28,6 +28,7 @@ from rmpp.ltl.ast import (
     Not,
     Or,
     Release,
+    Unary,
     Until,
 )
 
@@ -52,73 +53,60 @@ def _neg_literal(f: LTL) -> LTL | None:
     return None
 
 
-def _conjuncts(f: LTL) -> list[LTL]:
-    return _conjuncts(f.left) + _conjuncts(f.right) if isinstance(f, And) else [f]
+def _operands(f: LTL, node: type) -> list[LTL]:
+    """The operands of a chain of ``node`` (And or Or), left to right."""
+    if isinstance(f, node):
+        return _operands(f.left, node) + _operands(f.right, node)
+    return [f]
 
 
-def _disjuncts(f: LTL) -> list[LTL]:
-    return _disjuncts(f.left) + _disjuncts(f.right) if isinstance(f, Or) else [f]
+def _mk_chain(a: LTL, b: LTL, node: type, unit: Const, zero: Const, merges, again) -> LTL:
+    """``a node b`` flattened and simplified: the common body of mk_and and mk_or.
+
+    ``unit`` is the operator's neutral constant and ``zero`` its absorbing one
+    (``TRUE``, ``FALSE`` for ``&``); a literal next to its complement gives
+    ``zero``.  ``merges`` pairs a kind of operand with its constructor: two
+    operands of that kind are merged under one (``G x & G y = G(x & y)``: one
+    alternating state, not two); ``again`` is the public constructor, to fold
+    the other operands into the merged one (it may simplify further).
+    """
+    parts: list[LTL] = []
+    for p in _operands(a, node) + _operands(b, node):
+        if p == zero:
+            return zero
+        if p == unit or p in parts:
+            continue
+        neg = _neg_literal(p)
+        if neg is not None and neg in parts:
+            return zero
+        parts.append(p)
+    for kind, build in merges:
+        group = [p for p in parts if isinstance(p, kind)]
+        if len(group) > 1:
+            inner = group[0].arg
+            for g in group[1:]:
+                inner = again(inner, g.arg)
+            out = build(inner)
+            for p in parts:
+                if not isinstance(p, kind):
+                    out = again(p, out)
+            return out
+    if not parts:
+        return unit
+    out = parts[0]
+    for p in parts[1:]:
+        out = node(out, p)
+    return out
 
 
 def mk_and(a: LTL, b: LTL) -> LTL:
-    parts: list[LTL] = []
-    for p in _conjuncts(a) + _conjuncts(b):
-        if p == FALSE:
-            return FALSE
-        if p == TRUE or p in parts:
-            continue
-        neg = _neg_literal(p)
-        if neg is not None and neg in parts:
-            return FALSE
-        parts.append(p)
-    # G x & G y = G(x & y) and X x & X y = X(x & y): one alternating state, not two.
-    for kind, build in ((Globally, mk_globally), (Next, mk_next)):
-        group = [p for p in parts if isinstance(p, kind)]
-        if len(group) > 1:
-            inner = group[0].arg
-            for g in group[1:]:
-                inner = mk_and(inner, g.arg)
-            rest = [p for p in parts if not isinstance(p, kind)]
-            out = build(inner)
-            for p in rest:  # fold again: the merged part may simplify further
-                out = mk_and(p, out)
-            return out
-    if not parts:
-        return TRUE
-    out = parts[0]
-    for p in parts[1:]:
-        out = And(out, p)
-    return out
+    """``a & b``, simplified (``G x & G y = G(x & y)``, ``X x & X y = X(x & y)``)."""
+    return _mk_chain(a, b, And, TRUE, FALSE, ((Globally, mk_globally), (Next, mk_next)), mk_and)
 
 
 def mk_or(a: LTL, b: LTL) -> LTL:
-    parts: list[LTL] = []
-    for p in _disjuncts(a) + _disjuncts(b):
-        if p == TRUE:
-            return TRUE
-        if p == FALSE or p in parts:
-            continue
-        neg = _neg_literal(p)
-        if neg is not None and neg in parts:
-            return TRUE
-        parts.append(p)
-    for kind, build in ((Finally, mk_finally), (Next, mk_next)):
-        group = [p for p in parts if isinstance(p, kind)]
-        if len(group) > 1:
-            inner = group[0].arg
-            for g in group[1:]:
-                inner = mk_or(inner, g.arg)
-            rest = [p for p in parts if not isinstance(p, kind)]
-            out = build(inner)
-            for p in rest:
-                out = mk_or(p, out)
-            return out
-    if not parts:
-        return FALSE
-    out = parts[0]
-    for p in parts[1:]:
-        out = Or(out, p)
-    return out
+    """``a | b``, simplified (``F x | F y = F(x | y)``, ``X x | X y = X(x | y)``)."""
+    return _mk_chain(a, b, Or, FALSE, TRUE, ((Finally, mk_finally), (Next, mk_next)), mk_or)
 
 
 def mk_next(a: LTL) -> LTL:
@@ -169,6 +157,19 @@ def mk_release(a: LTL, b: LTL) -> LTL:
     return Release(a, b)
 
 
+# For each operator kept in NNF: its constructor, and the constructor of its
+# dual, which !f's top operator is (!(a U b) = !a R !b, !F a = G !a, !X a = X !a).
+_BUILD: dict[type, tuple] = {
+    And: (mk_and, mk_or),
+    Or: (mk_or, mk_and),
+    Until: (mk_until, mk_release),
+    Release: (mk_release, mk_until),
+    Finally: (mk_finally, mk_globally),
+    Globally: (mk_globally, mk_finally),
+    Next: (mk_next, mk_next),
+}
+
+
 def to_nnf(f: LTL, negate: bool = False) -> LTL:
     """Negation normal form of ``f`` (of ``!f`` when ``negate``), simplified."""
     if isinstance(f, Const):
@@ -177,12 +178,11 @@ def to_nnf(f: LTL, negate: bool = False) -> LTL:
         return Not(f) if negate else f
     if isinstance(f, Not):
         return to_nnf(f.arg, not negate)
-    if isinstance(f, And):
-        op = mk_or if negate else mk_and
-        return op(to_nnf(f.left, negate), to_nnf(f.right, negate))
-    if isinstance(f, Or):
-        op = mk_and if negate else mk_or
-        return op(to_nnf(f.left, negate), to_nnf(f.right, negate))
+    if type(f) in _BUILD:
+        build = _BUILD[type(f)][negate]
+        if isinstance(f, Unary):
+            return build(to_nnf(f.arg, negate))
+        return build(to_nnf(f.left, negate), to_nnf(f.right, negate))
     if isinstance(f, Implies):
         if negate:
             return mk_and(to_nnf(f.left), to_nnf(f.right, True))
@@ -193,18 +193,4 @@ def to_nnf(f: LTL, negate: bool = False) -> LTL:
         if negate:
             return mk_or(mk_and(pos_l, neg_r), mk_and(neg_l, pos_r))
         return mk_or(mk_and(pos_l, pos_r), mk_and(neg_l, neg_r))
-    if isinstance(f, Next):
-        return mk_next(to_nnf(f.arg, negate))
-    if isinstance(f, Finally):
-        inner = to_nnf(f.arg, negate)
-        return mk_globally(inner) if negate else mk_finally(inner)
-    if isinstance(f, Globally):
-        inner = to_nnf(f.arg, negate)
-        return mk_finally(inner) if negate else mk_globally(inner)
-    if isinstance(f, Until):
-        left, right = to_nnf(f.left, negate), to_nnf(f.right, negate)
-        return mk_release(left, right) if negate else mk_until(left, right)
-    if isinstance(f, Release):
-        left, right = to_nnf(f.left, negate), to_nnf(f.right, negate)
-        return mk_until(left, right) if negate else mk_release(left, right)
     raise TypeError(f"not an LTL formula: {f!r}")

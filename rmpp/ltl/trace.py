@@ -69,53 +69,47 @@ def evaluate_positions(formula: LTL, trace: Sequence[Collection[str]]) -> list[b
             out = [f.name in o for o in letters]
         elif isinstance(f, Not):
             out = [not v for v in ev(f.arg)]
-        elif isinstance(f, And):
-            a, b = ev(f.left), ev(f.right)
-            out = [x and y for x, y in zip(a, b)]
-        elif isinstance(f, Or):
-            a, b = ev(f.left), ev(f.right)
-            out = [x or y for x, y in zip(a, b)]
-        elif isinstance(f, Implies):
-            a, b = ev(f.left), ev(f.right)
-            out = [(not x) or y for x, y in zip(a, b)]
-        elif isinstance(f, Iff):
-            a, b = ev(f.left), ev(f.right)
-            out = [x == y for x, y in zip(a, b)]
+        elif type(f) in _PROPOSITIONAL:
+            op = _PROPOSITIONAL[type(f)]
+            out = [op(x, y) for x, y in zip(ev(f.left), ev(f.right))]
         elif isinstance(f, Next):
             a = ev(f.arg)
             out = a[1:] + a[-1:]
-        elif isinstance(f, Finally):
-            a = ev(f.arg)
-            out = [False] * n
-            acc = False
-            for i in range(n - 1, -1, -1):
-                acc = acc or a[i]
-                out[i] = acc
-        elif isinstance(f, Globally):
-            a = ev(f.arg)
-            out = [False] * n
-            acc = True
-            for i in range(n - 1, -1, -1):
-                acc = acc and a[i]
-                out[i] = acc
-        elif isinstance(f, Until):
-            a, b = ev(f.left), ev(f.right)
-            out = [False] * n
-            out[n - 1] = b[n - 1]
-            for i in range(n - 2, -1, -1):
-                out[i] = b[i] or (a[i] and out[i + 1])
-        elif isinstance(f, Release):
-            a, b = ev(f.left), ev(f.right)
-            out = [False] * n
-            out[n - 1] = b[n - 1]
-            for i in range(n - 2, -1, -1):
-                out[i] = b[i] and (a[i] or out[i + 1])
+        elif isinstance(f, Finally):  # true U a
+            out = _scan([True] * n, ev(f.arg), until=True)
+        elif isinstance(f, Globally):  # false R a
+            out = _scan([False] * n, ev(f.arg), until=False)
+        elif isinstance(f, (Until, Release)):
+            out = _scan(ev(f.left), ev(f.right), until=isinstance(f, Until))
         else:
             raise TypeError(f"not an LTL formula: {f!r}")
         memo[f] = out
         return out
 
     return ev(formula)
+
+
+_PROPOSITIONAL = {
+    And: lambda x, y: x and y,
+    Or: lambda x, y: x or y,
+    Implies: lambda x, y: (not x) or y,
+    Iff: lambda x, y: x == y,
+}
+
+
+def _scan(a: list[bool], b: list[bool], *, until: bool) -> list[bool]:
+    """``a U b`` (``until``) or ``a R b`` at every position, from the last one back.
+
+    At the last position both are ``b`` (the module doc says why); before it,
+    ``b or (a and next)`` for ``U`` and ``b and (a or next)`` for ``R``.
+    """
+    out = list(b)
+    for i in range(len(b) - 2, -1, -1):
+        if until:
+            out[i] = b[i] or (a[i] and out[i + 1])
+        else:
+            out[i] = b[i] and (a[i] or out[i + 1])
+    return out
 
 
 def check_trace(
