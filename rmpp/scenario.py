@@ -154,6 +154,12 @@ class ExecutionParams:
         Default 1.0.
     max_time_s:
         Give up a mission after this much mission time, seconds.  Default 600.
+    velocity_limit_mps:
+        Speed cap of the waypoint tracker's position controller, m/s, in
+        ``(0, 0.2]``; ``None`` = the tracker's default (0.15).
+    position_gain:
+        Gain of the tracker's position controller, 1/s (> 0); ``None`` = the
+        tracker's default (3.0).
     """
 
     secure_area: float = 0.1
@@ -165,6 +171,8 @@ class ExecutionParams:
     api: Literal["v1", "v2"] = "v2"
     seconds_per_cell: float = 1.0
     max_time_s: float = 600.0
+    velocity_limit_mps: float | None = None
+    position_gain: float | None = None
 
 
 @dataclass
@@ -592,6 +600,14 @@ def _check_execution(e: ExecutionParams, ctx: _Ctx) -> None:
         raise ctx.err("must be > 0 seconds", "execution.seconds_per_cell", e.seconds_per_cell)
     if e.max_time_s <= 0:
         raise ctx.err("must be > 0 seconds", "execution.max_time_s", e.max_time_s)
+    if e.velocity_limit_mps is not None and not 0.0 < e.velocity_limit_mps <= 0.2:
+        raise ctx.err(
+            "must be in (0, 0.2] m/s (the Robotarium's speed limit)",
+            "execution.velocity_limit_mps",
+            e.velocity_limit_mps,
+        )
+    if e.position_gain is not None and e.position_gain <= 0:
+        raise ctx.err("must be > 0 (1/s)", "execution.position_gain", e.position_gain)
 
 
 _LTL_OPERATORS = frozenset("XFGURWM")

@@ -234,6 +234,8 @@ BAD = [
     ("execution.replan_period_s", -1.0, "execution.replan_period_s", "> 0"),
     ("execution.replan_every_cells", 1.5, "execution.replan_every_cells", "integer"),
     ("execution.seconds_per_cell", "fast", "execution.seconds_per_cell", "number"),
+    ("execution.velocity_limit_mps", 0.3, "execution.velocity_limit_mps", "(0, 0.2]"),
+    ("execution.position_gain", 0.0, "execution.position_gain", "> 0"),
 ]
 
 
@@ -303,3 +305,23 @@ def test_unreadable_and_malformed_files(tmp_path):
     with pytest.raises(ScenarioError) as ei:
         scenario_from_dict({"robots": [[0, 0]], "grid": {"map": "m.map"}}, base_dir=tmp_path)
     assert ei.value.field == "grid.map" and "row 2" in str(ei.value)
+
+
+def test_tracking_fields_reach_the_tracker_and_round_trip():
+    from rmpp.robotarium_mission import tracking_params
+    from rmpp.scenario import scenario_to_dict
+
+    d = _mut("execution.velocity_limit_mps", 0.1)
+    d["execution"]["position_gain"] = 2.0
+    s = scenario_from_dict(d)
+    assert (s.execution.velocity_limit_mps, s.execution.position_gain) == (0.1, 2.0)
+    params = tracking_params(s)
+    assert (params.velocity_limit, params.gain) == (0.1, 2.0)
+    again = scenario_from_dict(scenario_to_dict(s))
+    assert again.execution == s.execution
+    # unset fields keep the tracker's own defaults
+    from rmpp.tracking import TrackingParams
+
+    plain = tracking_params(scenario_from_dict(base()))
+    defaults = TrackingParams(tolerance=plain.tolerance)
+    assert (plain.velocity_limit, plain.gain) == (defaults.velocity_limit, defaults.gain)
