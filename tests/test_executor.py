@@ -243,6 +243,21 @@ def test_random_missions_hold_every_invariant(params, durations):
 # ----------------------------------------------------------------------------- known answers
 
 
+def corridor(name, width, height=1, **fields):
+    """One robot at (0, 0), zone b at the far end of the bottom row, goal ``b``;
+    ``fields`` adds scenario fields (execution, events)."""
+    return scenario_from_dict(
+        {
+            "name": name,
+            "robots": [[0, 0]],
+            "grid": {"width": width, "height": height},
+            "zones": {"rows": [[width - 1, 0, "b", 0.9]]},
+            "mission": {"kind": "boolean", "formula": "b"},
+            **fields,
+        }
+    )
+
+
 def crossing(supervisor="sync"):
     """Thesis 5.2 in miniature: a plus-shaped 3 x 3 map.  Robot 0 stands at the left
     end, robot 1 at the bottom end, zones b and c at the right and top ends.  Either
@@ -324,14 +339,11 @@ def test_instant_obstacle_under_robot_moves_it_out_first():
 
 
 def test_change_event_waits_for_next_replan():
-    d = {
-        "name": "buffered",
-        "robots": [[0, 0]],
-        "grid": {"width": 6, "height": 1},
-        "zones": {"rows": [[5, 0, "b", 0.9]]},
-        "mission": {"kind": "boolean", "formula": "b"},
-        "execution": {"replan_every_cells": 2},
-        "events": [
+    sc = corridor(
+        "buffered",
+        6,
+        execution={"replan_every_cells": 2},
+        events=[
             # move the zone to (2, 0) after the first move: buffered until the replan
             # after 2 moves, when the robot is on (2, 0) already
             {
@@ -342,8 +354,7 @@ def test_change_event_waits_for_next_replan():
                 "zone_rows": [[1, 0, "b", 0.9]],
             },
         ],
-    }
-    sc = scenario_from_dict(d)
+    )
     trace = run_mission(sc, mode="sync")
     check_events(sc, trace)
     assert trace.success
@@ -375,16 +386,9 @@ def test_bad_arguments():
 
 
 def test_instant_obstacle_on_path_is_routed_around():
-    d = {
-        "name": "detour",
-        "robots": [[0, 0]],
-        "grid": {"width": 6, "height": 2},
-        "zones": {"rows": [[5, 0, "b", 0.9]]},
-        "mission": {"kind": "boolean", "formula": "b"},
-        # after one move the straight route's cell (3, 0) becomes an obstacle
-        "events": [{"kind": "instant", "stage": 1, "cells": 1, "obstacle_rows": [[3, 0, 1.0]]}],
-    }
-    sc = scenario_from_dict(d)
+    # after one move the straight route's cell (3, 0) becomes an obstacle
+    event = {"kind": "instant", "stage": 1, "cells": 1, "obstacle_rows": [[3, 0, 1.0]]}
+    sc = corridor("detour", 6, 2, events=[event])
     for mode in ("sync", "async"):
         trace = run_mission(sc, mode=mode)
         assert trace.success, trace.reason

@@ -5,6 +5,7 @@ timers, and errors on misuse."""
 from __future__ import annotations
 
 import pytest
+from test_executor import corridor
 
 from rmpp.events import EventQueue
 from rmpp.ltl import observe
@@ -79,16 +80,7 @@ def test_sync_round_protocol_and_misuse():
 
 
 def test_temporal_and_spatial_replans():
-    sc = scenario_from_dict(
-        {
-            "name": "long",
-            "robots": [[0, 0]],
-            "grid": {"width": 8, "height": 1},
-            "zones": {"rows": [[7, 0, "b", 0.9]]},
-            "mission": {"formula": "b"},
-            "execution": {"replan_period_s": 2.5},
-        }
-    )
+    sc = corridor("long", 8, execution={"replan_period_s": 2.5})
     rt = MissionRuntime(sc, mode="sync")
     rt.start(0.0)
     assert rt.next_timer(0.0) == pytest.approx(2.5)
@@ -101,16 +93,7 @@ def test_temporal_and_spatial_replans():
     assert reasons == [("start", 0.0), ("period", 3.0), ("period", 6.0)]
     assert rt.success and rt.trace.moves == 7
 
-    sc2 = scenario_from_dict(
-        {
-            "name": "long2",
-            "robots": [[0, 0]],
-            "grid": {"width": 8, "height": 1},
-            "zones": {"rows": [[7, 0, "b", 0.9]]},
-            "mission": {"formula": "b"},
-            "execution": {"replan_every_cells": 3},
-        }
-    )
+    sc2 = corridor("long2", 8, execution={"replan_every_cells": 3})
     rt = MissionRuntime(sc2, mode="async")
     rt.start(0.0)
     t = 0.0
@@ -123,22 +106,17 @@ def test_temporal_and_spatial_replans():
 
 
 def test_timed_event_fires_at_its_time_and_instant_replans():
-    sc = scenario_from_dict(
-        {
-            "name": "moving-goal",
-            "robots": [[0, 0]],
-            "grid": {"width": 6, "height": 1},
-            "zones": {"rows": [[5, 0, "b", 0.9]]},
-            "mission": {"formula": "b"},
-            "events": [
-                {
-                    "kind": "instant",
-                    "time_s": 2.0,
-                    "replace_zones": True,
-                    "zone_rows": [[0, 0, "b", 0.9]],
-                }
-            ],
-        }
+    sc = corridor(
+        "moving-goal",
+        6,
+        events=[
+            {
+                "kind": "instant",
+                "time_s": 2.0,
+                "replace_zones": True,
+                "zone_rows": [[0, 0, "b", 0.9]],
+            }
+        ],
     )
     rt = MissionRuntime(sc, mode="async")
     rt.start(0.0)

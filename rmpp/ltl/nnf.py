@@ -113,48 +113,60 @@ def mk_next(a: LTL) -> LTL:
     return a if isinstance(a, Const) else Next(a)
 
 
+def _mk_modal(a: LTL, node: type, dual: type, weak: type, again) -> LTL:
+    """``node(a)`` simplified: the common body of mk_finally and mk_globally.
+
+    For ``F`` (``node``; ``dual`` is ``G``, ``weak`` is ``U``): ``F F x = F x``,
+    ``F(x U y) = F y``, ``F G F x = G F x`` and ``F X x = X F x`` (shares states
+    with other ``X``'s); ``G`` is the same with ``F``, ``R`` and ``G``.
+    ``again`` is the public constructor.
+    """
+    if isinstance(a, (Const, node)):
+        return a
+    if isinstance(a, weak):
+        return again(a.right)
+    if isinstance(a, dual) and isinstance(a.arg, node):
+        return a
+    if isinstance(a, Next):
+        return mk_next(again(a.arg))
+    return node(a)
+
+
 def mk_finally(a: LTL) -> LTL:
-    if isinstance(a, Const) or isinstance(a, Finally):
-        return a
-    if isinstance(a, Until):  # F(x U y) = F y
-        return mk_finally(a.right)
-    if isinstance(a, Globally) and isinstance(a.arg, Finally):  # F G F x = G F x
-        return a
-    if isinstance(a, Next):  # F X x = X F x: shares states with other X's
-        return mk_next(mk_finally(a.arg))
-    return Finally(a)
+    """``F a``, simplified."""
+    return _mk_modal(a, Finally, Globally, Until, mk_finally)
 
 
 def mk_globally(a: LTL) -> LTL:
-    if isinstance(a, Const) or isinstance(a, Globally):
-        return a
-    if isinstance(a, Release):  # G(x R y) = G y
-        return mk_globally(a.right)
-    if isinstance(a, Finally) and isinstance(a.arg, Globally):  # G F G x = F G x
-        return a
-    if isinstance(a, Next):
-        return mk_next(mk_globally(a.arg))
-    return Globally(a)
+    """``G a``, simplified."""
+    return _mk_modal(a, Globally, Finally, Release, mk_globally)
+
+
+def _mk_fixpoint(a: LTL, b: LTL, node: type, unit: Const, zero: Const, modal, again) -> LTL:
+    """``a node b`` simplified: the common body of mk_until and mk_release.
+
+    For ``U`` (``unit`` is ``TRUE``, ``zero`` ``FALSE``, ``modal`` mk_finally): ``x U c = c`` for
+    a constant ``c``, ``false U y = y``, ``y U y = y``, ``true U y = F y`` and
+    ``X x U X y = X(x U y)``; ``R`` is the dual.  ``again`` is the public
+    constructor.
+    """
+    if isinstance(b, Const) or a == zero or a == b:
+        return b
+    if a == unit:
+        return modal(b)
+    if isinstance(a, Next) and isinstance(b, Next):
+        return mk_next(again(a.arg, b.arg))
+    return node(a, b)
 
 
 def mk_until(a: LTL, b: LTL) -> LTL:
-    if isinstance(b, Const) or a == FALSE or a == b:
-        return b
-    if a == TRUE:
-        return mk_finally(b)
-    if isinstance(a, Next) and isinstance(b, Next):
-        return mk_next(mk_until(a.arg, b.arg))
-    return Until(a, b)
+    """``a U b``, simplified."""
+    return _mk_fixpoint(a, b, Until, TRUE, FALSE, mk_finally, mk_until)
 
 
 def mk_release(a: LTL, b: LTL) -> LTL:
-    if isinstance(b, Const) or a == TRUE or a == b:
-        return b
-    if a == FALSE:
-        return mk_globally(b)
-    if isinstance(a, Next) and isinstance(b, Next):
-        return mk_next(mk_release(a.arg, b.arg))
-    return Release(a, b)
+    """``a R b``, simplified."""
+    return _mk_fixpoint(a, b, Release, FALSE, TRUE, mk_globally, mk_release)
 
 
 # For each operator kept in NNF: its constructor, and the constructor of its
