@@ -65,13 +65,18 @@ of the precedence cycle but one pinned; if that fails too the mission stops with
 
 Stages
 ------
-A Boolean mission has one stage, its goal.  An LTL mission's stages come from
-:func:`rmpp.ltl.stage_goals`; while a stage's robots move, the observations must
-satisfy its stay guard, which the planner is told as ``avoid_cells`` (cells of
-zones the guard forbids to become active) and ``pinned_cells`` (robots that keep a
-zone the guard needs active).  The observation of a set of cells is the set of zones
-``k`` with ``1 - prod(1 - P[i, k]) >= tau`` (the activation rule of section 3,
-:func:`rmpp.ltl.observe`).
+A Boolean mission has one stage, its goal.  An LTL mission's stages are the
+automaton path :func:`rmpp.ltl.plan_ltl_mission` chooses at the start; while a
+stage's robots move, the observations must satisfy its stay guard, which the
+planner is told as ``avoid_cells`` (cells of zones the guard forbids to become
+active) and ``pinned_cells`` (robots that keep a zone the guard needs active).
+Later replans keep that path and plan the current stage alone
+(:func:`rmpp.ltl.plan_stage`) as long as it is still feasible in the current
+environment (:func:`rmpp.ltl.feasible_stages`, re-checked after events only); when
+it is not, or the stage cannot be planned along it, ``plan_ltl_mission`` searches
+again from the automaton state the stage starts in.  The observation of a set of
+cells is the set of zones ``k`` with ``1 - prod(1 - P[i, k]) >= tau`` (the
+activation rule of section 3, :func:`rmpp.ltl.observe`).
 """
 
 from __future__ import annotations
