@@ -16,7 +16,12 @@ Cases are ``map:robots``; ``synthetic-WxH`` is a seeded random map with 20 % blo
 cells (largest free component), for the design scale beyond the shared maps, e.g.
 ``--cases synthetic-100x100:1000`` (about 7,500 places).
 
-Usage: ``python bench/bench_planner.py [--scipy] [--maps DIR] [--repeat N] [--cases ...]``
+``LP-gap`` is the MILP optimum minus its LP relaxation and ``milp-cols`` the
+columns of the MILP that gave the answer (0: the LP was integral; all: the
+reduced-cost restriction could not prove optimality, see ``--lambda-p``).
+
+Usage: ``python bench/bench_planner.py [--scipy] [--maps DIR] [--repeat N] [--cases ...]
+[--lambda-p L]``
 """
 
 from __future__ import annotations
@@ -80,6 +85,7 @@ def run_case(
     repeat: int,
     radius: int = 3,
     goal_text: str = GOAL,
+    lambda_p: float = 10.0,
 ) -> None:
     rng = make_rng(seed)
     if map_path.stem.startswith("synthetic-"):
@@ -91,7 +97,7 @@ def run_case(
     starts = robots_on(env, n_robots, rng)
     goal = parse_boolean(goal_text)
     cnf = to_cnf(goal)
-    params = PlannerParams()
+    params = PlannerParams(lambda_p=lambda_p)
     t0 = time.perf_counter()
     net = build_rmpn(env, starts)
     t_net = time.perf_counter() - t0
@@ -115,7 +121,8 @@ def run_case(
             f"{be:5s} rmpn={t_net * 1e3:6.1f}ms build={min(builds) * 1e3:6.1f}ms "
             f"solve={min(solves) * 1e3:7.1f}ms (median {np.median(solves) * 1e3:7.1f}ms) "
             f"decomp={t_dec * 1e3:5.1f}ms status={res.status} b={res.b} moves={moves} "
-            f"removed={removed} P(goal)={ps:.3f}"
+            f"removed={removed} P(goal)={ps:.3f} LP-gap={res.objective - res.lp_bound:.3f} "
+            f"milp-cols={res.milp_columns}"
         )
     # replan: only probabilities change (same robots, same goal), through plan():
     # cold = model built from scratch, warm = probability-independent part reused
@@ -191,6 +198,12 @@ def main() -> None:
     )
     ap.add_argument("--radius", type=int, default=3, help="zone disc radius, cells")
     ap.add_argument("--goal", default=GOAL)
+    ap.add_argument(
+        "--lambda-p",
+        type=float,
+        default=10.0,
+        help="J_P weight (large values widen the LP gap: see docs/scenario_format.md)",
+    )
     args = ap.parse_args()
     backends = ["highs"] + (["scipy"] if args.scipy else [])
     for case in args.cases.split(","):
@@ -203,6 +216,7 @@ def main() -> None:
             args.repeat,
             args.radius,
             args.goal,
+            args.lambda_p,
         )
 
 

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rmpp.boolean import parse_boolean, to_cnf
 from rmpp.environment import Environment
@@ -68,6 +70,7 @@ def test_result_record_consistent(thesis):
     assert res.m.max() == 1 and res.m.sum() == 2
     assert res.x == {"b": 1, "c": 1} and res.b == 1
     assert res.solve_time_s > 0 and res.build_time_s > 0
+    assert res.lp_bound <= res.objective + 1e-9 and 0 <= res.milp_columns <= model.n_cols
     assert math.isclose(
         res.objective,
         s.planner.lambda_b * 1
@@ -101,11 +104,12 @@ def test_big_m_is_tight_for_x_free(thesis):
     assert np.any(np.isclose(col, expect)) and np.max(np.abs(col)) < 60
 
 
-@settings(max_examples=25)
-@given(instances())
-def test_fast_path_equals_plain_solve(inst):
+@settings(max_examples=30)
+@given(instances(), st.sampled_from([10.0, 100.0]))
+def test_fast_path_equals_plain_solve(inst, lambda_p):
     """Reduced-cost fixing around the LP returns the plain MILP optimum, both backends."""
     env, starts, goal, params = inst
+    params = replace(params, lambda_p=lambda_p)
     net = build_rmpn(env, starts)
     model = build_model(net, to_cnf(parse_boolean(goal)), params)
     if model.precheck:
@@ -118,6 +122,8 @@ def test_fast_path_equals_plain_solve(inst):
             assert res.status == "infeasible" or res.b > 1
         else:
             assert res.b == 1 and math.isclose(res.objective, obj, rel_tol=1e-6, abs_tol=1e-6)
+            assert res.lp_bound <= res.objective + 1e-7 * max(1.0, abs(obj))
+            assert 0 <= res.milp_columns <= model.n_cols
 
 
 def test_scipy_lp_reduced_costs_match_highs(thesis):
@@ -259,3 +265,25 @@ def test_highs_backend_prints_nothing():
     )
     assert out.stdout == "done\n", out.stdout
     assert "HiGHS" not in out.stderr, out.stderr
+
+
+@settings(max_examples=30)
+@given(instances(), st.sampled_from([1.0, 10.0, 100.0]))
+def test_path_reduced_costs_bound_every_move_of_an_optimum(inst, lambda_p):
+    """Firing a move costs at least z_LP + its path reduced cost (the fixing is exact)."""
+    from rmpp.milp.solve import _path_reduced_costs
+
+    env, starts, goal, params = inst
+    net = build_rmpn(env, starts)
+    model = build_model(net, to_cnf(parse_boolean(goal)), replace(params, lambda_p=lambda_p))
+    plain = model.with_b(1, 1, params.lambda_b)
+    st_lp, z_lp, obj_lp, dj, _ = highs_backend.solve_lp(plain, 30)
+    st_ip, z, obj, _, _ = highs_backend.solve_raw(plain, 30, 1e-9)
+    if model.precheck or st_lp != "optimal" or st_ip != "optimal" or model.kept.size == 0:
+        return
+    fixable = plain.integrality.astype(bool) & (z_lp <= 1e-9) & (plain.col_lo == 0.0)
+    pd = _path_reduced_costs(plain, fixable, dj)
+    assert np.all(pd >= dj - 1e-12)
+    fired = fixable & (np.rint(z) >= 1)
+    tol = 1e-6 * max(1.0, abs(obj))
+    assert np.all(obj >= obj_lp + pd[fired] - tol)

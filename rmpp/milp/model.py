@@ -103,6 +103,7 @@ class MilpModel:
     precheck: str | None = None
     notes: list[str] = field(default_factory=list)
     structure: ModelStructure | None = field(default=None, repr=False)
+    start_places: np.ndarray | None = field(default=None, repr=False)  # places holding robots
 
     @property
     def n_cols(self) -> int:
@@ -614,6 +615,7 @@ def build_model(
         precheck=precheck,
         notes=notes,
         structure=st,
+        start_places=np.flatnonzero(net.m0 > 0),
     )
     model.build_time_s = time.perf_counter() - t0
     return model

@@ -39,6 +39,16 @@ class MilpResult:
         ``"highs"`` or ``"scipy"``.
     mip_gap:
         Relative gap reported by the solver (``nan`` when unknown).
+    lp_bound:
+        Optimum of the LP relaxation at the chosen ``b`` (with
+        ``lambda_b * b``, like ``objective``), a lower bound of ``objective`` (``nan`` when not
+        solved); ``objective - lp_bound`` is the integrality gap that decides
+        how much of the model the exact solve needs.
+    milp_columns:
+        Columns of the MILP whose solution was returned: 0 when the LP
+        relaxation was integral, a few hundred when reduced-cost fixing
+        proved the restriction optimal, all of them when it could not
+        (-1 when unknown).
     """
 
     status: MilpStatus
@@ -52,6 +62,8 @@ class MilpResult:
     build_time_s: float = 0.0
     backend: str = ""
     mip_gap: float = float("nan")
+    lp_bound: float = float("nan")
+    milp_columns: int = -1
 
     @property
     def ok(self) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import scipy.sparse as sp
 
 from rmpp.errors import PlanningError
 from rmpp.milp.model import MilpModel
@@ -90,12 +91,45 @@ def _solve_columns(mod, model: MilpModel, keep: np.ndarray, time_limit_s: float,
     return status, z, obj, g, dt
 
 
+def _path_reduced_costs(model: MilpModel, fixable: np.ndarray, dj: np.ndarray) -> np.ndarray:
+    """Reduced costs raised by the cheapest way a robot can get to each move.
+
+    LP duality gives ``c.z - z_LP >= sum_{j in S} d_j z_j`` for every feasible
+    ``z`` and any set ``S`` of columns at their lower bound 0 in the LP
+    optimum (every other term of ``c.z - z_LP`` is non-negative).  An optimal
+    plan fires a move only on some robot's path (a detached cycle costs
+    moves and changes no marking), so a plan that fires move ``i -> j`` also
+    fires every move of a path from a robot's cell to ``i``: its cost is at
+    least ``z_LP + dist(i) + d_ij``, with ``dist`` the shortest path from the
+    robots' cells under edge weights ``d`` (0 for moves outside ``S``).
+    Single-column reduced costs of moves far from every robot are about one
+    move; these path costs grow with the distance, so far fewer columns
+    survive the fixing (that is what keeps large ``lambda_p`` tractable).
+    """
+    st = model.structure
+    out = dj.copy()
+    if st is None or model.start_places is None or st.kept.size == 0:
+        return out
+    from scipy.sparse.csgraph import dijkstra
+
+    n_s = st.kept.size
+    w = np.where(fixable[:n_s], np.maximum(dj[:n_s], 0.0), 0.0)
+    n_p = st.reach.size
+    # explicit zero weights are edges for csgraph (one transition per ordered pair)
+    g = sp.csr_matrix((w, (st.src, st.dst)), shape=(n_p, n_p))
+    dist = dijkstra(g, directed=True, indices=model.start_places, min_only=True)
+    out[:n_s] = np.where(fixable[:n_s], dist[st.src] + w, dj[:n_s])
+    return out
+
+
 # Reduced-cost thresholds of the restricted solves.  Every move costs at least 1, so
 # the reduced costs of the columns the LP leaves at 0 cluster at 0 and at >= 1.
 _DELTAS = (0.5, 2.0, 8.0)
 
 
-def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
+def _raw(
+    model: MilpModel, backend: str, time_limit_s: float, mip_gap: float, stats: dict | None = None
+):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
     Most columns of a planning MILP are moves no robot makes.  The LP
@@ -109,7 +143,17 @@ def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
     hold only a few hundred columns, so this costs one LP plus one or two
     small MILPs; HiGHS does the same fixing internally, but only after
     expensive root heuristics on the full model.
+
+    The proof needs ``UB - z_LP`` (the LP's integrality gap) below the
+    reduced costs of the unused moves, which are of the order of one move.
+    A large ``lambda_p`` widens the gap (the relaxation splits robots and buys
+    success probability with fractions of moves), so the second solve keeps
+    (nearly) every column: the full MILP, solved by HiGHS in 0.1-1 s on
+    room-32-32-4 with ``lambda_p = 100`` (docs/scenario_format.md).
+    ``stats`` (when given) receives ``lp_bound`` and ``columns`` (the
+    columns of the MILP whose solution is returned).
     """
+    stats = {} if stats is None else stats
     mod = _module(backend)
     t0 = time.perf_counter()
 
@@ -120,6 +164,7 @@ def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
         return status, z, obj, gap, time.perf_counter() - t0
 
     st, z_lp, obj_lp, dj, _ = mod.solve_lp(model, left())
+    stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
     if st == "infeasible":
         return done("infeasible", None, float("nan"), float("nan"))
     if st != "optimal" or dj is None:
@@ -129,9 +174,11 @@ def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
         # the tightened relaxation is often integral: that vertex is optimal
         z = z_lp.copy()
         z[n_int] = np.rint(z[n_int])
+        stats["columns"] = 0
         return done("optimal", z, float(model.c @ z), 0.0)
     # columns that may be fixed at 0: integer, at their lower bound 0 in the LP
     fixable = n_int & (z_lp <= 1e-9) & (model.col_lo == 0.0)
+    dj = _path_reduced_costs(model, fixable, dj)
     tol = 1e-7 * max(1.0, abs(obj_lp))
     for delta in _DELTAS:
         keep = ~(fixable & (dj > delta + tol))
@@ -141,27 +188,33 @@ def _raw(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
         if z is None:
             continue
         limit = obj - obj_lp + tol
+        stats["columns"] = int(keep.sum())
         if status == "optimal" and limit <= delta + tol:
             return done(status, z, obj, gap)  # the dropped columns are provably useless
         keep2 = ~(fixable & (dj > limit))
         s2, z2, o2, g2, _ = _solve_columns(mod, model, keep2, left(), mip_gap)
         if z2 is not None and o2 <= obj + tol:
+            stats["columns"] = int(keep2.sum())
             return done(s2, z2, o2, g2)
         return done("optimal" if s2 == "optimal" else "feasible", z, obj, gap)
     return done(*mod.solve_raw(model, left(), mip_gap)[:4])
 
 
 def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
-    """Solve over ``b``; returns ``(status, z, objective, gap, note)``."""
+    """Solve over ``b``; returns ``(status, z, objective, gap, note, stats)``."""
     t0 = time.perf_counter()
     cache: dict[int, tuple] = {}
+    stats: dict[int, dict] = {}
 
     def left() -> float:
         return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
 
     def at(b: int):
         if b not in cache:
-            cache[b] = _raw(model.with_b(b, b, model.lambda_b), backend, left(), mip_gap)[:4]
+            stats[b] = {}
+            cache[b] = _raw(model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b])[
+                :4
+            ]
         return cache[b]
 
     def feasible(b: int) -> bool:
@@ -178,7 +231,7 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
             lo, step = lo + step, step * 2
         hi = min(lo + step, hi)
         if not feasible(hi):
-            return (*at(hi), "infeasible even when every robot may enter every cell")
+            return (*at(hi), "infeasible even when every robot may enter every cell", {})
         while hi - lo > 1:
             mid = (lo + hi) // 2
             lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
@@ -197,7 +250,7 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
                 best_b = b
             b += 1
         note += f"; weighted cost: b = {best_b}"
-    return (*at(best_b), note)
+    return (*at(best_b), note, stats[best_b])
 
 
 def solve_model(
@@ -234,7 +287,7 @@ def solve_model(
         base.reason = model.precheck
         return base
     t0 = time.perf_counter()
-    status, z, obj, gap, note = _congestion_search(model, name, time_limit_s, mip_gap)
+    status, z, obj, gap, note, stats = _congestion_search(model, name, time_limit_s, mip_gap)
     total = time.perf_counter() - t0
     res = MilpResult(
         status=status,
@@ -243,6 +296,8 @@ def solve_model(
         build_time_s=model.build_time_s,
         backend=name,
         mip_gap=gap,
+        lp_bound=float(stats.get("lp_bound", float("nan"))),
+        milp_columns=int(stats.get("columns", -1)),
     )
     if z is None:
         if status == "infeasible":
