@@ -145,11 +145,13 @@ def _raw(
     expensive root heuristics on the full model.
 
     The proof needs ``UB - z_LP`` (the LP's integrality gap) below the
-    reduced costs of the unused moves, which are of the order of one move.
-    A large ``lambda_p`` widens the gap (the relaxation splits robots and buys
-    success probability with fractions of moves), so the second solve keeps
-    (nearly) every column: the full MILP, solved by HiGHS in 0.1-1 s on
-    room-32-32-4 with ``lambda_p = 100`` (docs/scenario_format.md).
+    reduced costs of the unused moves.  Per column these are about one move
+    even far from every robot, so the reduced costs used are path reduced
+    costs (:func:`_path_reduced_costs`), which grow with the distance from
+    the robots.  A large ``lambda_p`` widens the gap (the relaxation splits
+    robots and buys success probability with fractions of moves), so the
+    second solve keeps more columns: with ``lambda_p = 100`` on room-32-32-4
+    a few hundred of 1913, 30-210 ms (docs/scenario_format.md).
     ``stats`` (when given) receives ``lp_bound`` and ``columns`` (the
     columns of the MILP whose solution is returned).
     """
