@@ -205,3 +205,31 @@ def test_an_event_that_breaks_the_automaton_path_makes_a_new_search(mode):
     gone = {"kind": "instant", "stage": 1, "cells": 1, "replace_zones": True, "zone_rows": []}
     trace = run_mission(two_ways([gone]), mode=mode)
     assert not trace.success and "infeasible" in trace.reason
+
+
+def test_a_stage_that_cannot_be_planned_along_the_path_makes_a_new_search(monkeypatch):
+    """If the kept path's stage fails, the full search plans every remaining stage."""
+    import rmpp.ltl
+    from rmpp.errors import InfeasibleMission
+
+    refused = []
+
+    def refuse(env, cells, stage, *args, **kwargs):
+        refused.append(stage.goal)
+        raise InfeasibleMission("refused by the test")
+
+    monkeypatch.setattr(rmpp.ltl, "plan_stage", refuse)
+    searched = []
+    real = rmpp.ltl.plan_ltl_mission
+
+    def search(*args, **kwargs):
+        searched.append(kwargs.get("start_state"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rmpp.ltl, "plan_ltl_mission", search)
+    sc = load_scenario("experiments/thesis_5_6/scenario.toml")
+    trace = run_mission(sc, mode="sync")
+    assert trace.success, trace.reason
+    accept(sc, trace)
+    # every replan after the start tried the kept path first, then searched again
+    assert len(refused) == len(trace.replans) - 1 == len(searched) - 1
