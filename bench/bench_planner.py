@@ -115,13 +115,14 @@ def run_case(
         paths, removed = decompose(net, res.sigma, starts) if res.ok else ([], 0)
         t_dec = time.perf_counter() - t1
         ps = success_probability(env, goal, [p[-1] for p in paths]) if res.ok else float("nan")
+        lp_gap = max(res.objective - res.lp_bound, 0.0)  # >= 0 up to solver tolerance
         print(
             f"{map_path.stem:16s} robots={n_robots:4d} places={net.n_places:5d} "
             f"trans={net.n_transitions:5d} cols={model.n_cols:5d} rows={model.n_rows:5d} "
             f"{be:5s} rmpn={t_net * 1e3:6.1f}ms build={min(builds) * 1e3:6.1f}ms "
             f"solve={min(solves) * 1e3:7.1f}ms (median {np.median(solves) * 1e3:7.1f}ms) "
             f"decomp={t_dec * 1e3:5.1f}ms status={res.status} b={res.b} moves={moves} "
-            f"removed={removed} P(goal)={ps:.3f} LP-gap={res.objective - res.lp_bound:.3f} "
+            f"removed={removed} P(goal)={ps:.3f} LP-gap={lp_gap:.3f} "
             f"milp-cols={res.milp_columns}"
         )
     # replan: only probabilities change (same robots, same goal), through plan():
