@@ -287,3 +287,33 @@ def test_path_reduced_costs_bound_every_move_of_an_optimum(inst, lambda_p):
     fired = fixable & (np.rint(z) >= 1)
     tol = 1e-6 * max(1.0, abs(obj))
     assert np.all(obj >= obj_lp + pd[fired] - tol)
+
+
+def test_path_reduced_costs_on_fractional_relaxations():
+    """Seeded 7 x 7 grids with lambda_p = 100 (fractional LPs): the bound holds on every
+    move the optimum makes away from the LP support, and is sometimes stronger than d_j."""
+    from rmpp.milp.solve import _path_reduced_costs
+    from rmpp.seeding import make_rng
+
+    fired_total = stronger = 0
+    for seed in range(12):
+        rng = make_rng(seed)
+        zp = np.where(rng.random((7, 7, 3)) < 0.15, rng.uniform(0.3, 0.95, (7, 7, 3)), 0.0)
+        obst = np.where(rng.random((7, 7)) < 0.15, 1.0, 0.0)
+        free = [(x, y) for y in range(7) for x in range(7) if obst[y, x] < 1]
+        starts = [free[i] for i in rng.choice(len(free), 4, replace=False)]
+        net = build_rmpn(Environment(7, 7, zp, obst), starts)
+        model = build_model(net, to_cnf(parse_boolean("b & c & !d")), PlannerParams(lambda_p=100))
+        if model.precheck:
+            continue
+        plain = model.with_b(1, 1, 10.0)
+        _, z_lp, obj_lp, dj, _ = highs_backend.solve_lp(plain, 30)
+        status, z, obj, _, _ = highs_backend.solve_raw(plain, 30, 1e-9)
+        assert status == "optimal"
+        fixable = plain.integrality.astype(bool) & (z_lp <= 1e-9) & (plain.col_lo == 0.0)
+        pd = _path_reduced_costs(plain, fixable, dj)
+        fired = fixable & (np.rint(z) >= 1)
+        assert np.all(obj >= obj_lp + pd[fired] - 1e-7)
+        fired_total += int(fired.sum())
+        stronger += int(np.sum(pd[fired] > dj[fired] + 1e-9))
+    assert fired_total > 0 and stronger > 0

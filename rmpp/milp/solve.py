@@ -78,6 +78,9 @@ def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
             "col_lo": model.col_lo[keep],
             "col_hi": model.col_hi[keep],
             "integrality": model.integrality[keep],
+            # column positions no longer match the structure's sigma columns
+            "structure": None,
+            "start_places": None,
         }
     )
 
