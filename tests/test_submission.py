@@ -39,7 +39,13 @@ from submission.verify import parse_report, parse_verdict, verify_bundle
 DATA = Path(__file__).parent / "data" / "submission"
 BAD = DATA / "bad"
 TINY = DATA / "tiny" / "experiment.py"
-REFERENCE_LIBS = Path("/work/shared/reference/robotarium_server_libraries.txt")
+#: The team's shared reference folder sits next to the clone (``<parent>/shared``) in
+#: /work and in CI's checkout; /work/shared is the team machine's fixed location.
+_REFERENCE_NAME = Path("reference") / "robotarium_server_libraries.txt"
+REFERENCE_CANDIDATES = (
+    Path(__file__).resolve().parents[2] / "shared" / _REFERENCE_NAME,
+    Path("/work/shared") / _REFERENCE_NAME,
+)
 
 
 def _tree(src: str) -> ast.Module:
@@ -50,11 +56,15 @@ def _tree(src: str) -> ast.Module:
 
 
 def test_library_list_matches_the_reference_copy():
-    if not REFERENCE_LIBS.is_file():
-        pytest.skip("the team's shared reference folder is not on this machine")
+    found = [p for p in REFERENCE_CANDIDATES if p.is_file()]
+    if not found:
+        pytest.skip(
+            "reference server library list not found; looked in "
+            + ", ".join(str(p) for p in REFERENCE_CANDIDATES)
+        )
     from submission.libraries import SERVER_REQUIREMENTS
 
-    ref = [ln.strip() for ln in REFERENCE_LIBS.read_text().splitlines() if ln.strip()]
+    ref = [ln.strip() for ln in found[0].read_text().splitlines() if ln.strip()]
     assert list(SERVER_REQUIREMENTS) == ref
 
 
