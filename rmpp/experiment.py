@@ -33,7 +33,9 @@ it from its own command line.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import sys
+import traceback
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,6 +61,21 @@ VERDICT_PREFIX = "rmpp mission verdict:"
 
 def _verdict_line(satisfied: bool) -> str:
     return f"{VERDICT_PREFIX} {'satisfied' if satisfied else 'not satisfied'}"
+
+
+def _guarded(name: str, what: str, fn: Callable[[], Any], default: Any = None) -> Any:
+    """``fn()``, or ``default`` after printing why it failed (to stderr).
+
+    Saving runs after the robots have driven the mission and before the script's
+    end-of-script report (``r.debug()``), which a testbed run must always reach:
+    a failure to write one output is reported, never allowed to end the script.
+    """
+    try:
+        return fn()
+    except Exception as exc:  # noqa: BLE001 - reported, and the script goes on
+        print(f"{name}: could not {what}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        traceback.print_exc(limit=3, file=sys.stderr)
+        return default
 
 
 @dataclass
@@ -128,32 +145,48 @@ class Experiment:
         runs = [results] if single else list(results)
         if not runs:
             raise ValueError(f"{self.name}: no mission result to save")
-        self.out.mkdir(parents=True, exist_ok=True)
         files: dict[str, Path] = {}
         for k, result in enumerate(runs):
             stem = self.name if single else f"{self.name}_goal{k + 1}"
             s = result.summary
             stages = [st["observation"] for st in s.get("stages", [])]
-            goal = "" if single else f" goal {s['mission']['formula']!r}"
+            goal = "" if single else f" goal {s.get('mission', {}).get('formula')!r}"
             print(
                 f"{self.name}{goal}: satisfied={result.satisfied} stages={stages} "
                 f"waits={s.get('waits')} makespan={result.makespan_s:.1f} s"
             )
-            written = save_result(result, self.out, stem)
+            written = _guarded(
+                self.name, f"save {stem}", lambda r=result, st=stem: self._save_one(r, st), {}
+            )
             files.update(written if single else {f"{key}_{k + 1}": p for key, p in written.items()})
         if not single:
-            files["summary"] = save_summary(
-                {
-                    "experiment": self.name,
-                    "satisfied": all(res.satisfied for res in runs),
-                    "goals": [res.summary for res in runs],
-                },
-                self.path("_summary.json"),
+            summary = {
+                "experiment": self.name,
+                "satisfied": all(res.satisfied for res in runs),
+                "goals": [res.summary for res in runs],
+            }
+            path = _guarded(
+                self.name,
+                "save the summary",
+                lambda: save_summary(summary, self.path("_summary.json")),
             )
+            if path is not None:
+                files["summary"] = path
         if view is not None:
-            files.update(view.close(runs[-1].final_poses, self.path(".png")))
+            files.update(
+                _guarded(
+                    self.name,
+                    "save the figure / video",
+                    lambda: view.close(runs[-1].final_poses, self.path(".png")),
+                    {},
+                )
+            )
         print(_verdict_line(all(res.satisfied for res in runs)))
         return files
+
+    def _save_one(self, result: MissionResult, stem: str) -> dict[str, Path]:
+        self.out.mkdir(parents=True, exist_ok=True)
+        return save_result(result, self.out, stem)
 
     def save_tracking(
         self, runs: Sequence, robotarium: object, *, title: str, varied: str, values: Sequence
@@ -182,26 +215,46 @@ class Experiment:
             raise ValueError(f"{self.name}: {len(runs)} runs but {len(values)} {varied}")
         for run in runs:
             print(self.name, run.summary())
-        self.out.mkdir(parents=True, exist_ok=True)
-        files = {"png": plot_tracking(runs, title, self.path(".png"))}
-        files["npz"] = self.path(".npz")
-        np.savez(
-            files["npz"],
-            **{varied: np.array(values)},
-            **{f"t_{k}": run.t for k, run in enumerate(runs)},
-            **{f"error_{k}": run.error for k, run in enumerate(runs)},
-            **{f"speed_{k}": run.speed for k, run in enumerate(runs)},
-            **{f"positions_{k}": run.positions for k, run in enumerate(runs)},
-            curve=runs[0].curve,
-        )
-        summary = tracking_summary(
+        files: dict[str, Path] = {}
+
+        def write_data() -> None:
+            self.out.mkdir(parents=True, exist_ok=True)
+            npz = self.path(".npz")
+            np.savez(
+                npz,
+                **{varied: np.array(values)},
+                **{f"t_{k}": run.t for k, run in enumerate(runs)},
+                **{f"error_{k}": run.error for k, run in enumerate(runs)},
+                **{f"speed_{k}": run.speed for k, run in enumerate(runs)},
+                **{f"positions_{k}": run.positions for k, run in enumerate(runs)},
+                curve=runs[0].curve,
+            )
+            files["npz"] = npz
+
+        def plot() -> None:
+            files["png"] = plot_tracking(runs, title, self.path(".png"))
+
+        _guarded(self.name, "save the tracking data", write_data)
+        _guarded(self.name, "plot the tracking figure", plot)
+        summary = _guarded(
             self.name,
-            runs,
-            seed=self.scenario.seed,
-            points_per_cell=self.scenario.execution.points_per_cell,
-            report=report_counts(robotarium),
+            "compute the tracking summary",
+            lambda: tracking_summary(
+                self.name,
+                runs,
+                seed=self.scenario.seed,
+                points_per_cell=self.scenario.execution.points_per_cell,
+                report=report_counts(robotarium),
+            ),
         )
-        files["summary"] = save_summary(summary, self.path("_summary.json"))
+        if summary is None:
+            print(_verdict_line(False))
+            return files
+        path = _guarded(
+            self.name, "save the summary", lambda: save_summary(summary, self.path("_summary.json"))
+        )
+        if path is not None:
+            files["summary"] = path
         print(f"{self.name}: {summary['reason']}")
         print(_verdict_line(summary["satisfied"]))
         return files

@@ -245,22 +245,30 @@ def _zone_map(env) -> dict[str, str]:
 
 
 def check_mission(scenario, trace) -> dict[str, bool | None]:
-    """Check an executed mission's traces with the independent LTL trace checker.
+    """Check an executed mission with an independent checker (method.md section 7).
 
-    Returns ``{"stage_trace": bool, "step_trace": bool | None}``; ``step_trace``
-    is None when the formula has ``X`` (the stage semantics alone applies then)
-    or the mission is Boolean (its goal is about the final marking only).
+    Returns ``{"stage_trace": bool, "step_trace": bool | None}``.  LTL missions
+    are checked by the LTL trace checker on the stage trace and, for formulas
+    without ``X``, on the step trace.  A Boolean goal is about the final marking
+    only: it is parsed as a Boolean goal (letters are case-insensitive there,
+    whereas the LTL parser reads upper-case ``F G X U R`` as operators) and
+    evaluated on the final observation; ``step_trace`` is None then.
     """
+    zones = _zone_map(scenario.environment)
+    steps = [frozenset(o) for o in trace.step_trace()]
+    if scenario.mission.kind == "boolean":
+        from rmpp.boolean import parse_boolean
+        from rmpp.logic import evaluate
+
+        goal = parse_boolean(scenario.mission.formula, zones)
+        final = steps[-1] if steps else frozenset()
+        return {"stage_trace": bool(evaluate(goal, final)), "step_trace": None}
+
     from rmpp.ltl.ast import has_next
     from rmpp.ltl.parser import parse_ltl
     from rmpp.ltl.trace import check_trace
 
-    zones = _zone_map(scenario.environment)
     formula = parse_ltl(scenario.mission.formula, zones)
-    steps = [frozenset(o) for o in trace.step_trace()]
-    if scenario.mission.kind == "boolean":
-        final = steps[-1:] if steps else [frozenset()]
-        return {"stage_trace": bool(check_trace(formula, final)), "step_trace": None}
     stage = [frozenset(o) for o in trace.stage_trace()]
     out: dict[str, bool | None] = {
         "stage_trace": bool(stage) and bool(check_trace(formula, stage)),
@@ -269,6 +277,22 @@ def check_mission(scenario, trace) -> dict[str, bool | None]:
     if not has_next(formula) and steps:
         out["step_trace"] = bool(check_trace(formula, steps))
     return out
+
+
+def _safe_checks(scenario, trace) -> tuple[dict[str, bool | None], str | None]:
+    """:func:`check_mission`, never raising: a failed check is a failed mission.
+
+    The robots have already driven the mission when this runs; an exception
+    here would lose the log and (in a script) skip the end-of-script report,
+    which a testbed run must always reach.  Returns the checks and the error's
+    description (None when the check ran).
+    """
+    if not trace.steps:
+        return {"stage_trace": False}, None
+    try:
+        return check_mission(scenario, trace), None
+    except Exception as exc:  # noqa: BLE001 - reported in the result, never swallowed silently
+        return {"stage_trace": False}, f"mission check failed: {type(exc).__name__}: {exc}"
 
 
 # --------------------------------------------------------------------------- the loop
@@ -522,13 +546,15 @@ def run_mission(
     wall = time.perf_counter() - wall0
     driver.status()
     trace = rt.trace
-    checks = check_mission(scenario, trace) if trace.steps else {"stage_trace": False}
-    satisfied = bool(rt.success) and all(v is not False for v in checks.values())
+    checks, check_error = _safe_checks(scenario, trace)
+    satisfied = check_error is None and bool(rt.success)
+    satisfied = satisfied and all(v is not False for v in checks.values())
+    reason = trace.reason if check_error is None else f"{trace.reason}; {check_error}"
     result = MissionResult(
         scenario=scenario.name,
         success=bool(rt.success),
         satisfied=satisfied,
-        reason=trace.reason,
+        reason=reason,
         checks=checks,
         makespan_s=float(trace.makespan_s or 0.0),
         wall_s=wall,

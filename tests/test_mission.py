@@ -205,3 +205,65 @@ def test_figure_gives_every_robot_its_own_colour_and_ends_with_the_outcome():
     status = view.figure.status.get_text()
     assert "mission complete" in status and "next goal" not in status, status
     matplotlib.pyplot.close(view.figure.figure)
+
+
+def _fg_scenario(**execution):
+    """Zones f and g (letters that are LTL operators in upper case), a Boolean goal."""
+    from rmpp.scenario import scenario_from_dict
+
+    return scenario_from_dict(
+        {
+            "name": "boolfg",
+            "seed": 0,
+            "robots": [[0, 0], [1, 0]],
+            "grid": {"width": 4, "height": 3},
+            "zones": {"count": 6, "rows": [[3, 2, "f", 0.9], [3, 0, "g", 0.8]]},
+            "mission": {"kind": "boolean", "formula": "F & !G"},
+            "execution": {"supervisor": "async", **execution},
+        }
+    )
+
+
+def test_boolean_goal_letters_are_case_insensitive_in_the_check():
+    """`F & !G` is zones f and not g, not LTL 'eventually': checked on the final marking."""
+    scenario = _fg_scenario()
+    trace = SimpleNamespace(
+        stage_trace=lambda: [frozenset({"f"})],
+        step_trace=lambda: [frozenset(), frozenset({"f"})],
+    )
+    assert check_mission(scenario, trace) == {"stage_trace": True, "step_trace": None}
+    both = SimpleNamespace(stage_trace=lambda: [], step_trace=lambda: [frozenset({"f", "g"})])
+    assert check_mission(scenario, both)["stage_trace"] is False
+    r = _v2(scenario)
+    result = run_mission(r, scenario)
+    assert result.success and result.satisfied, result.reason
+    assert result.checks == {"stage_trace": True, "step_trace": None}
+
+
+def test_a_failing_mission_check_fails_the_mission_instead_of_raising(monkeypatch):
+    import rmpp.robotarium_mission as mission
+
+    def broken(scenario, trace):
+        raise RuntimeError("checker exploded")
+
+    monkeypatch.setattr(mission, "check_mission", broken)
+    scenario = _fg_scenario()
+    result = run_mission(_v2(scenario), scenario)
+    assert result.success and not result.satisfied
+    assert "checker exploded" in result.reason and result.summary["satisfied"] is False
+
+
+def test_saving_failures_never_stop_the_script_before_its_report(tmp_path, capsys):
+    """Saving runs before r.debug(): an unwritable output is reported, the verdict printed."""
+    from rmpp.experiment import Experiment
+
+    scenario = _fg_scenario()
+    result = run_mission(_v2(scenario), scenario)
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("a file where the output directory should be")
+    experiment = Experiment(name="boolfg", scenario=scenario, out=blocker / "out")
+    files = experiment.save(result)
+    captured = capsys.readouterr()
+    assert files == {}
+    assert "could not save boolfg" in captured.err
+    assert "rmpp mission verdict: satisfied" in captured.out
