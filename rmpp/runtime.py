@@ -168,7 +168,9 @@ class ReplanRecord:
     time_s: float
     stage: int
     reason: str  # start | stage | instant | period | cells | buffer | unsafe | evacuate
-    events_applied: list[int]  # scenario positions of the events applied by this replan
+    # scenario positions of the events this replan is the first to plan with: the
+    # CHANGEs it applied and the INSTANTs applied since the previous replan, in order
+    events_applied: list[int]
     starts: list[Cell]
     status: str
     plan_reason: str
@@ -373,6 +375,8 @@ class MissionRuntime:
         self.success = False
         self._last_wait: dict[int, tuple[int | None, str]] = {}
         self._pending_granted: list[int] = []  # async grants since the last step
+        # INSTANT events _fire applied since the last replan: that replan reports them
+        self._instant_applied: list[int] = []
         self._evac_reason = ""
         self._seq = 0
         self._ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of self.stages
@@ -622,6 +626,7 @@ class MissionRuntime:
             rec.fired_seq = self._next_seq()
             if f.event.kind == "instant":
                 self._apply(f, now_s, "instant")
+                self._instant_applied.append(f.position)
                 self.replan_due = "instant"
 
     def _apply(self, f: FiredEvent, now_s: float, by: str) -> None:
@@ -758,7 +763,9 @@ class MissionRuntime:
         return applied
 
     def _replan(self, now_s: float, reason: str) -> None:
-        applied = self._apply_buffer(now_s, reason)
+        # the first replan after an INSTANT event is the one that plans with it
+        applied = self._instant_applied + self._apply_buffer(now_s, reason)
+        self._instant_applied = []
         self.moves_since_replan = 0
         self.last_replan_t = self.mission_time(now_s)
         evac = self._evacuation_paths()

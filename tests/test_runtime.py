@@ -131,12 +131,49 @@ def test_timed_event_fires_at_its_time_and_instant_replans():
     assert rt.request(0, 2.0) == cell  # moving: keeps its grant
     rt.arrived(0, cell, 2.5)  # arrival: the replan runs, the robot turns back
     assert [r.reason for r in rt.trace.replans] == ["start", "instant"]
+    # _fire applied the event; the replan that planned with it says so
+    assert rt.trace.replans[0].events_applied == []
+    assert rt.trace.replans[1].events_applied == [0]
     t = 2.5
     while not rt.done:
         c = rt.request(0, t)
         t += 1.0
         rt.arrived(0, c, t)
     assert rt.success and rt.cells == [(0, 0)]
+
+
+def test_every_applied_event_is_reported_by_the_replan_that_first_plans_with_it():
+    """INSTANT (applied when fired) and CHANGE (applied by a replan) alike: each applied
+    event is in the events_applied of exactly one replan, the first one after it."""
+    sc = corridor(
+        "both-kinds",
+        6,
+        execution={"replan_every_cells": 2},
+        events=[
+            {"kind": "instant", "time_s": 0.0, "zone_rows": [[5, 0, "b", 0.95]]},
+            {"kind": "change", "stage": 1, "cells": 1, "zone_rows": [[4, 0, "b", 0.9]]},
+            {"kind": "instant", "stage": 1, "cells": 3, "zone_rows": [[3, 0, "b", 0.9]]},
+        ],
+    )
+    rt = MissionRuntime(sc, mode="async")
+    rt.start(0.0)
+    t = 0.0
+    while not rt.done:
+        c = rt.request(0, t)
+        t += 1.0
+        rt.arrived(0, c, t)
+        rt.tick(t)
+    trace = rt.trace
+    assert trace.applied_order == [0, 1, 2]
+    for rec in trace.events:
+        reporting = [r for r in trace.replans if rec.position in r.events_applied]
+        assert len(reporting) == 1, (rec.position, [r.events_applied for r in trace.replans])
+        first_after = min(
+            (r for r in trace.replans if r.seq > rec.applied_seq), key=lambda r: r.seq
+        )
+        assert reporting[0] is first_after
+    # the event fired at 0 is planned with by the start plan
+    assert trace.replans[0].reason == "start" and trace.replans[0].events_applied == [0]
 
 
 def test_observe_activation_rule():
