@@ -1,6 +1,6 @@
 """The ``rmpp`` command line: run a scenario on the simulated Robotarium, plan only, bundle.
 
-``rmpp run SCENARIO [--out DIR] [--show] [--api v1|v2] [--seed N] [--realtime]``
+``rmpp run SCENARIO [--out DIR] [--show] [--api v1|v2] [--seed N] [--mode async|sync] [--realtime]``
     Run the mission on ``rps_compat`` robots, headless by default, and write the
     video (mp4 with ffmpeg, else gif), the final PNG, the run log (``.npz``,
     ``.csv``), the JSON summary and the trace into ``DIR`` (default
@@ -61,8 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--mode",
         choices=("async", "sync"),
-        default="async",
-        help="supervisor grants: asynchronous (default) or synchronous rounds",
+        default=None,
+        help="supervisor grants: asynchronous or synchronous rounds "
+        "(default: the scenario's execution.supervisor)",
     )
     run.add_argument(
         "--video-every",

@@ -10,8 +10,9 @@ turns its decisions into robot motion (method.md section 8):
   ``si_to_uni`` dynamics, barrier certificates, wheel-speed limits);
 * a robot that reaches the move's last waypoint has *arrived*: the runtime is told
   and may grant it the next cell at once; robots without a grant hold position;
-* asynchronous grants are the default (robots do not arrive together); synchronous
-  rounds (the thesis's) are available, without "follow the leader", because
+* grants follow the scenario's ``execution.supervisor`` unless the caller picks a
+  mode: asynchronous (robots do not arrive together, what every experiment uses)
+  or synchronous rounds (the thesis's), without "follow the leader", because
   continuous robots do not move in lockstep;
 * the figure (:mod:`rmpp.visual`) and the run log (:mod:`rmpp.datalog`) are
   updated as things change.
@@ -499,7 +500,8 @@ def run_mission(
     scenario:
         The mission set-up.
     mode:
-        ``"async"`` (default for robots) or ``"sync"`` (thesis rounds).
+        ``"async"`` or ``"sync"`` (thesis rounds); default (None) the scenario's
+        ``execution.supervisor``.
     tracking:
         Tracker parameters; default :func:`tracking_params` of the scenario.
     view:
@@ -528,7 +530,10 @@ def run_mission(
     arena = arena_of(scenario)
     params = tracking or tracking_params(scenario)
     tools = platform_tools(session.robotarium, params)
-    mode = mode or "async"
+    # The caller's choice wins; otherwise the scenario's ``execution.supervisor``.
+    mode = mode or scenario.execution.supervisor
+    if mode not in ("async", "sync"):
+        raise ValueError(f"mode is 'async' or 'sync', got {mode!r}")
     from rmpp.runtime import MissionRuntime
 
     rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)

@@ -65,3 +65,28 @@ def test_bundle_delegates_to_the_packager(capsys):
         main(["bundle", "--help"])
     assert exc.value.code == 0
     assert "rmpp bundle" in capsys.readouterr().out
+
+
+SYNC_SCENARIO = """name = "t"
+robots = [[0, 0], [1, 0]]
+[grid]
+width = 4
+height = 3
+[zones]
+rows = [[3, 2, "b", 0.9], [3, 0, "c", 0.8]]
+[mission]
+kind = "boolean"
+formula = "b & c"
+[execution]
+supervisor = "sync"
+"""
+
+
+def test_run_honours_the_scenario_supervisor_unless_mode_is_given(tmp_path, capsys):
+    path = tmp_path / "sync.toml"
+    path.write_text(SYNC_SCENARIO)
+    for extra, expected in (([], "sync"), (["--mode", "async"], "async")):
+        out = tmp_path / expected
+        code = main(["run", str(path), "--out", str(out), "--skip-init", "--no-video", *extra])
+        assert code == 0, capsys.readouterr()
+        assert json.loads((out / "t_summary.json").read_text())["mode"] == expected

@@ -267,3 +267,14 @@ def test_saving_failures_never_stop_the_script_before_its_report(tmp_path, capsy
     assert files == {}
     assert "could not save boolfg" in captured.err
     assert "rmpp mission verdict: satisfied" in captured.out
+
+
+@pytest.mark.parametrize("supervisor", ["sync", "async"])
+def test_the_scenario_supervisor_is_the_default_mode(supervisor):
+    scenario = _fg_scenario(supervisor=supervisor)
+    result = run_mission(_v2(scenario), scenario)
+    assert result.summary["mode"] == supervisor and result.satisfied, result.reason
+    other = "async" if supervisor == "sync" else "sync"
+    assert run_mission(_v2(scenario), scenario, mode=other).summary["mode"] == other
+    with pytest.raises(ValueError, match="'async' or 'sync'"):
+        run_mission(_v2(scenario), scenario, mode="lockstep")
