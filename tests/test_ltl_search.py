@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from ltl_helpers import LETTERS, ZONES, formulas
 
@@ -135,3 +135,73 @@ def test_every_stage_sequence_realises_the_formula(f, robots):
         trace = _realise(stages)
         assert all(len(o) <= robots for o in trace)
         assert check_trace(f, trace), (str(f), [logic.to_str(s.goal) for s in stages])
+
+
+# Weak cells shared by b, c, d: two robots on them give each zone 1 - 0.7**2 = 0.51.
+SHARED_WEAK = env_with(
+    {
+        (3, 2): {"b": 0.9},
+        (3, 0): {"c": 0.9},
+        (0, 2): {"d": 0.9},
+        (1, 1): {"b": 0.3, "c": 0.3, "d": 0.3},
+        (2, 1): {"b": 0.3, "c": 0.3, "d": 0.3},
+    }
+)
+
+
+def test_shared_weak_cells_activate_several_zones_at_once():
+    assert GuardFeasibility(SHARED_WEAK, 2).feasible(cube("b", "c", "d"))
+    assert "at least 2 robots" in GuardFeasibility(SHARED_WEAK, 1).why_not(cube("b", "c", "d"))
+    stages = stage_goals(translate(parse_ltl("F(b & c & d)")), SHARED_WEAK, 2)
+    assert len(stages) == 1 and logic.evaluate(stages[0].goal, {"b", "c", "d"})
+
+
+def _satisfiable(P, usable, n_robots, tau, cube_):
+    """Brute force: some placement of ``n_robots`` robots on distinct usable cells
+    activates the cube's positive zones and none of its negated ones."""
+    cells = np.flatnonzero(usable)
+    for s in itertools.combinations(cells, n_robots):
+        py = 1.0 - np.prod(1.0 - P[list(s)], axis=0)
+        active = py >= tau - 1e-12
+        if all(active[ZONES.index(z)] == v for z, v in cube_):
+            return True
+    return False
+
+
+PROBS = st.sampled_from([0.0, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.9, 1.0])
+# A cell: random probabilities, one strong zone, or one weak probability shared by all.
+CELL = st.one_of(
+    st.tuples(PROBS, PROBS, PROBS),
+    st.integers(0, 2).map(lambda k: tuple(0.9 if j == k else 0.0 for j in range(3))),
+    st.sampled_from([0.2, 0.3, 0.4]).map(lambda p: (p, p, p)),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(CELL, min_size=6, max_size=6),
+    st.lists(st.sampled_from([False, False, False, True]), min_size=6, max_size=6),
+    st.integers(1, 3),
+    st.sampled_from([0.3, 0.5, 0.75]),
+    st.lists(st.sampled_from([None, True, True, False]), min_size=3, max_size=3),
+)
+# The reviewer's case: three strong single-zone cells, two weak cells shared by all.
+@example(
+    [(0.9, 0, 0), (0, 0.9, 0), (0, 0, 0.9), (0.3, 0.3, 0.3), (0.3, 0.3, 0.3), (0, 0, 0)],
+    [False] * 6,
+    2,
+    0.5,
+    [True, True, True],
+)
+def test_feasibility_never_discards_a_satisfiable_guard(rows, blocked, n_robots, tau, signs):
+    """Oracle: brute force over placements on a 3 x 2 grid, shared weak cells included."""
+    zp = np.array(rows, dtype=float).reshape(2, 3, 3)
+    obs = np.array(blocked, dtype=float).reshape(2, 3)
+    env = Environment(3, 2, zp, obs)
+    usable = ~np.array(blocked)
+    if usable.sum() < n_robots:
+        return  # the robots do not fit
+    cube_ = frozenset((z, v) for z, v in zip(ZONES, signs) if v is not None)
+    if _satisfiable(zp.reshape(-1, 3), usable, n_robots, tau, cube_):
+        feas = GuardFeasibility(env, n_robots, tau=tau)
+        assert feas.feasible(cube_), (feas.why_not(cube_), rows, blocked)

@@ -23,12 +23,18 @@ zone literals ``pos & !neg`` is impossible when
   cells; in particular a zone with zero probability everywhere);
 * every usable cell with positive probability of a positive zone ``k`` also
   activates a negated zone on its own (``P[cell, j] >= tau``);
-* the positive zones need more robots than there are: each robot stands in
-  one cell, and one cell can serve several zones only when it carries each
-  of them with probability ``>= tau``.  The minimum number of cells covering
-  the positive zones that one cell can activate is computed exactly (a set
-  cover over at most ``2^|pos|`` subsets), and a zone that needs ``r``
-  robots by itself needs at least ``r``.
+* the positive zones need more robots than there are.  Robots on the cells
+  ``S`` activate zone ``k`` iff ``sum_{i in S} w[i, k] >= T`` with
+  ``w = -log(1 - P)`` and ``T = -log(1 - tau)``; capping ``w`` at ``T`` and
+  dividing by ``T`` gives ``u[i, k]`` in ``[0, 1]`` (``1`` when cell ``i``
+  activates ``k`` alone) and the condition ``sum_{i in S} u[i, k] >= 1``.
+  The fewest robots are at least the optimum of the linear relaxation
+  ``min sum x_i`` s.t. ``sum_i x_i u[i, k] >= 1`` for every positive ``k``,
+  ``0 <= x_i <= 1`` (a cell counts once however many robots stand on it),
+  rounded up, and at least the robots each zone needs by itself.  Weak cells
+  shared by several zones count for all of them (two cells of 0.3 for
+  ``b, c, d`` activate all three with two robots), while three zones on
+  disjoint cells still need three robots.
 
 Usable cells are those a robot may stand on: obstacle probability at most
 ``tau_obs``.
@@ -158,44 +164,46 @@ class GuardFeasibility:
                     f"every cell of zone {z!r} also activates a zone that must stay "
                     f"inactive ({', '.join(neg)})"
                 )
-        cover = self._min_cover(pos, ok)
-        need = max([cover] + [self._robots_needed[z] for z in pos])
+        need = max([self._min_robots(pos, ok)] + [self._robots_needed[z] for z in pos])
         if need > self.n_robots:
             zones = " & ".join(pos)
             return f"{zones} at once needs at least {need} robots, the scenario has {self.n_robots}"
         return None
 
-    def _min_cover(self, pos: list[str], ok: np.ndarray) -> int:
-        """Fewest cells that activate every single-cell-activatable zone of ``pos``."""
-        cols = [self.col[z] for z in pos]
-        strong = self.P[ok][:, cols] >= self.tau  # (cells, |pos|)
-        target = 0
-        for j in range(len(pos)):
-            if strong[:, j].any():
-                target |= 1 << j
-        masks = set()
-        for row in strong:
-            m = 0
-            for j, v in enumerate(row):
-                if v:
-                    m |= 1 << j
-            if m:
-                masks.add(m)
-        # Breadth-first over covered subsets: exact minimum set cover (|pos| is small).
-        frontier, seen, depth = {0}, {0}, 0
-        while target not in frontier:
-            depth += 1
-            nxt = set()
-            for f in frontier:
-                for m in masks:
-                    g = (f | m) & target
-                    if g not in seen:
-                        seen.add(g)
-                        nxt.add(g)
-            if not nxt:
-                return 10**9
-            frontier = nxt
-        return depth
+    def _min_robots(self, pos: list[str], ok: np.ndarray) -> int:
+        """A lower bound on the robots that activate every zone of ``pos`` at once.
+
+        The rounded-up optimum of the linear relaxation described in the module
+        docstring, over the cells in ``ok``; ``10**9`` when even every such
+        cell together cannot activate them.
+        """
+        if self.tau <= 0.0:
+            return 0  # every zone is active with no robot at all
+        P = self.P[ok][:, [self.col[z] for z in pos]]  # (cells, |pos|)
+        if self.tau >= 1.0:
+            u = (P >= 1.0).astype(float)
+        else:
+            with np.errstate(divide="ignore"):
+                w = -np.log1p(-np.minimum(P, 1.0))
+            u = np.where(P >= self.tau, 1.0, w / -np.log1p(-self.tau))
+        u = u[np.any(u > 0, axis=1)]
+        if len(pos) == 1 or len(u) == 0:
+            return 0  # one zone: _alone is exact; no cell: caught by the caller
+        from scipy.optimize import linprog
+
+        # Slack for rounding: sets built to reach tau exactly keep their count.
+        res = linprog(
+            np.ones(len(u)),
+            A_ub=-u.T,
+            b_ub=-np.full(len(pos), 1.0 - 1e-9),
+            bounds=(0.0, 1.0),
+            method="highs",
+        )
+        if res.status == 2:
+            return 10**9
+        if res.status != 0:
+            return 0  # solver trouble: no bound rather than a wrong rejection
+        return int(np.ceil(res.fun - 1e-6))
 
 
 def _and_cubes(a: tuple[Cube, ...], b: tuple[Cube, ...]) -> list[Cube]:
