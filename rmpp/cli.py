@@ -28,6 +28,32 @@ from rmpp.errors import RmppError
 
 __all__ = ["main", "build_parser"]
 
+#: Robot limits per API generation: v2 samples its robots from a pool of 22
+#: staging slots (robotarium_api.md B2); v1 accepts up to 50.  The testbed has 20.
+MAX_ROBOTS = {"v1": 50, "v2": 22}
+TESTBED_ROBOTS = 20
+
+
+def _seed(text: str) -> int:
+    """``--seed``: a non-negative integer (numpy's generators reject negative seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -47,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="Robotarium API generation (default: the scenario's execution.api)",
     )
-    run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    run.add_argument("--seed", type=_seed, default=None, help="override the scenario's seed (>= 0)")
     run.add_argument(
         "--realtime",
         action="store_true",
@@ -67,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--video-every",
-        type=int,
+        type=_positive,
         default=8,
         help="capture every k-th control step in the video (default 8)",
     )
@@ -99,6 +125,48 @@ def _make_robotarium(scenario, api: str, *, show: bool, realtime: bool, skip_ini
     return robotarium.Robotarium(**kwargs)
 
 
+class _RobotariumFailed(Exception):
+    """The simulator could not be set up for this scenario (one line for the user)."""
+
+
+def _check_team_size(scenario, api: str, source: str) -> None:
+    """Reject teams the generation cannot create; warn beyond the testbed's 20."""
+    from rmpp.errors import ScenarioError
+
+    n, limit = scenario.n_robots, MAX_ROBOTS[api]
+    if not 1 <= n <= limit:
+        raise ScenarioError(
+            f"{n} robots, but the {api} Robotarium takes 1 to {limit}",
+            source=source,
+            field="robots",
+        )
+    if n > TESTBED_ROBOTS:
+        print(
+            f"rmpp run: warning: {n} robots; the real testbed has {TESTBED_ROBOTS}",
+            file=sys.stderr,
+        )
+
+
+def _constructor_failure(scenario, api: str, args: argparse.Namespace, exc: BaseException) -> str:
+    """One line saying why ``Robotarium(...)`` failed, with the likely cause."""
+    import numpy as np
+
+    from rmpp.robotarium_mission import initial_conditions
+
+    cause = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    if api == "v2" and not args.skip_init and isinstance(exc, RuntimeError):
+        xy = initial_conditions(scenario)[:2]
+        gaps = np.linalg.norm(xy[:, :, None] - xy[:, None, :], axis=0)
+        gaps[np.diag_indices_from(gaps)] = np.inf
+        closest = float(gaps.min()) if gaps.size > 1 else float("inf")
+        return (
+            "the v2 initialization drive could not bring the robots to their start cells: "
+            f"start cells closer than ~0.3 m? (closest pair {closest:.2f} m apart; use a "
+            f"coarser grid or start cells further apart, or --skip-init) [{cause}]"
+        )
+    return f"could not create the {api} Robotarium for this scenario [{cause}]"
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     if not args.show:
         import matplotlib
@@ -114,6 +182,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario = dataclasses.replace(scenario, seed=args.seed)
     seed_simulator(scenario.seed)
     api = args.api or scenario.execution.api
+    _check_team_size(scenario, api, args.scenario)
     out = Path(args.out) if args.out else Path("out") / scenario.name
     experiment = Experiment(
         name=scenario.name.replace(" ", "_"),
@@ -129,9 +198,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"rmpp run: {scenario.name} ({scenario.n_robots} robots, {scenario.mission.kind} "
         f"'{scenario.mission.formula}', API {api}) -> {out}/"
     )
-    r = _make_robotarium(
-        scenario, api, show=args.show, realtime=args.realtime, skip_init=args.skip_init
-    )
+    try:
+        r = _make_robotarium(
+            scenario, api, show=args.show, realtime=args.realtime, skip_init=args.skip_init
+        )
+    except (RuntimeError, AssertionError, ValueError) as exc:
+        raise _RobotariumFailed(_constructor_failure(scenario, api, args, exc)) from exc
     view = experiment.view(r)
     result = run_mission(r, scenario, mode=args.mode, view=view)
     files = experiment.save(result, view)
@@ -210,6 +282,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "run":
             return cmd_run(args)
         return cmd_plan(args)
-    except RmppError as exc:
+    except (RmppError, _RobotariumFailed) as exc:
         print(f"rmpp {args.command}: {exc}", file=sys.stderr)
         return 2

@@ -90,3 +90,48 @@ def test_run_honours_the_scenario_supervisor_unless_mode_is_given(tmp_path, caps
         code = main(["run", str(path), "--out", str(out), "--skip-init", "--no-video", *extra])
         assert code == 0, capsys.readouterr()
         assert json.loads((out / "t_summary.json").read_text())["mode"] == expected
+
+
+def test_negative_seed_is_an_argument_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", str(CROSSING), "--seed", "-1"])
+    assert exc.value.code == 2
+    assert "--seed: must be >= 0, got -1" in capsys.readouterr().err
+
+
+def _team(n: int) -> str:
+    """An 18 x 6 scenario with ``n`` robots two cells apart (up to 27)."""
+    cells = [[x, y] for y in range(0, 6, 2) for x in range(0, 18, 2)][:n]
+    return (
+        f'name = "many"\nrobots = {cells}\n[grid]\nwidth = 18\nheight = 6\n'
+        '[zones]\nrows = [[17, 5, "b", 0.9]]\n[mission]\nformula = "b"\n'
+    )
+
+
+def test_too_many_robots_for_the_generation_is_a_clear_error(tmp_path, capsys):
+    path = tmp_path / "many.toml"
+    path.write_text(_team(23))
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--no-video"]) == 2
+    err = capsys.readouterr().err
+    assert "many.toml" in err and "'robots'" in err and "23 robots" in err and "1 to 22" in err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()
+
+
+def test_a_failing_robotarium_constructor_is_one_line(tmp_path, capsys, monkeypatch):
+    import rmpp.cli as cli
+
+    def refuse(*args, **kwargs):
+        raise RuntimeError("could not reach initial conditions: after 10000 steps ...")
+
+    monkeypatch.setattr(cli, "_make_robotarium", refuse)
+    path = tmp_path / "two.toml"
+    path.write_text(_team(2))
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--no-video"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "initialization drive could not bring the robots to their start cells" in err
+    from rmpp.robotarium_mission import arena_of
+    from rmpp.scenario import load_scenario
+
+    gap = 2 * arena_of(load_scenario(path)).cell_size[0]  # two cells apart along x
+    assert f"closest pair {gap:.2f} m apart" in err and "could not reach initial" in err
