@@ -135,22 +135,44 @@ class PlatformTools:
     max_wheel_velocity: float
 
 
-def platform_tools(robotarium: object, params: TrackingParams | None = None) -> PlatformTools:
-    """Build the controller, the SI-to-unicycle map and the barrier for ``robotarium``.
+_PLATFORM_MODULES = ("controllers", "transformations", "barrier_certificates")
 
-    The module holding the ``Robotarium`` class decides the package: a script on
-    the testbed gets ``rps``'s functions, a local run ``rps_compat``'s.
+
+def _platform_modules(robotarium: object) -> tuple:
+    """The ``utilities`` modules (controllers, transformations, barriers) to use.
+
+    The package of ``type(robotarium)`` when it is ``rps`` or ``rps_compat``;
+    otherwise the first of ``rps``, ``rps_compat`` whose modules import.
     """
     import importlib
 
+    root = type(robotarium).__module__.split(".")[0]
+    candidates = (root,) if root in ("rps", "rps_compat") else ("rps", "rps_compat")
+
+    def load(package: str) -> tuple:
+        return tuple(
+            importlib.import_module(f"{package}.utilities.{name}") for name in _PLATFORM_MODULES
+        )
+
+    for package in candidates[:-1]:
+        try:
+            return load(package)
+        except ImportError:
+            continue
+    return load(candidates[-1])
+
+
+def platform_tools(robotarium: object, params: TrackingParams | None = None) -> PlatformTools:
+    """Build the controller, the SI-to-unicycle map and the barrier for ``robotarium``.
+
+    The functions come from the package of the ``Robotarium`` class: a script on
+    the testbed gets ``rps``'s, a local run ``rps_compat``'s.  A class from
+    elsewhere (a user's subclass or wrapper) gets ``rps`` when it can be imported
+    (the server has it), else ``rps_compat``.
+    """
     params = params or TrackingParams()
     gen = api_generation(robotarium)
-    root = type(robotarium).__module__.split(".")[0]
-    if root not in ("rps", "rps_compat"):
-        root = "rps_compat"
-    controllers = importlib.import_module(f"{root}.utilities.controllers")
-    transformations = importlib.import_module(f"{root}.utilities.transformations")
-    barriers = importlib.import_module(f"{root}.utilities.barrier_certificates")
+    controllers, transformations, barriers = _platform_modules(robotarium)
 
     controller = controllers.create_si_position_controller(
         x_velocity_gain=params.gain,

@@ -213,3 +213,53 @@ def test_tracking_params_take_the_optional_execution_fields():
     assert (p.velocity_limit, p.gain) == (0.1, default.gain)
     p = tracking_params(scenario(velocity_limit_mps=0.1, position_gain=2.0), tolerance=0.02)
     assert (p.tolerance, p.velocity_limit, p.gain) == (0.02, 0.1, 2.0)
+
+
+def _fake_rps(monkeypatch, calls):
+    """An ``rps`` package whose utilities are rps_compat's, recording controller builds."""
+    import importlib
+    import sys
+    import types
+
+    monkeypatch.setitem(sys.modules, "rps", types.ModuleType("rps"))
+    monkeypatch.setitem(sys.modules, "rps.utilities", types.ModuleType("rps.utilities"))
+    for name in ("controllers", "transformations", "barrier_certificates"):
+        real = importlib.import_module(f"rps_compat.utilities.{name}")
+        fake = types.ModuleType(f"rps.utilities.{name}")
+        fake.__dict__.update({k: v for k, v in vars(real).items() if not k.startswith("__")})
+        monkeypatch.setitem(sys.modules, f"rps.utilities.{name}", fake)
+    fake = sys.modules["rps.utilities.controllers"]
+    real_create = fake.create_si_position_controller
+
+    def create(**kwargs):
+        calls.append("rps")
+        return real_create(**kwargs)
+
+    fake.create_si_position_controller = create
+
+
+def test_a_robotarium_class_from_elsewhere_gets_rps_first_then_rps_compat(monkeypatch):
+    """A user's subclass (module outside rps / rps_compat) on the server must get rps."""
+    import sys
+
+    base = type(_robotarium("v2", [(0, 0)]))
+    wrapped = type("MyRobotarium", (base,), {"__module__": "my_lab.robots"})
+    r = wrapped(
+        number_of_robots=1,
+        show_figure=False,
+        sim_in_real_time=False,
+        initial_conditions=ARENA.initial_poses([(0, 0)]),
+        skip_initialization=True,
+    )
+    calls: list[str] = []
+    _fake_rps(monkeypatch, calls)
+    tools = platform_tools(r)
+    assert calls == ["rps"] and tools.generation == "v2"
+    # Without rps (a local machine), rps_compat's functions.
+    monkeypatch.setitem(sys.modules, "rps", None)
+    for name in ("controllers", "transformations", "barrier_certificates"):
+        monkeypatch.delitem(sys.modules, f"rps.utilities.{name}")
+    monkeypatch.delitem(sys.modules, "rps.utilities")
+    tools = platform_tools(r)
+    assert calls == ["rps"]
+    assert tools.barrier.__module__.startswith("rps_compat")
