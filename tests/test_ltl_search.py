@@ -205,3 +205,20 @@ def test_feasibility_never_discards_a_satisfiable_guard(rows, blocked, n_robots,
     if _satisfiable(zp.reshape(-1, 3), usable, n_robots, tau, cube_):
         feas = GuardFeasibility(env, n_robots, tau=tau)
         assert feas.feasible(cube_), (feas.why_not(cube_), rows, blocked)
+
+
+def test_last_stage_merges_every_equally_short_way_to_finish():
+    """G(b -> X c): finishing by keeping !b and by reaching c are one goal."""
+    env = env_with({(3, 2): {"b": 0.9}, (3, 0): {"c": 0.8}})
+    aut = translate(parse_ltl("G(b -> X c)"))
+    (stage,) = stage_goals(aut, env, 2)
+    meets = {a for a in LETTERS if logic.evaluate(stage.goal, a)}
+    assert frozenset() in meets and frozenset({"c"}) in meets
+    assert meets == {a for a in LETTERS if "b" not in a or "c" in a}
+    # Each end guard names the accepting state it reaches, and both accept stay-put.
+    assert {stage.reached_state(frozenset()), stage.reached_state(frozenset({"c"}))} == {
+        t for _, t in stage.end_targets
+    }
+    for obs in (frozenset(), frozenset({"c"})):
+        assert stage.reached_state(obs) in aut.accepting
+        assert check_trace(aut.formula, [obs])

@@ -305,3 +305,19 @@ def test_feasible_stages_follows_the_environment():
     no_b = env.copy()
     no_b.zone_prob[:, :, 0] = 0.0
     assert feasible_stages(stages, no_b, 1) is None  # neither b nor c & d any more
+
+
+def test_staying_put_beats_walking_to_an_equally_short_goal():
+    """G(b -> X c) with no robot on b: keeping !b (P = 1, no move) is the best plan,
+    not walking to c (P = 0.8) because the search listed that edge first."""
+    planner = pytest.importorskip("rmpp.planner", reason="rmpp.planner (issue 4) is missing")
+    w, h = 4, 3
+    zp = np.zeros((h, w, 3))
+    zp[2, 3, 0] = 0.9  # b at (3, 2)
+    zp[0, 3, 1] = 0.8  # c at (3, 0)
+    env = Environment(w, h, zp, np.zeros((h, w)))
+    m = plan_ltl_mission(env, [(0, 0), (1, 0)], "G(b -> X c)", planner=planner.plan)
+    assert m.satisfied and len(m.stages) == 1
+    assert m.stages[0].plan.paths == [[(0, 0)], [(1, 0)]]
+    assert m.success_probability == pytest.approx(1.0)
+    assert m.stages[0].stage.to_state in m.automaton.accepting

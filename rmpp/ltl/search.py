@@ -13,6 +13,15 @@ Paths are searched with unit edge weights (Dijkstra; Yen's algorithm gives
 the next-best ones) after discarding the guard disjuncts this scenario
 cannot meet.
 
+Equally short paths that differ only in the accepting state they end in
+are one path: the last stage's goal is the union of every end guard from
+its source state (grouped by stay guard, which must be kept whichever end is
+taken), so the MILP, which weighs moves against success probability, picks
+the best way to finish (``G(b -> X c)`` from the start: ``!b | c``, and
+robots already off ``b`` stay put) rather than the search picking one by
+the order of the automaton's edges.  Earlier stages are not merged: the
+next stage's goal depends on the state a stage ends in.
+
 What "cannot meet" means (all are necessary conditions, so a feasible
 mission is never discarded; the planner decides the rest).  A conjunction of
 zone literals ``pos & !neg`` is impossible when
@@ -53,7 +62,7 @@ import numpy as np
 from rmpp import logic
 from rmpp.environment import Environment
 from rmpp.errors import InfeasibleMission
-from rmpp.ltl.automaton import BuchiAutomaton, Cube, cubes_to_formula
+from rmpp.ltl.automaton import BuchiAutomaton, Cube, cube_holds, cubes_to_formula
 from rmpp.ltl.translate import simplify_cubes
 
 __all__ = [
@@ -77,7 +86,12 @@ class Stage:
         Self-loop guard of ``from_state`` to keep while moving, or None (see
         :func:`_stay_cubes` for states without a self-loop).
     from_state, to_state:
-        Automaton states before and after the stage.
+        Automaton states before and after the stage.  The last stage's goal
+        is the union of the ways to finish from ``from_state`` (see
+        :func:`iter_stage_sequences`); its ``to_state`` is then the smallest
+        of their accepting states until :meth:`reached_state` resolves it.
+    end_targets:
+        For a last stage, each end guard with the accepting state it reaches.
     """
 
     goal: logic.Formula
@@ -86,6 +100,19 @@ class Stage:
     to_state: int
     goal_cubes: tuple[Cube, ...] = field(default=(), compare=False, repr=False)
     stay_cubes: tuple[Cube, ...] = field(default=(), compare=False, repr=False)
+    end_targets: tuple[tuple[Cube, int], ...] = field(default=(), compare=False, repr=False)
+
+    def reached_state(self, observation: frozenset[str]) -> int:
+        """The automaton state after this stage, given the observation at its end.
+
+        A last stage may end in several accepting states (``end_targets``: each
+        end guard with its state); the first whose guard the observation meets,
+        else ``to_state``.
+        """
+        for c, t in self.end_targets:
+            if cube_holds(c, observation):
+                return t
+        return self.to_state
 
 
 class GuardFeasibility:
@@ -219,6 +246,7 @@ def _search_graph(aut: BuchiAutomaton, feas: GuardFeasibility, start: int):
     g.add_node(start)
     dropped: list[str] = []
     sink = ("sink",)
+    ends: dict[int, list[tuple[Cube, int]]] = {}
     for e in aut.edges.values():
         good = tuple(c for c in e.cubes if feas.feasible(c))
         if not good:
@@ -227,11 +255,33 @@ def _search_graph(aut: BuchiAutomaton, feas: GuardFeasibility, start: int):
             g.add_edge(e.source, e.target, weight=1, cubes=good)
         loop = aut.self_loop(e.target)
         if e.target in aut.accepting and loop is not None:
-            final = tuple(c for c in _and_cubes(e.cubes, loop.cubes) if feas.feasible(c))
-            if final:
-                g.add_edge(e.source, ("end", e.target), weight=1, cubes=final)
-                g.add_edge(("end", e.target), sink, weight=0)
+            final = [c for c in _and_cubes(e.cubes, loop.cubes) if feas.feasible(c)]
+            ends.setdefault(e.source, []).extend((c, e.target) for c in final)
+    # The last stage of a run from ``q`` may end in any accepting state: one
+    # goal (the union of those end guards) lets one MILP pick the best way to
+    # finish instead of an arbitrary one among equally short paths.  End
+    # guards are merged only when they keep the same stay guard.
+    for q, pairs in ends.items():
+        groups: dict[tuple[Cube, ...] | None, list[tuple[Cube, int]]] = {}
+        for c, t in pairs:
+            stay = _stay_cubes(aut, q, t, (c,))
+            key = None if stay is None else tuple(sorted(stay, key=_cube_key))
+            groups.setdefault(key, []).append((c, t))
+        for i, (stay, group) in enumerate(sorted(groups.items(), key=_group_key)):
+            cubes = tuple(sorted(simplify_cubes(c for c, _ in group), key=_cube_key))
+            node = ("end", q, i)
+            g.add_edge(q, node, weight=1, cubes=cubes, stay=stay, targets=tuple(group))
+            g.add_edge(node, sink, weight=0)
     return g, sink, dropped
+
+
+def _cube_key(c: Cube):
+    return (len(c), sorted(c))
+
+
+def _group_key(item):
+    stay, group = item
+    return (stay is None, [_cube_key(c) for c in stay or ()], min(t for _, t in group))
 
 
 def _stay_cubes(
@@ -323,9 +373,16 @@ def iter_stage_sequences(
         stages = []
         for i in range(len(nodes) - 1):
             a, b = nodes[i], nodes[i + 1]
-            to_state = b[1] if isinstance(b, tuple) else b
-            goal_cubes = g.edges[a, b]["cubes"]
-            stay_cubes = _stay_cubes(automaton, a, to_state, goal_cubes)
+            edge = g.edges[a, b]
+            goal_cubes = edge["cubes"]
+            if isinstance(b, tuple):  # a merged end of the run
+                targets = edge["targets"]
+                to_state = min(t for _, t in targets)
+                stay_cubes = edge["stay"]
+            else:
+                targets = ()
+                to_state = b
+                stay_cubes = _stay_cubes(automaton, a, to_state, goal_cubes)
             stages.append(
                 Stage(
                     goal=cubes_to_formula(goal_cubes),
@@ -334,6 +391,7 @@ def iter_stage_sequences(
                     to_state=to_state,
                     goal_cubes=tuple(goal_cubes),
                     stay_cubes=() if stay_cubes is None else tuple(stay_cubes),
+                    end_targets=targets,
                 )
             )
         yield stages

@@ -34,6 +34,7 @@ checker (:func:`rmpp.ltl.trace.check_trace`).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -384,6 +385,8 @@ def _try_stage(env, cells, stage, params, run, tau, backend) -> StagePlan | str:
             final = [p[-1] for p in plan.paths]
             seen = observe(env, final, tau)
             if logic.evaluate(stage.goal, seen):
+                if stage.end_targets:  # a last stage: the accepting state it reached
+                    stage = dataclasses.replace(stage, to_state=stage.reached_state(seen))
                 return StagePlan(
                     stage, plan, list(cells), final, seen, term, avoid, pinned, not strict
                 )
