@@ -9,8 +9,9 @@
     step.  Exit status 0 when the mission holds and the end-of-script report has
     no errors, 1 otherwise.
 ``rmpp plan SCENARIO [--json]``
-    Plan only: run the mission at cell level in synchronous rounds (no robots)
-    and print every plan's paths and probabilities.
+    Plan only: run the mission at cell level in synchronous rounds (no robots),
+    print every plan's paths and probabilities, and check the executed mission
+    with the independent trace checker (exit status 0 only when it holds).
 ``rmpp bundle ...``
     The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
 """
@@ -228,13 +229,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from rmpp.executor import run_mission as run_cells
+    from rmpp.robotarium_mission import verify_trace
     from rmpp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     trace = run_cells(scenario, mode="sync")
+    # The runtime's own verdict is not enough (method.md section 7): the executed
+    # mission is checked by the independent checker as well.
+    checks, check_error = verify_trace(scenario, trace)
+    holds = bool(trace.success) and check_error is None
+    holds = holds and all(v is not False for v in checks.values())
     if args.json:
         print(json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str, indent=2))
-        return 0 if trace.success else 1
+        return 0 if holds else 1
     print(
         f"{scenario.name}: {scenario.n_robots} robots, {scenario.mission.kind} "
         f"'{scenario.mission.formula}'"
@@ -256,11 +263,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
         for i, path in enumerate(rec.paths or []):
             cells = " ".join(f"({x},{y})" for x, y in path)
             print(f"    robot {i}: {cells}")
+    checked = ", ".join(f"{k} {'-' if v is None else v}" for k, v in checks.items())
+    verdict = "mission holds" if holds else "mission fails"
     print(
-        f"{'mission holds' if trace.success else 'mission fails'}: {trace.reason} "
-        f"(cell-level makespan {trace.makespan_s} s)"
+        f"{verdict}: {trace.reason} (cell-level makespan {trace.makespan_s} s; "
+        f"trace checker: {check_error or checked})"
     )
-    return 0 if trace.success else 1
+    if trace.success and not holds:
+        print("    the runtime reported success but the independent trace check rejects it")
+    return 0 if holds else 1
 
 
 def cmd_bundle(argv: Sequence[str]) -> int:

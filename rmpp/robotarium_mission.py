@@ -64,6 +64,7 @@ __all__ = [
     "run_mission",
     "next_scenario",
     "check_mission",
+    "verify_trace",
     "script_options",
     "save_result",
 ]
@@ -280,10 +281,12 @@ def check_mission(scenario, trace) -> dict[str, bool | None]:
     return out
 
 
-def _safe_checks(scenario, trace) -> tuple[dict[str, bool | None], str | None]:
-    """:func:`check_mission`, never raising: a failed check is a failed mission.
+def verify_trace(scenario, trace) -> tuple[dict[str, bool | None], str | None]:
+    """:func:`check_mission` of any executed trace, never raising: a failed check fails.
 
-    The robots have already driven the mission when this runs; an exception
+    Used after a Robotarium run and by ``rmpp plan`` (cell-level traces).
+
+    After a Robotarium run the robots have already driven the mission; an exception
     here would lose the log and (in a script) skip the end-of-script report,
     which a testbed run must always reach.  Returns the checks and the error's
     description (None when the check ran).
@@ -551,7 +554,7 @@ def run_mission(
     wall = time.perf_counter() - wall0
     driver.status()
     trace = rt.trace
-    checks, check_error = _safe_checks(scenario, trace)
+    checks, check_error = verify_trace(scenario, trace)
     satisfied = check_error is None and bool(rt.success)
     satisfied = satisfied and all(v is not False for v in checks.values())
     reason = trace.reason if check_error is None else f"{trace.reason}; {check_error}"

@@ -135,3 +135,26 @@ def test_a_failing_robotarium_constructor_is_one_line(tmp_path, capsys, monkeypa
 
     gap = 2 * arena_of(load_scenario(path)).cell_size[0]  # two cells apart along x
     assert f"closest pair {gap:.2f} m apart" in err and "could not reach initial" in err
+
+
+def test_plan_verdict_comes_from_the_independent_trace_checker(tmp_path, capsys, monkeypatch):
+    import rmpp.robotarium_mission as mission
+
+    assert main(["plan", str(CROSSING)]) == 0
+    out = capsys.readouterr().out
+    assert "mission holds" in out and "trace checker: stage_trace True" in out
+    # Boolean goals with letters that are LTL operators in upper case (zones f and g).
+    fg = tmp_path / "fg.toml"
+    fg.write_text(
+        'name = "fg"\nrobots = [[0, 0], [1, 0]]\n[grid]\nwidth = 4\nheight = 3\n'
+        '[zones]\ncount = 6\nrows = [[3, 2, "f", 0.9], [3, 0, "g", 0.8]]\n'
+        '[mission]\nkind = "boolean"\nformula = "F & !G"\n'
+    )
+    assert main(["plan", str(fg)]) == 0
+    assert "trace checker: stage_trace True, step_trace -" in capsys.readouterr().out
+    # A runtime that claims success on a trace the checker rejects is a failure.
+    monkeypatch.setattr(mission, "check_mission", lambda s, t: {"stage_trace": False})
+    assert main(["plan", str(CROSSING)]) == 1
+    out = capsys.readouterr().out
+    assert "mission fails" in out and "independent trace check rejects" in out
+    assert main(["plan", str(CROSSING), "--json"]) == 1
