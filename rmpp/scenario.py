@@ -610,41 +610,18 @@ def _check_execution(e: ExecutionParams, ctx: _Ctx) -> None:
         raise ctx.err("must be > 0 (1/s)", "execution.position_gain", e.position_gain)
 
 
-_LTL_OPERATORS = frozenset("XFGURWM")
-_LTL_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-
-
 def _check_formula(mission: Mission, zones: _Zones, ctx: _Ctx) -> None:
+    """Parse the mission formula with the parser that will run it (Boolean or LTL)."""
     names = {n: lt for n, lt in zip(zones.names, zones.letters)}
     names.update({lt: lt for lt in zones.letters})
     if mission.kind == "boolean":
-        from rmpp.boolean import parse_boolean
-
-        try:
-            parse_boolean(mission.formula, names)
-        except FormulaError as exc:
-            raise ctx.err(str(exc), "mission.formula", mission.formula) from exc
-        return
-    # LTL: the LTL module owns the parser; here only the zone identifiers are
-    # checked.  Upper-case single letters X F G U R W M are temporal operators.
-    for m in _LTL_TOKEN.finditer(mission.formula):
-        tok = m.group(0)
-        if tok in _LTL_OPERATORS or tok.lower() in ("true", "false"):
-            continue
-        col = m.start() + 1
-        if tok.lower() == OBSTACLE_LETTER and tok not in names:
-            raise ctx.err(
-                f"'a' (column {col}) is reserved for obstacles and cannot appear in a formula",
-                "mission.formula",
-                mission.formula,
-            )
-        if tok not in names and tok.lower() not in zones.letters:
-            raise ctx.err(
-                f"{tok!r} (column {col}) is not a defined zone (zones: "
-                f"{', '.join(zones.letters) or 'none'})",
-                "mission.formula",
-                mission.formula,
-            )
+        from rmpp.boolean import parse_boolean as parse
+    else:
+        from rmpp.ltl import parse_ltl as parse  # one LTL grammar: the planner's
+    try:
+        parse(mission.formula, names)
+    except FormulaError as exc:
+        raise ctx.err(str(exc), "mission.formula", mission.formula) from exc
 
 
 def _event(e: Any, i: int, zones: _Zones, ctx: _Ctx, w: int, h: int) -> EnvironmentEvent:

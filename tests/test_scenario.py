@@ -172,6 +172,36 @@ def test_ltl_formula_letters_checked():
     assert scenario_from_dict(d).mission.kind == "ltl"
 
 
+@pytest.mark.parametrize("formula", ["GF b", "GFb", "Fb & Gc", "F green & G(blue -> X b)"])
+def test_ltl_formulas_the_parser_accepts_load(formula):
+    from rmpp.ltl import parse_ltl
+
+    d = base()
+    d["mission"] = {"kind": "ltl", "formula": formula}
+    assert scenario_from_dict(d).mission.formula == formula
+    parse_ltl(formula, {"green": "b", "blue": "c"})  # the planner reads it the same way
+
+
+@pytest.mark.parametrize(
+    "formula, words",
+    [
+        ("b W c", "zone 'w' is not defined"),  # W / M are not operators of the parser
+        ("b M c", "zone 'm' is not defined"),
+        ("F(b U", "ends where an operand was expected"),
+        ("F a", "reserved for obstacles"),
+        ("G(b -> F e)", "zone 'e' is not defined"),
+    ],
+)
+def test_ltl_formulas_the_parser_rejects_name_file_and_field(formula, words):
+    d = base()
+    d["mission"] = {"kind": "ltl", "formula": formula}
+    with pytest.raises(ScenarioError) as ei:
+        scenario_from_dict(d, source="bad.toml")
+    err = ei.value
+    assert err.source == "bad.toml" and err.field == "mission.formula"
+    assert words in str(err) and str(err).startswith("bad.toml")
+
+
 def test_robot_on_uncertain_obstacle_allowed():
     d = base()
     d["robots"] = [[1, 1]]  # obstacle probability 0.5 > tau_obs would forbid entering only
