@@ -268,14 +268,15 @@ def load_scenario(path: str | Path, relative_to: str | Path | None = None) -> Sc
         raise ScenarioError(
             f"cannot read scenario file: {exc.strerror or exc}", source=str(p)
         ) from exc
+    # utf-8-sig: a byte-order mark (some Windows editors write one) is skipped.
     if p.suffix.lower() == ".json":
         try:
-            data = json.loads(raw.decode("utf-8"))
+            data = json.loads(raw.decode("utf-8-sig"))
         except (ValueError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"invalid JSON: {exc}", source=str(p)) from exc
     else:
         try:
-            data = tomllib.loads(raw.decode("utf-8"))
+            data = tomllib.loads(raw.decode("utf-8-sig"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"invalid TOML: {exc}", source=str(p)) from exc
     if not isinstance(data, dict):
@@ -712,6 +713,8 @@ def scenario_from_dict(
     if not isinstance(name, str):
         raise ctx.err("expected a string", "name", name)
     seed = ctx.integer(top.get("seed", 0), "seed")
+    if seed < 0:
+        raise ctx.err("must be >= 0 (numpy seeds are non-negative)", "seed", seed)
 
     # --- grid and obstacles
     if "grid" not in top:

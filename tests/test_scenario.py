@@ -319,6 +319,35 @@ def test_event_validation_errors(event, field, words):
     assert ei.value.field == field and words in str(ei.value)
 
 
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_utf8_byte_order_mark_is_accepted(tmp_path, suffix):
+    d = base()
+    text = json.dumps(d) if suffix == ".json" else _toml(d)
+    p = tmp_path / ("bom" + suffix)
+    p.write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    s = load_scenario(p)
+    assert s.name == "t" and s.robots == [(0, 0), (2, 1)]
+
+
+def _toml(d: dict) -> str:
+    """The base scenario as TOML (enough of the format for it)."""
+    lines = [f"name = {json.dumps(d['name'])}", f"robots = {json.dumps(d['robots'])}"]
+    for table in ("grid", "zones", "mission"):
+        lines.append(f"[{table}]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in d[table].items()]
+    return "\n".join(lines) + "\n"
+
+
+def test_negative_seed_is_rejected_with_its_field():
+    d = base()
+    d["seed"] = -5
+    with pytest.raises(ScenarioError) as ei:
+        scenario_from_dict(d, source="bad.toml")
+    assert ei.value.field == "seed" and ">= 0" in str(ei.value)
+    d["seed"] = 0
+    assert scenario_from_dict(d).seed == 0
+
+
 def test_unreadable_and_malformed_files(tmp_path):
     with pytest.raises(ScenarioError, match="cannot read"):
         load_scenario(tmp_path / "missing.toml")
