@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,6 +54,8 @@ from rmpp.tracking import (
 from rmpp.trajectory import Trajectory, build_trajectory
 
 __all__ = [
+    "GridTooFineWarning",
+    "grid_clearance_problem",
     "MissionResult",
     "MissionView",
     "arena_of",
@@ -147,6 +150,43 @@ def next_scenario(scenario, session: RobotariumSession, **changes: Any):
     return dataclasses.replace(scenario, robots=cells, **changes)
 
 
+class GridTooFineWarning(UserWarning):
+    """Robots in adjacent cells cannot both settle: the barrier keeps them further apart."""
+
+
+def grid_clearance_problem(arena: Arena, tolerance: float, separation: float) -> str | None:
+    """Why robots cannot occupy adjacent cells of ``arena`` at once, or None if they can.
+
+    Two robots that have reached neighbouring cells stand about one cell width
+    apart, less the waypoint tolerance; the barrier certificate keeps the points
+    it certifies ``separation`` apart.  Below that, a robot cannot enter a cell
+    next to an occupied one: a mission that needs adjacent cells stalls.
+
+    Parameters
+    ----------
+    arena:
+        The grid over the arena (cell size in m).
+    tolerance:
+        Waypoint tolerance E_limit, m.
+    separation:
+        The barrier's separation (:attr:`rmpp.tracking.PlatformTools.barrier_separation`), m.
+    """
+    cw, ch = arena.cell_size
+    narrow = min(cw, ch)
+    if narrow - tolerance >= separation:
+        return None
+    gx0, gx1, gy0, gy1 = arena.grid_bounds
+    need = separation + tolerance
+    w_max, h_max = int((gx1 - gx0) // need), int((gy1 - gy0) // need)
+    return (
+        f"the grid is too fine for the robots: cells are {narrow:.3f} m across, which "
+        f"minus the {tolerance:g} m waypoint tolerance is below the {separation:.2f} m "
+        f"the barrier certificate keeps between robots, so two adjacent cells cannot both "
+        f"be occupied (robots stall next to each other); use at most {w_max} x {h_max} "
+        f"cells, or a smaller tolerance"
+    )
+
+
 # --------------------------------------------------------------------------- view
 
 
@@ -220,6 +260,9 @@ class MissionResult:
         Wall-clock time of the mission loop, s.
     replan_latency_s:
         Wall-clock time of each replan (planning and installing paths), s.
+    warnings:
+        Problems found before the run that may explain a failure (e.g. a grid too
+        fine for the barrier, :func:`grid_clearance_problem`).
     """
 
     scenario: str
@@ -234,6 +277,7 @@ class MissionResult:
     trace: Any  # rmpp.runtime.MissionTrace
     log: RunLog
     final_poses: np.ndarray
+    warnings: list[str] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
 
 
@@ -542,6 +586,12 @@ def run_mission(
     rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
     tracker = WaypointTracker(session.n, tools, params, hold=session.poses[:2])
     log = log or RunLog(session.n)
+    clearance = grid_clearance_problem(arena, params.tolerance, tools.barrier_separation)
+    if clearance is not None and scenario.n_robots > 1:
+        warnings.warn(f"{scenario.name}: {clearance}", GridTooFineWarning, stacklevel=2)
+        log.event(0.0, "warning", message=clearance)
+    else:
+        clearance = None
     driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps)
     if max_steps is None:
         max_steps = int(np.ceil(scenario.execution.max_time_s / tools.time_step)) + 10
@@ -558,6 +608,9 @@ def run_mission(
     satisfied = check_error is None and bool(rt.success)
     satisfied = satisfied and all(v is not False for v in checks.values())
     reason = trace.reason if check_error is None else f"{trace.reason}; {check_error}"
+    if clearance is not None and not rt.success and "limit" in trace.reason:
+        # A stall ends at a time or step limit; say what most likely caused it.
+        reason = f"{reason}; likely cause: {clearance}"
     result = MissionResult(
         scenario=scenario.name,
         success=bool(rt.success),
@@ -571,6 +624,7 @@ def run_mission(
         trace=trace,
         log=log,
         final_poses=session.poses.copy(),
+        warnings=[clearance] if clearance is not None else [],
     )
     result.summary = _summary(scenario, result, session.robotarium, params, mode)
     log.summary = result.summary
@@ -639,6 +693,7 @@ def _summary(scenario, result: MissionResult, robotarium, params: TrackingParams
         "tracking": dataclasses.asdict(params),
         "tracking_error_m": _error_stats(result.log),
         "points_per_cell": scenario.execution.points_per_cell,
+        "warnings": list(result.warnings),
         "report": report_counts(robotarium),
     }
 

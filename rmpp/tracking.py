@@ -123,6 +123,10 @@ class PlatformTools:
         ``f(dxu: 2xN, poses: 3xN) -> dxu (2xN)``.
     time_step, wheel_radius, base_length, max_wheel_velocity:
         Platform constants (s, m, m, rad/s).
+    barrier_separation:
+        The distance the barrier keeps between the certified points ahead of
+        the robots, m (its radius: v2 ``r_s + 2 l`` = 0.12 + 2 * 0.03 = 0.18,
+        v1 ``r_s + l`` = 0.12 + 0.05 = 0.17 with the factories' defaults).
     """
 
     generation: str
@@ -133,6 +137,18 @@ class PlatformTools:
     wheel_radius: float
     base_length: float
     max_wheel_velocity: float
+    barrier_separation: float = 0.18
+
+
+#: Safety radius and projection distance (m) of the unicycle barriers as built below
+#: (the factories' defaults), and the radius each certifies between projected points.
+_BARRIER_DEFAULTS = {"v2": (0.12, 0.03), "v1": (0.12, 0.05)}
+
+
+def _barrier_separation(kind: str) -> float:
+    r_s, ell = _BARRIER_DEFAULTS[kind]
+    # v2 certifies radius r_s + 2 l at the projected points, v1 r_s + l.
+    return r_s + 2 * ell if kind == "v2" else r_s + ell
 
 
 _PLATFORM_MODULES = ("controllers", "transformations", "barrier_certificates")
@@ -184,10 +200,16 @@ def platform_tools(robotarium: object, params: TrackingParams | None = None) -> 
     )
     boundary = np.array([-1.6, 1.6, -1.0, 1.0])
     if gen == "v2" and hasattr(barriers, "create_uni_barrier_certificate_with_boundary"):
-        barrier = barriers.create_uni_barrier_certificate_with_boundary(boundary_points=boundary)
+        kind = "v2"
+        r_s, ell = _BARRIER_DEFAULTS[kind]
+        barrier = barriers.create_uni_barrier_certificate_with_boundary(
+            safety_radius=r_s, projection_distance=ell, boundary_points=boundary
+        )
     else:
+        kind = "v1"
+        r_s, ell = _BARRIER_DEFAULTS[kind]
         barrier = barriers.create_unicycle_barrier_certificate_with_boundary(
-            boundary_points=boundary
+            safety_radius=r_s, projection_distance=ell, boundary_points=boundary
         )
     return PlatformTools(
         generation=gen,
@@ -198,6 +220,7 @@ def platform_tools(robotarium: object, params: TrackingParams | None = None) -> 
         wheel_radius=_constant(robotarium, "WHEEL_RADIUS", "wheel_radius", 0.016),
         base_length=_constant(robotarium, "BASE_LENGTH", "base_length", 0.11),
         max_wheel_velocity=_constant(robotarium, "MAX_WHEEL_VELOCITY", "max_wheel_velocity", 12.5),
+        barrier_separation=_barrier_separation(kind),
     )
 
 

@@ -278,3 +278,37 @@ def test_the_scenario_supervisor_is_the_default_mode(supervisor):
     assert run_mission(_v2(scenario), scenario, mode=other).summary["mode"] == other
     with pytest.raises(ValueError, match="'async' or 'sync'"):
         run_mission(_v2(scenario), scenario, mode="lockstep")
+
+
+def test_a_grid_too_fine_for_the_barrier_is_named_up_front_and_in_the_failure():
+    """Adjacent goal cells 0.128 m across: the barrier's 0.18 m keeps one robot out."""
+    import warnings
+
+    from rmpp.arena import Arena
+    from rmpp.robotarium_mission import GridTooFineWarning, grid_clearance_problem
+    from rmpp.scenario import scenario_from_dict
+
+    # The rule itself: cell size minus tolerance against the barrier's separation.
+    assert grid_clearance_problem(Arena(11, 7, secure_area=0.1), 0.04, 0.18) is None
+    assert "at most 12 x 7 cells" in grid_clearance_problem(Arena(20, 12, 0.1), 0.03, 0.18)
+    assert grid_clearance_problem(Arena(12, 7, 0.1), 0.03, 0.18) is None  # the advice fits
+    scenario = scenario_from_dict(
+        {
+            "name": "finesep",
+            "robots": [[0, 0], [4, 0]],
+            "grid": {"width": 20, "height": 12},
+            "zones": {"rows": [[10, 5, "b", 0.9], [11, 5, "c", 0.9]]},
+            "mission": {"formula": "b & c"},
+            "execution": {"supervisor": "async", "max_time_s": 15},
+        }
+    )
+    with pytest.warns(GridTooFineWarning, match="too fine.*0.18 m"):
+        result = run_mission(_v2(scenario), scenario)
+    assert not result.success
+    assert "time limit" in result.reason and "likely cause: the grid is too fine" in result.reason
+    assert result.summary["warnings"] == result.warnings and len(result.warnings) == 1
+    # A grid the robots fit in runs without the warning.
+    fits = _fg_scenario()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GridTooFineWarning)
+        assert run_mission(_v2(fits), fits).warnings == []
