@@ -321,3 +321,18 @@ def test_staying_put_beats_walking_to_an_equally_short_goal():
     assert m.stages[0].plan.paths == [[(0, 0)], [(1, 0)]]
     assert m.success_probability == pytest.approx(1.0)
     assert m.stages[0].stage.to_state in m.automaton.accepting
+
+
+@pytest.mark.parametrize("near, far", [("b", "c"), ("c", "b")])
+def test_equally_short_paths_compete_and_the_best_is_kept(near, far):
+    """F b & F c with one robot: both orders take two stages; visiting the nearer
+    zone first takes fewer moves, whichever order the automaton lists first."""
+    w, h = 6, 1
+    zp = np.zeros((h, w, 3))
+    zp[0, 1, "bcd".index(near)] = 0.9
+    zp[0, 5, "bcd".index(far)] = 0.9
+    env = Environment(w, h, zp, np.zeros((h, w)))
+    m = plan_ltl_mission(env, [(0, 0)], "F b & F c", planner=PlannerDouble())
+    assert m.satisfied and [sorted(o) for o in m.trace] == [[near], [far]]
+    assert sum(len(sp.plan.paths[0]) - 1 for sp in m.stages) == 5
+    assert m.alternatives_tried >= 2

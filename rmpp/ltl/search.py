@@ -19,8 +19,10 @@ its source state (grouped by stay guard, which must be kept whichever end is
 taken), so the MILP, which weighs moves against success probability, picks
 the best way to finish (``G(b -> X c)`` from the start: ``!b | c``, and
 robots already off ``b`` stay put) rather than the search picking one by
-the order of the automaton's edges.  Earlier stages are not merged: the
-next stage's goal depends on the state a stage ends in.
+the order of the automaton's edges.  Earlier stages are not merged (the
+next stage's goal depends on the state a stage ends in): equally short
+sequences are all yielded, and :func:`rmpp.ltl.plan_ltl_mission` plans each
+and keeps the best.
 
 What "cannot meet" means (all are necessary conditions, so a feasible
 mission is never discarded; the planner decides the rest).  A conjunction of

@@ -25,11 +25,15 @@ the constraints can enforce are tried first: a stay term that forbids a zone
 the stage's goal needs (``!d`` while the goal is ``c & d`` for
 ``!d U c``) would need the robots to arrive in order, which one MILP does not
 express, so for ``F(d & F c) & (!d U c)`` the two stages ``c`` then ``c & d``
-are preferred to the single stage ``c & d``.  If a stage cannot be planned,
-the next path is tried; when none works :class:`~rmpp.errors.InfeasibleMission`
-names the reasons.  Observations are the zones with ``P(y_k) >= tau`` at a
-stage's final cells; the stage trace is checked by the independent trace
-checker (:func:`rmpp.ltl.trace.check_trace`).
+are preferred to the single stage ``c & d``.  Every path of the first group
+(same enforceability, same length) that can be planned is planned, and the
+best plan is kept: highest success probability (product over stages), then
+fewest moves; the search's order among equally short paths (the order of the
+automaton's edges) says nothing about the scenario.  If a stage cannot be
+planned, the next path is tried; when none works
+:class:`~rmpp.errors.InfeasibleMission` names the reasons.  Observations are
+the zones with ``P(y_k) >= tau`` at a stage's final cells; the stage trace
+is checked by the independent trace checker (:func:`rmpp.ltl.trace.check_trace`).
 """
 
 from __future__ import annotations
@@ -231,7 +235,9 @@ def plan_ltl_mission(
         A function with the signature of :func:`rmpp.planner.plan`; default
         the real planner.
     max_sequences:
-        How many automaton paths (shortest first) to try before giving up.
+        How many automaton paths (shortest first) to consider: the equally
+        short ones of the first group that plans are all planned, the best
+        kept (module doc); longer ones are tried only when those fail.
     start_state:
         Automaton state to start from (a replan mid-mission).
 
@@ -263,20 +269,32 @@ def plan_ltl_mission(
         )
     )
     start_obs = observe(env, starts, tau)
+
     # Sequences whose stay guards the planner can enforce come first (stable,
     # so shortest first within each group): see ``unenforceable_stages``.
-    candidates.sort(key=lambda seq: bool(unenforceable_stages(seq, start_obs)))
+    def rank(seq):
+        return (bool(unenforceable_stages(seq, start_obs)), len(seq))
+
+    candidates.sort(key=rank)
+    best: list[StagePlan] | None = None
+    best_rank = None
     for stages in candidates:
+        if best is not None and rank(stages) != best_rank:
+            break  # only equally short (and equally enforceable) paths compete
         tried += 1
         result = _plan_sequence(env, list(starts), stages, params, run, tau, backend)
         if isinstance(result, str):
             failures.append(f"path {tried} ({len(stages)} stages): {result}")
             continue
-        trace = [s.observation for s in result]
+        if best is None or _quality(result) > _quality(best):
+            best = result
+        best_rank = rank(stages)
+    if best is not None:
+        trace = [s.observation for s in best]
         return LtlMissionPlan(
             formula=ast,
             automaton=aut,
-            stages=result,
+            stages=best,
             trace=trace,
             satisfied=check_trace(ast, trace),
             alternatives_tried=tried,
@@ -285,6 +303,16 @@ def plan_ltl_mission(
     raise InfeasibleMission(
         "mission cannot be satisfied: no automaton path could be planned: " + "; ".join(failures)
     )
+
+
+def _quality(stages: Sequence[StagePlan]) -> tuple[float, int]:
+    """Higher is better: success probability (product over stages), then fewer moves."""
+    p = 1.0
+    moves = 0
+    for sp in stages:
+        p *= float(getattr(sp.plan, "success_probability", 1.0))
+        moves += sum(len(path) - 1 for path in sp.plan.paths)
+    return (round(p, 9), -moves)  # rounding: equal probabilities tie, moves decide
 
 
 def _stay_conflict(stage: Stage, obs: frozenset[str]) -> bool:
