@@ -204,7 +204,9 @@ class GuardFeasibility:
 
         The rounded-up optimum of the linear relaxation described in the module
         docstring, over the cells in ``ok``; ``10**9`` when even every such
-        cell together cannot activate them.
+        cell together cannot activate them.  When a greedy placement of at most
+        ``n_robots`` cells already activates them the LP is skipped and the
+        bound is the trivial 1 (enough to decide against ``n_robots``).
         """
         if self.tau <= 0.0:
             return 0  # every zone is active with no robot at all
@@ -218,6 +220,8 @@ class GuardFeasibility:
         u = u[np.any(u > 0, axis=1)]
         if len(pos) == 1 or len(u) == 0:
             return 0  # one zone: _alone is exact; no cell: caught by the caller
+        if self._greedy_fits(u):
+            return 1  # a placement exists, so no tighter bound is needed (and no LP)
         from scipy.optimize import linprog
 
         # Slack for rounding: sets built to reach tau exactly keep their count.
@@ -233,6 +237,25 @@ class GuardFeasibility:
         if res.status != 0:
             return 0  # solver trouble: no bound rather than a wrong rejection
         return int(np.ceil(res.fun - 1e-6))
+
+    def _greedy_fits(self, u: np.ndarray) -> bool:
+        """True when greedily chosen cells, at most ``n_robots``, reach every zone.
+
+        ``u`` is the capped, normalised weight matrix of :meth:`_min_robots`;
+        each step takes the cell that covers the most of what is still missing.
+        """
+        need = np.ones(u.shape[1])
+        free = np.ones(len(u), dtype=bool)
+        for _ in range(self.n_robots):
+            gain = np.where(free, np.minimum(u, need).sum(axis=1), -1.0)
+            i = int(np.argmax(gain))
+            if gain[i] <= 0:
+                return False
+            need = need - np.minimum(u[i], need)
+            free[i] = False
+            if np.all(need <= 1e-9):
+                return True
+        return False
 
 
 def _and_cubes(a: tuple[Cube, ...], b: tuple[Cube, ...]) -> list[Cube]:
