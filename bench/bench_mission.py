@@ -11,7 +11,16 @@ Runs each mission experiment's scenario on the simulated Robotarium (v2,
 * the end-of-script report counts (too close, boundary, actuator).
 
 The tracking experiments (5.4, 5.5) have no planner; their lap times are printed
-separately.  Run: ``python bench/bench_mission.py`` (``make bench`` runs every bench).
+separately.
+
+Then the figure's cost on the control loop: the real v2 ``step()`` redraws the
+canvas every step (robotarium_api.md B5) within the 0.033 s step, so the time of
+one ``fig.canvas.draw()`` of a v2 Robotarium figure (Agg) is printed without and
+with the mission figure (:class:`rmpp.visual.MissionFigure`) on its axes, median
+of repeated draws, for several grid sizes, zone counts and teams.
+
+Run: ``python bench/bench_mission.py`` (``make bench`` runs every bench);
+``--draw-only`` prints the draw-time table alone.
 """
 
 from __future__ import annotations
@@ -26,6 +35,9 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ["thesis_5_2", "thesis_5_3", "thesis_5_6", "large_mission"]
 GOALS_5_1 = ("b & c", "b & !c", "!b & c", "b | c", "!b & !c")
+#: (width, height, zones, robots) of the draw-time table.
+DRAW_CASES = ((8, 5, 3, 2), (11, 7, 6, 12), (32, 20, 3, 10))
+DRAW_REPEATS = 30
 
 
 def _robotarium(scenario):
@@ -54,7 +66,84 @@ def _row(name, res, report):
     )
 
 
+def _draw_environment(width: int, height: int, n_zones: int):
+    """Zones of 4-12 cells with probabilities in (0, 1], about 10 % obstacle cells."""
+    import numpy as np
+
+    from rmpp.environment import Environment
+    from rmpp.seeding import make_rng
+
+    rng = make_rng(0)
+    zp = np.zeros((height, width, n_zones))
+    for k in range(n_zones):
+        x0, y0 = int(rng.integers(0, width - 3)), int(rng.integers(0, height - 2))
+        w, h = int(rng.integers(2, 5)), int(rng.integers(2, 4))
+        zp[y0 : y0 + h, x0 : x0 + w, k] = rng.uniform(0.3, 1.0)
+    op = np.where(rng.random((height, width)) < 0.1, rng.choice([0.4, 1.0]), 0.0)
+    op[zp.max(axis=2) > 0] = 0.0
+    return Environment(width, height, zp, op)
+
+
+def _draw_ms(fig) -> tuple[float, float]:
+    """Median and minimum time of one ``fig.canvas.draw()``, ms."""
+    import numpy as np
+
+    fig.canvas.draw()  # first draw builds caches
+    times = []
+    for _ in range(DRAW_REPEATS):
+        t = time.perf_counter()
+        fig.canvas.draw()
+        times.append(time.perf_counter() - t)
+    return 1000 * float(np.median(times)), 1000 * float(np.min(times))
+
+
+def draw_table() -> None:
+    """One canvas draw of a v2 Robotarium figure, without and with the mission figure."""
+    import matplotlib.pyplot as plt
+
+    import rps_compat.robotarium as robotarium
+    from rmpp.arena import Arena
+    from rmpp.visual import MissionFigure
+
+    print(
+        f"canvas draw of a v2 Robotarium figure (Agg), median of {DRAW_REPEATS} draws; "
+        "the real step() draws once per 33 ms step"
+    )
+    print(
+        f"{'grid':>7s} {'zones':>5s} {'robots':>6s} {'robotarium ms':>14s} "
+        f"{'+ mission figure ms':>20s} {'figure share ms':>16s}   (median / min)"
+    )
+    for width, height, n_zones, n in DRAW_CASES:
+        arena = Arena(width, height, secure_area=0.1)
+        cells = [(x, 0) for x in range(0, width, 2)][: n // 2]
+        cells += [(x, height - 1) for x in range(0, width, 2)][: n - len(cells)]
+        r = robotarium.Robotarium(
+            number_of_robots=n,
+            show_figure=True,
+            sim_in_real_time=False,
+            initial_conditions=arena.initial_poses(cells),
+            skip_initialization=True,
+        )
+        fig = r._fig
+        bare = _draw_ms(fig)
+        MissionFigure(arena, _draw_environment(width, height, n_zones), n, ax=r._axes_handle)
+        full = _draw_ms(fig)
+        share = [f - b for f, b in zip(full, bare)]
+
+        def pair(v, width):
+            return f"{v[0]:.2f} / {v[1]:.2f}".rjust(width)
+
+        print(
+            f"{width:>3d}x{height:<3d} {n_zones:5d} {n:6d} {pair(bare, 14)} {pair(full, 20)} "
+            f"{pair(share, 16)}"
+        )
+        plt.close(fig)
+
+
 def main() -> int:
+    if "--draw-only" in sys.argv[1:]:
+        draw_table()
+        return 0
     from rmpp.metrics import follow_path, rectangle_loop
     from rmpp.robotarium_mission import (
         arena_of,
@@ -110,6 +199,8 @@ def main() -> int:
                 f"{run.error.max() * 100:6.2f}cm {run.corner_error.max() * 100:10.2f}cm  "
                 f"{'ok' if run.satisfied else run.checks()}"
             )
+    print()
+    draw_table()
     return 0
 
 

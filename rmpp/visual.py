@@ -4,15 +4,20 @@ Everything is drawn in arena coordinates on the Robotarium's own axes (``r.axes`
 in v1, ``r._axes_handle`` in v2), so on the testbed the projector puts it on the
 floor at scale.  Layers, bottom to top (all below the robot patches):
 
-* the environment: one filled cell per cell and layer (obstacles black, each zone
-  its own colour) with alpha = probability, updated when probabilities change;
+* the environment: one filled square per zone cell (each zone its own colour)
+  and per obstacle cell (black), with alpha = probability, for the cells whose
+  probability is above 0 only, all in one collection (zones in order, obstacles
+  on top); its squares and colours are replaced in place when probabilities
+  change.  Cells at probability 0 cost nothing: the real v2 ``step()`` redraws
+  the canvas every 0.033 s step, and one square per cell and layer, drawn even
+  at alpha 0, made every draw cost several ms (``bench/bench_mission.py``);
 * waiting robots' cells, red;
 * the grid (static);
 * each robot's planned trajectory, dashed, updated at every replan, and the
   plan's start positions;
 * a status line: stage, next goal, success probability.
 
-Artists are created once and updated in place (``set_facecolor``, ``set_data``,
+Artists are created once and updated in place (``set_data``, ``set_verts``,
 ``set_text``); nothing is cleared or redrawn from scratch.  When the Robotarium
 has no figure (v2 with ``show_figure=False``, v1 draws nothing then), a figure of
 the same layout is made here and the robots are drawn as discs at frame time.
@@ -34,7 +39,13 @@ import numpy as np
 from rmpp.arena import Arena
 from rmpp.environment import Cell, Environment
 
-__all__ = ["ZONE_COLOURS", "MissionFigure", "Recorder", "robotarium_axes"]
+__all__ = [
+    "ZONE_COLOURS",
+    "ZONE_ALPHA",
+    "MissionFigure",
+    "Recorder",
+    "robotarium_axes",
+]
 
 ZONE_COLOURS = (
     "#2ca02c",  # b: green (thesis)
@@ -47,6 +58,8 @@ ZONE_COLOURS = (
     "#8c564b",
 )
 OBSTACLE_COLOUR = "#000000"
+#: A zone cell's alpha is this times its probability (obstacles: the probability).
+ZONE_ALPHA = 0.85
 WAIT_COLOUR = "#d62728"
 _Z_ENV, _Z_WAIT, _Z_GRID, _Z_PLAN, _Z_START, _Z_TEXT = 0.1, 0.2, 0.3, 0.4, 0.45, 5.0
 
@@ -60,16 +73,6 @@ def robotarium_axes(robotarium: object):
         if ax is not None and hasattr(ax, "add_collection"):
             return ax
     return None
-
-
-def _rects(arena: Arena) -> list[np.ndarray]:
-    """Cell polygons in flat-index order (``y * W + x``)."""
-    polys = []
-    for y in range(arena.height):
-        for x in range(arena.width):
-            x0, y0, w, h = arena.cell_rect((x, y))
-            polys.append(np.array([[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]]))
-    return polys
 
 
 def _own_axes():
@@ -116,12 +119,20 @@ class MissionFigure:
             self.ax, self.figure = ax, ax.figure
         ax = self.ax
         self.redraws = {"environment": 0, "plans": 0, "waiting": 0, "status": 0}
-        polys = _rects(arena)
-        self._layers = []  # (collection, rgb, current alphas)
-        for k in range(env.n_zones):
-            rgb = mcolors.to_rgb(ZONE_COLOURS[k % len(ZONE_COLOURS)])
-            self._layers.append(self._layer(PolyCollection, polys, rgb))
-        self._layers.append(self._layer(PolyCollection, polys, mcolors.to_rgb(OBSTACLE_COLOUR)))
+        # Layer colours in drawing order: zones b, c, ..., then the obstacles on top.
+        self._layer_rgb = np.array(
+            [mcolors.to_rgb(ZONE_COLOURS[k % len(ZONE_COLOURS)]) for k in range(env.n_zones)]
+            + [mcolors.to_rgb(OBSTACLE_COLOUR)]
+        )
+        # Zones share cells: each is kept translucent enough to see the others.
+        self._layer_scale = np.array([ZONE_ALPHA] * env.n_zones + [1.0])
+        self._probs = np.full((env.n_zones + 1, arena.height, arena.width), np.nan)
+        #: ``(layer, cell)`` of each square of :attr:`environment_patches`, in order.
+        self.environment_index: list[tuple[int, Cell]] = []
+        self.environment_patches = PolyCollection(
+            [], edgecolors="none", linewidths=0.0, zorder=_Z_ENV
+        )
+        ax.add_collection(self.environment_patches, autolim=False)
         self.update_environment(env)
 
         self.wait_patches = PolyCollection(
@@ -174,33 +185,49 @@ class MissionFigure:
         )
         self._robots = None
 
-    def _layer(self, cls, polys, rgb):
-        coll = cls(polys, facecolors=[(*rgb, 0.0)] * len(polys), edgecolors="none", zorder=_Z_ENV)
-        self.ax.add_collection(coll)
-        return [coll, rgb, np.zeros(len(polys))]
-
     # -- updates --------------------------------------------------------------------------
 
+    @property
+    def layer_alphas(self) -> np.ndarray:
+        """Alpha of every layer and cell, ``(n_zones + 1, H, W)`` indexed ``[k, y, x]``.
+
+        Layer ``k < n_zones`` is zone ``k`` (``ZONE_ALPHA`` x its probability), the
+        last one the obstacles (their probability).
+        """
+        return np.nan_to_num(self._probs) * self._layer_scale[:, None, None]
+
     def update_environment(self, env: Environment) -> bool:
-        """Set every cell's alpha to its probability; only layers that changed are touched."""
-        changed = False
-        probs = [env.zone_prob[:, :, k].ravel() for k in range(env.n_zones)]
-        probs.append(env.obstacle_prob.ravel())
-        for layer, p in zip(self._layers, probs):
-            coll, rgb, current = layer
-            p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
-            if current.shape == p.shape and np.array_equal(current, p):
-                continue
-            # Zones share cells: keep each layer translucent enough to see the others.
-            colours = np.empty((p.size, 4))
-            colours[:, :3] = rgb
-            colours[:, 3] = p * (0.85 if coll is not self._layers[-1][0] else 1.0)
-            coll.set_facecolor(colours)
-            layer[2] = p.copy()
-            changed = True
-        if changed:
-            self.redraws["environment"] += 1
-        return changed
+        """Show ``env``'s probabilities; the squares are rebuilt only when they changed."""
+        probs = np.concatenate(
+            [np.moveaxis(env.zone_prob, 2, 0), env.obstacle_prob[None]], axis=0
+        ).astype(float)
+        probs = np.clip(probs, 0.0, 1.0)
+        if probs.shape == self._probs.shape and np.array_equal(probs, self._probs):
+            return False
+        self._probs = probs
+        alphas = self.layer_alphas
+        # Layer-major order: zone b's squares first, the obstacles' last (on top).
+        layer, ys, xs = np.nonzero(alphas > 0)
+        x0, x1, y0, y1 = self.arena.grid_bounds
+        cw, ch = self.arena.cell_size
+        left, bottom = x0 + xs * cw, y0 + ys * ch
+        verts = np.stack(
+            [
+                np.column_stack([left, bottom]),
+                np.column_stack([left + cw, bottom]),
+                np.column_stack([left + cw, bottom + ch]),
+                np.column_stack([left, bottom + ch]),
+            ],
+            axis=1,
+        )
+        colours = np.empty((layer.size, 4))
+        colours[:, :3] = self._layer_rgb[layer]
+        colours[:, 3] = alphas[layer, ys, xs]
+        self.environment_patches.set_verts(list(verts))
+        self.environment_patches.set_facecolor(colours)
+        self.environment_index = [(int(k), (int(x), int(y))) for k, x, y in zip(layer, xs, ys)]
+        self.redraws["environment"] += 1
+        return True
 
     def update_plans(self, curves: Sequence[np.ndarray | None], starts: np.ndarray | None = None):
         """Dashed planned curves (``2 x m`` polylines, ``None`` hides one) and start points."""

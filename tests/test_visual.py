@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from matplotlib.colors import to_rgb
 from PIL import Image
 
 from rmpp.arena import Arena
 from rmpp.environment import Environment, EnvironmentUpdate
 from rmpp.trajectory import build_trajectory
-from rmpp.visual import MissionFigure, Recorder
+from rmpp.visual import OBSTACLE_COLOUR, ZONE_ALPHA, ZONE_COLOURS, MissionFigure, Recorder
 
 
 def _env():
@@ -20,6 +25,51 @@ def _env():
     return Environment(6, 4, zp, op)
 
 
+def _shown(fig) -> dict:
+    """``{(layer, cell): alpha}`` of the environment squares, checked square by square."""
+    shown = {}
+    colours = fig.environment_patches.get_facecolor()
+    paths = fig.environment_patches.get_paths()
+    assert len(paths) == len(fig.environment_index) == len(colours)
+    layers = [k for k, _ in fig.environment_index]
+    assert layers == sorted(layers)  # zones in order, obstacles (the last layer) on top
+    for (k, cell), path, rgba in zip(fig.environment_index, paths, colours):
+        x0, y0, w, h = fig.arena.cell_rect(cell)
+        v = path.vertices
+        assert np.allclose([v[:, 0].min(), v[:, 1].min()], [x0, y0])
+        assert np.allclose([v[:, 0].max(), v[:, 1].max()], [x0 + w, y0 + h])
+        colour = OBSTACLE_COLOUR if k == len(fig._layer_rgb) - 1 else ZONE_COLOURS[k]
+        assert np.allclose(rgba[:3], to_rgb(colour))
+        shown[(k, cell)] = float(rgba[3])
+    return shown
+
+
+@functools.cache
+def _shared_figure() -> MissionFigure:
+    return MissionFigure(Arena(6, 4), _env(), 1)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.lists(st.sampled_from([0.0, 0.0, 0.3, 1.0]), min_size=3 * 24, max_size=3 * 24),
+)
+def test_environment_squares_are_exactly_the_cells_with_probability(values):
+    """Against the environment itself: one square per (layer, cell) with p > 0, alpha = p."""
+    fig = _shared_figure()  # one figure, updated in place example after example
+    p = np.array(values).reshape(3, 4, 6)
+    env = Environment(6, 4, np.moveaxis(p[:2], 0, 2), p[2])
+    fig.update_environment(env)
+    expected = {
+        (k, (x, y)): p[k, y, x] * (ZONE_ALPHA if k < 2 else 1.0)
+        for k in range(3)
+        for y in range(4)
+        for x in range(6)
+        if p[k, y, x] > 0
+    }
+    assert _shown(fig).keys() == expected.keys()
+    assert all(np.isclose(_shown(fig)[key], a) for key, a in expected.items())
+
+
 def _artists(ax):
     return list(ax.collections) + list(ax.lines) + list(ax.texts) + list(ax.patches)
 
@@ -29,17 +79,18 @@ def test_updates_change_artists_in_place_and_never_add_any():
     env = _env()
     fig = MissionFigure(arena, env, 2)
     before = [id(a) for a in _artists(fig.ax)]
-    obstacle_layer = fig._layers[-1][0]
-    zone_b = fig._layers[0][0]
+    squares = fig.environment_patches
 
-    # Alpha = probability, cell by cell (flat index y * W + x).
-    assert zone_b.get_facecolor()[0 * 6 + 5, 3] == np.float64(0.9 * 0.85)
-    assert obstacle_layer.get_facecolor()[2 * 6 + 2, 3] == 1.0
-    assert obstacle_layer.get_facecolor()[0, 3] == 0.0
-
+    # Alpha = probability; only cells with a probability above 0 get a square.
+    assert _shown(fig) == {
+        (0, (5, 0)): 0.9 * ZONE_ALPHA,
+        (1, (5, 3)): 0.4 * ZONE_ALPHA,
+        (2, (2, 2)): 1.0,
+    }
     env2 = env.apply(EnvironmentUpdate(obstacle_rows=((1, 1, 0.5),)))
     assert fig.update_environment(env2)
-    assert obstacle_layer.get_facecolor()[1 * 6 + 1, 3] == 0.5
+    assert fig.environment_patches is squares  # updated in place
+    assert _shown(fig)[(2, (1, 1))] == 0.5 and len(_shown(fig)) == 4
     assert not fig.update_environment(env2)  # nothing changed: nothing touched
     assert fig.redraws["environment"] == 2  # the first draw and one change
 
@@ -75,8 +126,11 @@ def test_draws_on_a_given_axes():
     import matplotlib.pyplot as plt
 
     f, ax = plt.subplots()
+    ax.set_xlim(-1.6, 1.6)
+    ax.set_ylim(-1.0, 1.0)
     fig = MissionFigure(Arena(6, 4), _env(), 1, ax=ax)
     assert fig.ax is ax and not fig.own_figure
+    assert ax.get_xlim() == (-1.6, 1.6) and ax.get_ylim() == (-1.0, 1.0)  # limits kept
     fig.draw_robots(np.zeros((3, 1)))  # the Robotarium draws robots on its own axes
     assert fig._robots is None
 
