@@ -222,3 +222,12 @@ def test_last_stage_merges_every_equally_short_way_to_finish():
     for obs in (frozenset(), frozenset({"c"})):
         assert stage.reached_state(obs) in aut.accepting
         assert check_trace(aut.formula, [obs])
+
+
+def test_zones_that_no_usable_cells_activate_together_are_named():
+    # b needs both 0.3 cells; one of them also activates c, which must stay inactive.
+    env = env_with({(0, 0): {"b": 0.3}, (1, 0): {"b": 0.3, "c": 0.6}, (3, 2): {"d": 0.9}})
+    feas = GuardFeasibility(env, 3)
+    assert feas.feasible(cube("b", "d"))
+    assert "cannot be active at once" in feas.why_not(cube("b", "d", "!c"))
+    assert "keep c inactive" in feas.why_not(cube("b", "d", "!c"))

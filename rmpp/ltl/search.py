@@ -193,18 +193,25 @@ class GuardFeasibility:
                     f"every cell of zone {z!r} also activates a zone that must stay "
                     f"inactive ({', '.join(neg)})"
                 )
-        need = max([self._min_robots(pos, ok)] + [self._robots_needed[z] for z in pos])
+        cover = self._min_robots(pos, ok)
+        if cover is None:
+            where = f" that keep {', '.join(neg)} inactive" if neg else ""
+            return (
+                f"{' & '.join(pos)} cannot be active at once even with a robot on every "
+                f"usable cell{where}"
+            )
+        need = max([cover] + [self._robots_needed[z] for z in pos])
         if need > self.n_robots:
             zones = " & ".join(pos)
             return f"{zones} at once needs at least {need} robots, the scenario has {self.n_robots}"
         return None
 
-    def _min_robots(self, pos: list[str], ok: np.ndarray) -> int:
+    def _min_robots(self, pos: list[str], ok: np.ndarray) -> int | None:
         """A lower bound on the robots that activate every zone of ``pos`` at once.
 
         The rounded-up optimum of the linear relaxation described in the module
-        docstring, over the cells in ``ok``; ``10**9`` when even every such
-        cell together cannot activate them.  When a greedy placement of at most
+        docstring, over the cells in ``ok``; None when even every such cell
+        together cannot activate them.  When a greedy placement of at most
         ``n_robots`` cells already activates them the LP is skipped and the
         bound is the trivial 1 (enough to decide against ``n_robots``).
         """
@@ -233,7 +240,7 @@ class GuardFeasibility:
             method="highs",
         )
         if res.status == 2:
-            return 10**9
+            return None
         if res.status != 0:
             return 0  # solver trouble: no bound rather than a wrong rejection
         return int(np.ceil(res.fun - 1e-6))
