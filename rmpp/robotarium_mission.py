@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import time
+import traceback
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -261,8 +263,9 @@ class MissionResult:
     replan_latency_s:
         Wall-clock time of each replan (planning and installing paths), s.
     warnings:
-        Problems found before the run that may explain a failure (e.g. a grid too
-        fine for the barrier, :func:`grid_clearance_problem`).
+        Problems that may explain a failure: a grid too fine for the barrier
+        (:func:`grid_clearance_problem`, found before the run), an error raised
+        in the mission loop (which then fails the mission instead of escaping).
     """
 
     scenario: str
@@ -586,23 +589,37 @@ def run_mission(
     rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
     tracker = WaypointTracker(session.n, tools, params, hold=session.poses[:2])
     log = log or RunLog(session.n)
+    problems: list[str] = []  # for MissionResult.warnings
     clearance = grid_clearance_problem(arena, params.tolerance, tools.barrier_separation)
     if clearance is not None and scenario.n_robots > 1:
         warnings.warn(f"{scenario.name}: {clearance}", GridTooFineWarning, stacklevel=2)
         log.event(0.0, "warning", message=clearance)
+        problems.append(clearance)
     else:
         clearance = None
     driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps)
     if max_steps is None:
         max_steps = int(np.ceil(scenario.execution.max_time_s / tools.time_step)) + 10
     wall0 = time.perf_counter()
-    driver.call(rt.start, driver.now)
-    if not rt.done:
-        (driver.run_async if mode == "async" else driver.run_sync)(max_steps)
-    # One zero command so the robots stand still when the mission is over.
-    session.step(np.zeros((2, session.n)))
+    try:
+        driver.call(rt.start, driver.now)
+        if not rt.done:
+            (driver.run_async if mode == "async" else driver.run_sync)(max_steps)
+        # One zero command so the robots stand still when the mission is over.
+        session.step(np.zeros((2, session.n)))
+        driver.status()
+    except Exception as exc:  # noqa: BLE001 - printed in full, and the mission fails
+        # A script on the testbed must still save what it has and reach its
+        # end-of-script report: an error in the loop fails the mission instead.
+        traceback.print_exc(file=sys.stderr)
+        driver_error = f"driver error: {type(exc).__name__}: {exc}"
+        rt.abort(driver.now, driver_error)
+        problems.append(driver_error)
+        try:  # v2 keeps the last commands: stop the robots if the session still works
+            session.step(np.zeros((2, session.n)))
+        except Exception:  # noqa: BLE001 - the error above is the one reported
+            pass
     wall = time.perf_counter() - wall0
-    driver.status()
     trace = rt.trace
     checks, check_error = verify_trace(scenario, trace)
     satisfied = check_error is None and bool(rt.success)
@@ -624,7 +641,7 @@ def run_mission(
         trace=trace,
         log=log,
         final_poses=session.poses.copy(),
-        warnings=[clearance] if clearance is not None else [],
+        warnings=problems,
     )
     result.summary = _summary(scenario, result, session.robotarium, params, mode)
     log.summary = result.summary

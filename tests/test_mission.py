@@ -312,3 +312,29 @@ def test_a_grid_too_fine_for_the_barrier_is_named_up_front_and_in_the_failure():
     with warnings.catch_warnings():
         warnings.simplefilter("error", GridTooFineWarning)
         assert run_mission(_v2(fits), fits).warnings == []
+
+
+def test_an_error_in_the_loop_fails_the_mission_and_the_script_goes_on(monkeypatch, capsys):
+    """The robots stop, the result says why, and the end-of-script report still runs."""
+    import rmpp.robotarium_mission as mission
+
+    real = mission._Driver.control_step
+    calls = []
+
+    def flaky(self):
+        calls.append(1)
+        if len(calls) == 20:
+            raise RuntimeError("tracker blew up")
+        real(self)
+
+    monkeypatch.setattr(mission._Driver, "control_step", flaky)
+    scenario = _fg_scenario()
+    r = _v2(scenario)
+    result = run_mission(r, scenario)
+    assert not result.success and not result.satisfied
+    assert "driver error: RuntimeError: tracker blew up" in result.reason
+    assert result.warnings == ["driver error: RuntimeError: tracker blew up"]
+    assert "tracker blew up" in capsys.readouterr().err  # the traceback is printed
+    assert np.allclose(r._velocities, 0.0)  # stopped (v2 keeps the last commands)
+    mission.end_of_script_report(r)  # the robotarium is still usable for the report
+    assert "in your simulation" in capsys.readouterr().out
