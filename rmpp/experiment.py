@@ -136,6 +136,10 @@ class Experiment:
         those of mission ``k`` as ``<name>_goal<k>.*`` (from 1), and a
         ``<name>_summary.json`` listing every mission's summary under ``goals``.
 
+        A file that cannot be written is reported on stderr and left out; the
+        verdict line is printed whatever happens, and nothing here raises once
+        there is a result, so the script always reaches its end-of-script report.
+
         Returns
         -------
         dict
