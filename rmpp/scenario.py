@@ -146,7 +146,9 @@ class ExecutionParams:
         cells; ``None`` = none.
     supervisor:
         ``"sync"`` (every granted robot finishes its step before the next
-        decision) or ``"async"``.  Default ``"sync"``.
+        decision, the thesis's rounds) or ``"async"`` (a robot asks for its next
+        cell when it reaches the current one: what continuous robots need).
+        Default ``"async"``.
     api:
         Robotarium API generation, ``"v1"`` or ``"v2"``.  Default ``"v2"``.
     seconds_per_cell:
@@ -167,7 +169,7 @@ class ExecutionParams:
     tolerance_m: float = 0.03
     replan_period_s: float | None = None
     replan_every_cells: int | None = None
-    supervisor: Literal["sync", "async"] = "sync"
+    supervisor: Literal["sync", "async"] = "async"
     api: Literal["v1", "v2"] = "v2"
     seconds_per_cell: float = 1.0
     max_time_s: float = 600.0
