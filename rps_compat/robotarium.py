@@ -38,10 +38,24 @@ and here:
   :attr:`RobotariumV2.INITIALIZATION_MAX_ITERATIONS` steps instead of looping
   forever (the server always runs the drive, so such a script would not run
   there either); commands are zeroed when it ends. Two livelocks of the
-  original drive are removed: a robot parked on its deadlock waypoint leaves
-  waypoint mode, and a robot the controller considers done but that is not
-  within 0.05 m / 0.2 rad (the barrier nudged it after its rotation phase) has
-  its approach re-armed; without these the original loops forever.
+  original drive can occur: a robot parked on a deadlock waypoint drawn within
+  0.1 m of where it was stuck never leaves waypoint mode, and a robot the
+  controller considers done but that is not within 0.05 m / 0.2 rad (the
+  barrier nudged it after its rotation phase) never moves again; the original
+  then loops forever. Two modes:
+
+  * robust (default, local runs): the drive re-arms such a robot's approach and
+    ends waypoint mode when the waypoint is reached. Every such fix-up is
+    counted (``r.initialization_interventions``, by kind in
+    ``r.initialization_intervention_counts``) and, when nonzero, both the end of
+    the drive and ``debug()`` print "WARNING: the initialization drive needed N
+    interventions the real Robotarium does not make ...": the start may hang on
+    the testbed.
+  * faithful (``RPS_COMPAT_FAITHFUL_INIT=1``; ``python -m submission`` verifies
+    with it): no fix-ups, as on the server; where the server would loop forever
+    (robots off their poses and every robot's command zero for
+    :attr:`RobotariumV2.INITIALIZATION_STALL_STEPS` steps: nothing can move
+    any more) it raises RuntimeError "initialization drive stalled" instead.
 - v2 ``initial_conditions`` of the wrong shape raise AssertionError naming it
   (the original failed later with an indexing error).
 - ``sim_in_real_time=True`` sleeps until 0.033 s have passed since the previous
@@ -55,6 +69,7 @@ and here:
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -64,7 +79,43 @@ from rps_compat import api, diagnostics
 from rps_compat.robotarium_abc import *  # noqa: F403 (v1 re-exports the abc module)
 from rps_compat.robotarium_abc import ARobotarium, RobotariumABC, _wait_for_real_time
 
-__all__ = ["Robotarium", "RobotariumABC", "ARobotarium"]
+__all__ = ["Robotarium", "RobotariumABC", "ARobotarium", "faithful_initialization"]
+
+#: Environment variable selecting the faithful v2 initialization drive (``1``).
+FAITHFUL_INIT_ENV = "RPS_COMPAT_FAITHFUL_INIT"
+
+#: The fix-ups the robust initialization drive may apply, counted per robot and step.
+INTERVENTION_KINDS = ("re-armed approach", "waypoint reached")
+
+
+def faithful_initialization() -> bool:
+    """Whether ``RPS_COMPAT_FAITHFUL_INIT`` selects the faithful v2 initialization drive.
+
+    ``1``/``true``/``yes`` (case-insensitive) select it; unset, empty, ``0``,
+    ``false`` or ``no`` keep the robust default.
+
+    Raises
+    ------
+    ValueError
+        For any other value (a typo must not silently pick the lenient drive).
+    """
+    raw = os.environ.get(FAITHFUL_INIT_ENV, "").strip().lower()
+    if raw in ("1", "true", "yes"):
+        return True
+    if raw in ("", "0", "false", "no"):
+        return False
+    raise ValueError(f"{FAITHFUL_INIT_ENV} must be 0 or 1, got {raw!r}")
+
+
+def _interventions_warning(counts: dict[str, int]) -> str:
+    total = sum(counts.values())
+    detail = ", ".join(f"{kind}: {k}" for kind, k in counts.items() if k)
+    return (
+        f"WARNING: the initialization drive needed {total} interventions the real "
+        f"Robotarium does not make ({detail}): start cells may not be reachable on the "
+        f"testbed (check with {FAITHFUL_INIT_ENV}=1)."
+    )
+
 
 _V2_ONLY = frozenset(
     {
@@ -267,6 +318,14 @@ class RobotariumV2(Robotarium, ARobotarium):
     #: robot time; a reachable start normally takes a few hundred steps).
     INITIALIZATION_MAX_ITERATIONS = 10_000
 
+    #: Faithful drive: steps (5 s of robot time) during which robots are off their
+    #: poses while every robot's nominal command is zero before the drive is declared
+    #: stalled. Such a state is a fixed point of the original drive: a zero command
+    #: keeps the poses, idle robots' deadlock timers reset every step (no waypoint
+    #: is drawn), so it repeats forever. (While some robot still moves, its barrier
+    #: can still nudge a stopped one back into its approach, so that is not a stall.)
+    INITIALIZATION_STALL_STEPS = 150
+
     def __init__(self, *args, **kwargs):
         if args:
             raise TypeError("the v2 Robotarium takes keyword arguments only")
@@ -336,6 +395,10 @@ class RobotariumV2(Robotarium, ARobotarium):
         self._iteration = 0
         self._called_step_already = True
         self._checked_poses_already = False
+        #: Fix-ups the robust initialization drive applied (0 when faithful or skipped).
+        self.initialization_interventions = 0
+        self.initialization_intervention_counts = dict.fromkeys(INTERVENTION_KINDS, 0)
+        self.initialization_faithful = False
 
         if skip_initialization:
             self._poses = initial_conditions.copy()
@@ -410,11 +473,21 @@ class RobotariumV2(Robotarium, ARobotarium):
         (deadlock escape). Ends when every robot is within 0.05 m and 0.2 rad.
         These steps count as iterations but are not validated.
 
+        Robust mode (default) re-arms the approach of a robot stopped off its pose
+        and ends waypoint mode when the waypoint is reached; both fix-ups are
+        counted in :attr:`initialization_interventions` (per robot and step; by
+        kind in ``initialization_intervention_counts``) and, when nonzero, warned
+        about here and in :meth:`debug`. Faithful mode (``RPS_COMPAT_FAITHFUL_INIT=1``)
+        applies neither, as the server does, and stops with RuntimeError where the
+        server would loop forever.
+
         Raises
         ------
         RuntimeError
             "could not reach initial conditions" after
-            :attr:`INITIALIZATION_MAX_ITERATIONS` steps.
+            :attr:`INITIALIZATION_MAX_ITERATIONS` steps; faithful mode:
+            "initialization drive stalled" when a robot off its pose has had a zero
+            command for :attr:`INITIALIZATION_STALL_STEPS` steps.
         """
         from rps_compat.utilities.barrier_certificates import create_uni_barrier_certificate
         from rps_compat.utilities.controllers import create_pose_controller_hybrid
@@ -457,6 +530,11 @@ class RobotariumV2(Robotarium, ARobotarium):
         timers = np.zeros(n, dtype=int)
         flags = np.ones(n)  # the hybrid controller's approach flags, kept here
         on_waypoint = np.zeros(n, dtype=bool)
+        faithful = faithful_initialization()
+        frozen = 0  # consecutive steps with robots off their poses and no command at all
+        counts = dict.fromkeys(INTERVENTION_KINDS, 0)
+        self.initialization_faithful = faithful
+        self.initialization_intervention_counts = counts
 
         x = self.get_poses()
         self.step()
@@ -480,11 +558,16 @@ class RobotariumV2(Robotarium, ARobotarium):
             dxu, _ = controller(x, goals, flags)
             # The hybrid controller stops a robot whose rotation phase ended, even
             # if the barrier has since nudged it out of the 0.05 m tolerance; the
-            # original then looped forever (an idle robot never gets a waypoint).
-            # Re-arm the approach of such robots.
+            # original then loops forever (an idle robot never gets a waypoint).
             stalled = ~at & ~np.any(dxu, axis=0)
-            if stalled.any():
+            if faithful:
+                frozen = frozen + 1 if stalled.any() and not dxu.any() else 0
+                if frozen > self.INITIALIZATION_STALL_STEPS:
+                    self._raise_stall(np.flatnonzero(stalled), x, goals, on_waypoint)
+            elif stalled.any():
+                # Robust mode: re-arm the approach of such robots (counted).
                 flags[stalled] = 1.0
+                counts["re-armed approach"] += int(stalled.sum())
                 dxu, _ = controller(x, goals, flags)
 
             # Deadlock escape, per robot not yet at its pose.
@@ -494,11 +577,17 @@ class RobotariumV2(Robotarium, ARobotarium):
             reset = active & (moved | idle)
             reference[:, reset] = x[:2, reset]
             timers[reset] = 0
-            # The spec ends waypoint mode on a 0.1 m move only; a waypoint drawn
-            # within 0.1 m of the reference would then park the robot there for
-            # good (idle resets the timer), so reaching the waypoint ends it too.
-            reached = np.linalg.norm(x[:2] - waypoints[:2], axis=0) <= 0.05
-            on_waypoint[active & (moved | reached)] = False
+            leave = active & moved
+            if not faithful:
+                # The spec ends waypoint mode on a 0.1 m move only; a waypoint drawn
+                # within 0.1 m of the reference would then park the robot there for
+                # good (idle resets the timer), so robust mode also ends it when the
+                # waypoint is reached (counted).
+                reached = np.linalg.norm(x[:2] - waypoints[:2], axis=0) <= 0.05
+                extra = active & on_waypoint & reached & ~moved
+                counts["waypoint reached"] += int(extra.sum())
+                leave |= extra
+            on_waypoint[leave] = False
             ticking = active & ~reset
             timers[ticking] += 1
             stuck = np.flatnonzero(ticking & (timers > window))
@@ -512,7 +601,11 @@ class RobotariumV2(Robotarium, ARobotarium):
                 on_waypoint[i] = True
                 timers[i] = 0
             if stuck.size:
-                flags[stuck] = 1.0
+                if not faithful:
+                    # The controller keeps a robot's approach flag across goals; a
+                    # cleared flag would only rotate it towards the waypoint's heading.
+                    counts["re-armed approach"] += int(np.count_nonzero(flags[stuck] == 0))
+                    flags[stuck] = 1.0
                 goals = np.where(on_waypoint, waypoints, targets)
                 dxu, _ = controller(x, goals, flags)
 
@@ -521,13 +614,31 @@ class RobotariumV2(Robotarium, ARobotarium):
             self.step()
             x = self.get_poses()
 
+        self.initialization_interventions = sum(counts.values())
         # Leave the guard as a fresh object has it: the script's first call is get_poses().
         self._called_step_already = True
         self._checked_poses_already = False
         self._velocities[:] = 0.0
         print("At initial conditions... Starting Experiment")
+        if self.initialization_interventions:
+            print(_interventions_warning(counts))
         if label is not None:
             label.remove()
+
+    def _raise_stall(self, robots, x, goals, on_waypoint) -> None:
+        """Faithful mode: the drive would loop forever on the server; say so and stop."""
+        where = ", ".join(
+            f"{i} ({np.hypot(*(x[:2, i] - goals[:2, i])):.3f} m from its "
+            f"{'deadlock waypoint' if on_waypoint[i] else 'initial condition'})"
+            for i in robots.tolist()
+        )
+        raise RuntimeError(
+            f"initialization drive stalled: robots {where} are not at their poses and no "
+            f"robot has been commanded for {self.INITIALIZATION_STALL_STEPS} steps. The "
+            "Robotarium's drive (no iteration cap, no fix-ups) would loop forever here, so "
+            "the experiment could hang on the testbed: space the initial conditions further "
+            f"apart ({FAITHFUL_INIT_ENV}=1 selects this faithful drive)."
+        )
 
     def debug(self) -> None:
         """Print the v2 end-of-script report (pass/fail against the Robotarium's rules)."""
@@ -571,6 +682,8 @@ class RobotariumV2(Robotarium, ARobotarium):
                 "Please fix the noted errors in your simulation; otherwise, your experiment "
                 "will be rejected."
             )
+        if self.initialization_interventions:
+            print(_interventions_warning(self.initialization_intervention_counts))
         _print_barrier_failures()
 
 

@@ -9,7 +9,11 @@ rps_compat.utilities.misc``).  Imports made *by bundle code* of anything the
 server lacks (``highspy``, ``osqp``, ``cvxpy``, ``pandas``, ...) raise
 ``ModuleNotFoundError``, which proves no such import is reachable; the
 simulator's own imports (``rps_compat`` uses ``osqp`` locally) are not affected.
-Real-time pacing is switched off (it changes wall time, not results).
+Real-time pacing is switched off (it changes wall time, not results).  The v2
+initialization drive runs in ``rps_compat``'s faithful mode
+(``RPS_COMPAT_FAITHFUL_INIT=1``): none of the local drive's fix-ups, and a start
+the server's drive would never finish fails the run ("initialization drive
+stalled") instead of passing thanks to a fix-up.
 
 The run passes when the process exits 0, the end-of-script report says there
 were no errors (v2: "No errors or warnings" / "No hard errors"; v1: "No errors
@@ -189,6 +193,21 @@ def records_verdict(tree: ast.Module, source: str) -> bool:
     return bool(calls & VERDICT_CALLS) or "rmpp mission verdict:" in source
 
 
+_INIT_FAILURES = ("initialization drive stalled", "could not reach initial conditions")
+
+
+def initialization_failure(stderr: str) -> str | None:
+    """A plain-words problem when the v2 initialization drive failed, else None."""
+    lines = [ln.strip() for ln in stderr.splitlines() if any(k in ln for k in _INIT_FAILURES)]
+    if not lines:
+        return None
+    return (
+        "the v2 initialization drive would not bring the robots to their start poses on "
+        "the Robotarium (faithful drive, RPS_COMPAT_FAITHFUL_INIT=1): the server would hang "
+        "or reject the experiment. Space the start cells further apart. " + lines[-1]
+    )
+
+
 def _json_verdicts(data: object) -> list[bool]:
     """Top-level ``satisfied`` / ``mission_satisfied``, or those of a ``goals`` list."""
     if not isinstance(data, dict):
@@ -296,6 +315,8 @@ def verify_bundle(
         env.update(
             MPLBACKEND="Agg",
             RPS_COMPAT_API=api,
+            # the server's drive, without the local fix-ups (a stall fails the run)
+            RPS_COMPAT_FAITHFUL_INIT="1",
             PYTHONHASHSEED="0",
             RMPP_VERIFY_CONFIG=json.dumps(
                 {"path": _sys_path(shim, workdir), "bundle": str(bundle), "allowed": allowed}
@@ -322,6 +343,9 @@ def verify_bundle(
     if proc.returncode != 0:
         tail = "\n".join(proc.stderr.strip().splitlines()[-25:])
         problems.insert(0, f"the bundle exited with status {proc.returncode}:\n{tail}")
+        init = initialization_failure(proc.stderr)
+        if init is not None:
+            problems.insert(0, init)
     if satisfied is None and require_verdict:
         problems.append(
             "the run printed no 'rmpp mission verdict:' line and saved no JSON "

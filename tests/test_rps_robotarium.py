@@ -604,3 +604,108 @@ def test_bad_velocity_commands_are_assertions():
         r2.set_velocities([0, 5], np.zeros((2, 2)))
     with pytest.raises(AssertionError, match="2xN"):
         r2.set_velocities([0], np.zeros(2))
+
+
+# --------------------------------------------------------------------------- v2 drive
+
+
+def _nudging_barrier(*_args, **_kwargs):
+    """A stand-in for the drive's barrier that reproduces the stall of B3 on purpose.
+
+    Robot 1 is slowed so that the drive keeps running; once robot 0's nominal command
+    is zero (it reached its pose and finished rotating), a "neighbour" pushes it
+    forward for 25 steps (0.08 m at 0.1 m/s), past the 0.05 m tolerance. The hybrid
+    controller has cleared robot 0's approach flag, so the original never moves it again.
+    """
+    left = [25]
+
+    def barrier(dxu, x):
+        dxu = np.array(dxu, dtype=float)
+        dxu[:, 1] *= 0.3
+        if not dxu[:, 0].any() and left[0] > 0:
+            dxu[0, 0] = 0.1
+            left[0] -= 1
+        return dxu
+
+    return barrier
+
+
+_DRIVE_TARGETS = np.array([[0.0, 0.8], [0.0, 0.0], [0.0, 0.0]])
+
+
+def _drive(monkeypatch, faithful, targets=_DRIVE_TARGETS, nudge=True, seed=3):
+    import warnings
+
+    import rps_compat.utilities.barrier_certificates as bc
+
+    if nudge:
+        monkeypatch.setattr(bc, "create_uni_barrier_certificate", _nudging_barrier)
+    monkeypatch.setenv(robotarium.FAITHFUL_INIT_ENV, "1" if faithful else "0")
+    rps_compat.seed(seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the drive's barrier may warn about its QP
+        return robotarium.Robotarium(
+            number_of_robots=targets.shape[1], sim_in_real_time=False, initial_conditions=targets
+        )
+
+
+def _at_targets(r, targets):
+    x = r._poses
+    dth = np.arctan2(np.sin(x[2] - targets[2]), np.cos(x[2] - targets[2]))
+    return np.linalg.norm(x[:2] - targets[:2], axis=0).max() < 0.05 and np.abs(dth).max() < 0.2
+
+
+def test_robust_drive_counts_and_reports_the_fix_ups_it_applies(monkeypatch, capsys):
+    r = _drive(monkeypatch, faithful=False)
+    assert _at_targets(r, _DRIVE_TARGETS)
+    counts = r.initialization_intervention_counts
+    assert counts["re-armed approach"] >= 1  # robot 0 was re-armed at least once
+    assert r.initialization_interventions == sum(counts.values())
+    assert r.initialization_faithful is False
+    n = r.initialization_interventions
+    phrase = f"the initialization drive needed {n} interventions the real Robotarium does not make"
+    out = capsys.readouterr().out
+    assert out.index("At initial conditions") < out.index(phrase)
+    r.get_poses()
+    r.step()
+    r.debug()
+    report = capsys.readouterr().out
+    assert "No errors or warnings" in report and phrase in report
+    assert "start cells may not be reachable on the testbed" in report
+
+
+def test_faithful_drive_reports_the_stall_the_server_would_loop_on(monkeypatch):
+    with pytest.raises(RuntimeError, match="initialization drive stalled: robots 0 ") as err:
+        _drive(monkeypatch, faithful=True)
+    assert "space the initial conditions further apart" in str(err.value)
+    # ... long before the iteration cap: the stall limit bounds it
+    assert RobotariumV2.INITIALIZATION_STALL_STEPS < RobotariumV2.INITIALIZATION_MAX_ITERATIONS
+
+
+def test_both_drives_agree_when_no_fix_up_is_needed(monkeypatch):
+    """Same seed, a start the drive reaches unaided: identical runs, zero interventions."""
+    targets = np.array([[-0.5, 0.0, 0.6], [0.2, -0.3, 0.3], [0.0, np.pi / 2, -2.0]])
+    robust = _drive(monkeypatch, faithful=False, targets=targets, nudge=False, seed=11)
+    faithful = _drive(monkeypatch, faithful=True, targets=targets, nudge=False, seed=11)
+    assert robust.initialization_interventions == 0 == faithful.initialization_interventions
+    assert faithful.initialization_faithful is True
+    assert robust._iteration == faithful._iteration
+    np.testing.assert_array_equal(robust._poses, faithful._poses)
+    assert _at_targets(faithful, targets)
+
+
+def test_skipped_drive_has_no_interventions():
+    r = v2([[0.0], [0.0], [0.0]])
+    assert r.initialization_interventions == 0
+
+
+@pytest.mark.parametrize(("raw", "want"), [("", False), ("0", False), ("1", True), ("TRUE", True)])
+def test_faithful_switch_values(monkeypatch, raw, want):
+    monkeypatch.setenv(robotarium.FAITHFUL_INIT_ENV, raw)
+    assert robotarium.faithful_initialization() is want
+
+
+def test_faithful_switch_rejects_typos(monkeypatch):
+    monkeypatch.setenv(robotarium.FAITHFUL_INIT_ENV, "on please")
+    with pytest.raises(ValueError, match="RPS_COMPAT_FAITHFUL_INIT must be 0 or 1"):
+        robotarium.faithful_initialization()

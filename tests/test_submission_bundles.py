@@ -58,8 +58,15 @@ def _params():
     return out
 
 
+#: The verification's charger draw (RPS_COMPAT_SEED), pinned so the test is reproducible.
+#: The server draws at random; the start cells are checked over many draws with the
+#: faithful drive (experiments/large_mission/scenario.toml says how often they pass).
+VERIFY_SEED = "1"
+
+
 @pytest.mark.parametrize("name", _params())
-def test_every_experiment_bundles_and_verifies(name, tmp_path):
+def test_every_experiment_bundles_and_verifies(name, tmp_path, monkeypatch):
+    monkeypatch.setenv("RPS_COMPAT_SEED", VERIFY_SEED)
     exp = ROOT / "experiments" / name / "experiment.py"
     # Every experiment records a verdict (the tracking runs of 5.4 / 5.5 too), so the
     # verification requires a satisfied one whatever the packager guesses.
@@ -186,3 +193,45 @@ def test_records_verdict_knows_which_scripts_must_report_one():
     assert rec("import rmpp.experiment as e\nx = e.start_experiment('n', s)\n")
     assert rec("print('rmpp mission verdict: satisfied')\n")
     assert not rec("import numpy as np\nnp.savez('a.npz', x=np.zeros(2))\n")
+
+
+_STALLING_SCRIPT = """
+import numpy as np
+import rps.robotarium as robotarium
+import rps.utilities.barrier_certificates as bc
+
+
+def nudging_barrier(*args, **kwargs):
+    # robot 1 slowed; robot 0 pushed 0.08 m off its pose once it has stopped there
+    left = [25]
+
+    def barrier(dxu, x):
+        dxu = np.array(dxu, dtype=float)
+        dxu[:, 1] *= 0.3
+        if not dxu[:, 0].any() and left[0] > 0:
+            dxu[0, 0] = 0.1
+            left[0] -= 1
+        return dxu
+
+    return barrier
+
+
+bc.create_uni_barrier_certificate = nudging_barrier
+ic = np.array([[0.0, 0.8], [0.0, 0.0], [0.0, 0.0]])
+r = robotarium.Robotarium(number_of_robots=2, sim_in_real_time=False, initial_conditions=ic)
+print("interventions", r.initialization_interventions)
+r.get_poses()
+r.step()
+r.debug()
+"""
+
+
+def test_verification_uses_the_faithful_initialization_drive():
+    """A start the local drive reaches only through a fix-up fails verification: the
+    server's drive would loop forever on it."""
+    run = verify_bundle(_STALLING_SCRIPT, api="v2", require_verdict=False)
+    assert not run.ok and run.returncode == 1
+    assert "initialization drive stalled" in run.stderr
+    assert "interventions" not in run.stdout  # never got past the drive
+    assert run.problems[0].startswith("the v2 initialization drive would not bring the robots")
+    assert "Space the start cells further apart" in run.problems[0]
