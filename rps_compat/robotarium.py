@@ -486,8 +486,8 @@ class RobotariumV2(Robotarium, ARobotarium):
         RuntimeError
             "could not reach initial conditions" after
             :attr:`INITIALIZATION_MAX_ITERATIONS` steps; faithful mode:
-            "initialization drive stalled" when a robot off its pose has had a zero
-            command for :attr:`INITIALIZATION_STALL_STEPS` steps.
+            "initialization drive stalled" when robots are off their poses and no
+            robot has been commanded for :attr:`INITIALIZATION_STALL_STEPS` steps.
         """
         from rps_compat.utilities.barrier_certificates import create_uni_barrier_certificate
         from rps_compat.utilities.controllers import create_pose_controller_hybrid
