@@ -416,11 +416,18 @@ def test_v1_differential_drive_matches_reference(scene, boundary, n_obstacles):
 # ---------------------------------------------------------------------------
 
 
+def _well_scaled(bound: float) -> st.SearchStrategy[float]:
+    """Zero or at least 1e-3 in magnitude: with coefficients like 1e-8 or 1e-20 the QP is
+    decided by solver tolerances (cvxpy calls ``1e-8 u <= -0.5`` infeasible, the exact
+    answer is u = -1.25e7), so the two solvers are not compared there."""
+    return st.floats(-bound, bound).filter(lambda v: v == 0.0 or abs(v) >= 1e-3)
+
+
 @SETTINGS
 @given(
     hnp.arrays(float, (2, 2), elements=st.floats(-1, 1)),
-    hnp.arrays(float, (3, 4), elements=st.floats(-1, 1)),
-    hnp.arrays(float, (3,), elements=st.floats(-0.5, 0.5)),
+    hnp.arrays(float, (3, 4), elements=_well_scaled(1.0)),
+    hnp.arrays(float, (3,), elements=_well_scaled(0.5)),
 )
 def test_v2_solve_qp_matches_reference(vhat, a_mat, b):
     status, z = _solve_ref(
