@@ -314,9 +314,7 @@ def test_embedded_modules_cover_what_the_script_really_imports(tmp_path):
     """
     graph = build_graph(_tree(TINY.read_text()))
     code = (
-        "import sys, runpy, time\n"
-        "import rps_compat.robotarium as rc\n"
-        "rc._wait_for_real_time = lambda p, dt: time.perf_counter()\n"
+        "import sys, runpy\n"
         f"runpy.run_path({str(TINY)!r}, run_name='__main__')\n"
         "print(sorted(m for m in sys.modules if m == 'rmpp' or m.startswith('rmpp.')))\n"
     )
@@ -326,7 +324,7 @@ def test_embedded_modules_cover_what_the_script_really_imports(tmp_path):
         text=True,
         check=True,
         cwd=tmp_path,
-        env={**os.environ, "MPLBACKEND": "Agg"},
+        env={**os.environ, "MPLBACKEND": "Agg", "RPS_COMPAT_REAL_TIME": "0"},
     )
     loaded = set(ast.literal_eval(out.stdout.strip().splitlines()[-1]))
     assert loaded <= set(graph.modules)
@@ -337,6 +335,14 @@ def test_embedded_modules_cover_what_the_script_really_imports(tmp_path):
         if r.in_function
         for t in (r.module, *(f"{r.module}.{n}" for n in r.names))
     }
+    # ... and everything those lazily imported modules import in turn
+    frontier = list(lazy)
+    while frontier:
+        for r in graph.imports.get(frontier.pop(), ()):
+            for t in (r.module, *(f"{r.module}.{n}" for n in r.names)):
+                if t not in lazy:
+                    lazy.add(t)
+                    frontier.append(t)
     assert set(graph.modules) - loaded <= lazy
 
 
@@ -496,7 +502,9 @@ def test_bundle_layout_and_manifest_without_verification(tmp_path):
     assert m["scenario_sha256"] == hashlib.sha256(scen.read_bytes()).hexdigest()
     assert m["robots"] == 2 and m["api"] == "v2" and m["verified"] is None
     assert m["estimated_duration_s"] is None and "rmpp.scenario" in m["rmpp_modules"]
-    assert "rmpp.planner" not in m["rmpp_modules"]
+    # nothing the script cannot reach (scenario validation does reach the LTL parser,
+    # and rmpp.ltl's package imports the stage planner with it)
+    assert not {"rmpp.robotarium_mission", "rmpp.visual", "rmpp.runtime"} & set(m["rmpp_modules"])
     assert "rps_compat" not in "".join(
         ln for ln in text.splitlines() if ln.lstrip().startswith(("import ", "from "))
     )
