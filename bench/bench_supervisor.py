@@ -20,10 +20,10 @@ from __future__ import annotations
 import argparse
 import heapq
 import time
-from collections import deque
 
 import numpy as np
 
+from rmpp.gridpaths import shortest_path
 from rmpp.seeding import make_rng
 from rmpp.supervisor import (
     check_safety,
@@ -32,27 +32,6 @@ from rmpp.supervisor import (
     decide_sync,
     repair_paths,
 )
-
-
-def bfs_path(w, h, start, goal, rng, blocked=frozenset()):
-    prev = {start: None}
-    q = deque([start])
-    while q:
-        c = q.popleft()
-        if c == goal:
-            break
-        nb = [(c[0] + 1, c[1]), (c[0] - 1, c[1]), (c[0], c[1] + 1), (c[0], c[1] - 1)]
-        rng.shuffle(nb)
-        for d in nb:
-            if 0 <= d[0] < w and 0 <= d[1] < h and d not in prev and d not in blocked:
-                prev[d] = c
-                q.append(d)
-    if goal not in prev:
-        return None
-    path = [goal]
-    while prev[path[-1]] is not None:
-        path.append(prev[path[-1]])
-    return path[::-1]
 
 
 def instance(n, w, h, rng, tries=50, planner_like=True):
@@ -69,7 +48,7 @@ def instance(n, w, h, rng, tries=50, planner_like=True):
         goals = [cells[i] for i in pick[n:]]
         ends = set(starts) | set(goals)
         paths = [
-            bfs_path(w, h, s, g, rng, (ends - {s, g}) if planner_like else frozenset())
+            shortest_path(w, h, s, g, rng=rng, blocked=(ends - {s, g}) if planner_like else ())
             for s, g in zip(starts, goals)
         ]
         if any(p is None for p in paths):
@@ -220,7 +199,9 @@ def section_repair(seed, reps):
         tt = []
         for _ in range(reps):
             pick = rng.permutation(len(cells))[: 2 * n]
-            paths = [bfs_path(32, 32, cells[pick[i]], cells[pick[n + i]], rng) for i in range(n)]
+            paths = [
+                shortest_path(32, 32, cells[pick[i]], cells[pick[n + i]], rng=rng) for i in range(n)
+            ]
             if check_safety(paths).safe:
                 continue
             unsafe += 1

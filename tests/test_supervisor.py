@@ -4,7 +4,6 @@ exhaustive reference, unsafe starts, and the thesis 5.2 situation (a robot must 
 
 from __future__ import annotations
 
-from collections import deque
 from itertools import permutations
 
 import numpy as np
@@ -12,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rmpp.gridpaths import shortest_path
 from rmpp.supervisor import (
     check_safety,
     decide_async,
@@ -22,28 +22,6 @@ from rmpp.supervisor import (
 )
 
 # ----------------------------------------------------------------------------- helpers
-
-
-def bfs_path(w, h, start, goal, blocked, rng):
-    """A shortest 4-connected path avoiding ``blocked``, random among ties."""
-    prev = {start: None}
-    q = deque([start])
-    while q:
-        c = q.popleft()
-        if c == goal:
-            break
-        nb = [(c[0] + 1, c[1]), (c[0] - 1, c[1]), (c[0], c[1] + 1), (c[0], c[1] - 1)]
-        rng.shuffle(nb)
-        for d in nb:
-            if 0 <= d[0] < w and 0 <= d[1] < h and d not in blocked and d not in prev:
-                prev[d] = c
-                q.append(d)
-    if goal not in prev:
-        return None
-    path = [goal]
-    while prev[path[-1]] is not None:
-        path.append(prev[path[-1]])
-    return path[::-1]
 
 
 def random_instance(seed, w, h, n, p_block=0.0):
@@ -59,7 +37,7 @@ def random_instance(seed, w, h, n, p_block=0.0):
     goals = [free[i] for i in pick[n : 2 * n]]
     paths = []
     for s, g in zip(starts, goals):
-        p = bfs_path(w, h, s, g, blocked, rng)
+        p = shortest_path(w, h, s, g, blocked=blocked, rng=rng)
         if p is None:
             return None
         paths.append(p)
