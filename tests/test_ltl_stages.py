@@ -18,6 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+import rmpp.executor
+import rmpp.planner
+import rmpp.scenario
 from rmpp import logic
 from rmpp.environment import Environment
 from rmpp.errors import InfeasibleMission
@@ -176,7 +179,7 @@ def test_scenario_infeasibility_reaches_the_caller():
 
 
 def test_thesis_missions_with_the_real_planner():
-    planner = pytest.importorskip("rmpp.planner", reason="rmpp.planner (issue 4) is missing")
+    planner = rmpp.planner
     env = small_env()
     m1 = plan_ltl_mission(env, [(0, 0)], THESIS_1, planner=planner.plan)
     assert m1.satisfied and [sorted(o) for o in m1.trace] == [["c"], ["d"], ["c"]]
@@ -196,7 +199,7 @@ def test_thesis_missions_with_the_real_planner():
 
 
 def test_default_planner_is_the_real_one():
-    pytest.importorskip("rmpp.planner", reason="rmpp.planner (issue 4) is missing")
+
     m = plan_ltl_mission(small_env(), [(0, 0), (1, 0)], "F(b & c)")
     assert m.satisfied and sorted(m.trace[-1]) == ["b", "c"]
 
@@ -225,8 +228,8 @@ def test_thesis_missions_executed(formula, robots, expected):
     """Executed at cell level (rmpp.executor, real planner, supervisor): the stage
     trace is the expected one and the trace checker accepts it; for the X-free
     mission the executed step trace is accepted too."""
-    executor = pytest.importorskip("rmpp.executor", reason="rmpp.executor is missing")
-    scenario = pytest.importorskip("rmpp.scenario", reason="rmpp.scenario is missing")
+    executor = rmpp.executor
+    scenario = rmpp.scenario
     from rmpp.ltl.ast import has_next
 
     sc = scenario.scenario_from_dict(
@@ -310,7 +313,7 @@ def test_feasible_stages_follows_the_environment():
 def test_staying_put_beats_walking_to_an_equally_short_goal():
     """G(b -> X c) with no robot on b: keeping !b (P = 1, no move) is the best plan,
     not walking to c (P = 0.8) because the search listed that edge first."""
-    planner = pytest.importorskip("rmpp.planner", reason="rmpp.planner (issue 4) is missing")
+    planner = rmpp.planner
     w, h = 4, 3
     zp = np.zeros((h, w, 3))
     zp[2, 3, 0] = 0.9  # b at (3, 2)
