@@ -1,4 +1,4 @@
-"""Beyond the thesis: 12 robots, six zones, an LTL mission, dynamic updates.
+"""Beyond the thesis: 10 robots, six zones, an LTL mission, dynamic updates.
 
 ``(!b U (c & d)) & F(b & e & f) & G(!g)``: reach the north (c) and south (d)
 zones before anyone enters the depot (b), then hold the depot, east (e) and
