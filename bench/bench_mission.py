@@ -42,7 +42,7 @@ DRAW_REPEATS = 30
 
 def _robotarium(scenario):
     import rps_compat.robotarium as robotarium
-    from rmpp.robotarium_mission import initial_conditions
+    from rmpp.robotarium_setup import initial_conditions
 
     return robotarium.Robotarium(
         number_of_robots=scenario.n_robots,
@@ -145,13 +145,8 @@ def main() -> int:
         draw_table()
         return 0
     from rmpp.metrics import follow_path, rectangle_loop
-    from rmpp.robotarium_mission import (
-        arena_of,
-        next_scenario,
-        report_counts,
-        run_mission,
-        tracking_params,
-    )
+    from rmpp.robotarium_mission import run_mission
+    from rmpp.robotarium_setup import arena_of, next_scenario, report_counts, tracking_params
     from rmpp.scenario import Mission, load_scenario
     from rmpp.tracking import RobotariumSession
 

@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _make_robotarium(scenario, api: str, *, show: bool, realtime: bool, skip_init: bool):
     import rps_compat.robotarium as robotarium
-    from rmpp.robotarium_mission import initial_conditions
+    from rmpp.robotarium_setup import initial_conditions
 
     init = initial_conditions(scenario)
     n = scenario.n_robots
@@ -152,7 +152,7 @@ def _constructor_failure(scenario, api: str, args: argparse.Namespace, exc: Base
     """One line saying why ``Robotarium(...)`` failed, with the likely cause."""
     import numpy as np
 
-    from rmpp.robotarium_mission import initial_conditions
+    from rmpp.robotarium_setup import initial_conditions
 
     cause = f"{type(exc).__name__}: {exc}".splitlines()[0]
     if api == "v2" and not args.skip_init and isinstance(exc, RuntimeError):
@@ -174,7 +174,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         matplotlib.use("Agg")
     from rmpp.experiment import Experiment
-    from rmpp.robotarium_mission import end_of_script_report, run_mission
+    from rmpp.robotarium_mission import run_mission
+    from rmpp.robotarium_setup import end_of_script_report
     from rmpp.scenario import load_scenario
     from rps_compat import seed as seed_simulator
 
@@ -229,7 +230,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from rmpp.executor import run_mission as run_cells
-    from rmpp.robotarium_mission import verify_trace
+    from rmpp.mission_check import verify_trace
     from rmpp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)

@@ -33,6 +33,7 @@ it from its own command line.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -43,20 +44,35 @@ from typing import Any
 import numpy as np
 
 from rmpp.datalog import save_summary
-from rmpp.robotarium_mission import (
-    MissionResult,
-    MissionView,
-    make_view,
-    report_counts,
-    robotarium_kwargs,
-    save_result,
-    script_options,
-)
+from rmpp.mission_result import MissionResult, save_result
+from rmpp.mission_view import MissionView, make_view
+from rmpp.robotarium_setup import report_counts, robotarium_kwargs
 
-__all__ = ["Experiment", "start_experiment", "VERDICT_PREFIX"]
+__all__ = ["Experiment", "start_experiment", "script_options", "VERDICT_PREFIX"]
 
 #: The line a run prints for the packager's verification (``submission.verify``).
 VERDICT_PREFIX = "rmpp mission verdict:"
+
+
+def script_options(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Options of an experiment script; none are given on the Robotarium.
+
+    ``--out DIR`` (default: the working directory, where the Robotarium collects
+    data files), ``--fast`` (``sim_in_real_time=False``), ``--skip-init``
+    (v2: skip the initialization drive; the server never does), ``--video``
+    (write an animated gif / mp4 of the figure; off by default because capturing
+    frames costs control-loop time on the testbed).
+    Unknown arguments are ignored, so a server that passes its own runs unchanged.
+    """
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--out", default=".")
+    p.add_argument("--fast", action="store_true")
+    p.add_argument("--skip-init", action="store_true")
+    p.add_argument("--video", action="store_true")
+    args, _ = p.parse_known_args(argv)
+    args.out = Path(args.out)
+    args.realtime = not args.fast
+    return args
 
 
 def _verdict_line(satisfied: bool) -> str:
@@ -275,7 +291,7 @@ def start_experiment(name: str, scenario, argv: Sequence[str] | None = None) -> 
         The scenario the script loaded.
     argv:
         The options; default ``sys.argv[1:]`` (see
-        :func:`rmpp.robotarium_mission.script_options`: unknown ones are ignored,
+        :func:`script_options`: unknown ones are ignored,
         and on the Robotarium none is given).
     """
     options = script_options(argv)

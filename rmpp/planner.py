@@ -52,9 +52,9 @@ from rmpp.milp import (
     resolve_backend,
     solve_model,
 )
+from rmpp.params import PlannerParams
 from rmpp.petri import RMPN, build_rmpn
 from rmpp.probability import obstacle_free_probability, success_probability, zone_probabilities
-from rmpp.scenario import PlannerParams
 
 __all__ = ["Plan", "plan", "decompose", "goal_formula", "clear_model_cache"]
 

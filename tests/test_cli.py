@@ -130,7 +130,7 @@ def test_a_failing_robotarium_constructor_is_one_line(tmp_path, capsys, monkeypa
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert "initialization drive could not bring the robots to their start cells" in err
-    from rmpp.robotarium_mission import arena_of
+    from rmpp.robotarium_setup import arena_of
     from rmpp.scenario import load_scenario
 
     gap = 2 * arena_of(load_scenario(path)).cell_size[0]  # two cells apart along x
@@ -138,7 +138,7 @@ def test_a_failing_robotarium_constructor_is_one_line(tmp_path, capsys, monkeypa
 
 
 def test_plan_verdict_comes_from_the_independent_trace_checker(tmp_path, capsys, monkeypatch):
-    import rmpp.robotarium_mission as mission
+    import rmpp.mission_check as mission
 
     assert main(["plan", str(CROSSING)]) == 0
     out = capsys.readouterr().out

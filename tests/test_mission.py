@@ -13,12 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rps_compat.robotarium as robotarium
-from rmpp.robotarium_mission import (
-    check_mission,
-    initial_conditions,
-    report_counts,
-    run_mission,
-)
+from rmpp.mission_check import check_mission
+from rmpp.robotarium_mission import run_mission
+from rmpp.robotarium_setup import end_of_script_report, initial_conditions, report_counts
 from rmpp.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -189,7 +186,8 @@ def test_figure_gives_every_robot_its_own_colour_and_ends_with_the_outcome():
     import matplotlib
 
     matplotlib.use("Agg")
-    from rmpp.robotarium_mission import arena_of, make_view
+    from rmpp.mission_view import make_view
+    from rmpp.robotarium_setup import arena_of
     from rmpp.visual import MissionFigure
 
     large = load_scenario(ROOT / "experiments" / "large_mission" / "scenario.toml")
@@ -241,7 +239,7 @@ def test_boolean_goal_letters_are_case_insensitive_in_the_check():
 
 
 def test_a_failing_mission_check_fails_the_mission_instead_of_raising(monkeypatch):
-    import rmpp.robotarium_mission as mission
+    import rmpp.mission_check as mission
 
     def broken(scenario, trace):
         raise RuntimeError("checker exploded")
@@ -285,7 +283,7 @@ def test_a_grid_too_fine_for_the_barrier_is_named_up_front_and_in_the_failure():
     import warnings
 
     from rmpp.arena import Arena
-    from rmpp.robotarium_mission import GridTooFineWarning, grid_clearance_problem
+    from rmpp.robotarium_setup import GridTooFineWarning, grid_clearance_problem
     from rmpp.scenario import scenario_from_dict
 
     # The rule itself: cell size minus tolerance against the barrier's separation.
@@ -336,5 +334,5 @@ def test_an_error_in_the_loop_fails_the_mission_and_the_script_goes_on(monkeypat
     assert result.warnings == ["driver error: RuntimeError: tracker blew up"]
     assert "tracker blew up" in capsys.readouterr().err  # the traceback is printed
     assert np.allclose(r._velocities, 0.0)  # stopped (v2 keeps the last commands)
-    mission.end_of_script_report(r)  # the robotarium is still usable for the report
+    end_of_script_report(r)  # the robotarium is still usable for the report
     assert "in your simulation" in capsys.readouterr().out

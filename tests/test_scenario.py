@@ -367,7 +367,7 @@ def test_unreadable_and_malformed_files(tmp_path):
 
 
 def test_tracking_fields_reach_the_tracker_and_round_trip():
-    from rmpp.robotarium_mission import tracking_params
+    from rmpp.robotarium_setup import tracking_params
     from rmpp.scenario import scenario_to_dict
 
     d = _mut("execution.velocity_limit_mps", 0.1)

@@ -201,7 +201,7 @@ def test_lap_verdict_catches_a_corner_missed_and_a_cell_off_the_path():
 def test_tracking_params_take_the_optional_execution_fields():
     from types import SimpleNamespace
 
-    from rmpp.robotarium_mission import tracking_params
+    from rmpp.robotarium_setup import tracking_params
 
     def scenario(**execution):
         return SimpleNamespace(execution=SimpleNamespace(tolerance_m=0.04, **execution))

@@ -7,7 +7,8 @@ the previous one left them.  A Robotarium submission; locally:
 
 import rps_compat.robotarium as robotarium
 from rmpp.experiment import start_experiment
-from rmpp.robotarium_mission import next_scenario, run_mission
+from rmpp.robotarium_mission import run_mission
+from rmpp.robotarium_setup import next_scenario
 from rmpp.scenario import Mission, load_scenario
 from rmpp.tracking import RobotariumSession
 from rps_compat.utilities.barrier_certificates import *

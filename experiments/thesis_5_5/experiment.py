@@ -10,7 +10,7 @@ locally: ``python experiments/thesis_5_5/experiment.py --fast --out out/thesis_5
 import rps_compat.robotarium as robotarium
 from rmpp.experiment import start_experiment
 from rmpp.metrics import follow_path, rectangle_loop
-from rmpp.robotarium_mission import arena_of, tracking_params
+from rmpp.robotarium_setup import arena_of, tracking_params
 from rmpp.scenario import load_scenario
 from rmpp.tracking import RobotariumSession
 from rps_compat.utilities.barrier_certificates import *
