@@ -173,8 +173,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
+    from rmpp.errors import InfeasibleMission
     from rmpp.experiment import Experiment
-    from rmpp.robotarium_mission import run_mission
+    from rmpp.robotarium_mission import prepare_mission, run_mission
     from rmpp.robotarium_setup import end_of_script_report
     from rmpp.scenario import load_scenario
     from rps_compat import seed as seed_simulator
@@ -195,11 +196,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         video=not (args.show or args.no_video),
         video_every=args.video_every,
     )
-    out.mkdir(parents=True, exist_ok=True)
     print(
         f"rmpp run: {scenario.name} ({scenario.n_robots} robots, {scenario.mission.kind} "
         f"'{scenario.mission.formula}', API {api}) -> {out}/"
     )
+    # Plan at t = 0 before the Robotarium exists: an infeasible mission fails
+    # before the initialization drive moves any robot (exit 1, no report).
+    try:
+        prepared = prepare_mission(scenario, mode=args.mode)
+    except InfeasibleMission as exc:
+        print(f"rmpp run: the mission cannot start, no robot moved: {exc.reason}", file=sys.stderr)
+        return 1
+    out.mkdir(parents=True, exist_ok=True)
     try:
         r = _make_robotarium(
             scenario, api, show=args.show, realtime=args.realtime, skip_init=args.skip_init
@@ -207,7 +215,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (RuntimeError, AssertionError, ValueError) as exc:
         raise _RobotariumFailed(_constructor_failure(scenario, api, args, exc)) from exc
     view = experiment.view(r)
-    result = run_mission(r, scenario, mode=args.mode, view=view)
+    result = run_mission(r, scenario, view=view, prepared=prepared)
     files = experiment.save(result, view)
     end_of_script_report(r)
     s = result.summary

@@ -6,9 +6,10 @@ submission, and it should read like one: the script itself creates the
 the same in every script lives here, once:
 
 * :func:`start_experiment` parses the local-only options (``--out``, ``--fast``,
-  ``--skip-init``, ``--video``; none is given on the testbed) and fixes the
-  output names: every file is ``<out>/<name><suffix>``, with ``out`` the
-  working directory by default, where the Robotarium collects data files;
+  ``--skip-init``, ``--video``, ``--help``; none is given on the testbed) and fixes
+  the output names: every file is ``<out>/<name><suffix>``, with ``out`` by
+  default the working directory in a bundle (where the Robotarium collects data
+  files) and ``out/<name>/`` when the script runs from the repository checkout;
 * :meth:`Experiment.robotarium_kwargs` and :meth:`Experiment.view`: the
   ``Robotarium(...)`` keywords and the mission figure (with the video when asked);
 * :meth:`Experiment.save` (missions) and :meth:`Experiment.save_tracking`
@@ -48,29 +49,77 @@ from rmpp.mission_result import MissionResult, save_result
 from rmpp.mission_view import MissionView, make_view
 from rmpp.robotarium_setup import report_counts, robotarium_kwargs
 
-__all__ = ["Experiment", "start_experiment", "script_options", "VERDICT_PREFIX"]
+__all__ = [
+    "Experiment",
+    "start_experiment",
+    "script_options",
+    "default_out",
+    "in_bundle",
+    "VERDICT_PREFIX",
+]
 
 #: The line a run prints for the packager's verification (``submission.verify``).
 VERDICT_PREFIX = "rmpp mission verdict:"
 
 
-def script_options(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    """Options of an experiment script; none are given on the Robotarium.
+def in_bundle() -> bool:
+    """Whether this run is a Robotarium bundle (``main.py``), not the repository checkout.
 
-    ``--out DIR`` (default: the working directory, where the Robotarium collects
-    data files), ``--fast`` (``sim_in_real_time=False``), ``--skip-init``
-    (v2: skip the initialization drive; the server never does), ``--video``
-    (write an animated gif / mp4 of the figure; off by default because capturing
-    frames costs control-loop time on the testbed).
-    Unknown arguments are ignored, so a server that passes its own runs unchanged.
+    The packager's importer gives every embedded module ``__bundled_from__`` (its
+    path in the repository, :mod:`submission.bootstrap`); a module imported from
+    the checkout has none.  The server only ever runs bundles.
     """
-    p = argparse.ArgumentParser(add_help=False)
-    p.add_argument("--out", default=".")
-    p.add_argument("--fast", action="store_true")
-    p.add_argument("--skip-init", action="store_true")
-    p.add_argument("--video", action="store_true")
-    args, _ = p.parse_known_args(argv)
-    args.out = Path(args.out)
+    return globals().get("__bundled_from__") is not None
+
+
+def default_out(name: str) -> Path:
+    """Where outputs go without ``--out``.
+
+    A bundle (the server, and the packager's verification run) writes to the
+    working directory, where the Robotarium collects data files; a script run
+    from the checkout writes to ``out/<name>/`` under the working directory, so a
+    local run never scatters files in the repository root.
+    """
+    return Path(".") if in_bundle() else Path("out") / name
+
+
+def script_options(
+    argv: Sequence[str] | None = None, *, name: str = "experiment"
+) -> argparse.Namespace:
+    """Options of experiment script ``name``; none are given on the Robotarium.
+
+    ``--out DIR`` (default :func:`default_out`: the working directory in a
+    bundle, ``out/<name>/`` from the checkout), ``--fast`` (``sim_in_real_time=False``),
+    ``--skip-init`` (v2: skip the initialization drive; the server never does),
+    ``--video`` (write an animated gif / mp4 of the figure; off by default because
+    capturing frames costs control-loop time on the testbed).  ``--help`` prints
+    them and exits 0; an unknown option is an error (exit status 2), like any
+    command line: a typo such as ``--fats`` must not run a real-time simulation.
+    With no arguments (the server) the defaults apply.
+    """
+    p = argparse.ArgumentParser(
+        description=f"Run experiment {name!r} on the local simulator (rps_compat). "
+        "On the Robotarium the script runs with no arguments.",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"output directory (default: out/{name}/ from the repository checkout; "
+        "the working directory in a bundle, as on the Robotarium)",
+    )
+    p.add_argument(
+        "--fast", action="store_true", help="no real-time pacing (sim_in_real_time=False)"
+    )
+    p.add_argument(
+        "--skip-init",
+        action="store_true",
+        help="v2: skip the initialization drive from the chargers (the Robotarium never does)",
+    )
+    p.add_argument("--video", action="store_true", help="also write a video of the figure")
+    args = p.parse_args(argv)
+    if args.out is None:
+        args.out = default_out(name)
     args.realtime = not args.fast
     return args
 
@@ -129,6 +178,28 @@ class Experiment:
         return self.out / f"{self.name}{suffix}"
 
     # -- before the run -----------------------------------------------------------------
+
+    def prepare(self, scenario=None, *, mode: str | None = None):
+        """Plan the mission at t = 0, before the script creates its ``Robotarium``.
+
+        Returns the :class:`rmpp.robotarium_mission.PreparedMission` to pass to
+        ``run_mission(..., prepared=...)``.  A mission that cannot start fails
+        here, before the initialization drive moves any robot: the reason goes
+        to stderr, the verdict line says "not satisfied", and the script exits
+        with status 1 (no end-of-script report, so nothing says it will run).
+        """
+        from rmpp.errors import InfeasibleMission
+        from rmpp.robotarium_mission import prepare_mission
+
+        try:
+            return prepare_mission(scenario or self.scenario, mode=mode)
+        except InfeasibleMission as exc:
+            print(
+                f"{self.name}: the mission cannot start, no robot moved: {exc.reason}",
+                file=sys.stderr,
+            )
+            print(_verdict_line(False))
+            raise SystemExit(1) from None
 
     def robotarium_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the script's ``Robotarium(...)`` call."""
@@ -291,10 +362,10 @@ def start_experiment(name: str, scenario, argv: Sequence[str] | None = None) -> 
         The scenario the script loaded.
     argv:
         The options; default ``sys.argv[1:]`` (see
-        :func:`script_options`: unknown ones are ignored,
+        :func:`script_options`: ``--help`` exits, an unknown one is an error,
         and on the Robotarium none is given).
     """
-    options = script_options(argv)
+    options = script_options(argv, name=name)
     return Experiment(
         name=name,
         scenario=scenario,

@@ -56,7 +56,59 @@ from rmpp.tracking import (
 )
 from rmpp.trajectory import Trajectory, build_trajectory
 
-__all__ = ["run_mission"]
+__all__ = ["run_mission", "prepare_mission", "PreparedMission"]
+
+
+class PreparedMission:
+    """A mission planned at t = 0, before any robot exists (:func:`prepare_mission`).
+
+    Attributes
+    ----------
+    scenario:
+        The scenario it was planned for.
+    runtime:
+        The started :class:`rmpp.runtime.MissionRuntime` (its clock starts at 0 s,
+        which :func:`run_mission` takes as the moment the mission begins).
+    mode:
+        ``"async"`` or ``"sync"``.
+    plan_s:
+        Wall time of the first plan, seconds (the first replan latency).
+    """
+
+    def __init__(self, scenario, runtime, mode: str, plan_s: float):
+        self.scenario = scenario
+        self.runtime = runtime
+        self.mode = mode
+        self.plan_s = plan_s
+        self.used = False
+
+
+def prepare_mission(scenario, *, mode: str | None = None, backend: str | None = None):
+    """Plan ``scenario``'s mission at t = 0, before a ``Robotarium`` is created.
+
+    A mission that cannot start (no feasible plan from the start cells, an
+    automaton with no accepting path, ...) must fail before any robot moves, on
+    the testbed too: call this before ``Robotarium(...)``, whose constructor runs
+    the v2 initialization drive.
+
+    Raises
+    ------
+    rmpp.errors.InfeasibleMission
+        The mission failed at its start; ``reason`` says why.
+    """
+    from rmpp.errors import InfeasibleMission
+    from rmpp.runtime import MissionRuntime
+
+    mode = mode or scenario.execution.supervisor
+    if mode not in ("async", "sync"):
+        raise ValueError(f"mode is 'async' or 'sync', got {mode!r}")
+    rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
+    t = time.perf_counter()
+    rt.start(0.0)
+    plan_s = time.perf_counter() - t
+    if rt.done and not rt.success:
+        raise InfeasibleMission(rt.trace.reason)
+    return PreparedMission(scenario, rt, mode, plan_s)
 
 
 class _Driver:
@@ -248,6 +300,7 @@ def run_mission(
     log: RunLog | None = None,
     max_steps: int | None = None,
     backend: str | None = None,
+    prepared: PreparedMission | None = None,
 ) -> MissionResult:
     """Run ``scenario``'s mission on a Robotarium until it holds (or fails).
 
@@ -272,6 +325,9 @@ def run_mission(
         Control-step safety net; default from ``execution.max_time_s``.
     backend:
         Planner backend; default the scenario's.
+    prepared:
+        The mission as :func:`prepare_mission` planned it before the
+        ``Robotarium`` was created (default: plan it here, at the mission's start).
 
     Returns
     -------
@@ -290,13 +346,23 @@ def run_mission(
     arena = arena_of(scenario)
     params = tracking or tracking_params(scenario)
     tools = platform_tools(session.robotarium, params)
-    # The caller's choice wins; otherwise the scenario's ``execution.supervisor``.
-    mode = mode or scenario.execution.supervisor
-    if mode not in ("async", "sync"):
-        raise ValueError(f"mode is 'async' or 'sync', got {mode!r}")
-    from rmpp.runtime import MissionRuntime
+    if prepared is not None:
+        if prepared.scenario is not scenario:
+            raise ValueError("prepared= was planned for another scenario")
+        if mode is not None and mode != prepared.mode:
+            raise ValueError(f"mode {mode!r} differs from the prepared mission's {prepared.mode!r}")
+        if prepared.used:
+            raise ValueError("a prepared mission runs once")
+        prepared.used = True
+        mode, rt = prepared.mode, prepared.runtime
+    else:
+        # The caller's choice wins; otherwise the scenario's ``execution.supervisor``.
+        mode = mode or scenario.execution.supervisor
+        if mode not in ("async", "sync"):
+            raise ValueError(f"mode is 'async' or 'sync', got {mode!r}")
+        from rmpp.runtime import MissionRuntime
 
-    rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
+        rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
     tracker = WaypointTracker(session.n, tools, params, hold=session.poses[:2])
     log = log or RunLog(session.n)
     problems: list[str] = []  # for MissionResult.warnings
@@ -312,7 +378,11 @@ def run_mission(
         max_steps = int(np.ceil(scenario.execution.max_time_s / tools.time_step)) + 10
     wall0 = time.perf_counter()
     try:
-        driver.call(rt.start, driver.now)
+        if prepared is None:
+            driver.call(rt.start, driver.now)
+        else:  # planned at t = 0 already: build the curves of that plan
+            driver.latencies.append(prepared.plan_s)
+            driver.sync_plan()
         if not rt.done:
             (driver.run_async if mode == "async" else driver.run_sync)(max_steps)
         # One zero command so the robots stand still when the mission is over.
@@ -335,6 +405,17 @@ def run_mission(
     satisfied = check_error is None and bool(rt.success)
     satisfied = satisfied and all(v is not False for v in checks.values())
     reason = trace.reason if check_error is None else f"{trace.reason}; {check_error}"
+    fixups = int(getattr(session.robotarium, "initialization_interventions", 0) or 0)
+    if fixups:
+        # rps_compat's robust drive reached the start only through fix-ups the
+        # server does not make: on the testbed this run would hang before it began.
+        start_problem = (
+            f"the initialization drive reached the start only through {fixups} "
+            "interventions the Robotarium does not make (its drive would hang)"
+        )
+        problems.append(start_problem)
+        satisfied = False
+        reason = f"{reason}; but {start_problem}"
     if clearance is not None and not rt.success and "limit" in trace.reason:
         # A stall ends at a time or step limit; say what most likely caused it.
         reason = f"{reason}; likely cause: {clearance}"

@@ -44,13 +44,16 @@ and here:
   barrier nudged it after its rotation phase) never moves again; the original
   then loops forever. Two modes:
 
-  * robust (default, local runs): the drive re-arms such a robot's approach and
-    ends waypoint mode when the waypoint is reached. Every such fix-up is
+  * robust (default, local runs): the server's drive unchanged until it would
+    loop forever (robots off their poses and every command zero for
+    :attr:`RobotariumV2.INITIALIZATION_STALL_STEPS` steps); there it re-arms the
+    stopped robots' approach and ends their waypoint mode. Every such fix-up is
     counted (``r.initialization_interventions``, by kind in
-    ``r.initialization_intervention_counts``) and, when nonzero, both the end of
-    the drive and ``debug()`` print "WARNING: the initialization drive needed N
-    interventions the real Robotarium does not make ...": the start may hang on
-    the testbed.
+    ``r.initialization_intervention_counts``); when nonzero the end of the drive
+    prints "WARNING: the initialization drive needed N interventions the real
+    Robotarium does not make ..." and ``debug()`` reports "Errors detected, your
+    script will NOT run on the Robotarium!" with that line: the start would
+    hang on the testbed.
   * faithful (``RPS_COMPAT_FAITHFUL_INIT=1``; ``python -m submission`` verifies
     with it): no fix-ups, as on the server; where the server would loop forever
     (robots off their poses and every robot's command zero for
@@ -112,8 +115,8 @@ def _interventions_warning(counts: dict[str, int]) -> str:
     detail = ", ".join(f"{kind}: {k}" for kind, k in counts.items() if k)
     return (
         f"WARNING: the initialization drive needed {total} interventions the real "
-        f"Robotarium does not make ({detail}): start cells may not be reachable on the "
-        f"testbed (check with {FAITHFUL_INIT_ENV}=1)."
+        f"Robotarium does not make ({detail}): its drive would never reach these initial "
+        f"conditions, the script would hang on the testbed (check with {FAITHFUL_INIT_ENV}=1)."
     )
 
 
@@ -473,13 +476,14 @@ class RobotariumV2(Robotarium, ARobotarium):
         (deadlock escape). Ends when every robot is within 0.05 m and 0.2 rad.
         These steps count as iterations but are not validated.
 
-        Robust mode (default) re-arms the approach of a robot stopped off its pose
-        and ends waypoint mode when the waypoint is reached; both fix-ups are
-        counted in :attr:`initialization_interventions` (per robot and step; by
-        kind in ``initialization_intervention_counts``) and, when nonzero, warned
-        about here and in :meth:`debug`. Faithful mode (``RPS_COMPAT_FAITHFUL_INIT=1``)
-        applies neither, as the server does, and stops with RuntimeError where the
-        server would loop forever.
+        Both modes run the server's drive unchanged until it would loop forever
+        (robots off their poses and every command zero for
+        :attr:`INITIALIZATION_STALL_STEPS` steps). There faithful mode
+        (``RPS_COMPAT_FAITHFUL_INIT=1``) stops with RuntimeError; robust mode (the
+        default) re-arms the stopped robots' approach and ends their waypoint mode,
+        counts each fix-up in :attr:`initialization_interventions` (by kind in
+        ``initialization_intervention_counts``) and goes on; :meth:`debug` then
+        reports that the script will NOT run on the Robotarium.
 
         Raises
         ------
@@ -560,14 +564,19 @@ class RobotariumV2(Robotarium, ARobotarium):
             # if the barrier has since nudged it out of the 0.05 m tolerance; the
             # original then loops forever (an idle robot never gets a waypoint).
             stalled = ~at & ~np.any(dxu, axis=0)
-            if faithful:
-                frozen = frozen + 1 if stalled.any() and not dxu.any() else 0
-                if frozen > self.INITIALIZATION_STALL_STEPS:
+            frozen = frozen + 1 if stalled.any() and not dxu.any() else 0
+            if frozen > self.INITIALIZATION_STALL_STEPS:
+                if faithful:
                     self._raise_stall(np.flatnonzero(stalled), x, goals, on_waypoint)
-            elif stalled.any():
-                # Robust mode: re-arm the approach of such robots (counted).
+                # Robust mode, at the point where the server would loop forever (and
+                # only there, so both modes run identically until then): re-arm the
+                # approach of the stopped robots and end their waypoint mode (counted).
+                counts["re-armed approach"] += int(np.count_nonzero(stalled & ~on_waypoint))
+                counts["waypoint reached"] += int(np.count_nonzero(stalled & on_waypoint))
                 flags[stalled] = 1.0
-                counts["re-armed approach"] += int(stalled.sum())
+                on_waypoint[stalled] = False
+                frozen = 0
+                goals = np.where(on_waypoint, waypoints, targets)
                 dxu, _ = controller(x, goals, flags)
 
             # Deadlock escape, per robot not yet at its pose.
@@ -578,15 +587,6 @@ class RobotariumV2(Robotarium, ARobotarium):
             reference[:, reset] = x[:2, reset]
             timers[reset] = 0
             leave = active & moved
-            if not faithful:
-                # The spec ends waypoint mode on a 0.1 m move only; a waypoint drawn
-                # within 0.1 m of the reference would then park the robot there for
-                # good (idle resets the timer), so robust mode also ends it when the
-                # waypoint is reached (counted).
-                reached = np.linalg.norm(x[:2] - waypoints[:2], axis=0) <= 0.05
-                extra = active & on_waypoint & reached & ~moved
-                counts["waypoint reached"] += int(extra.sum())
-                leave |= extra
             on_waypoint[leave] = False
             ticking = active & ~reset
             timers[ticking] += 1
@@ -601,11 +601,6 @@ class RobotariumV2(Robotarium, ARobotarium):
                 on_waypoint[i] = True
                 timers[i] = 0
             if stuck.size:
-                if not faithful:
-                    # The controller keeps a robot's approach flag across goals; a
-                    # cleared flag would only rotate it towards the waypoint's heading.
-                    counts["re-armed approach"] += int(np.count_nonzero(flags[stuck] == 0))
-                    flags[stuck] = 1.0
                 goals = np.where(on_waypoint, waypoints, targets)
                 dxu, _ = controller(x, goals, flags)
 
@@ -650,7 +645,11 @@ class RobotariumV2(Robotarium, ARobotarium):
         too_close = self._errors.get("robots_too_close", 0)
         outside = self._errors.get("robots_outside_boundaries", 0)
         actuator = self._errors.get("exceeded_actuator_limits", 0)
-        if too_close + outside == 0:
+        if self.initialization_interventions and too_close + outside == 0:
+            # The server's drive would have looped forever before the script began.
+            print("Errors detected, your script will NOT run on the Robotarium!")
+            print(_interventions_warning(self.initialization_intervention_counts))
+        elif too_close + outside == 0:
             if actuator == 0:
                 print(
                     "No errors or warnings in your simulation!  "
@@ -682,8 +681,8 @@ class RobotariumV2(Robotarium, ARobotarium):
                 "Please fix the noted errors in your simulation; otherwise, your experiment "
                 "will be rejected."
             )
-        if self.initialization_interventions:
-            print(_interventions_warning(self.initialization_intervention_counts))
+            if self.initialization_interventions:
+                print(_interventions_warning(self.initialization_intervention_counts))
         _print_barrier_failures()
 
 

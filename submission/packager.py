@@ -25,7 +25,7 @@ from submission.imports import (
 )
 from submission.manifest import Manifest
 from submission.rewrite import Api, rewrite_experiment, rewrite_rps_compat
-from submission.verify import VerifyResult, records_verdict, verify_bundle
+from submission.verify import DEFAULT_INIT_DRAWS, VerifyResult, records_verdict, verify_bundle
 
 DEFAULT_BUNDLE_NAME = "main.py"
 
@@ -104,6 +104,7 @@ def package(
     require_verdict: bool | None = None,
     root: Path | None = None,
     timeout_s: float = 1800.0,
+    init_draws: int = DEFAULT_INIT_DRAWS,
 ) -> PackageResult:
     """Build (and by default verify and write) the upload bundle of ``experiment``.
 
@@ -131,6 +132,9 @@ def package(
         Directory holding the ``rmpp`` package to embed from (default: this install).
     timeout_s:
         Wall-clock limit of the verification run, seconds.
+    init_draws:
+        v2: extra charger draws of the initialization drive the verification
+        runs (:func:`submission.verify.verify_bundle`); a stall in any refuses.
 
     Raises
     ------
@@ -211,12 +215,16 @@ def package(
             bundle_name=bundle_name,
             timeout_s=timeout_s,
             require_verdict=require_verdict,
+            init_draws=init_draws,
         )
         if not result.ok:
             raise BundleError(
                 f"verification run of {display} failed:\n  - " + "\n  - ".join(result.problems)
             )
         estimate = result.estimated_s
+        for note in result.warnings:  # e.g. the actuator-limit warning: built anyway
+            notes.append(note)
+            warnings.warn(note, BundleWarning, stacklevel=2)
         warn = checks.duration_note(estimate)
         if warn:
             notes.append(warn)

@@ -158,3 +158,74 @@ def test_plan_verdict_comes_from_the_independent_trace_checker(tmp_path, capsys,
     out = capsys.readouterr().out
     assert "mission fails" in out and "independent trace check rejects" in out
     assert main(["plan", str(CROSSING), "--json"]) == 1
+
+
+#: Zone b lies behind a certain obstacle: no plan exists from the start.
+INFEASIBLE = """name = "walled"
+robots = [[0, 0]]
+[grid]
+width = 3
+height = 1
+obstacles = [[0, 1, 0]]
+[zones]
+rows = [[2, 0, "b", 0.9]]
+[mission]
+formula = "b"
+"""
+
+
+def test_a_mission_infeasible_at_t0_fails_before_any_robot_moves(tmp_path, capsys, monkeypatch):
+    import rmpp.cli as cli
+
+    def no_robotarium(*args, **kwargs):  # the drive would move robots: never get here
+        raise AssertionError("the Robotarium was created for an infeasible mission")
+
+    monkeypatch.setattr(cli, "_make_robotarium", no_robotarium)
+    path = tmp_path / "walled.toml"
+    path.write_text(INFEASIBLE)
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--no-video"]) == 1
+    captured = capsys.readouterr()
+    assert "the mission cannot start, no robot moved" in captured.err
+    assert "Traceback" not in captured.err
+    assert "will run on the Robotarium" not in captured.out
+    assert "Initializing" not in captured.out and not (tmp_path / "o").exists()
+
+
+def test_an_infeasible_experiment_script_exits_1_unmoved(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "experiment.py"
+    script.write_text((ROOT / "experiments" / "thesis_5_2" / "experiment.py").read_text())
+    (tmp_path / "scenario.toml").write_text(INFEASIBLE)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    run = subprocess.run(
+        [sys.executable, str(script), "--fast"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 1, run.stderr
+    assert "the mission cannot start, no robot moved" in run.stderr
+    assert "Initializing" not in run.stdout and "will run on the Robotarium" not in run.stdout
+    assert "rmpp mission verdict: not satisfied" in run.stdout
+    assert "Traceback" not in run.stderr
+
+
+def test_bundle_takes_a_folder_and_refuses_a_non_python_file_in_one_line(tmp_path, capsys):
+    from submission.cli import resolve_experiment
+
+    folder = ROOT / "experiments" / "thesis_5_2"
+    assert resolve_experiment(folder) == folder / "experiment.py"
+    assert main(["bundle", str(folder / "scenario.toml"), "--no-verify"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "is not a Python script" in err
+    assert main(["bundle", str(tmp_path), "--no-verify"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "has no experiment.py" in err
+    out = tmp_path / "b"
+    assert main(["bundle", str(folder), "--no-verify", "-o", str(out)]) == 0
+    assert (out / "main.py").is_file()

@@ -167,19 +167,50 @@ def test_start_experiment_parses_local_options_and_names_outputs(tmp_path):
     from rmpp.experiment import start_experiment
 
     scenario = load_scenario(CROSSING)
-    on_testbed = start_experiment("thesis_5_2", scenario, argv=[])
-    assert on_testbed.out == Path(".") and on_testbed.realtime and not on_testbed.video
+    from_checkout = start_experiment("thesis_5_2", scenario, argv=[])
+    # run from the checkout: out/<name>/, never the repository root
+    assert from_checkout.out == Path("out") / "thesis_5_2"
+    assert from_checkout.realtime and not from_checkout.video
+    on_testbed = from_checkout
     kwargs = on_testbed.robotarium_kwargs()
     assert "skip_initialization" not in kwargs and kwargs["sim_in_real_time"] is True
     assert np.allclose(kwargs["initial_conditions"], initial_conditions(scenario))
     local = start_experiment(
-        "thesis_5_2", scenario, argv=["--fast", "--out", str(tmp_path), "--skip-init", "--x"]
+        "thesis_5_2", scenario, argv=["--fast", "--out", str(tmp_path), "--skip-init"]
     )
     assert local.path("_summary.json") == tmp_path / "thesis_5_2_summary.json"
     assert local.robotarium_kwargs()["skip_initialization"] is True
     assert local.robotarium_kwargs()["sim_in_real_time"] is False
     with pytest.raises(ValueError, match="no mission result"):
         local.save([])
+
+
+def test_script_options_help_exits_and_unknown_options_are_errors(capsys):
+    from rmpp.experiment import script_options
+
+    with pytest.raises(SystemExit) as done:
+        script_options(["--help"], name="thesis_5_2")
+    assert done.value.code == 0
+    assert "--skip-init" in capsys.readouterr().out
+    for bad in (["--fats"], ["--fast", "extra"], ["--out"]):
+        with pytest.raises(SystemExit) as err:
+            script_options(bad, name="thesis_5_2")
+        assert err.value.code == 2
+        assert "error:" in capsys.readouterr().err
+    assert script_options([], name="n").out == Path("out") / "n"
+    assert script_options(["--out", "x/y"], name="n").out == Path("x/y")
+
+
+def test_bundled_scripts_write_to_the_working_directory(monkeypatch):
+    """In a bundle (modules carry ``__bundled_from__``) the default is ``.``, as on the server."""
+    import rmpp.experiment as experiment
+
+    assert not experiment.in_bundle()
+    # what submission.bootstrap's importer sets on every embedded module
+    monkeypatch.setattr(experiment, "__bundled_from__", "rmpp/experiment.py", raising=False)
+    assert experiment.in_bundle() is True
+    assert experiment.default_out("thesis_5_2") == Path(".")
+    assert experiment.script_options([], name="thesis_5_2").out == Path(".")
 
 
 def test_figure_gives_every_robot_its_own_colour_and_ends_with_the_outcome():

@@ -670,8 +670,10 @@ def test_robust_drive_counts_and_reports_the_fix_ups_it_applies(monkeypatch, cap
     r.step()
     r.debug()
     report = capsys.readouterr().out
-    assert "No errors or warnings" in report and phrase in report
-    assert "start cells may not be reachable on the testbed" in report
+    # One verdict: a start the server's drive would hang on never "will run".
+    assert "Errors detected, your script will NOT run on the Robotarium!" in report
+    assert phrase in report and "will run on the Robotarium" not in report
+    assert "the script would hang on the testbed" in report
 
 
 def test_faithful_drive_reports_the_stall_the_server_would_loop_on(monkeypatch):

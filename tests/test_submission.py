@@ -34,7 +34,7 @@ from submission.imports import (
 from submission.libraries import SERVER_IMPORTS, STDLIB_310, classify, import_names
 from submission.packager import package
 from submission.rewrite import rewrite_experiment, rewrite_generation, rewrite_rps_compat
-from submission.verify import parse_report, parse_verdict, verify_bundle
+from submission.verify import actuator_warning, parse_report, parse_verdict, verify_bundle
 
 DATA = Path(__file__).parent / "data" / "submission"
 BAD = DATA / "bad"
@@ -464,7 +464,7 @@ V1_ERR = V1_CLEAN.replace(
     ("text", "api", "clean", "seconds"),
     [
         (V2_CLEAN, "v2", True, 34.35),
-        (V2_ACT, "v2", False, 28.51),
+        (V2_ACT, "v2", True, 28.51),  # the actuator warning is a warning, not an error
         (V2_ERR, "v2", False, 5.0),
         (V1_CLEAN, "v1", True, 20.0),
         (V1_ERR, "v1", False, 20.0),
@@ -475,6 +475,28 @@ V1_ERR = V1_CLEAN.replace(
 def test_parse_report(text, api, clean, seconds):
     ok, secs, problems = parse_report(text, api)
     assert ok is clean and secs == seconds and bool(problems) is not clean
+    for problem in problems:  # every problem says something after its colon
+        assert not problem.rstrip().endswith(":"), problem
+
+
+def test_report_problems_quote_the_report_or_say_what_is_missing():
+    _, _, problems = parse_report(V2_ERR, "v2")
+    assert problems == [
+        "the end-of-script report has errors: Errors detected, your script will NOT run on "
+        "the Robotarium!; Simulation had 3 time steps where robots were too close "
+        "(potential collision)."
+    ]
+    odd = "Your simulation took approximately 5.00 real seconds to execute.\n"
+    _, _, problems = parse_report(odd, "v2")
+    assert problems == [
+        "the end-of-script report does not say 'No errors or warnings in your "
+        "simulation!' or 'No hard errors detected'"
+    ]
+
+
+def test_actuator_warning_is_counted():
+    assert actuator_warning(V2_ACT) == (10, 864)
+    assert actuator_warning(V2_CLEAN) is None and actuator_warning(V2_ERR) is None
 
 
 def test_parse_verdict(tmp_path):

@@ -235,3 +235,79 @@ def test_verification_uses_the_faithful_initialization_drive():
     assert "interventions" not in run.stdout  # never got past the drive
     assert run.problems[0].startswith("the v2 initialization drive would not bring the robots")
     assert "Space the start cells further apart" in run.problems[0]
+
+
+#: large_mission's 10 start cells (before issue 11) as a bare script: the faithful
+#: drive reaches them in charger draw 1 and 2 and stalls in draw 20 (bench/bench_init_drive.py).
+_CROWDED_START = """
+import numpy as np
+import rps.robotarium as robotarium
+
+ic = np.array([[-1.1636, -0.6982, 0.0, 0.6982, 1.1636, -0.9309, -0.4655, 0.0, 0.4655, 0.9309],
+               [-0.6857] * 5 + [0.6857] * 5, [0.0] * 10])
+r = robotarium.Robotarium(number_of_robots=10, sim_in_real_time=False, initial_conditions=ic)
+r.get_poses()
+r.step()
+r.debug()
+"""
+
+
+def test_verification_refuses_a_start_that_stalls_in_one_charger_draw():
+    """The whole run (draw 1) is clean; one of the extra draws stalls: refused, and the
+    problem names the failing draw so it can be rerun."""
+    run = verify_bundle(
+        _CROWDED_START, api="v2", require_verdict=False, init_draws=2, seeds=[1, 2, 20]
+    )
+    assert run.returncode == 0 and run.report_ok  # the draw of the whole run was fine
+    assert [(d.seed, d.reached) for d in run.init_draws] == [(2, True), (20, False)]
+    assert not run.ok
+    assert run.problems[0].startswith(
+        "the v2 initialization drive would not bring the robots to their start poses in "
+        "1 of 2 charger draws"
+    )
+    assert "RPS_COMPAT_SEED=20" in run.problems[0]
+    assert "initialization drive stalled" in run.init_draws[1].detail
+
+
+def test_verification_passes_when_every_draw_reaches_the_start():
+    two = _CROWDED_START.replace("number_of_robots=10", "number_of_robots=2").replace(
+        "initial_conditions=ic", "initial_conditions=ic[:, [0, 9]]"
+    )
+    run = verify_bundle(two, api="v2", require_verdict=False, init_draws=3, seeds=[5, 6, 7, 8])
+    assert run.ok, run.problems
+    assert [d.reached for d in run.init_draws] == [True, True, True]
+    assert all(d.steps and d.steps > 0 for d in run.init_draws)
+
+
+_OVER_THE_LIMITS = """
+import numpy as np
+import rps_compat.robotarium as robotarium
+
+r = robotarium.Robotarium(number_of_robots=1, sim_in_real_time=False,
+                          initial_conditions=np.array([[0.0], [0.0], [0.0]]))
+for k in range(30):
+    r.get_poses()
+    r.set_velocities(np.arange(1), np.array([[0.0], [6.0 if k < 12 else 0.0]]))
+    r.step()
+r.debug()
+"""
+
+
+def test_the_actuator_warning_is_a_warning_and_the_bundle_builds(tmp_path, capsys):
+    from rmpp.cli import main as rmpp_main
+
+    script = tmp_path / "spin.py"
+    script.write_text(_OVER_THE_LIMITS)
+    out = tmp_path / "out"
+    status = rmpp_main(
+        ["bundle", str(script), "--no-mission-check", "--init-draws", "1", "-o", str(out)]
+    )
+    captured = capsys.readouterr()
+    assert status == 0, captured.err
+    assert (out / "main.py").is_file()
+    # 12 spinning steps over the wheel limit, out of the drive's steps plus 30
+    assert "  12 of " in captured.out and "steps exceeded the actuator limits" in captured.out
+    assert "has errors" not in captured.out + captured.err
+    assert "actuator limits" in captured.err  # the BundleWarning, printed
+    notes = json.loads((out / "manifest.json").read_text())["notes"]
+    assert any("12 of" in n and "actuator limits" in n for n in notes)

@@ -5,6 +5,8 @@ the previous one left them.  A Robotarium submission; locally:
 ``python experiments/thesis_5_1/experiment.py --fast --out out/thesis_5_1``.
 """
 
+import dataclasses
+
 import rps_compat.robotarium as robotarium
 from rmpp.experiment import start_experiment
 from rmpp.robotarium_mission import run_mission
@@ -21,12 +23,16 @@ GOALS = ("b & c", "b & !c", "!b & c", "b | c", "!b & !c")
 scenario = load_scenario("scenario.toml", relative_to=__file__)
 experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, ...), file names
 
+# The first goal is planned at t = 0: if it is infeasible the script exits 1 here, unmoved.
+first = dataclasses.replace(scenario, mission=Mission("boolean", GOALS[0]))
+mission = experiment.prepare(first)
+
 r = robotarium.Robotarium(**experiment.robotarium_kwargs())
 session = RobotariumSession(r)
 view = experiment.view(r)
-results = []
-for goal in GOALS:
-    # Each goal starts from the cells where the previous one left the robots.
+results = [run_mission(session, first, view=view, prepared=mission)]
+for goal in GOALS[1:]:
+    # Each later goal starts from the cells where the previous one left the robots.
     mission_scenario = next_scenario(scenario, session, mission=Mission("boolean", goal))
     results.append(run_mission(session, mission_scenario, view=view))
 

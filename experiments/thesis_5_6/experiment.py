@@ -4,7 +4,7 @@ Stage 1 ends with one robot in c and one in d, stage 2 with robots in c and b,
 and c stays occupied all along.  Obstacles and zones are updated progressively
 (a buffered CHANGE, then INSTANT CHANGEs in stage 2) and the robots replan.
 A Robotarium submission; locally:
-``python experiments/thesis_5_6/experiment.py --fast --out out/thesis_5_6``.
+``python experiments/thesis_5_6/experiment.py --fast``.
 """
 
 import rps_compat.robotarium as robotarium
@@ -19,9 +19,11 @@ NAME = "thesis_5_6"
 scenario = load_scenario("scenario.toml", relative_to=__file__)
 experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, ...), file names
 
+mission = experiment.prepare()  # planned at t = 0: an infeasible mission exits 1 here, unmoved
+
 r = robotarium.Robotarium(**experiment.robotarium_kwargs())
 view = experiment.view(r)
-result = run_mission(r, scenario, view=view)
+result = run_mission(r, scenario, view=view, prepared=mission)
 
 experiment.save(result, view)  # NAME.npz, .csv, _summary.json, _trace.json, .png
 r.debug()
