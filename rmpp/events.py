@@ -6,12 +6,17 @@ An :class:`~rmpp.environment.EnvironmentEvent` fires once its trigger is reached
 * ``stage`` + ``cells``: when, in the 1-based stage ``stage``, the team has made
   ``cells`` cell moves (``cells = 0`` fires as the stage begins).
 
-A fired INSTANT CHANGE is applied at once and asks for a replan; a fired CHANGE
-goes to the buffer, which the next replan empties in firing order.  Events that
-fire together are taken in scenario order.  An event whose trigger is never reached
-(a stage that ended with fewer moves, a time after the mission's end) does not fire;
-:meth:`EventQueue.unfired` names each with the reason, so nothing disappears
-silently.
+A fired INSTANT CHANGE is applied at once, after the older CHANGEs still in the
+buffer (so the newest information is applied last), and asks for a replan; a
+fired CHANGE goes to the buffer, which the next replan empties in firing order.
+Events that fire together are taken in the order they happened: time-triggered
+ones by their ``time_s`` (a coarse clock may reach several at once), events
+reached now (stage triggers) at the current time, ties in scenario order.
+Updates observed while the mission runs (:meth:`rmpp.runtime.MissionRuntime.update`)
+join the books through :meth:`EventQueue.push`, firing at once.  An event whose
+trigger is never reached (a stage that ended with fewer moves, a time after the
+mission's end) does not fire; :meth:`EventQueue.unfired` names each with the
+reason, so nothing disappears silently.
 
 This module only keeps the books; :mod:`rmpp.runtime` applies the updates.
 """
@@ -73,21 +78,48 @@ class EventQueue:
         Returns
         -------
         list of FiredEvent
-            The events that fired now; CHANGE events among them are also buffered.
+            The events that fired now, in the order they happened; the runtime
+            buffers the CHANGEs among them (:meth:`hold`) as it takes each.
         """
-        out: list[FiredEvent] = []
+        due: list[tuple[int, EnvironmentEvent]] = []
         keep: list[tuple[int, EnvironmentEvent]] = []
         for pos, ev in self._pending:
-            if self._due(ev, time_s, stage, stage_moves):
-                f = FiredEvent(pos, ev, time_s, stage, stage_moves)
-                out.append(f)
-                if ev.kind == "change":
-                    self._buffer.append(f)
-            else:
-                keep.append((pos, ev))
+            (due if self._due(ev, time_s, stage, stage_moves) else keep).append((pos, ev))
         self._pending = keep
+
+        # the order they happened: a timed event at its time, a stage trigger now
+        def happened(item):
+            pos, ev = item
+            return (ev.time_s if ev.time_s is not None else time_s, pos)
+
+        due.sort(key=happened)
+        out = [FiredEvent(pos, ev, time_s, stage, stage_moves) for pos, ev in due]
         self.fired.extend(out)
         return out
+
+    def push(
+        self, position: int, event: EnvironmentEvent, time_s: float, stage: int, stage_moves: int
+    ) -> FiredEvent:
+        """An event that fires now without having been scheduled (an observed update).
+
+        Parameters
+        ----------
+        position:
+            Its position in the runtime's event list (after the scenario's events).
+        event:
+            The event.
+        time_s, stage, stage_moves:
+            Mission clock (s), 1-based stage and team cell moves in it, now.
+        """
+        f = FiredEvent(position, event, time_s, stage, stage_moves)
+        self.fired.append(f)
+        return f
+
+    def hold(self, fired: FiredEvent) -> None:
+        """Put a fired CHANGE in the buffer (the runtime does, in firing order)."""
+        if fired.event.kind != "change":
+            raise ValueError(f"only a CHANGE is buffered, not event {fired.position}")
+        self._buffer.append(fired)
 
     def next_time(self) -> float | None:
         """Earliest ``time_s`` among pending time-triggered events (None if none)."""

@@ -13,6 +13,13 @@ plan, supervise, step, fire events, replan, next stage.
   cell; time-triggered events and temporal replans happen at their own instants,
   between arrivals.
 
+Environment updates observed while the mission runs (closed-loop runs: robots
+that discover the world as they go) come from an ``observer``: called after the
+start and after every step (a synchronous round, an asynchronous arrival or
+timer), it returns the updates seen, and each goes to
+:meth:`MissionRuntime.update <rmpp.runtime.MissionRuntime.update>`, which
+classifies it as INSTANT CHANGE or CHANGE by its effect.
+
 The result is the runtime's :class:`~rmpp.runtime.MissionTrace` (``to_dict()`` for
 JSON).
 """
@@ -20,12 +27,29 @@ JSON).
 from __future__ import annotations
 
 import heapq
+from collections.abc import Callable, Iterable
 from typing import Literal
 
+from rmpp.environment import EnvironmentUpdate
 from rmpp.runtime import MissionRuntime, MissionTrace
 from rmpp.seeding import make_rng
 
-__all__ = ["run_mission"]
+__all__ = ["Observer", "feed_updates", "run_mission"]
+
+#: ``observer(runtime, now_s)`` -> the updates seen now: each an
+#: :class:`~rmpp.environment.EnvironmentUpdate` or ``(update, label)``.
+Observer = Callable[
+    [MissionRuntime, float], Iterable[EnvironmentUpdate | tuple[EnvironmentUpdate, str]]
+]
+
+
+def feed_updates(rt: MissionRuntime, observer: Observer | None, now_s: float) -> None:
+    """Give what ``observer`` sees now to :meth:`MissionRuntime.update` (classified)."""
+    if observer is None or rt.done:
+        return
+    for item in observer(rt, now_s) or ():
+        update, label = item if isinstance(item, tuple) else (item, "")
+        rt.update(update, now_s, label=label)
 
 
 def run_mission(
@@ -38,6 +62,7 @@ def run_mission(
     allow_follow: bool = True,
     backend: str | None = None,
     max_steps: int = 100_000,
+    observer: Observer | None = None,
 ) -> MissionTrace:
     """Run the scenario's mission at cell level and return its trace.
 
@@ -61,6 +86,9 @@ def run_mission(
         Planner backend; default ``scenario.planner.backend``.
     max_steps:
         Safety net: stop (``success = False``) after this many steps.
+    observer:
+        ``observer(runtime, now_s)`` returns the environment updates observed
+        now (after the start and after every step); None: scripted events only.
 
     Returns
     -------
@@ -75,15 +103,16 @@ def run_mission(
     rt = MissionRuntime(scenario, mode=mode, seed=seed, allow_follow=allow_follow, backend=backend)
     dt = float(scenario.execution.seconds_per_cell)
     if rt.mode == "sync":
-        _run_sync(rt, dt, max_steps)
+        _run_sync(rt, dt, max_steps, observer)
     else:
-        _run_async(rt, dt, durations, jitter, make_rng(seed), max_steps)
+        _run_async(rt, dt, durations, jitter, make_rng(seed), max_steps, observer)
     return rt.trace
 
 
-def _run_sync(rt: MissionRuntime, dt: float, max_steps: int) -> None:
+def _run_sync(rt: MissionRuntime, dt: float, max_steps: int, observer) -> None:
     t = 0.0
     rt.start(t)
+    feed_updates(rt, observer, t)
     rounds = 0
     while not rt.done:
         d = rt.decide_round(t)
@@ -94,14 +123,16 @@ def _run_sync(rt: MissionRuntime, dt: float, max_steps: int) -> None:
             break
         t += dt
         rt.complete_round(d, t)
+        feed_updates(rt, observer, t)
         rounds += 1
         if rounds >= max_steps and not rt.done:
             rt.abort(t, f"step limit of {max_steps} reached")
 
 
-def _run_async(rt, dt, durations, jitter, rng, max_steps) -> None:
+def _run_async(rt, dt, durations, jitter, rng, max_steps, observer) -> None:
     t = 0.0
     rt.start(t)
+    feed_updates(rt, observer, t)
     arrivals: list[tuple[float, int]] = []  # heap of (time, robot)
     steps = 0
     while not rt.done:
@@ -127,5 +158,6 @@ def _run_async(rt, dt, durations, jitter, rng, max_steps) -> None:
         else:
             t = max(t, t_next)
             rt.tick(t)
+        feed_updates(rt, observer, t)
         if steps >= max_steps and not rt.done:
             rt.abort(t, f"step limit of {max_steps} reached")

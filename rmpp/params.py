@@ -119,6 +119,14 @@ class ExecutionParams:
     position_gain:
         Gain of the tracker's position controller, 1/s (> 0); ``None`` = the
         tracker's default (3.0).
+    update_threshold:
+        How an environment update observed while the mission runs
+        (:meth:`rmpp.runtime.MissionRuntime.update` without a kind) is
+        classified: INSTANT CHANGE (apply and replan now) when it changes the
+        current plan's success probability by more than this (absolute, in
+        ``[0, 1]``), or puts an obstacle (``P > tau_obs``) on a cell of a
+        remaining path; CHANGE (buffered until the next replan) otherwise.
+        Default 0.05.
     """
 
     secure_area: float = 0.1
@@ -132,3 +140,4 @@ class ExecutionParams:
     max_time_s: float = 600.0
     velocity_limit_mps: float | None = None
     position_gain: float | None = None
+    update_threshold: float = 0.05

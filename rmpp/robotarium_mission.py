@@ -62,7 +62,7 @@ __all__ = ["run_mission"]
 class _Driver:
     """Couples the runtime to the tracker; one instance per mission."""
 
-    def __init__(self, session, scenario, rt, tracker, arena, view, log, t0_step):
+    def __init__(self, session, scenario, rt, tracker, arena, view, log, t0_step, observer=None):
         self.session = session
         self.scenario = scenario
         self.rt = rt
@@ -71,6 +71,7 @@ class _Driver:
         self.view = view
         self.log = log
         self.t0_step = t0_step
+        self.observer = observer  # closed loop: updates observed on arrivals
         self.dt = tracker.tools.time_step
         self.ppc = scenario.execution.points_per_cell
         self.trajs: list[Trajectory] = []
@@ -127,6 +128,18 @@ class _Driver:
                 self.arena.cell_centers([p[0] for p in rt.paths]),
             )
             self.status()
+
+    def observe(self) -> None:
+        """Give the updates the observer sees now to the runtime (it classifies them)."""
+        if self.observer is None or self.rt.done:
+            return
+        from rmpp.executor import feed_updates
+
+        before = len(self.rt.trace.events)
+        feed_updates(self.rt, self.observer, self.now)
+        for rec in self.rt.trace.events[before:]:
+            why = rec.effect_reason
+            self.log.event(self.now, "update", label=rec.label, kind=rec.kind, why=why)
 
     def status(self) -> None:
         if self.view is None:
@@ -199,6 +212,7 @@ class _Driver:
                 cell = self.active.pop(r)
                 self.call(rt.arrived, r, cell, self.now)
                 self.log.event(self.now, "arrive", robot=r, cell=cell)
+                self.observe()
             if rt.done:
                 return
             grants = self.call(rt.poll, self.now)
@@ -236,6 +250,7 @@ class _Driver:
                     rt.abort(self.now, f"step limit of {max_steps} control steps reached")
                     return
             self.call(rt.complete_round, decision, self.now)
+            self.observe()
 
 
 def run_mission(
@@ -248,6 +263,7 @@ def run_mission(
     log: RunLog | None = None,
     max_steps: int | None = None,
     backend: str | None = None,
+    observer=None,
 ) -> MissionResult:
     """Run ``scenario``'s mission on a Robotarium until it holds (or fails).
 
@@ -272,6 +288,11 @@ def run_mission(
         Control-step safety net; default from ``execution.max_time_s``.
     backend:
         Planner backend; default the scenario's.
+    observer:
+        ``observer(runtime, now_s)`` -> environment updates observed now (see
+        :data:`rmpp.executor.Observer`); called after the start, every arrival
+        (async) and every round (sync); each goes to
+        :meth:`rmpp.runtime.MissionRuntime.update`, which classifies it.
 
     Returns
     -------
@@ -307,12 +328,13 @@ def run_mission(
         problems.append(clearance)
     else:
         clearance = None
-    driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps)
+    driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps, observer)
     if max_steps is None:
         max_steps = int(np.ceil(scenario.execution.max_time_s / tools.time_step)) + 10
     wall0 = time.perf_counter()
     try:
         driver.call(rt.start, driver.now)
+        driver.observe()
         if not rt.done:
             (driver.run_async if mode == "async" else driver.run_sync)(max_steps)
         # One zero command so the robots stand still when the mission is over.

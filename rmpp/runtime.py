@@ -52,6 +52,14 @@ still buffered (so every fired event is applied exactly once).  It applies the
 CHANGE buffer first.  In asynchronous mode no new move is granted while a replan
 is due; it runs once the robots in motion have arrived.
 
+Environment updates
+-------------------
+Scripted events fire on their triggers (:mod:`rmpp.events`); updates observed while
+the mission runs come in through :meth:`MissionRuntime.update`, which classifies them
+by their effect unless told the kind (``execution.update_threshold``).  Both take the
+same path: a CHANGE is buffered, an INSTANT applies the older buffered CHANGEs and
+then itself (the order the updates happened in) and makes a replan due.
+
 A robot standing on a cell whose obstacle probability exceeds ``tau_obs`` (it
 turned into an obstacle under it) moves out first: the replan first sends such
 robots to the nearest free cell (breadth-first search through cells at most
@@ -88,7 +96,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from rmpp.environment import Cell, Environment
+from rmpp.environment import Cell, Environment, EnvironmentEvent, EnvironmentUpdate
 from rmpp.errors import PlanningError
 from rmpp.events import EventQueue, FiredEvent
 from rmpp.logic import Formula, evaluate
@@ -201,6 +209,11 @@ class EventRecord:
     unfired_reason: str | None = None
     fired_seq: int | None = None  # record sequence numbers: order fire/apply/replan/step
     applied_seq: int | None = None
+    source: str = "scenario"  # "scenario" (scripted) or "runtime" (MissionRuntime.update)
+    # what the update's effect says when it fired (MissionRuntime.classify): the
+    # kind an observed update without a kind gets, and why; scripted events keep theirs
+    effect_kind: str | None = None
+    effect_reason: str | None = None
 
 
 @dataclass
@@ -350,6 +363,8 @@ class MissionRuntime:
         self.index: list[int] = [0] * self.n
         self.moving: dict[int, Cell] = {}
         self.queue = EventQueue(scenario.events)
+        # every event by position: the scenario's, then the updates given to update()
+        self.events: list[EnvironmentEvent] = list(scenario.events)
         seed = scenario.seed if seed is None else seed
         self.trace = MissionTrace(
             scenario=scenario.name,
@@ -447,6 +462,115 @@ class MissionRuntime:
         """Stop the mission unsuccessfully (a driver's failure, e.g. a time-out)."""
         if not self.done:
             self._fail(now_s, reason)
+
+    # environment updates observed while the mission runs
+
+    def update(
+        self,
+        update: EnvironmentUpdate,
+        now_s: float,
+        *,
+        label: str = "",
+        kind: str | None = None,
+    ) -> str:
+        """Take an environment update observed now; returns ``"instant"`` or ``"change"``.
+
+        The thesis raises an event when the robot and zone data coming in differ
+        from the previous state (section 3.1).  ``kind`` None: the update is
+        classified by its effect (:meth:`classify`): INSTANT CHANGE when it moves
+        the current plan's success probability by more than
+        ``execution.update_threshold`` or puts an obstacle on a remaining path,
+        CHANGE otherwise.  An INSTANT is applied now, after the older CHANGEs
+        still buffered, and a replan is due; a CHANGE is buffered until the next
+        replan.  The replan runs at the next :meth:`tick` / :meth:`decide_round`
+        / :meth:`poll` once no robot is moving (never inside this call: in
+        synchronous mode a round may be under way).  Scripted events take the
+        same path with their scripted kind.  An update after the mission ended
+        is recorded, not applied.
+
+        Example::
+
+            from rmpp.environment import EnvironmentUpdate
+
+            rt = MissionRuntime(scenario, mode="async")
+            rt.start(0.0)
+            ...
+            seen = EnvironmentUpdate(obstacle_rows=((3, 0, 1.0),), zone_rows=((4, 0, 0, 0.2),))
+            how = rt.update(seen, t, label="lidar sweep")  # "instant" or "change"
+            rt.tick(t)  # the replan, when due, runs once nobody moves
+
+        Parameters
+        ----------
+        update:
+            The change (:class:`rmpp.environment.EnvironmentUpdate`; zone rows with
+            0-based zone indices).
+        now_s:
+            The caller's clock, s.
+        label:
+            Free text for the logs.
+        kind:
+            ``"instant"`` or ``"change"`` to force the kind; None to classify.
+
+        Returns
+        -------
+        str
+            The kind it was taken as.
+        """
+        if self.t0 is None:
+            raise RuntimeError("MissionRuntime.start() has not been called")
+        if kind is not None and kind not in ("instant", "change"):
+            raise ValueError(f"kind must be 'instant', 'change' or None, got {kind!r}")
+        effect, why = self.classify(update)
+        taken = kind or effect
+        pos = len(self.events)
+        t = self.mission_time(now_s)
+        ev = EnvironmentEvent(kind=taken, update=update, time_s=t, label=label, index=pos)  # type: ignore[arg-type]
+        self.events.append(ev)
+        rec = EventRecord(pos, label, taken, source="runtime")
+        rec.effect_kind, rec.effect_reason = effect, why
+        self.trace.events.append(rec)
+        if self.done:
+            rec.unfired_reason = "observed after the mission ended"
+            return taken
+        f = self.queue.push(pos, ev, t, self.stage_number, self.stage_moves)
+        self._take(f, now_s)
+        return taken
+
+    def classify(self, update: EnvironmentUpdate) -> tuple[str, str]:
+        """How :meth:`update` takes ``update`` without a kind, and why.
+
+        Judged against the newest knowledge (the environment with the buffered
+        CHANGEs applied) and the installed plan: ``"instant"`` when a cell of a
+        remaining path (a robot's own cell and a moving robot's target included)
+        gets obstacle probability above ``tau_obs`` (it was at most that), or
+        when ``P(goal | final cells of the plan)`` of the current stage moves by
+        more than ``execution.update_threshold``; ``"change"`` otherwise.
+
+        Returns
+        -------
+        (kind, reason) : tuple of str
+        """
+        known = self.env
+        for f in self.queue.buffered:  # the CHANGEs fired before it
+            known = known.apply(f.event.update)
+        new = known.apply(update)
+        tau_obs = self.params.tau_obs
+        on_path = {c for p in self.remaining_paths() for c in p} | set(self.moving.values())
+        for x, y in sorted(on_path):
+            if new.obstacle_prob[y, x] > tau_obs >= known.obstacle_prob[y, x]:
+                return "instant", f"obstacle on a remaining path at ({x}, {y})"
+        if not self.stages or self.stage >= len(self.stages):
+            return "change", "no plan installed"
+        from rmpp.probability import success_probability
+
+        goal = self.stages[self.stage].goal
+        final = [p[-1] for p in self.paths]
+        p0 = success_probability(known, goal, final)
+        p1 = success_probability(new, goal, final)
+        thr = self.exec.update_threshold
+        if abs(p1 - p0) > thr:
+            return "instant", f"P(success) of the plan {p0:.3f} -> {p1:.3f} (> {thr:g})"
+        return "change", f"P(success) of the plan {p0:.3f} -> {p1:.3f} (within {thr:g})"
 
     # synchronous rounds
 
@@ -619,15 +743,30 @@ class MissionRuntime:
     def _fire(self, now_s: float) -> None:
         fired = self.queue.fire(self.mission_time(now_s), self.stage_number, self.stage_moves)
         for f in fired:
-            rec = self.trace.events[f.position]
-            rec.fired_time_s = f.time_s
-            rec.fired_step = self.step
-            rec.fired_stage = f.stage
-            rec.fired_seq = self._next_seq()
-            if f.event.kind == "instant":
-                self._apply(f, now_s, "instant")
-                self._instant_applied.append(f.position)
-                self.replan_due = "instant"
+            self._take(f, now_s)
+
+    def _take(self, f: FiredEvent, now_s: float) -> None:
+        """A fired event (scripted or observed): book it; an INSTANT is applied now.
+
+        Updates are applied in the order they happened: an INSTANT first applies
+        the CHANGEs buffered before it (older information), then itself.
+        """
+        rec = self.trace.events[f.position]
+        if rec.effect_kind is None:  # what its effect says, against what is known before it
+            rec.effect_kind, rec.effect_reason = self.classify(f.event.update)
+        rec.fired_time_s = f.time_s
+        rec.fired_step = self.step
+        rec.fired_stage = f.stage
+        rec.fired_seq = self._next_seq()
+        if f.event.kind == "change":
+            self.queue.hold(f)
+        else:
+            for g in self.queue.take_buffer():
+                self._apply(g, now_s, f"before instant {f.position}")
+                self._instant_applied.append(g.position)
+            self._apply(f, now_s, "instant")
+            self._instant_applied.append(f.position)
+            self.replan_due = "instant"
 
     def _apply(self, f: FiredEvent, now_s: float, by: str) -> None:
         self.env = self.env.apply(f.event.update)

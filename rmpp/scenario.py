@@ -492,6 +492,12 @@ def _check_execution(e: ExecutionParams, ctx: _Ctx) -> None:
         )
     if e.position_gain is not None and e.position_gain <= 0:
         raise ctx.err("must be > 0 (1/s)", "execution.position_gain", e.position_gain)
+    if not 0.0 <= e.update_threshold <= 1.0:
+        raise ctx.err(
+            "is a change of success probability, in [0, 1]",
+            "execution.update_threshold",
+            e.update_threshold,
+        )
 
 
 def _check_formula(mission: Mission, zones: _Zones, ctx: _Ctx) -> None:

@@ -204,7 +204,11 @@ def test_event_queue_books():
     assert q.fire(0.5, 1, 0) == []
     fired = q.fire(1.0, 1, 1)
     assert [f.position for f in fired] == [0, 2]
+    assert q.buffered == ()  # the runtime buffers each CHANGE as it takes it
+    for f in fired:
+        q.hold(f)
     assert [f.position for f in q.buffered] == [0, 2]
-    assert [f.position for f in q.fire(1.5, 1, 2)] == [1]
+    with pytest.raises(ValueError, match="CHANGE"):
+        q.hold(q.fire(1.5, 1, 2)[0])
     assert [f.position for f in q.take_buffer()] == [0, 2] and q.buffered == ()
     assert q.unfired(1, 2, 3.0) == [(3, "mission ended in stage 1, before stage 2")]
