@@ -63,8 +63,12 @@ then itself (the order the updates happened in) and makes a replan due.
 A robot standing on a cell whose obstacle probability exceeds ``tau_obs`` (it
 turned into an obstacle under it) moves out first: the replan first sends such
 robots to the nearest free cell (breadth-first search through cells at most
-``tau_obs``, avoiding the other robots), supervised like any plan, and plans the
-stage once they are out.  The planner never lets a robot enter such a cell.
+``tau_obs``, avoiding the other robots; a robot boxed in by robots pushes them
+one cell each along the shortest route to a free cell), supervised like any
+plan, and plans the stage once they are out.  A robot that cannot get out yet is
+tried again at every later decision, and no stage ends while one could; the
+mission never ends successfully with a robot on such a cell (it fails, saying
+which).  The planner never lets a robot enter such a cell.
 
 If the planned paths are unsafe (section 6) they are first repaired by exchanging
 tails (:func:`rmpp.supervisor.repair_paths`), then replanned once with the robots
@@ -782,6 +786,11 @@ class MissionRuntime:
     def _schedule(self, now_s: float) -> None:
         if self.replan_due is not None or self.evacuating:
             return
+        # a robot left on an obstacle (it was boxed in): retry until it is out
+        if any(self._next_cell(r) is None for r in self._stuck()):
+            if self._evacuation_paths() is not None:
+                self.replan_due = "evacuate"
+                return
         k = self.exec.replan_every_cells
         if k and self.moves_since_replan >= k:
             self.replan_due = "cells"
@@ -815,6 +824,9 @@ class MissionRuntime:
                 if self._stage_complete():
                     continue
                 return
+            if self._stuck() and self._evacuation_paths() is not None:
+                self._replan(now_s, "evacuate")  # never end a stage on an obstacle
+                continue
             self._end_stage(now_s)
             if self.done:
                 return
@@ -834,6 +846,17 @@ class MissionRuntime:
             self.stage += 1
             self.stage_moves = 0
             self.trace.stages.append(self._stage_record())
+            return
+        stuck = self._stuck()
+        if stuck:
+            r = stuck[0]
+            x, y = self.cells[r]
+            self._fail(
+                now_s,
+                f"robot {r} stands on an obstacle at ({x}, {y}) (P = "
+                f"{float(self.env.obstacle_prob[y, x]):.2f} > tau_obs = {self.params.tau_obs:g}) "
+                "and cannot get out",
+            )
             return
         self.done = True
         self.success = all(s.goal_holds for s in self.trace.stages)
@@ -862,34 +885,65 @@ class MissionRuntime:
     def _blocked(self, c: Cell) -> bool:
         return bool(self.env.obstacle_prob[c[1], c[0]] > self.params.tau_obs)
 
+    def _stuck(self) -> list[int]:
+        """Robots standing on a cell whose obstacle probability exceeds ``tau_obs``."""
+        return [r for r in range(self.n) if self._blocked(self.cells[r])]
+
+    def _route_out(self, start: Cell, taken: set[Cell], through: bool) -> list[Cell] | None:
+        """Shortest route from ``start`` to the nearest free usable cell (None: none).
+
+        ``through`` False: other robots' cells (``taken``) are walls; True: the route
+        may pass them (they will be pushed along it).  Blocked cells are never entered.
+        """
+        prev: dict[Cell, Cell | None] = {start: None}
+        q = deque([start])
+        while q:
+            c = q.popleft()
+            if c != start and c not in taken:
+                path = [c]
+                while prev[path[-1]] is not None:
+                    path.append(prev[path[-1]])
+                return path[::-1]
+            for d in self.env.neighbours(c):
+                if d in prev or self._blocked(d) or (d in taken and not through):
+                    continue
+                prev[d] = c
+                q.append(d)
+        return None
+
     def _evacuation_paths(self) -> list[list[Cell]] | None:
-        """Paths that take robots off cells turned into obstacles (None: nobody is)."""
-        stuck = [r for r in range(self.n) if self._blocked(self.cells[r])]
+        """Paths that take robots off cells turned into obstacles (None: nobody can move).
+
+        A stuck robot goes to the nearest free usable cell around the others; one
+        that is boxed in by robots pushes them: along the shortest route to a free
+        cell through their cells, each robot on it moves one cell on (a convoy the
+        supervisor orders front first).  Robots no route frees stay; the runtime
+        tries again at every later decision (:meth:`_schedule`).
+        """
+        stuck = self._stuck()
         if not stuck:
             return None
         taken = set(self.cells)
         paths = [[c] for c in self.cells]
+        boxed = []
         for r in stuck:
-            start = self.cells[r]
-            prev: dict[Cell, Cell | None] = {start: None}
-            q = deque([start])
-            goal = None
-            while q:
-                c = q.popleft()
-                if c != start and not self._blocked(c) and c not in taken:
-                    goal = c
-                    break
-                for d in self.env.neighbours(c):
-                    if d not in prev and d not in taken and not self._blocked(d):
-                        prev[d] = c
-                        q.append(d)
-            if goal is None:
-                continue  # boxed in: nothing to do but plan from where it is
-            path = [goal]
-            while prev[path[-1]] is not None:
-                path.append(prev[path[-1]])
-            paths[r] = path[::-1]
-            taken.add(goal)
+            route = self._route_out(self.cells[r], taken, through=False)
+            if route is None:
+                boxed.append(r)
+                continue
+            paths[r] = route
+            taken.add(route[-1])
+        who = {c: r for r, c in enumerate(self.cells)}
+        for r in boxed:
+            route = self._route_out(self.cells[r], taken, through=True)
+            if route is None:
+                continue
+            chain = [who[c] for c in route[:-1]]  # every cell but the last is held
+            if any(len(paths[q]) > 1 for q in chain):
+                continue  # those robots already move: try again at a later decision
+            for i, q in enumerate(chain):
+                paths[q] = [route[i], route[i + 1]]
+            taken.add(route[-1])
         if all(len(p) == 1 for p in paths):
             return None
         return paths

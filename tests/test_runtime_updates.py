@@ -367,3 +367,117 @@ def test_executor_observer_closed_loop():
         kinds = {e.kind for e in trace.events}
         assert "instant" in kinds
         assert all(s.cells[0] != (3, 0) for s in trace.steps)
+
+
+# ------------------------------------------------------------------ section 4: evacuation
+
+
+def two_on_a_line(width, goal_x):
+    return scenario_from_dict(
+        {
+            "name": "evacuate-boxed",
+            "robots": [[0, 0], [1, 0]],
+            "grid": {"width": width, "height": 1},
+            "zones": {"rows": [[goal_x, 0, "b", 0.9]]},
+            "mission": {"kind": "boolean", "formula": "b"},
+            "events": [{"kind": "instant", "time_s": 0.0, "obstacle_rows": [[0, 0, 1.0]]}],
+        }
+    )
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_boxed_in_robot_gets_out(mode):
+    """The issue's case: robot 0 on (0, 0), which becomes a certain obstacle, with
+    robot 1 next to it; goal b at (3, 0).  Robot 0 must not end on (0, 0)."""
+    for width, goal_x in ((4, 3), (3, 1)):
+        sc = two_on_a_line(width, goal_x)
+        trace = run_mission(sc, mode=mode)
+        assert trace.success, trace.reason
+        check_trace_invariants(sc, trace)
+        check_events(sc, trace)
+        assert "evacuate" in [r.reason for r in trace.replans]
+        assert trace.steps[-1].cells[0] != (0, 0)
+        assert all(s.cells[0] != (0, 0) for s in trace.steps if s.time_s > 2.0)
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_no_success_on_an_obstacle(mode):
+    """Two cells, both robots on them, one becomes an obstacle: nowhere to go, and the
+    mission says so instead of reporting success."""
+    trace = run_mission(two_on_a_line(2, 1), mode=mode)
+    assert not trace.success
+    assert trace.reason.startswith("robot 0 stands on an obstacle at (0, 0)")
+    assert "cannot get out" in trace.reason
+
+
+def free_cell_reachable(env, start, cells, tau_obs):
+    """Whether a cell that is usable and empty can be reached from ``start`` through
+    usable cells (robots ignored: they can always be pushed on)."""
+    seen = {start}
+    stack = [start]
+    while stack:
+        c = stack.pop()
+        if c != start and c not in cells:
+            return True
+        for d in env.neighbours(c):
+            if d not in seen and env.obstacle_prob[d[1], d[0]] <= tau_obs:
+                seen.add(d)
+                stack.append(d)
+    return False
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 2**31 - 1),
+    st.integers(2, 5),
+    st.integers(1, 3),
+    st.integers(2, 5),
+    st.sampled_from(["sync", "async"]),
+)
+def test_random_obstacles_under_robots(seed, w, h, n, mode):
+    """Obstacles appear under robots at random moments: a mission that ends well has
+    no robot on an obstacle; one that cannot get a robot out had no way out."""
+    rng = np.random.default_rng(seed)
+    cells = [(x, y) for x in range(w) for y in range(h)]
+    if n >= len(cells):
+        return
+    order = rng.permutation(len(cells))
+    robots = [cells[i] for i in order[:n]]
+    goal = cells[order[n]]
+    events = []
+    for _ in range(int(rng.integers(1, 4))):
+        pool = robots if rng.random() < 0.7 else cells
+        x, y = pool[int(rng.integers(len(pool)))]
+        events.append(
+            {
+                "kind": str(rng.choice(["instant", "change"])),
+                "time_s": float(rng.integers(0, 4)),
+                "obstacle_rows": [[int(x), int(y), 1.0]],
+            }
+        )
+    sc = scenario_from_dict(
+        {
+            "name": f"obstacles-{seed}",
+            "robots": [list(c) for c in robots],
+            "grid": {"width": w, "height": h},
+            "zones": {"rows": [[goal[0], goal[1], "b", 0.9]]},
+            "mission": {"kind": "boolean", "formula": "b"},
+            "events": events,
+        }
+    )
+    rt = MissionRuntime(sc, mode=mode)
+    rt.start(0.0)
+    drive(rt)
+    trace = rt.trace
+    check_trace_invariants(sc, trace)
+    check_events(sc, trace)
+    tau_obs = sc.planner.tau_obs
+    on_obstacle = [r for r, (x, y) in enumerate(rt.cells) if rt.env.obstacle_prob[y, x] > tau_obs]
+    if trace.success:
+        assert not on_obstacle
+    elif "cannot get out" in trace.reason:
+        assert on_obstacle
+        for r in on_obstacle:
+            assert not free_cell_reachable(rt.env, rt.cells[r], set(rt.cells), tau_obs)
+    else:
+        assert "infeasible" in trace.reason, trace.reason
