@@ -11,7 +11,9 @@
 ``rmpp plan SCENARIO [--json]``
     Plan only: run the mission at cell level in synchronous rounds (no robots),
     print every plan's paths and probabilities, and check the executed mission
-    with the independent trace checker (exit status 0 only when it holds).
+    with the independent trace checker; the last line says whether it holds and
+    the kind of run (strict, positioned; method.md section 7), and the exit
+    status is 0 exactly when it holds (the runtime's verdict is the same check).
 ``rmpp bundle ...``
     The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
 """
@@ -211,7 +213,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     files = experiment.save(result, view)
     end_of_script_report(r)
     s = result.summary
-    print(f"mission {'satisfied' if result.satisfied else 'NOT satisfied'}: {result.reason}")
+    kind = result.summary["run_kind"]
+    verdict = f"satisfied ({kind} run)" if result.satisfied else "NOT satisfied"
+    print(f"mission {verdict}: {result.reason}")
     print(
         f"  stages {len(s['stages'])}, replans {len(s['replans'])}, waits {s['waits']}, "
         f"cell moves {s['cell_moves']}"
@@ -238,8 +242,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     # The runtime's own verdict is not enough (method.md section 7): the executed
     # mission is checked by the independent checker as well.
     checks, check_error = verify_trace(scenario, trace)
-    holds = bool(trace.success) and check_error is None
-    holds = holds and all(v is not False for v in checks.values())
+    kind = checks["kind"] if check_error is None else "failed"
+    holds = bool(trace.success) and kind != "failed"
     if args.json:
         print(json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str, indent=2))
         return 0 if holds else 1
@@ -264,8 +268,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         for i, path in enumerate(rec.paths or []):
             cells = " ".join(f"({x},{y})" for x, y in path)
             print(f"    robot {i}: {cells}")
-    checked = ", ".join(f"{k} {'-' if v is None else v}" for k, v in checks.items())
-    verdict = "mission holds" if holds else "mission fails"
+    checked = ", ".join(f"{k} {'-' if v is None else v}" for k, v in checks.items() if k != "kind")
+    verdict = f"mission holds ({kind} run)" if holds else "mission fails"
     print(
         f"{verdict}: {trace.reason} (cell-level makespan {trace.makespan_s} s; "
         f"trace checker: {check_error or checked})"

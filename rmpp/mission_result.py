@@ -26,7 +26,9 @@ class MissionResult:
         The runtime's verdict (every stage goal held).
     satisfied:
         The independent trace checker's verdict (stage trace, and step trace for
-        X-free formulas; final observation for Boolean goals).
+        X-free formulas; final observation for Boolean goals), the runtime's too;
+        ``checks["kind"]`` is the kind of run (``"strict"``, ``"positioned"`` or
+        ``"failed"``, :mod:`rmpp.mission_check`).
     makespan_s:
         Simulated mission time from the first plan to the end, s.
     wall_s:
@@ -69,6 +71,7 @@ def mission_summary(
         "robots": scenario.n_robots,
         "success": result.success,
         "satisfied": result.satisfied,
+        "run_kind": result.checks.get("kind", "failed") if result.satisfied else "failed",
         "checks": result.checks,
         "reason": result.reason,
         "stages": [

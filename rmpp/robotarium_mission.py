@@ -21,7 +21,9 @@ The mission clock is the simulated time ``steps * TIME_STEP`` (s).  When the
 runtime says the mission is over, every executed mission is checked by the LTL
 trace checker (:func:`rmpp.ltl.trace.check_trace`, independent of the translator):
 on the stage trace, and on the step trace for formulas without ``X``.  A Boolean
-goal is checked on the final observation.
+goal is checked on the final observation.  The runtime's verdict is that check's
+(:mod:`rmpp.mission_check`), so the result, its summary (``run_kind``: strict,
+positioned or failed) and the figure's status line say the same.
 
 The end-of-script report is left to the script (:func:`end_of_script_report`),
 so one script can run several missions on one Robotarium (thesis 5.1).
@@ -155,7 +157,8 @@ class _Driver:
         ptxt = "-" if p is None else f"{p:.2f}"
         # Once the runtime is done there is no next goal: say how the mission ended.
         if rt.done:
-            goal_txt = "mission complete" if rt.success else "mission failed"
+            kind = rt.trace.run_kind
+            goal_txt = f"mission complete ({kind})" if rt.success else "mission failed"
         else:
             goal_txt = f"next goal: {goal}"
         self.view.figure.update_status(
@@ -354,8 +357,8 @@ def run_mission(
     wall = time.perf_counter() - wall0
     trace = rt.trace
     checks, check_error = verify_trace(scenario, trace)
-    satisfied = check_error is None and bool(rt.success)
-    satisfied = satisfied and all(v is not False for v in checks.values())
+    # one verdict (method.md section 7): the runtime judged with the same check
+    satisfied = check_error is None and bool(rt.success) and checks["kind"] != "failed"
     reason = trace.reason if check_error is None else f"{trace.reason}; {check_error}"
     if clearance is not None and not rt.success and "limit" in trace.reason:
         # A stall ends at a time or step limit; say what most likely caused it.

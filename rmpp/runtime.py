@@ -75,6 +75,16 @@ tails (:func:`rmpp.supervisor.repair_paths`), then replanned once with the robot
 of the precedence cycle but one pinned; if that fails too the mission stops with
 ``success = False`` and the reason.  An infeasible stage likewise stops the mission.
 
+Verdict
+-------
+When the last stage ends and every stage goal held, the executed trace is judged by
+the independent check (:func:`rmpp.mission_check.judge`, method.md section 7): the
+mission is complete for a *strict* run (the formula holds on the whole step trace)
+and for a *positioned* one (it holds from the end of stage 1 on) unless the start
+allowed a strict one (``trace.strict_required``: the start observation satisfies
+the automaton's initial self-loop guard, which stage 1 keeps as its stay guard);
+otherwise it fails with the reason.  ``trace.run_kind`` says which.
+
 Stages
 ------
 A Boolean mission has one stage, its goal.  An LTL mission's stages are the
@@ -253,6 +263,12 @@ class MissionTrace:
     reason: str = ""
     makespan_s: float | None = None
     moves: int = 0
+    # method.md section 7: "strict" | "positioned" | "failed" (rmpp.mission_check),
+    # and whether the start allowed a strict run (the start observation satisfies the
+    # automaton's initial self-loop guard; X-free LTL only, else False)
+    run_kind: str | None = None
+    strict_required: bool | None = None
+    checks: dict[str, bool | None] = field(default_factory=dict)
 
     def cells(self) -> list[list[Cell]]:
         """Cells per robot per step (``[step][robot]``)."""
@@ -400,6 +416,7 @@ class MissionRuntime:
         self._seq = 0
         self._ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of self.stages
         self._ltl_env: Environment | None = None  # the env _ltl_stages were checked in
+        self._finals: dict[int, list[Cell]] = {}  # stage index -> planned final cells
 
     # ------------------------------------------------------------------ public API
 
@@ -547,8 +564,11 @@ class MissionRuntime:
         CHANGEs applied) and the installed plan: ``"instant"`` when a cell of a
         remaining path (a robot's own cell and a moving robot's target included)
         gets obstacle probability above ``tau_obs`` (it was at most that), or
-        when ``P(goal | final cells of the plan)`` of the current stage moves by
-        more than ``execution.update_threshold``; ``"change"`` otherwise.
+        when the plan's success probability moves by more than
+        ``execution.update_threshold``; ``"change"`` otherwise.  The plan's
+        success probability is the product over the stages still to come of
+        ``P(stage goal | the stage's planned final cells)`` (section 4): the
+        current stage's installed paths, later LTL stages as last planned.
 
         Returns
         -------
@@ -563,14 +583,15 @@ class MissionRuntime:
         for x, y in sorted(on_path):
             if new.obstacle_prob[y, x] > tau_obs >= known.obstacle_prob[y, x]:
                 return "instant", f"obstacle on a remaining path at ({x}, {y})"
-        if not self.stages or self.stage >= len(self.stages):
+        finals = self._plan_finals()
+        if not finals:
             return "change", "no plan installed"
         from rmpp.probability import success_probability
 
-        goal = self.stages[self.stage].goal
-        final = [p[-1] for p in self.paths]
-        p0 = success_probability(known, goal, final)
-        p1 = success_probability(new, goal, final)
+        p0 = p1 = 1.0
+        for goal, cells in finals:
+            p0 *= success_probability(known, goal, cells)
+            p1 *= success_probability(new, goal, cells)
         thr = self.exec.update_threshold
         if abs(p1 - p0) > thr:
             return "instant", f"P(success) of the plan {p0:.3f} -> {p1:.3f} (> {thr:g})"
@@ -807,7 +828,9 @@ class MissionRuntime:
         for _ in range(4 * (len(self.stages) + len(self.scenario.events)) + 8):
             if self.done or self.moving:
                 return
-            if self.replan_due is not None and not self.evacuating:
+            if self.replan_due is not None:
+                # an INSTANT during an evacuation: the replan evacuates afresh if need be
+                self.evacuating = False
                 reason, self.replan_due = self.replan_due, None
                 self._replan(now_s, reason)
                 continue
@@ -861,7 +884,29 @@ class MissionRuntime:
         self.done = True
         self.success = all(s.goal_holds for s in self.trace.stages)
         self.trace.reason = "mission complete" if self.success else "a stage goal does not hold"
+        if self.success:
+            self._judge()
         self._finish(now_s)
+
+    def _judge(self) -> None:
+        """The verdict of the independent check (method.md section 7) is the runtime's:
+        a run is complete only when it is strict, or positioned where the start did
+        not allow a strict one."""
+        from rmpp.mission_check import judge
+
+        if self.trace.strict_required is None and self.scenario.mission.kind == "boolean":
+            self.trace.strict_required = False
+        try:
+            kind, checks, why = judge(self.scenario, self.trace)
+        except Exception as exc:  # noqa: BLE001 - the mission fails and says why
+            kind, checks, why = "failed", {}, f"mission check failed: {type(exc).__name__}: {exc}"
+        self.trace.checks = checks
+        self.trace.run_kind = kind
+        if kind == "failed":
+            self.success = False
+            self.trace.reason = f"stage goals held, but {why}"
+        else:
+            self.trace.reason = f"mission complete ({kind} run)"
 
     def _fail(self, now_s: float, reason: str) -> None:
         self.done = True
@@ -872,6 +917,8 @@ class MissionRuntime:
     def _finish(self, now_s: float) -> None:
         self.trace.done = True
         self.trace.success = self.success
+        if not self.success:
+            self.trace.run_kind = "failed"
         self.trace.makespan_s = self.mission_time(now_s)
         for pos, why in self.queue.unfired(
             self.stage_number, self.stage_moves, self.mission_time(now_s)
@@ -884,6 +931,18 @@ class MissionRuntime:
 
     def _blocked(self, c: Cell) -> bool:
         return bool(self.env.obstacle_prob[c[1], c[0]] > self.params.tau_obs)
+
+    def _plan_finals(self) -> list[tuple[Formula, list[Cell]]]:
+        """(goal, planned final cells) of the current and every later planned stage."""
+        out = []
+        for i in range(self.stage, len(self.stages)):
+            # the stage's installed plan, else the search's plan of it (a stage that
+            # just began; an evacuation under way keeps the plan it interrupted)
+            cells = self._finals.get(i)
+            if cells is None:
+                break
+            out.append((self.stages[i].goal, cells))
+        return out
 
     def _stuck(self) -> list[int]:
         """Robots standing on a cell whose obstacle probability exceeds ``tau_obs``."""
@@ -1017,6 +1076,7 @@ class MissionRuntime:
             now_s, reason, applied, result.status, result.reason, rest, result, repaired
         )
         self._install(rest)
+        self._finals[self.stage] = [p[-1] for p in rest]
 
     def _plan_stage(self):
         """Plan the current stage from the current cells: (plan, avoid, pinned).
@@ -1075,10 +1135,28 @@ class MissionRuntime:
         except InfeasibleMission as e:
             return _NoPlan("infeasible", e.reason), set(), set()
         self._set_ltl_stages([sp.stage for sp in mission.stages])
+        for i, sp in enumerate(mission.stages):
+            self._finals[self.stage + i] = list(sp.final_cells)
+        if self.trace.strict_required is None:
+            self.trace.strict_required = self._strict_required(mission.automaton, mission.formula)
         if not mission.stages:  # already in an accepting state: nothing to move
             return _NoPlan("infeasible", "no stage to plan"), set(), set()
         first = mission.stages[0]
         return first.plan, set(first.avoid_cells), set(first.pinned_cells)
+
+    def _strict_required(self, automaton, formula) -> bool:
+        """Whether the start observation satisfies the initial state's self-loop guard
+        (X-free formulas): then the run must be strict (method.md section 7).  Stage 1
+        keeps that guard while it moves (its stay guard), so the automaton stays in
+        its initial state from the first observation on."""
+        from rmpp.ltl.ast import has_next
+        from rmpp.ltl.automaton import cube_holds
+
+        if has_next(formula):
+            return False
+        loop = automaton.self_loop(automaton.initial)
+        u0 = self.trace.steps[0].observation
+        return loop is not None and any(cube_holds(c, u0) for c in loop.cubes)
 
     def _set_ltl_stages(self, rest) -> None:
         """The automaton stages from the current one on (rmpp.ltl.Stage objects)."""

@@ -152,9 +152,9 @@ def test_plan_verdict_comes_from_the_independent_trace_checker(tmp_path, capsys,
     )
     assert main(["plan", str(fg)]) == 0
     assert "trace checker: stage_trace True, step_trace -" in capsys.readouterr().out
-    # A runtime that claims success on a trace the checker rejects is a failure.
+    # A trace the checker rejects is a failure for the runtime and the exit status alike.
     monkeypatch.setattr(mission, "check_mission", lambda s, t: {"stage_trace": False})
     assert main(["plan", str(CROSSING)]) == 1
     out = capsys.readouterr().out
-    assert "mission fails" in out and "independent trace check rejects" in out
+    assert "mission fails: stage goals held, but the stage trace does not satisfy" in out
     assert main(["plan", str(CROSSING), "--json"]) == 1

@@ -73,7 +73,9 @@ def test_trace_checker_rejects_a_violating_execution():
         stage_trace=lambda: [frozenset({"c"}), frozenset({"c", "d"})],
         step_trace=lambda: [frozenset(), frozenset({"c"}), frozenset({"c", "d"})],
     )
-    assert check_mission(scenario, good) == {"stage_trace": True, "step_trace": True}
+    # no stage records: where stage 1 ended is unknown, so no positioned verdict
+    want = {"stage_trace": True, "step_trace": True, "positioned": None}
+    assert check_mission(scenario, good) == want
 
 
 def test_robot_count_must_match(tmp_path):
@@ -201,7 +203,7 @@ def test_figure_gives_every_robot_its_own_colour_and_ends_with_the_outcome():
     result = run_mission(r, scenario, view=view)
     assert result.satisfied
     status = view.figure.status.get_text()
-    assert "mission complete" in status and "next goal" not in status, status
+    assert "mission complete (strict)" in status and "next goal" not in status, status
     matplotlib.pyplot.close(view.figure.figure)
 
 
@@ -229,13 +231,21 @@ def test_boolean_goal_letters_are_case_insensitive_in_the_check():
         stage_trace=lambda: [frozenset({"f"})],
         step_trace=lambda: [frozenset(), frozenset({"f"})],
     )
-    assert check_mission(scenario, trace) == {"stage_trace": True, "step_trace": None}
+    want = {"stage_trace": True, "step_trace": None, "positioned": None}
+    assert check_mission(scenario, trace) == want
     both = SimpleNamespace(stage_trace=lambda: [], step_trace=lambda: [frozenset({"f", "g"})])
     assert check_mission(scenario, both)["stage_trace"] is False
     r = _v2(scenario)
     result = run_mission(r, scenario)
     assert result.success and result.satisfied, result.reason
-    assert result.checks == {"stage_trace": True, "step_trace": None}
+    assert result.checks == {
+        "stage_trace": True,
+        "step_trace": None,
+        "positioned": None,
+        "strict_required": False,
+        "kind": "strict",
+    }
+    assert result.summary["run_kind"] == "strict"
 
 
 def test_a_failing_mission_check_fails_the_mission_instead_of_raising(monkeypatch):
@@ -247,8 +257,10 @@ def test_a_failing_mission_check_fails_the_mission_instead_of_raising(monkeypatc
     monkeypatch.setattr(mission, "check_mission", broken)
     scenario = _fg_scenario()
     result = run_mission(_v2(scenario), scenario)
-    assert result.success and not result.satisfied
+    # the runtime judges with the same check: one verdict, and it says why
+    assert not result.success and not result.satisfied
     assert "checker exploded" in result.reason and result.summary["satisfied"] is False
+    assert result.summary["run_kind"] == "failed"
 
 
 def test_saving_failures_never_stop_the_script_before_its_report(tmp_path, capsys):

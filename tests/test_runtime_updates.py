@@ -33,6 +33,8 @@ def drive(rt: MissionRuntime, t: float = 0.0, dt: float = 1.0, limit: int = 500)
         else:
             grants = rt.poll(t)
             nxt = rt.next_timer(t)
+            if rt.done:
+                return t
             if grants:
                 # everybody granted arrives one move later (in robot order)
                 t += dt
