@@ -14,6 +14,8 @@
     with the independent trace checker (exit status 0 only when it holds).
 ``rmpp bundle ...``
     The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
+``rmpp evaluate | sweep | generate ...``
+    The evaluation layer (:mod:`rmpp.evaluation.cli`, ``docs/evaluation.md``).
 """
 
 from __future__ import annotations
@@ -107,7 +109,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "bundle", help="package an experiment for the Robotarium (rmpp bundle -h)", add_help=False
     )
+    _add_evaluation_commands(sub)
     return p
+
+
+def _add_evaluation_commands(sub) -> None:
+    """``evaluate``, ``sweep``, ``generate``: their own module (optional dependencies)."""
+    from rmpp.evaluation.cli import add_parsers
+
+    add_parsers(sub)
 
 
 def _make_robotarium(scenario, api: str, *, show: bool, realtime: bool, skip_init: bool):
@@ -293,6 +303,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args)
+        if args.command in ("evaluate", "sweep", "generate"):
+            from rmpp.evaluation.cli import run as run_evaluation
+
+            return run_evaluation(args)
         return cmd_plan(args)
     except (RmppError, _RobotariumFailed) as exc:
         print(f"rmpp {args.command}: {exc}", file=sys.stderr)

@@ -25,7 +25,7 @@ from typing import Literal
 from rmpp.runtime import MissionRuntime, MissionTrace
 from rmpp.seeding import make_rng
 
-__all__ = ["run_mission"]
+__all__ = ["run_mission", "drive"]
 
 
 def run_mission(
@@ -73,7 +73,25 @@ def run_mission(
         raise ValueError(f"jitter must be in [0, 1), got {jitter!r}")
     seed = scenario.seed if seed is None else seed
     rt = MissionRuntime(scenario, mode=mode, seed=seed, allow_follow=allow_follow, backend=backend)
-    dt = float(scenario.execution.seconds_per_cell)
+    return drive(rt, seed=seed, durations=durations, jitter=jitter, max_steps=max_steps)
+
+
+def drive(
+    rt: MissionRuntime,
+    *,
+    seed: int | None = None,
+    durations: Literal["fixed", "random"] = "fixed",
+    jitter: float = 0.5,
+    max_steps: int = 100_000,
+) -> MissionTrace:
+    """Drive a runtime that has not started yet to the end (what :func:`run_mission` does).
+
+    For callers that build their own :class:`~rmpp.runtime.MissionRuntime` (e.g. a
+    subclass that senses a true world, :mod:`rmpp.evaluation.loops`).  Parameters
+    as in :func:`run_mission`; ``seed`` defaults to the runtime's recorded seed.
+    """
+    dt = float(rt.scenario.execution.seconds_per_cell)
+    seed = rt.trace.seed if seed is None else seed
     if rt.mode == "sync":
         _run_sync(rt, dt, max_steps)
     else:

@@ -1,0 +1,158 @@
+"""``rmpp evaluate``, ``rmpp sweep`` and ``rmpp generate`` (wired into :mod:`rmpp.cli`).
+
+Kept apart from :mod:`rmpp.cli` so that the optional ``eval`` extra (Dask,
+pyarrow, tqdm) is only imported by the command that needs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["COMMANDS", "add_parsers", "run"]
+
+COMMANDS = ("evaluate", "sweep", "generate")
+
+
+def _int(lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
+        return v
+
+    return parse
+
+
+def add_parsers(sub) -> None:
+    """Add the three subcommands to an ``argparse`` subparsers object."""
+    ev = sub.add_parser(
+        "evaluate", help="success over sampled true worlds: predicted vs observed, both loops"
+    )
+    ev.add_argument("scenario", help="scenario file (.toml or .json)")
+    ev.add_argument("--worlds", type=_int(1), default=100, help="sampled worlds (default 100)")
+    ev.add_argument("--seed", type=_int(0), default=None, help="world seed (default: scenario's)")
+    ev.add_argument("--out", default=None, help="output directory (default out/eval-<name>)")
+    ev.add_argument("--loops", default="open,closed", help="open, closed or open,closed")
+    ev.add_argument("--mode", choices=("async", "sync"), default=None, help="supervisor mode")
+
+    sw = sub.add_parser("sweep", help="run a sweep spec (TOML) on Dask; results in Parquet")
+    sw.add_argument("spec", help="sweep spec (.toml), see docs/evaluation.md")
+    sw.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    sw.add_argument("--workers", type=_int(1), default=None, help="local cluster workers")
+    sw.add_argument("--serial", action="store_true", help="no Dask: run tasks in this process")
+    sw.add_argument("--out", default=None, help="results directory (default: the spec's out)")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+
+    ge = sub.add_parser("generate", help="a seeded scenario on a MovingAI map or a plain grid")
+    ge.add_argument("map", help="a MovingAI .map file, or WxH for a plain grid (e.g. 10x8)")
+    ge.add_argument("--out", "-o", required=True, help="scenario file to write (.toml)")
+    ge.add_argument("--zones", type=_int(1), default=2)
+    ge.add_argument("--cells-per-zone", type=_int(1), default=3)
+    ge.add_argument("--layout", choices=("cluster", "scatter"), default="cluster")
+    ge.add_argument(
+        "--probability",
+        default="uniform(0.3, 0.95)",
+        help="zone cell probabilities: uniform(a, b), beta(a, b), fixed(p)",
+    )
+    ge.add_argument("--uncertain-obstacles", type=_int(0), default=0)
+    ge.add_argument("--obstacle-probability", default="uniform(0.05, 0.6)")
+    ge.add_argument(
+        "--goal",
+        default="all",
+        help="all | any | all-but-last | sequence | until | reach-avoid | a formula",
+    )
+    ge.add_argument(
+        "--kind", choices=("boolean", "ltl"), default="boolean", help="how a formula --goal is read"
+    )
+    ge.add_argument("--robots", type=_int(1), default=2)
+    ge.add_argument("--starts", choices=("random", "corner"), default="random")
+    ge.add_argument("--seed", type=_int(0), default=0)
+    ge.add_argument("--name", default=None)
+
+
+def run(args: argparse.Namespace) -> int:
+    return {"evaluate": cmd_evaluate, "sweep": cmd_sweep, "generate": cmd_generate}[args.command](
+        args
+    )
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from rmpp.evaluation.evaluate import evaluate_scenario, format_summary, write_table
+    from rmpp.evaluation.plots import plot_evaluation
+    from rmpp.scenario import load_scenario
+
+    loops = tuple(x.strip() for x in args.loops.split(",") if x.strip())
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out) if args.out else Path("out") / f"eval-{scenario.name}"
+    print(
+        f"rmpp evaluate: {scenario.name} ({scenario.n_robots} robots, {scenario.mission.kind} "
+        f"'{scenario.mission.formula}'), {args.worlds} worlds"
+    )
+    ev = evaluate_scenario(scenario, args.worlds, seed=args.seed, loops=loops, mode=args.mode)
+    for line in format_summary(ev):
+        print(line)
+    table = write_table(ev.rows, out / "worlds.csv")
+    fig = plot_evaluation(ev.rows, out / "evaluation.png", title=scenario.name)
+    del fig
+    print(f"  table  {table}")
+    print(f"  figure {out / 'evaluation.png'}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rmpp.evaluation.runner import run_sweep
+    from rmpp.evaluation.spec import load_spec
+
+    spec = load_spec(args.spec)
+    result = run_sweep(
+        spec,
+        out=args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        serial=args.serial,
+        progress=not args.no_progress,
+        plots=not args.no_plots,
+    )
+    for line in result.report():
+        print(line)
+    return 0
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    import re
+
+    from rmpp.evaluation.generator import GeneratorSpec, generate_toml
+    from rmpp.scenario import load_scenario
+
+    m = re.fullmatch(r"(\d+)x(\d+)", args.map)
+    grid = dict(width=int(m.group(1)), height=int(m.group(2))) if m else dict(map=args.map)
+    spec = GeneratorSpec(
+        **grid,
+        zones=args.zones,
+        cells_per_zone=args.cells_per_zone,
+        layout=args.layout,
+        probability=args.probability,
+        uncertain_obstacles=args.uncertain_obstacles,
+        obstacle_probability=args.obstacle_probability,
+        goal=args.goal,
+        kind=args.kind,
+        robots=args.robots,
+        starts=args.starts,
+        seed=args.seed,
+        name=args.name,
+    )
+    path = generate_toml(spec, args.out)
+    s = load_scenario(path)  # what we wrote must load: say so now, not at first use
+    print(
+        f"rmpp generate: {path} ({s.environment.width} x {s.environment.height}, "
+        f"{s.environment.n_zones} zones, {s.n_robots} robots, {s.mission.kind} "
+        f"'{s.mission.formula}')",
+        file=sys.stdout,
+    )
+    return 0

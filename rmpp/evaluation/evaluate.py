@@ -1,0 +1,132 @@
+"""``rmpp evaluate``: one scenario over many sampled worlds, open and closed loop.
+
+:func:`evaluate_scenario` draws the worlds, runs both loops in each and returns
+the rows; :func:`loop_summary` turns rows into predicted-vs-observed lines with a
+binomial interval; :func:`write_table` writes the per-world table (CSV).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from rmpp.evaluation.loops import RunRow, closed_loop, nominal_run, open_loop
+from rmpp.evaluation.stats import Interval, binomial_interval
+from rmpp.evaluation.worlds import sample_world
+
+__all__ = [
+    "Evaluation",
+    "LoopSummary",
+    "evaluate_scenario",
+    "loop_summary",
+    "write_table",
+    "format_summary",
+]
+
+LOOPS = ("open", "closed")
+
+
+@dataclass
+class LoopSummary:
+    """Predicted vs observed success of one loop over the worlds."""
+
+    loop: str
+    predicted: float  # mean predicted P(success) over the rows
+    observed: Interval
+
+    @property
+    def agrees(self) -> bool:
+        return self.observed.contains(self.predicted)
+
+
+@dataclass
+class Evaluation:
+    scenario: str
+    seed: int
+    rows: list[RunRow]
+
+    def summaries(self, level: float = 0.95) -> list[LoopSummary]:
+        return [
+            loop_summary(self.rows, loop, level)
+            for loop in LOOPS
+            if any(r.loop == loop for r in self.rows)
+        ]
+
+
+def evaluate_scenario(
+    scenario,
+    n_worlds: int,
+    *,
+    seed: int | None = None,
+    loops: Sequence[str] = LOOPS,
+    mode: str | None = None,
+    first_world: int = 0,
+) -> Evaluation:
+    """Run ``scenario``'s mission in ``n_worlds`` true worlds.
+
+    Parameters
+    ----------
+    n_worlds:
+        Number of worlds (>= 1), ``first_world .. first_world + n_worlds - 1``.
+    seed:
+        World seed; default ``scenario.seed``.
+    loops:
+        Any of ``"open"``, ``"closed"``.
+    mode:
+        Supervisor mode; default the scenario's ``execution.supervisor``.
+    """
+    if n_worlds < 1:
+        raise ValueError(f"n_worlds must be >= 1, got {n_worlds}")
+    bad = set(loops) - set(LOOPS)
+    if bad:
+        raise ValueError(f"unknown loop(s) {sorted(bad)}; use 'open' and/or 'closed'")
+    seed = scenario.seed if seed is None else int(seed)
+    nominal = nominal_run(scenario, mode=mode)
+    rows: list[RunRow] = []
+    for i in range(first_world, first_world + n_worlds):
+        world = sample_world(scenario.environment, seed, i, known_free=scenario.robots)
+        if "open" in loops:
+            rows.append(open_loop(nominal, world))
+        if "closed" in loops:
+            rows.append(closed_loop(scenario, world, nominal, mode=mode))
+    return Evaluation(scenario.name, seed, rows)
+
+
+def loop_summary(rows: Iterable, loop: str, level: float = 0.95) -> LoopSummary:
+    """Mean predicted success and observed success rate (with interval) of one loop.
+
+    ``rows`` are :class:`RunRow` objects or dicts with the same keys.
+    """
+
+    def get(r, k):
+        return r[k] if isinstance(r, dict) else getattr(r, k)
+
+    sel = [r for r in rows if get(r, "loop") == loop]
+    k = sum(bool(get(r, "success")) for r in sel)
+    pred = sum(float(get(r, "predicted_success")) for r in sel) / len(sel) if sel else float("nan")
+    return LoopSummary(loop, pred, binomial_interval(k, len(sel), level))
+
+
+def format_summary(ev: Evaluation, level: float = 0.95) -> list[str]:
+    out = []
+    for s in ev.summaries(level):
+        tag = "within" if s.agrees else "OUTSIDE"
+        out.append(
+            f"  {s.loop:6s} loop: predicted P(success) {s.predicted:.3f}, observed {s.observed}"
+            + (f"  [prediction {tag} the interval]" if s.loop == "open" else "")
+        )
+    return out
+
+
+def write_table(rows: Sequence[RunRow], path: str | Path) -> Path:
+    """Write the per-world rows as CSV (one row per world and loop)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dicts = [r.to_dict() for r in rows]
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(dicts[0]) if dicts else ["scenario"])
+        w.writeheader()
+        w.writerows(dicts)
+    return path

@@ -1,0 +1,344 @@
+"""Open-loop and closed-loop runs of a scenario's mission in true worlds.
+
+* **Open loop**: the mission is planned once on the scenario's probabilities and
+  executed as planned (cell level, the scenario's supervisor, no environment
+  events, no scheduled replans: nothing new is learnt, so nothing changes the
+  plan).  Its outcome in a true world: the run **fails at the first cell a robot
+  enters that is an obstacle** in that world (the robot cannot go on; the row names
+  the robot, the cell and the step), otherwise it succeeds when the mission's goal
+  holds in the true world at the planned final cells (LTL: the independent trace
+  checker on the stage observations of the true world).  The run does not depend
+  on the world, so one nominal execution serves every world.
+* **Closed loop**: the robots discover the true world as they move
+  (:mod:`rmpp.evaluation.sensing`); each discovery is an update through the
+  runtime's update entry point (``MissionRuntime.update``), and the mission
+  replans.  Success: the runtime completes the mission and the goal holds in the
+  true world.
+
+The scenario's own ``[[events]]`` are not used: the true world is static, drawn
+from the probabilities at the start (:mod:`rmpp.evaluation.worlds`).
+
+Predicted success (the calibration target) is that of the open-loop plan:
+``P(goal | final cells) * P(every entered cell is free)`` (``method.md`` section 4;
+zones and obstacles are independent in the model, so the product is the probability
+that the open-loop run succeeds).  For an LTL mission it is the product of its
+stages' values, which treats stages as independent (they are not when they share
+cells): an approximation, exact for one stage.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from rmpp.environment import Cell
+from rmpp.evaluation.sensing import classify, sense
+from rmpp.evaluation.worlds import TrueWorld
+from rmpp.runtime import MissionRuntime, MissionTrace
+
+__all__ = [
+    "RunRow",
+    "NominalRun",
+    "nominal_run",
+    "open_loop",
+    "closed_loop",
+    "push_update",
+    "SensingRuntime",
+]
+
+
+@dataclass
+class RunRow:
+    """The outcome of one mission run in one true world (one row of a results table).
+
+    ``predicted_*`` are the open-loop plan's probabilities (the same for both loops
+    of a world); ``outcome`` is ``"success"``, ``"failure"`` or ``"error"`` (the run
+    itself crashed; ``reason`` says why).
+    """
+
+    scenario: str
+    loop: str  # "open" | "closed"
+    world: int
+    seed: int
+    success: bool
+    outcome: str
+    reason: str
+    predicted_success: float
+    predicted_goal: float
+    predicted_free: float
+    goal_holds: bool | None = None  # the goal in the true world at the final cells
+    path_free: bool | None = None  # no robot entered a true obstacle
+    moves: int = 0
+    makespan_s: float | None = None
+    replans: int = 0
+    instant_updates: int = 0
+    change_updates: int = 0
+    plan_time_s: float = 0.0
+    wall_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# ----------------------------------------------------------------------------- verdicts
+
+
+def _zone_map(env) -> dict[str, str]:
+    zones = {name: letter for name, letter in zip(env.zone_names, env.zone_letters)}
+    zones.update({letter: letter for letter in env.zone_letters})
+    return zones
+
+
+class _Mission:
+    """The scenario's mission, parsed once, evaluated on true observations."""
+
+    def __init__(self, scenario):
+        self.kind = scenario.mission.kind
+        self.letters = scenario.environment.zone_letters
+        zones = _zone_map(scenario.environment)
+        if self.kind == "boolean":
+            from rmpp.boolean import parse_boolean
+
+            self.formula = parse_boolean(scenario.mission.formula, zones)
+        else:
+            from rmpp.ltl.parser import parse_ltl
+
+            self.formula = parse_ltl(scenario.mission.formula, zones)
+
+    def holds(self, world: TrueWorld, stage_cells: Sequence[Sequence[Cell]]) -> bool:
+        """Whether the mission holds in ``world`` given each stage's final cells."""
+        obs = [world.active_zones(cells, self.letters) for cells in stage_cells]
+        if not obs:
+            return False
+        if self.kind == "boolean":
+            from rmpp.logic import evaluate
+
+            return bool(evaluate(self.formula, obs[-1]))
+        from rmpp.ltl.trace import check_trace
+
+        return bool(check_trace(self.formula, obs))
+
+
+def _stage_cells(trace: MissionTrace) -> list[list[Cell]]:
+    """The robots' cells at the end of every stage that ended."""
+    out = []
+    for st in trace.stages:
+        if st.end_step is not None and st.observation is not None:
+            out.append(list(trace.steps[st.end_step].cells))
+    return out
+
+
+def _first_obstacle(trace: MissionTrace, world: TrueWorld):
+    """(step, robot, cell) of the first entry into a true obstacle, or None."""
+    prev = trace.steps[0].cells if trace.steps else []
+    for s in trace.steps[1:]:
+        for r, (a, b) in enumerate(zip(prev, s.cells)):
+            if a != b and world.obstacle[b[1], b[0]]:
+                return s, r, b
+        prev = s.cells
+    return None
+
+
+def _moves_until(trace: MissionTrace, step: int) -> int:
+    """Cell moves made up to and including step ``step``."""
+    n = 0
+    for a, b in zip(trace.steps[:step], trace.steps[1 : step + 1]):
+        n += sum(1 for c, d in zip(a.cells, b.cells) if c != d)
+    return n
+
+
+def _plan_time(trace: MissionTrace) -> float:
+    return float(sum((r.solve_time_s or 0.0) + (r.build_time_s or 0.0) for r in trace.replans))
+
+
+# ----------------------------------------------------------------------------- open loop
+
+
+@dataclass
+class NominalRun:
+    """The open-loop execution (the same in every world) and its predictions."""
+
+    scenario: Any
+    trace: MissionTrace
+    predicted_goal: float
+    predicted_free: float
+    wall_s: float
+    mission: _Mission = field(repr=False)
+
+    @property
+    def predicted_success(self) -> float:
+        return self.predicted_goal * self.predicted_free
+
+
+def _quiet(scenario):
+    """The scenario without events or scheduled replans (nothing new is ever learnt)."""
+    ex = dataclasses.replace(scenario.execution, replan_every_cells=None, replan_period_s=None)
+    return dataclasses.replace(scenario, events=[], execution=ex)
+
+
+def nominal_run(scenario, *, mode: str | None = None) -> NominalRun:
+    """Plan and execute the mission once on the scenario's probabilities."""
+    from rmpp.executor import run_mission
+
+    t0 = time.perf_counter()
+    trace = run_mission(_quiet(scenario), mode=mode)
+    wall = time.perf_counter() - t0
+    # one plan per stage (the one each stage started with)
+    first: dict[int, Any] = {}
+    for rec in trace.replans:
+        if rec.stage not in first and rec.status in ("optimal", "feasible"):
+            first[rec.stage] = rec
+    if first and all(r.success_probability is not None for r in first.values()):
+        pg = math.prod(r.success_probability for r in first.values())
+        pf = math.prod(r.obstacle_free_probability or 0.0 for r in first.values())
+    else:
+        pg, pf = 0.0, 0.0
+    if not trace.success:
+        pg = 0.0  # the open-loop run cannot succeed anywhere (no plan, or it failed)
+    return NominalRun(scenario, trace, float(pg), float(pf), wall, _Mission(scenario))
+
+
+def open_loop(nominal: NominalRun, world: TrueWorld) -> RunRow:
+    """The open-loop run of ``nominal`` judged in ``world``."""
+    t0 = time.perf_counter()
+    tr = nominal.trace
+    row = RunRow(
+        scenario=nominal.scenario.name,
+        loop="open",
+        world=world.index,
+        seed=world.seed,
+        success=False,
+        outcome="failure",
+        reason="",
+        predicted_success=nominal.predicted_success,
+        predicted_goal=nominal.predicted_goal,
+        predicted_free=nominal.predicted_free,
+        moves=tr.moves,
+        makespan_s=tr.makespan_s,
+        replans=len(tr.replans),
+        plan_time_s=_plan_time(tr),
+    )
+    if not tr.success:
+        row.reason = f"no open-loop plan: {tr.reason}"
+        row.wall_s = nominal.wall_s
+        return row
+    hit = _first_obstacle(tr, world)
+    if hit is not None:
+        step, r, cell = hit
+        row.path_free = False
+        row.reason = (
+            f"robot {r} drove into an obstacle at cell {cell} (step {step.step}, "
+            f"t = {step.time_s:.1f} s): the run stops there"
+        )
+        row.moves = _moves_until(tr, step.step)  # the last one into the obstacle
+        row.makespan_s = step.time_s
+    else:
+        row.path_free = True
+        row.goal_holds = nominal.mission.holds(world, _stage_cells(tr))
+        row.success = bool(row.goal_holds)
+        row.outcome = "success" if row.success else "failure"
+        row.reason = (
+            "mission holds in the true world"
+            if row.success
+            else "the goal does not hold in the true world at the planned final cells"
+        )
+    row.wall_s = time.perf_counter() - t0
+    return row
+
+
+# ----------------------------------------------------------------------------- closed loop
+
+
+def push_update(rt: MissionRuntime, update, now_s: float, *, kind: str, label: str = "") -> str:
+    """Give ``update`` to the runtime as an INSTANT CHANGE or a CHANGE.
+
+    Uses ``MissionRuntime.update`` (the runtime's update entry point).  Until a
+    runtime without it is gone, the same effect is had by hand: the knowledge is
+    applied at once, and an INSTANT CHANGE asks for a replan.
+    """
+    if hasattr(rt, "update"):
+        return rt.update(update, now_s, label=label, kind=kind)
+    rt.env = rt.env.apply(update)  # pragma: no cover - runtimes before issue 11 section 6
+    if kind == "instant" and rt.replan_due is None:  # pragma: no cover
+        rt.replan_due = "instant"
+    return kind  # pragma: no cover
+
+
+class SensingRuntime(MissionRuntime):
+    """A :class:`MissionRuntime` whose robots sense ``world`` at every recorded step.
+
+    Sensing happens as the step is recorded, before the runtime settles (replans,
+    stage ends), so what a robot learns on arriving is used by the decision that
+    follows, e.g. a robot that reaches its final cell and finds it outside the zone
+    makes the mission replan instead of ending.
+    """
+
+    def __init__(self, scenario, world: TrueWorld, **kw):
+        super().__init__(scenario, **kw)
+        self.world = world
+        self.known = scenario.environment.copy()  # what the robots know (applied or buffered)
+        self.instant_updates = 0
+        self.change_updates = 0
+
+    def _record_step(self, now_s, granted, waits) -> None:  # noqa: D401 - hook
+        held = list(self.cells)
+        found = sense(self.world, self.known, held)
+        if found is not None:
+            before = self.known
+            self.known = before.apply(found.update)
+            goal = self.stages[self.stage].goal if self.stage < len(self.stages) else None
+            kind = classify(found, before, self.known, self.remaining_paths(), goal)
+            kind = push_update(self, found.update, now_s, kind=kind, label=found.label)
+            if kind == "instant":
+                self.instant_updates += 1
+            else:
+                self.change_updates += 1
+        super()._record_step(now_s, granted, waits)
+
+
+def closed_loop(
+    scenario, world: TrueWorld, nominal: NominalRun, *, mode: str | None = None
+) -> RunRow:
+    """Run the mission in ``world`` with discovery and replanning."""
+    from rmpp.executor import drive
+
+    t0 = time.perf_counter()
+    sc = dataclasses.replace(scenario, events=[])
+    rt = SensingRuntime(sc, world, mode=mode)
+    drive(rt)
+    tr = rt.trace
+    row = RunRow(
+        scenario=scenario.name,
+        loop="closed",
+        world=world.index,
+        seed=world.seed,
+        success=False,
+        outcome="failure",
+        reason=tr.reason,
+        predicted_success=nominal.predicted_success,
+        predicted_goal=nominal.predicted_goal,
+        predicted_free=nominal.predicted_free,
+        moves=tr.moves,
+        makespan_s=tr.makespan_s,
+        replans=len(tr.replans),
+        instant_updates=rt.instant_updates,
+        change_updates=rt.change_updates,
+        plan_time_s=_plan_time(tr),
+    )
+    hit = _first_obstacle(tr, world)
+    row.path_free = hit is None
+    if hit is not None:
+        step, r, cell = hit
+        row.reason = f"robot {r} drove into an obstacle at cell {cell} (step {step.step})"
+    elif tr.success:
+        row.goal_holds = nominal.mission.holds(world, _stage_cells(tr))
+        row.success = bool(row.goal_holds)
+        if not row.success:
+            row.reason = "the runtime completed the mission but the goal fails in the true world"
+    row.outcome = "success" if row.success else "failure"
+    row.wall_s = time.perf_counter() - t0
+    return row
