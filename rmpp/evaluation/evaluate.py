@@ -12,7 +12,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from rmpp.evaluation.loops import RunRow, closed_loop, nominal_run, open_loop
+from rmpp.evaluation.loops import PlanMemo, RunRow, closed_loop, nominal_run, open_loop
 from rmpp.evaluation.stats import Interval, binomial_interval
 from rmpp.evaluation.worlds import sample_world
 
@@ -84,13 +84,14 @@ def evaluate_scenario(
         raise ValueError(f"unknown loop(s) {sorted(bad)}; use 'open' and/or 'closed'")
     seed = scenario.seed if seed is None else int(seed)
     nominal = nominal_run(scenario, mode=mode)
+    plans = PlanMemo()
     rows: list[RunRow] = []
     for i in range(first_world, first_world + n_worlds):
         world = sample_world(scenario.environment, seed, i, known_free=scenario.robots)
         if "open" in loops:
             rows.append(open_loop(nominal, world))
         if "closed" in loops:
-            rows.append(closed_loop(scenario, world, nominal, mode=mode))
+            rows.append(closed_loop(scenario, world, nominal, mode=mode, plans=plans))
     return Evaluation(scenario.name, seed, rows)
 
 

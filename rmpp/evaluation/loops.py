@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -48,6 +49,7 @@ __all__ = [
     "closed_loop",
     "push_update",
     "SensingRuntime",
+    "PlanMemo",
 ]
 
 
@@ -254,18 +256,49 @@ def open_loop(nominal: NominalRun, world: TrueWorld) -> RunRow:
 
 
 def push_update(rt: MissionRuntime, update, now_s: float, *, kind: str, label: str = "") -> str:
-    """Give ``update`` to the runtime as an INSTANT CHANGE or a CHANGE.
+    """Give ``update`` to the runtime (``MissionRuntime.update``) as ``kind``; returns it."""
+    return rt.update(update, now_s, label=label, kind=kind)
 
-    Uses ``MissionRuntime.update`` (the runtime's update entry point).  Until a
-    runtime without it is gone, the same effect is had by hand: the knowledge is
-    applied at once, and an INSTANT CHANGE asks for a replan.
+
+class PlanMemo:
+    """Plans of knowledge states already met, shared by the worlds of one evaluation.
+
+    The planner is deterministic: the same environment, cells, goal, avoided and
+    pinned cells and parameters give the same plan.  Worlds share most of their
+    knowledge states (every world starts alike and the early discoveries have few
+    outcomes), so closed-loop runs over many worlds replan far less than once per
+    discovery.  Boolean stages only (LTL stages plan through :mod:`rmpp.ltl`).
     """
-    if hasattr(rt, "update"):
-        return rt.update(update, now_s, label=label, kind=kind)
-    rt.env = rt.env.apply(update)  # pragma: no cover - runtimes before issue 11 section 6
-    if kind == "instant" and rt.replan_due is None:  # pragma: no cover
-        rt.replan_due = "instant"
-    return kind  # pragma: no cover
+
+    def __init__(self, size: int = 512):
+        self.size = size
+        self._plans: OrderedDict = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def get(self, rt, goal, avoid, pinned, plan):
+        env = rt.env
+        key = (
+            hash(env.zone_prob.tobytes()),
+            hash(env.obstacle_prob.tobytes()),
+            tuple(rt.cells),
+            str(goal),
+            tuple(sorted(avoid)),
+            tuple(sorted(pinned)),
+            rt.params,
+            rt.backend,
+        )
+        got = self._plans.get(key)
+        if got is not None:
+            self.hits += 1
+            self._plans.move_to_end(key)
+            return got
+        self.misses += 1
+        got = plan(goal, avoid, pinned)
+        self._plans[key] = got
+        if len(self._plans) > self.size:
+            self._plans.popitem(last=False)
+        return got
 
 
 class SensingRuntime(MissionRuntime):
@@ -277,12 +310,18 @@ class SensingRuntime(MissionRuntime):
     makes the mission replan instead of ending.
     """
 
-    def __init__(self, scenario, world: TrueWorld, **kw):
+    def __init__(self, scenario, world: TrueWorld, *, plans: PlanMemo | None = None, **kw):
         super().__init__(scenario, **kw)
         self.world = world
         self.known = scenario.environment.copy()  # what the robots know (applied or buffered)
         self.instant_updates = 0
         self.change_updates = 0
+        self.plans = plans
+
+    def _plan(self, goal, avoid, pinned):
+        if self.plans is None:
+            return super()._plan(goal, avoid, pinned)
+        return self.plans.get(self, goal, avoid, pinned, super()._plan)
 
     def _record_step(self, now_s, granted, waits) -> None:  # noqa: D401 - hook
         held = list(self.cells)
@@ -301,14 +340,22 @@ class SensingRuntime(MissionRuntime):
 
 
 def closed_loop(
-    scenario, world: TrueWorld, nominal: NominalRun, *, mode: str | None = None
+    scenario,
+    world: TrueWorld,
+    nominal: NominalRun,
+    *,
+    mode: str | None = None,
+    plans: PlanMemo | None = None,
 ) -> RunRow:
-    """Run the mission in ``world`` with discovery and replanning."""
+    """Run the mission in ``world`` with discovery and replanning.
+
+    ``plans``: a :class:`PlanMemo` shared by the runs of one evaluation (optional).
+    """
     from rmpp.executor import drive
 
     t0 = time.perf_counter()
     sc = dataclasses.replace(scenario, events=[])
-    rt = SensingRuntime(sc, world, mode=mode)
+    rt = SensingRuntime(sc, world, mode=mode, plans=plans)
     drive(rt)
     tr = rt.trace
     row = RunRow(
