@@ -98,8 +98,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     for line in format_summary(ev):
         print(line)
     table = write_table(ev.rows, out / "worlds.csv")
-    fig = plot_evaluation(ev.rows, out / "evaluation.png", title=scenario.name)
-    del fig
+    plot_evaluation(ev.rows, out / "evaluation.png", title=scenario.name)
     print(f"  table  {table}")
     print(f"  figure {out / 'evaluation.png'}")
     return 0
@@ -121,7 +120,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     )
     for line in result.report():
         print(line)
-    return 0
+    return 130 if result.interrupted else 0
 
 
 def cmd_generate(args: argparse.Namespace) -> int:

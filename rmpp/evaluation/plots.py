@@ -176,6 +176,9 @@ def plot_success_vs_team(rows: Iterable, path) -> dict:
                 label=f"{m}, {loop} loop",
             )
             out[(m, loop)] = {"n_robots": ns, "rate": y.tolist(), "runs": [iv.n for iv in ivs]}
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("team size (robots)")
     ax.set_ylabel("success rate (95% Wilson interval)")
     ax.set_ylim(0, 1.02)

@@ -1,0 +1,237 @@
+"""Running a sweep: tasks on Dask (or in process), rows into the store, a progress bar.
+
+* Default: an embedded ``distributed.LocalCluster`` (one single-threaded worker
+  process per core, so a worker holds one run at a time), nothing to start.
+* ``scheduler="tcp://host:port"``: the same sweep on an existing Dask cluster;
+  its workers must be able to import ``rmpp`` (same code, same environment).
+* ``serial=True``: no Dask, tasks one after the other in this process.
+
+Tasks already in the store are skipped (resume).  Rows are stored as each task
+finishes.  A task that raises on the worker (it should not: :func:`run_task`
+turns crashes into rows) or whose worker dies is stored as error rows; the sweep
+goes on.  The progress bar (tqdm) shows completed / failed / remaining and the ETA.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rmpp.evaluation.spec import SweepSpec, Task
+from rmpp.evaluation.store import ResultStore
+from rmpp.evaluation.tasks import error_rows, run_task
+
+__all__ = ["SweepResult", "run_sweep", "draw_figures"]
+
+
+@dataclass
+class SweepResult:
+    spec: SweepSpec
+    out: Path
+    tasks: int
+    skipped: int  # stored before this call
+    ran: int
+    failed: int  # tasks with at least one error row
+    seconds: float  # from the first submission to the last stored result
+    startup_s: float  # starting (or connecting to) the cluster
+    where: str
+    figures: dict[str, Path] = field(default_factory=dict)
+    interrupted: bool = False
+
+    def report(self) -> list[str]:
+        from rmpp.evaluation.evaluate import loop_summary
+
+        rows = ResultStore(self.out).rows()
+        lines = [
+            f"rmpp sweep: {self.spec.name}: {self.tasks} tasks ({self.skipped} stored before, "
+            f"{self.ran} run now, {self.failed} with errors) on {self.where}",
+            f"  {len(rows)} rows in {self.out}/ (Parquet, one part per task); "
+            f"{self.seconds:.1f} s for the tasks, {self.startup_s:.1f} s cluster start",
+        ]
+        missions = [r for r in rows if r["kind"] == "mission" and r["outcome"] != "error"]
+        for loop in ("open", "closed"):
+            if any(r["loop"] == loop for r in missions):
+                s = loop_summary(missions, loop)
+                lines.append(
+                    f"  {loop:6s} loop: mean predicted P(success) {s.predicted:.3f}, "
+                    f"observed {s.observed}"
+                )
+        errors = [r for r in rows if r["outcome"] == "error"]
+        for r in errors[:5]:
+            lines.append(f"  error in {r['source']} {r['run']}: {r['reason']}")
+        if len(errors) > 5:
+            lines.append(f"  ... {len(errors) - 5} more error rows")
+        for k, p in sorted(self.figures.items()):
+            lines.append(f"  figure {k:14s} {p}")
+        if self.interrupted:
+            lines.append("  interrupted: run the same command again to resume")
+        return lines
+
+
+def _warm() -> bool:
+    """Import what tasks need once per worker, before timing starts."""
+    import rmpp.evaluation.loops  # noqa: F401
+    import rmpp.planner  # noqa: F401
+
+    return True
+
+
+class _Progress:
+    def __init__(self, total: int, done: int, enabled: bool):
+        self.failed = 0
+        self.completed = done
+        self.total = total
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, unit="task", dynamic_ncols=True)
+            self._post()
+
+    def _post(self):
+        if self.bar is not None:
+            self.bar.set_postfix_str(
+                f"completed {self.completed}, failed {self.failed}, "
+                f"remaining {self.total - self.completed}"
+            )
+
+    def step(self, failed: bool):
+        self.completed += 1
+        self.failed += bool(failed)
+        if self.bar is not None:
+            self.bar.update(1)
+            self._post()
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _store(store: ResultStore, task: Task, rows: list[dict], progress: _Progress) -> bool:
+    store.write(task.task_id, rows)
+    failed = any(r.get("outcome") == "error" for r in rows)
+    progress.step(failed)
+    return failed
+
+
+def run_sweep(
+    spec: SweepSpec,
+    *,
+    out: str | Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    serial: bool = False,
+    progress: bool = True,
+    plots: bool = True,
+    max_tasks: int | None = None,
+) -> SweepResult:
+    """Run every task of ``spec`` not stored yet; see the module docstring.
+
+    ``max_tasks`` runs at most that many of the remaining tasks (the others stay
+    for a later call: resuming works the same way).
+    """
+    out = Path(out) if out is not None else spec.out
+    store = ResultStore(out)
+    every: dict[str, Task] = {}
+    for t in spec.tasks():
+        every.setdefault(t.task_id, t)
+    done = store.done()
+    todo = [t for t in every.values() if t.task_id not in done]
+    if max_tasks is not None:
+        todo = todo[:max_tasks]
+    bar = _Progress(len(every), len(done & set(every)), progress)
+    failed = 0
+    interrupted = False
+    t_start = time.perf_counter()
+    startup = 0.0
+    where = "this process"
+    client = cluster = None
+    try:
+        if serial:
+            t0 = time.perf_counter()
+            for t in todo:
+                failed += _store(store, t, run_task(t), bar)
+        else:
+            from distributed import Client, LocalCluster, as_completed
+
+            if scheduler:
+                client = Client(scheduler, timeout="20s")
+                where = f"the Dask cluster at {scheduler}"
+            else:
+                n = workers or _cores()
+                cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+                client = Client(cluster)
+                where = f"a local Dask cluster of {n} worker process(es)"
+            client.run(_warm)
+            startup = time.perf_counter() - t_start
+            t0 = time.perf_counter()
+            futures = {
+                client.submit(run_task, t, key=f"rmpp-{t.task_id}", pure=False, retries=0): t
+                for t in todo
+            }
+            for fut in as_completed(futures):
+                t = futures[fut]
+                try:
+                    rows = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error...
+                    rows = error_rows(t, exc)
+                failed += _store(store, t, rows, bar)
+                fut.release()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    seconds = time.perf_counter() - (t0 if "t0" in locals() else t_start)
+    result = SweepResult(
+        spec=spec,
+        out=out,
+        tasks=len(every),
+        skipped=len(done & set(every)),
+        ran=bar.completed - len(done & set(every)),
+        failed=failed,
+        seconds=seconds,
+        startup_s=startup,
+        where=where,
+        interrupted=interrupted,
+    )
+    if plots and not interrupted:
+        result.figures = draw_figures(store.rows(), out / "figures")
+    return result
+
+
+def _cores() -> int:
+    import os
+
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 2)
+
+
+def draw_figures(rows: list[dict], directory: Path) -> dict[str, Path]:
+    """The figures the table has data for (calibration, team size, planning time, tracking)."""
+    from rmpp.evaluation import plots
+
+    directory = Path(directory)
+    out: dict[str, Path] = {}
+    missions = [r for r in rows if r["kind"] == "mission"]
+    if any(r["loop"] == "open" for r in missions):
+        out["calibration"] = directory / "calibration.png"
+        plots.plot_calibration(missions, out["calibration"])
+        out["success_vs_team"] = directory / "success_vs_team.png"
+        plots.plot_success_vs_team(missions, out["success_vs_team"])
+        out["planning_time"] = directory / "planning_time.png"
+        plots.plot_planning_time(missions, out["planning_time"])
+    if any(r["kind"] == "tracking" for r in rows):
+        out["tracking"] = directory / "tracking.png"
+        plots.plot_tracking(rows, out["tracking"])
+    return out
