@@ -16,8 +16,9 @@ separately.
 Then the figure's cost on the control loop: the real v2 ``step()`` redraws the
 canvas every step (robotarium_api.md B5) within the 0.033 s step, so the time of
 one ``fig.canvas.draw()`` of a v2 Robotarium figure (Agg) is printed without and
-with the mission figure (:class:`rmpp.visual.MissionFigure`) on its axes, median
-of repeated draws, for several grid sizes, zone counts and teams.
+with the mission figure (:class:`rmpp.visual.MissionFigure`) on its axes as it is
+mid-mission (every robot's path, one waiting cell, the status line, robot numbers,
+two events), median of repeated draws, for several grid sizes, zone counts and teams.
 
 Run: ``python bench/bench_mission.py`` (``make bench`` runs every bench);
 ``--draw-only`` prints the draw-time table alone.
@@ -97,6 +98,30 @@ def _draw_ms(fig) -> tuple[float, float]:
     return 1000 * float(np.median(times)), 1000 * float(np.min(times))
 
 
+def _mid_mission(fig, arena, cells) -> None:
+    """What the figure shows mid-mission: every robot's path, one waiting, a status
+    line, the robots' numbers, two events (older figures without some of these
+    updates are measured with what they have, for before/after comparisons)."""
+    from rmpp.trajectory import build_trajectory
+
+    def path(c):
+        up = 1 if c[1] == 0 else -1
+        side = 1 if c[0] + 1 < arena.width else -1
+        return [c, (c[0], c[1] + up), (c[0] + side, c[1] + up), (c[0] + side, c[1] + 2 * up)]
+
+    fig.update_plans(
+        [build_trajectory(arena, path(c), 5).curve.dense(0.01) for c in cells],
+        arena.initial_poses(cells),
+    )
+    fig.update_waiting({0: cells[0]})
+    fig.update_status("stage 1/2 | next goal: c & d | P(success) = 0.67")
+    poses = arena.initial_poses(cells)
+    if hasattr(fig, "update_robots"):
+        fig.update_robots(poses)
+    if hasattr(fig, "update_events"):
+        fig.update_events([(3.0, "an obstacle appears"), (12.2, "zone b moves left")])
+
+
 def draw_table() -> None:
     """One canvas draw of a v2 Robotarium figure, without and with the mission figure."""
     import matplotlib.pyplot as plt
@@ -126,7 +151,8 @@ def draw_table() -> None:
         )
         fig = r._fig
         bare = _draw_ms(fig)
-        MissionFigure(arena, _draw_environment(width, height, n_zones), n, ax=r._axes_handle)
+        mf = MissionFigure(arena, _draw_environment(width, height, n_zones), n, ax=r._axes_handle)
+        _mid_mission(mf, arena, cells)
         full = _draw_ms(fig)
         share = [f - b for f, b in zip(full, bare)]
 

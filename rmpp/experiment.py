@@ -197,12 +197,27 @@ class Experiment:
                 _guarded(
                     self.name,
                     "save the figure / video",
-                    lambda: view.close(runs[-1].final_poses, self.path(".png")),
+                    lambda: view.close(
+                        runs[-1].final_poses, self.path(".png"), runs[-1].makespan_s
+                    ),
                     {},
                 )
             )
         print(_verdict_line(all(res.satisfied for res in runs)))
         return files
+
+    def save_figure(self, view: MissionView, suffix: str, result: MissionResult) -> Path | None:
+        """Write the figure as it is now as ``<name><suffix>`` (e.g. ``"_goal1.png"``).
+
+        For scripts that run several missions on one figure (thesis 5.1): the
+        figure after each mission shows that mission's paths.  A failure is
+        reported on stderr and returns None (the script goes on).
+        """
+        return _guarded(
+            self.name,
+            f"save the figure {suffix}",
+            lambda: view.snapshot(self.path(suffix), result.final_poses, result.makespan_s),
+        )
 
     def _save_one(self, result: MissionResult, stem: str) -> dict[str, Path]:
         self.out.mkdir(parents=True, exist_ok=True)

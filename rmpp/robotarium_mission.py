@@ -56,7 +56,16 @@ from rmpp.tracking import (
 )
 from rmpp.trajectory import Trajectory, build_trajectory
 
-__all__ = ["run_mission"]
+__all__ = ["run_mission", "applied_events"]
+
+
+def applied_events(trace) -> list[tuple[float, str]]:
+    """``(mission time s, label)`` of every applied event of ``trace``, in applied order."""
+    out = []
+    for position in trace.applied_order:
+        rec = trace.events[position]
+        out.append((float(rec.applied_time_s), rec.label or f"event {position}"))
+    return out
 
 
 class _Driver:
@@ -80,6 +89,8 @@ class _Driver:
         self.latencies: list[float] = []
         self._env = None
         self._paths_id = None
+        self.round_waits: set[int] = set()  # sync: robots the current round leaves waiting
+        self._applied = 0  # events already shown on the figure
 
     @property
     def now(self) -> float:
@@ -103,6 +114,9 @@ class _Driver:
             self._env = rt.env
             if self.view is not None:
                 self.view.figure.update_environment(rt.env)
+        if self.view is not None and len(rt.trace.applied_order) != self._applied:
+            self._applied = len(rt.trace.applied_order)
+            self.view.figure.update_events(applied_events(rt.trace))
         if rt.paths is self._paths_id and len(rt.trace.replans) == self.n_replans:
             return
         self._paths_id = rt.paths
@@ -164,9 +178,11 @@ class _Driver:
         rt = self.rt
         poses = self.session.poses
         dxu = self.tracker.commands(poses)
-        waiting = rt.waiting if rt.mode == "async" else {}
+        # Async: the runtime's refused requests; sync: the robots this round holds back.
+        waiting = rt.waiting if rt.mode == "async" else self.round_waits
         if self.view is not None:
             self.view.figure.update_waiting({r: rt.cells[r] for r in waiting})
+            self.view.figure.update_robots(poses)
         error = np.full(rt.n, np.nan)
         for r in self.active:
             error[r] = distance_to_polyline(poses[:2, r : r + 1], self.move_curve[r])[0]
@@ -183,7 +199,7 @@ class _Driver:
         )
         self.session.step(dxu)
         if self.view is not None:
-            self.view.frame(self.session.poses)
+            self.view.frame(self.session.poses, self.now)
 
     def arrivals(self) -> list[int]:
         """Advance waypoints; robots that finished their move."""
@@ -225,6 +241,7 @@ class _Driver:
                 return
             for r in decision.granted:
                 self.give(r, rt.paths[r][rt.index[r] + 1])
+            self.round_waits = {w.robot for w in decision.waits}
             while self.active:
                 for r in self.arrivals():
                     self.active.pop(r)
@@ -235,6 +252,7 @@ class _Driver:
                 if steps >= max_steps:
                     rt.abort(self.now, f"step limit of {max_steps} control steps reached")
                     return
+            self.round_waits = set()
             self.call(rt.complete_round, decision, self.now)
 
 
@@ -308,6 +326,9 @@ def run_mission(
     else:
         clearance = None
     driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps)
+    if view is not None:
+        view.figure.title = f"{scenario.name}\n{scenario.mission.kind} {scenario.mission.formula}"
+        view.figure.update_events([])
     if max_steps is None:
         max_steps = int(np.ceil(scenario.execution.max_time_s / tools.time_step)) + 10
     wall0 = time.perf_counter()

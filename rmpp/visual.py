@@ -2,49 +2,71 @@
 
 Everything is drawn in arena coordinates on the Robotarium's own axes (``r.axes``
 in v1, ``r._axes_handle`` in v2), so on the testbed the projector puts it on the
-floor at scale.  Layers, bottom to top (all below the robot patches):
+floor at scale.  What the floor shows (layers bottom to top):
 
-* the environment: one filled square per zone cell (each zone its own colour)
-  and per obstacle cell (black), with alpha = probability, for the cells whose
-  probability is above 0 only, all in one collection (zones in order, obstacles
-  on top); its squares and colours are replaced in place when probabilities
-  change.  Cells at probability 0 cost nothing: the real v2 ``step()`` redraws
-  the canvas every 0.033 s step, and one square per cell and layer, drawn even
-  at alpha 0, made every draw cost several ms (``bench/bench_mission.py``);
-* waiting robots' cells, red;
+* the environment: one filled square per zone cell (each zone its own colour,
+  alpha = ``ZONE_ALPHA`` x probability) and per obstacle cell (grey, darker with
+  probability, :func:`obstacle_rgba`; a certain obstacle is black, so 1.0 and 0.9
+  look different), for the cells whose probability is above 0 only, all in one
+  collection (zones in order, obstacles on top), replaced in place when
+  probabilities change.  Cells at probability 0 cost nothing: the real v2
+  ``step()`` redraws the canvas every 0.033 s step (``bench/bench_mission.py``);
+* each zone's letter on its most probable cell;
+* waiting robots' cells, red (both supervisor modes);
 * the grid (static);
-* each robot's planned trajectory, dashed, updated at every replan, and the
-  plan's start positions;
-* a status line: stage, next goal, success probability.
+* each robot's planned path for the current stage, dashed in the robot's colour,
+  its start cell as a circle and its number at the path's end, updated at every
+  replan;
+* each robot's number and a ring in its colour, following the robot;
+* a status line above the grid (stage, next goal, success probability) and the
+  last applied event below it.
+
+The legend is not on the floor: it is a panel to the right of the arena, outside
+the figure's canvas, hidden while the mission runs (no per-step cost, nothing
+projected) and shown only when a PNG or a video frame is exported
+(:meth:`MissionFigure.save_png`, :meth:`MissionFigure.frame_rgb`).  It names each
+zone (letter, name, colour, probability scale), the obstacle shading, the robots
+by number and colour, the path styles, the mission clock and every applied event
+with its time.
 
 Artists are created once and updated in place (``set_data``, ``set_verts``,
-``set_text``); nothing is cleared or redrawn from scratch.  When the Robotarium
-has no figure (v2 with ``show_figure=False``, v1 draws nothing then), a figure of
-the same layout is made here and the robots are drawn as discs at frame time.
+``set_text``, ``set_offsets``); nothing is cleared or redrawn from scratch.
+When the Robotarium has no figure (v2 with ``show_figure=False``), a figure of
+the same layout is made here and the robots are drawn as discs.
 
-:class:`Recorder` writes the headless video: an mp4 through matplotlib's ffmpeg
-writer when ``ffmpeg`` is on the path, else an animated gif with Pillow; every
-``every``-th step is captured, and a gif keeps at most ``max_frames`` frames by
+:class:`Recorder` writes the headless video: an mp4 through an ``ffmpeg`` pipe
+when ``ffmpeg`` is on the path, else an animated gif with Pillow; every
+``every``-th control step is captured, and each frame lasts the mission time it
+covers divided by ``speed``, so the video plays at a stated pace (real time by
+default) whatever the sampling; a gif keeps at most ``max_frames`` frames by
 dropping every other one (and doubling ``every``) when it fills up.
 """
 
 from __future__ import annotations
 
+import io
 import shutil
+import subprocess
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from rmpp.arena import Arena
-from rmpp.environment import Cell, Environment
+from rmpp.environment import Cell, Environment, zone_letter
 
 __all__ = [
     "ZONE_COLOURS",
     "ZONE_ALPHA",
+    "OBSTACLE_COLOUR",
+    "WAIT_COLOUR",
+    "PROBABILITY_TICKS",
     "MissionFigure",
     "Recorder",
+    "obstacle_rgba",
+    "robot_colours",
     "robotarium_axes",
+    "zone_colour",
 ]
 
 ZONE_COLOURS = (
@@ -57,11 +79,48 @@ ZONE_COLOURS = (
     "#e377c2",
     "#8c564b",
 )
+#: A certain obstacle (probability 1).
 OBSTACLE_COLOUR = "#000000"
-#: A zone cell's alpha is this times its probability (obstacles: the probability).
+#: A zone cell's alpha is this times its probability.
 ZONE_ALPHA = 0.85
 WAIT_COLOUR = "#d62728"
-_Z_ENV, _Z_WAIT, _Z_GRID, _Z_PLAN, _Z_START, _Z_TEXT = 0.1, 0.2, 0.3, 0.4, 0.45, 5.0
+#: Probabilities shown on the legend's colour scale.
+PROBABILITY_TICKS = (0.25, 0.5, 0.75, 0.9, 1.0)
+#: Grey level of an obstacle of probability 0+ and just below 1; 1 itself is black.
+_OBSTACLE_GREY = (0.85, 0.35)
+#: Width of the legend panel to the right of the arena, inches.
+PANEL_WIDTH_IN = 3.3
+_Z_ENV, _Z_WAIT, _Z_GRID, _Z_PLAN, _Z_START, _Z_LABEL, _Z_TEXT = 0.1, 0.2, 0.3, 0.4, 0.45, 4.0, 5.0
+_FONT = 9.0
+
+
+def zone_colour(k: int) -> str:
+    """Colour of the 0-based zone ``k`` (letter ``zone_letter(k)``)."""
+    return ZONE_COLOURS[k % len(ZONE_COLOURS)]
+
+
+def obstacle_rgba(p: float | np.ndarray) -> np.ndarray:
+    """RGBA of obstacle cells of probability ``p`` (opaque).
+
+    Grey from ``0.85`` (probability near 0) to ``0.35`` (just below 1), linear in
+    ``p``; a certain obstacle (``p >= 1``) is black.  The jump at 1 keeps a
+    certain obstacle apart from a 0.9 one, which alpha alone did not.
+    """
+    p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
+    lo, hi = _OBSTACLE_GREY
+    grey = np.where(p >= 1.0, 0.0, lo + (hi - lo) * p)
+    out = np.empty(p.shape + (4,))
+    out[..., 0] = out[..., 1] = out[..., 2] = grey
+    out[..., 3] = 1.0
+    return out
+
+
+def robot_colours(n: int) -> list[tuple[float, float, float, float]]:
+    """One colour per robot: tab10 up to 10 robots, tab20 beyond (no two alike up to 20)."""
+    import matplotlib.pyplot as plt
+
+    cmap = plt.get_cmap("tab10" if n <= 10 else "tab20")
+    return [tuple(cmap(i % cmap.N)) for i in range(n)]
 
 
 def robotarium_axes(robotarium: object):
@@ -90,6 +149,10 @@ def _own_axes():
     return fig, ax
 
 
+def _square(x0: float, y0: float, w: float, h: float) -> np.ndarray:
+    return np.array([[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]])
+
+
 class MissionFigure:
     """The mission's artists on one axes, updated in place.
 
@@ -98,41 +161,54 @@ class MissionFigure:
     arena:
         The grid over the arena.
     env:
-        The environment to show first.
+        The environment to show first (its zone names go into the legend).
     n_robots:
-        Team size (one dashed line and one wait marker per robot).
+        Team size (one path, number and wait marker per robot).
     ax:
         The Robotarium's axes; ``None`` makes a figure of the same layout here and
-        draws the robots too (:meth:`draw_robots`).
+        draws the robots too (:meth:`update_robots`).
+    title:
+        Top of the legend panel: a name, then after a newline the mission.
     """
 
-    def __init__(self, arena: Arena, env: Environment, n_robots: int, ax=None) -> None:
+    def __init__(
+        self, arena: Arena, env: Environment, n_robots: int, ax=None, *, title: str = ""
+    ) -> None:
         import matplotlib.colors as mcolors
-        from matplotlib.collections import LineCollection, PolyCollection
+        from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
 
         self.arena = arena
         self.n = int(n_robots)
+        self.n_zones = env.n_zones
+        self.zone_names = tuple(env.zone_names)
+        self.title = title
         self.own_figure = ax is None
         if ax is None:
             self.figure, self.ax = _own_axes()
         else:
             self.ax, self.figure = ax, ax.figure
         ax = self.ax
-        self.redraws = {"environment": 0, "plans": 0, "waiting": 0, "status": 0}
-        # Layer colours in drawing order: zones b, c, ..., then the obstacles on top.
-        self._layer_rgb = np.array(
-            [mcolors.to_rgb(ZONE_COLOURS[k % len(ZONE_COLOURS)]) for k in range(env.n_zones)]
-            + [mcolors.to_rgb(OBSTACLE_COLOUR)]
-        )
-        # Zones share cells: each is kept translucent enough to see the others.
-        self._layer_scale = np.array([ZONE_ALPHA] * env.n_zones + [1.0])
+        self.redraws = {"environment": 0, "plans": 0, "waiting": 0, "status": 0, "events": 0}
+        self._zone_rgb = np.array(
+            [mcolors.to_rgb(zone_colour(k)) for k in range(env.n_zones)]
+        ).reshape(-1, 3)
         self._probs = np.full((env.n_zones + 1, arena.height, arena.width), np.nan)
-        #: ``(layer, cell)`` of each square of :attr:`environment_patches`, in order.
+        #: ``(layer, cell)`` of each square of :attr:`environment_patches`, in order;
+        #: layer ``k < n_zones`` is zone ``k``, layer ``n_zones`` the obstacles.
         self.environment_index: list[tuple[int, Cell]] = []
         self.environment_patches = PolyCollection(
             [], edgecolors="none", linewidths=0.0, zorder=_Z_ENV
         )
         ax.add_collection(self.environment_patches, autolim=False)
+        cw, ch = arena.cell_size
+        # Letters, numbers and legend labels are glyph outlines in one collection each
+        # (drawn like markers): a matplotlib Text costs a font layout and glyph
+        # rendering at every canvas draw, which the 33 ms step cannot afford.
+        self._zone_glyphs = _glyphs([zone_letter(k) for k in range(env.n_zones)], _FONT + 3)
+        self._zone_label_rgb = [_darker(zone_colour(k)) for k in range(env.n_zones)]
+        self.zone_labels = _label_collection(ax, [], np.zeros((0, 2)), [], _Z_LABEL)
+        #: Zone -> the cell its letter is drawn on (zones without a cell above 0: none).
+        self.zone_label_cells: dict[int, Cell] = {}
         self.update_environment(env)
 
         self.wait_patches = PolyCollection(
@@ -147,18 +223,12 @@ class MissionFigure:
         self._waiting: dict[int, Cell] = {}
 
         gx0, gx1, gy0, gy1 = arena.grid_bounds
-        cw, ch = arena.cell_size
         segs = [[(gx0 + i * cw, gy0), (gx0 + i * cw, gy1)] for i in range(arena.width + 1)]
         segs += [[(gx0, gy0 + j * ch), (gx1, gy0 + j * ch)] for j in range(arena.height + 1)]
         self.grid = LineCollection(segs, colors="0.6", linewidths=0.6, zorder=_Z_GRID)
         ax.add_collection(self.grid)
 
-        import matplotlib.pyplot as plt
-
-        # tab10 repeats after 10 robots: larger teams get tab20, so no two share a colour
-        # up to 20 (the testbed's limit).
-        cmap = plt.get_cmap("tab10" if self.n <= 10 else "tab20")
-        self.colours = [cmap(i % cmap.N) for i in range(self.n)]
+        self.colours = robot_colours(self.n)
         self.plan_lines = [
             ax.plot([], [], ls="--", lw=1.4, color=self.colours[i], zorder=_Z_PLAN)[0]
             for i in range(self.n)
@@ -173,17 +243,37 @@ class MissionFigure:
             linewidths=1.5,
             zorder=_Z_START,
         )
-        self.status = ax.text(
-            gx0,
-            min(gy1 + 0.01, 0.99),
-            "",
-            fontsize=8,
-            va="bottom",
-            ha="left",
-            zorder=_Z_TEXT,
-            family="monospace",
+        # Numbers: on each planned path (moved at replans) and next to each robot.
+        numbers = _glyphs([str(i) for i in range(self.n)], _FONT + 1, ha="left", va="bottom")
+        self._number_glyphs = numbers
+        self.path_labels = _label_collection(ax, [], np.zeros((0, 2)), [], _Z_LABEL)
+        #: Robot -> where its number is drawn on its path (robots without a path: none).
+        self.path_label_points: dict[int, np.ndarray] = {}
+        self._label_offset = np.array([0.07, 0.05])
+        self.robot_labels = _label_collection(
+            ax, numbers, np.full((self.n, 2), np.nan), self.colours, _Z_LABEL
         )
+        ring = np.full(self.n, 0.16)
+        self.robot_rings = EllipseCollection(
+            ring,
+            ring,
+            np.zeros(self.n),
+            units="xy",
+            offsets=np.full((self.n, 2), np.nan),
+            offset_transform=ax.transData,
+            facecolors="none",
+            edgecolors=self.colours,
+            linewidths=2.0,
+            zorder=2.5,
+        )
+        ax.add_collection(self.robot_rings, autolim=False)
+        self.status = _GlyphText(ax, (gx0, min(gy1 + 0.015, 0.99)), _FONT, va="bottom")
+        self.last_event = _GlyphText(ax, (gx0, max(gy0 - 0.015, -0.99)), _FONT, va="top")
+        #: ``(time_s, label)`` of every applied event, in order (the panel's event log).
+        self.events: list[tuple[float, str]] = []
         self._robots = None
+        self._panel = None
+        self._clock = ""
 
     # -- updates --------------------------------------------------------------------------
 
@@ -191,10 +281,13 @@ class MissionFigure:
     def layer_alphas(self) -> np.ndarray:
         """Alpha of every layer and cell, ``(n_zones + 1, H, W)`` indexed ``[k, y, x]``.
 
-        Layer ``k < n_zones`` is zone ``k`` (``ZONE_ALPHA`` x its probability), the
-        last one the obstacles (their probability).
+        Layer ``k < n_zones`` is zone ``k`` (``ZONE_ALPHA`` x its probability); the
+        last one the obstacles (1 where there is one: their grey says the probability).
         """
-        return np.nan_to_num(self._probs) * self._layer_scale[:, None, None]
+        p = np.nan_to_num(self._probs)
+        out = p * ZONE_ALPHA
+        out[-1] = (p[-1] > 0).astype(float)
+        return out
 
     def update_environment(self, env: Environment) -> bool:
         """Show ``env``'s probabilities; the squares are rebuilt only when they changed."""
@@ -205,9 +298,8 @@ class MissionFigure:
         if probs.shape == self._probs.shape and np.array_equal(probs, self._probs):
             return False
         self._probs = probs
-        alphas = self.layer_alphas
         # Layer-major order: zone b's squares first, the obstacles' last (on top).
-        layer, ys, xs = np.nonzero(alphas > 0)
+        layer, ys, xs = np.nonzero(probs > 0)
         x0, x1, y0, y1 = self.arena.grid_bounds
         cw, ch = self.arena.cell_size
         left, bottom = x0 + xs * cw, y0 + ys * ch
@@ -220,22 +312,53 @@ class MissionFigure:
             ],
             axis=1,
         )
-        colours = np.empty((layer.size, 4))
-        colours[:, :3] = self._layer_rgb[layer]
-        colours[:, 3] = alphas[layer, ys, xs]
+        p = probs[layer, ys, xs]
+        colours = obstacle_rgba(p) if layer.size else np.empty((0, 4))
+        zone = layer < self.n_zones
+        colours[zone, :3] = self._zone_rgb[layer[zone]]
+        colours[zone, 3] = ZONE_ALPHA * p[zone]
         self.environment_patches.set_verts(list(verts))
         self.environment_patches.set_facecolor(colours)
         self.environment_index = [(int(k), (int(x), int(y))) for k, x, y in zip(layer, xs, ys)]
+        # Each zone's letter on its most probable cell (the lowest, leftmost of ties).
+        self.zone_label_cells = {}
+        for k in range(self.n_zones):
+            zp = probs[k]
+            if (zp > 0).any():
+                y, x = np.unravel_index(int(np.argmax(zp)), zp.shape)
+                self.zone_label_cells[k] = (int(x), int(y))
+        shown = sorted(self.zone_label_cells)
+        centres = [
+            (x0 + (c[0] + 0.5) * cw, y0 + (c[1] + 0.5) * ch)
+            for c in (self.zone_label_cells[k] for k in shown)
+        ]
+        self.zone_labels.set_paths([self._zone_glyphs[k] for k in shown])
+        self.zone_labels.set_offsets(np.array(centres).reshape(-1, 2))
+        self.zone_labels.set_sizes(np.ones(len(shown)))
+        self.zone_labels.set_facecolor([self._zone_label_rgb[k] for k in shown])
         self.redraws["environment"] += 1
         return True
 
     def update_plans(self, curves: Sequence[np.ndarray | None], starts: np.ndarray | None = None):
-        """Dashed planned curves (``2 x m`` polylines, ``None`` hides one) and start points."""
-        for line, pts in zip(self.plan_lines, curves):
+        """Dashed planned curves (``2 x m`` polylines, ``None`` hides one) and start points.
+
+        Each robot's number is put next to its curve's middle point.
+        """
+        self.path_label_points = {}
+        for i, (line, pts) in enumerate(zip(self.plan_lines, curves)):
             if pts is None or np.size(pts) == 0:
                 line.set_data([], [])
-            else:
-                line.set_data(pts[0], pts[1])
+                continue
+            pts = np.asarray(pts, dtype=float)
+            line.set_data(pts[0], pts[1])
+            if pts.shape[1] > 1:  # a robot that stays has no path to label
+                self.path_label_points[i] = pts[:2, pts.shape[1] // 2]
+        shown = sorted(self.path_label_points)
+        self.path_labels.set_paths([self._number_glyphs[i] for i in shown])
+        offsets = [self.path_label_points[i] + 0.02 for i in shown]
+        self.path_labels.set_offsets(np.array(offsets).reshape(-1, 2))
+        self.path_labels.set_sizes(np.ones(len(shown)))
+        self.path_labels.set_facecolor([self.colours[i] for i in shown])
         if starts is not None:
             self.start_markers.set_offsets(np.asarray(starts, dtype=float)[:2].T)
         self.redraws["plans"] += 1
@@ -246,26 +369,54 @@ class MissionFigure:
         if waiting == self._waiting:
             return
         self._waiting = waiting
-        polys = []
-        for cell in waiting.values():
-            x0, y0, w, h = self.arena.cell_rect(cell)
-            polys.append(np.array([[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]]))
+        polys = [_square(*self.arena.cell_rect(cell)) for cell in waiting.values()]
         self.wait_patches.set_verts(polys)
         self.wait_patches.set_visible(bool(polys))
         self.redraws["waiting"] += 1
+
+    @property
+    def waiting(self) -> dict[int, Cell]:
+        """The robots whose cells are drawn red (robot -> cell)."""
+        return dict(self._waiting)
 
     def update_status(self, text: str) -> None:
         if text != self.status.get_text():
             self.status.set_text(text)
             self.redraws["status"] += 1
 
-    def draw_robots(self, poses: np.ndarray) -> None:
-        """Robots as discs with a heading tick (only on a figure made here)."""
-        if not self.own_figure:
+    def update_events(self, events: Sequence[tuple[float, str]]) -> None:
+        """The applied events, ``(mission time s, label)`` in order: the last on the floor,
+        all of them in the legend panel."""
+        events = [(float(t), str(label)) for t, label in events]
+        if events == self.events:
             return
+        self.events = events
+        if events:
+            t, label = events[-1]
+            self.last_event.set_text(f"event at t = {t:.1f} s: {label}")
+        else:
+            self.last_event.set_text("")
+        self.redraws["events"] += 1
+
+    def set_clock(self, text: str) -> None:
+        """The clock line of the legend panel (shown in exported frames only)."""
+        self._clock = text
+
+    def update_robots(self, poses: np.ndarray) -> None:
+        """Move the robots' numbers and rings (and, on a figure made here, the discs)."""
+        xy = np.asarray(poses[:2].T, dtype=float)
+        self.robot_rings.set_offsets(xy)
+        self.robot_labels.set_offsets(xy + self._label_offset)
+        if self.own_figure:
+            self._draw_discs(poses, xy)
+
+    def draw_robots(self, poses: np.ndarray) -> None:
+        """Former name of :meth:`update_robots`."""
+        self.update_robots(poses)
+
+    def _draw_discs(self, poses: np.ndarray, xy: np.ndarray) -> None:
         from matplotlib.collections import EllipseCollection, LineCollection
 
-        xy = np.asarray(poses[:2].T, dtype=float)
         tips = xy + 0.07 * np.column_stack([np.cos(poses[2]), np.sin(poses[2])])
         if self._robots is None:
             d = np.full(self.n, 0.11)
@@ -277,8 +428,8 @@ class MissionFigure:
                 offsets=xy,
                 offset_transform=self.ax.transData,
                 facecolors="#b3a369",
-                edgecolors=self.colours,
-                linewidths=1.5,
+                edgecolors="k",
+                linewidths=0.8,
                 zorder=2,
             )
             ticks = LineCollection(np.stack([xy, tips], axis=1), colors="k", zorder=2.1)
@@ -289,28 +440,286 @@ class MissionFigure:
             self._robots[0].set_offsets(xy)
             self._robots[1].set_segments(np.stack([xy, tips], axis=1))
 
-    def save_png(self, path: str | Path, poses: np.ndarray | None = None) -> Path:
+    # -- the legend panel and export ---------------------------------------------------
+
+    def _export_bbox(self):
+        from matplotlib.transforms import Bbox
+
+        w, h = self.figure.get_size_inches()
+        return Bbox.from_bounds(0.0, 0.0, w + PANEL_WIDTH_IN, h)
+
+    def _build_panel(self):
+        """The legend axes, right of the canvas (only drawn while exporting)."""
+        from matplotlib.collections import PolyCollection
+
+        fig = self.figure
+        w, h = fig.get_size_inches()
+        pax = fig.add_axes((1.0, 0.0, PANEL_WIDTH_IN / w, 1.0))
+        # Inches from the panel's top-left corner, so rows keep their size on any figure.
+        pax.set_xlim(0.0, PANEL_WIDTH_IN)
+        pax.set_ylim(-h, 0.0)
+        pax.axis("off")
+        pax.set_visible(False)
+        row = 0.2
+        x_text, sw = 0.12, 0.24  # text column, swatch width
+        labels: list[tuple] = []  # static labels: (x, y, text, colour, size, weight, ha)
+
+        def put(x, yy, text, colour="k", size=_FONT, weight="normal", ha="left"):
+            labels.append((x, yy, text, colour, size, weight, ha))
+
+        y = -0.2
+        title = _GlyphText(pax, (x_text, y), _FONT + 1, family="sans-serif", weight="bold")
+        texts = {"title": title}
+        y -= row
+        texts["mission"] = _GlyphText(pax, (x_text, y), _FONT - 1)
+        y -= row
+        texts["clock"] = _GlyphText(pax, (x_text, y), _FONT)
+        y -= 1.5 * row
+        x_sw = PANEL_WIDTH_IN - 0.08 - sw * len(PROBABILITY_TICKS)
+        put(x_text, y, "probability", weight="bold")
+        for j, p in enumerate(PROBABILITY_TICKS):
+            put(x_sw + (j + 0.45) * sw, y, f"{p:g}", size=_FONT - 1.5, ha="center")
+        y -= row
+        swatches, colours = [], []
+        #: ``(label, colour of each swatch)`` per row: zones in order, then obstacles.
+        self.legend_rows: list[tuple[str, list[tuple]]] = []
+
+        def scale(yy, rgba_of):
+            row_colours = []
+            for j, p in enumerate(PROBABILITY_TICKS):
+                swatches.append(_square(x_sw + j * sw, yy - row * 0.4, sw * 0.9, row * 0.8))
+                row_colours.append(tuple(float(v) for v in rgba_of(p)))
+            colours.extend(row_colours)
+            return row_colours
+
+        for k in range(self.n_zones):
+            letter, name = zone_letter(k), self.zone_names[k]
+            text = f"zone {letter}" + (f"  {name}" if name != letter else "")
+            put(x_text, y, text)
+            row_colours = scale(y, lambda p, k=k: (*self._zone_rgb[k], ZONE_ALPHA * p))
+            self.legend_rows.append((text, row_colours))
+            y -= row
+        put(x_text, y, "obstacle (1 = certain)")
+        self.legend_rows.append(("obstacle", scale(y, obstacle_rgba)))
+        y -= row
+        swatches.append(_square(x_text, y - row * 0.4, sw * 0.8, row * 0.8))
+        colours.append((*_rgb(WAIT_COLOUR), 0.6))
+        put(x_text + 1.3 * sw, y, "cell of a robot waiting for a grant")
+        y -= row
+        pax.plot([x_text, x_text + sw * 0.8], [y, y], ls="--", lw=1.4, color="0.2")
+        put(x_text + 1.3 * sw, y, "planned path, current stage")
+        y -= row
+        pax.scatter([x_text + sw * 0.4], [y], s=40, facecolors="none", edgecolors="0.2")
+        put(x_text + 1.3 * sw, y, "start cell of that plan")
+        y -= row
+        pax.scatter([x_text + sw * 0.4], [y], s=70, facecolors="none", edgecolors="0.2")
+        put(x_text + 1.3 * sw, y, "robot (ring), its number beside it")
+        y -= 1.3 * row
+        put(x_text, y, "robots (numbers as in the log)", weight="bold")
+        y -= row
+        per_line = 10
+        #: ``(number, colour)`` of each robot's legend entry.
+        self.legend_robots = [(str(i), self.colours[i]) for i in range(self.n)]
+        for i in range(self.n):
+            xx = x_text + (i % per_line) * 0.3
+            put(xx, y, str(i), colour=self.colours[i], weight="bold", size=_FONT + 1)
+            if i % per_line == per_line - 1 and i + 1 < self.n:
+                y -= row
+        y -= 1.5 * row
+        put(x_text, y, "events applied (mission time)", weight="bold")
+        y -= row
+        self._event_lines = max(1, int((h + y) / row))
+        texts["events"] = [
+            _GlyphText(pax, (x_text, y - j * row), _FONT - 0.5) for j in range(self._event_lines)
+        ]
+        pax.add_collection(
+            PolyCollection(swatches, facecolors=colours, edgecolors="0.7", linewidths=0.4)
+        )
+        paths = []
+        for *_xy, text, _colour, size, weight, ha in labels:
+            paths += _glyphs([text], size, weight=weight, ha=ha, va="center")
+        _label_collection(
+            pax,
+            paths,
+            np.array([(x, yy) for x, yy, *_ in labels]),
+            [colour for *_, colour, _s, _w, _h in labels],
+            1.0,
+        )
+        self.legend_labels = [text for _x, _y, text, *_ in labels]
+        self._panel = (pax, texts)
+        return self._panel
+
+    def _fill_panel(self) -> None:
+        pax, texts = self._panel or self._build_panel()
+        name, _, mission = self.title.partition("\n")
+        texts["title"].set_text(_clip(name, 40))
+        texts["mission"].set_text(_clip(mission, 52))
+        texts["clock"].set_text(self._clock)
+        lines = [f"{t:5.1f} s  {label}" for t, label in self.events] or ["(none)"]
+        if len(lines) > self._event_lines:
+            skipped = len(lines) - self._event_lines + 1
+            lines = [f"({skipped} earlier not shown)"] + lines[-(self._event_lines - 1) :]
+        lines += [""] * (self._event_lines - len(lines))
+        for glyphs, line in zip(texts["events"], lines):
+            glyphs.set_text(_clip(line, 44))
+
+    def _exporting(self):
+        """Context: the legend panel visible and filled for one export."""
+        from contextlib import contextmanager
+
+        @contextmanager
+        def ctx():
+            self._fill_panel()
+            pax = self._panel[0]
+            pax.set_visible(True)
+            try:
+                yield self._export_bbox()
+            finally:
+                pax.set_visible(False)
+
+        return ctx()
+
+    def frame_rgb(self, dpi: float) -> np.ndarray:
+        """The arena and its legend panel as an ``(H, W, 3)`` uint8 image."""
+        buf = io.BytesIO()
+        with self._exporting() as bbox:
+            self.figure.savefig(buf, format="rgba", dpi=dpi, bbox_inches=bbox)
+        raw = np.frombuffer(buf.getvalue(), dtype=np.uint8)
+        # The raw buffer has no header: its height is the bbox's, truncated or rounded.
+        for h in {int(bbox.height * dpi), int(round(bbox.height * dpi))}:
+            if h > 0 and raw.size % (4 * h) == 0:
+                return raw.reshape(h, -1, 4)[:, :, :3].copy()
+        raise RuntimeError(f"unexpected frame buffer of {raw.size} bytes")
+
+    def save_png(self, path: str | Path, poses: np.ndarray | None = None, dpi: float = 110) -> Path:
+        """Write the figure with its legend panel."""
         if poses is not None:
-            self.draw_robots(poses)
+            self.update_robots(poses)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        self.figure.savefig(path, dpi=110)
+        with self._exporting() as bbox:
+            self.figure.savefig(path, dpi=dpi, bbox_inches=bbox)
         return path
 
 
+def _glyphs(
+    strings: Sequence[str],
+    size: float,
+    *,
+    weight: str = "bold",
+    ha: str = "center",
+    va: str = "center",
+    family: str = "sans-serif",
+):
+    """Outlines of ``strings`` in points (``size`` pt), aligned on the origin."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.path import Path as MplPath
+    from matplotlib.textpath import TextPath
+
+    prop = FontProperties(weight=weight, family=family)
+    ref = TextPath((0.0, 0.0), "Hgy(|", size=size, prop=prop).get_extents()
+    out = []
+    for text in strings:
+        tp = TextPath((0.0, 0.0), text or " ", size=size, prop=prop)
+        if len(tp.vertices) == 0:
+            out.append(MplPath(np.zeros((1, 2))))
+            continue
+        e = tp.get_extents()
+        # "left" keeps the text's origin (leading spaces count), like a Text.
+        dx = {"left": 0.0, "center": -(e.x0 + e.x1) / 2, "right": -e.x1}[ha]
+        # Vertically on the font's extent, not the string's, so lines do not jump.
+        dy = {"bottom": -ref.y0, "center": -(ref.y0 + ref.y1) / 2, "top": -ref.y1}[va]
+        out.append(MplPath(tp.vertices + (dx, dy), tp.codes))
+    return out
+
+
+class _GlyphText:
+    """One line of text drawn as glyph outlines, rebuilt only when it changes.
+
+    Same ``get_text`` / ``set_text`` as a matplotlib ``Text``, at the cost of a
+    path collection per canvas draw instead of a font layout and glyph rendering.
+    """
+
+    def __init__(
+        self, ax, xy, size, *, va="center", family="monospace", weight="normal", zorder=_Z_TEXT
+    ):
+        self._text = ""
+        self._size, self._va, self._family, self._weight = size, va, family, weight
+        self.collection = _label_collection(ax, [], np.zeros((0, 2)), [], zorder)
+        self.collection.set_visible(False)
+        self._xy = np.array([xy], dtype=float)
+
+    def get_text(self) -> str:
+        return self._text
+
+    def set_text(self, text: str) -> None:
+        if text == self._text:
+            return
+        self._text = text
+        c = self.collection
+        c.set_visible(bool(text))  # an empty collection still costs a draw call
+        if not text:
+            return
+        c.set_paths(
+            _glyphs([text], self._size, weight=self._weight, ha="left", va=self._va,
+                    family=self._family)
+        )  # fmt: skip
+        c.set_offsets(self._xy)
+        c.set_sizes(np.ones(1))
+        c.set_facecolor("k")
+
+
+def _label_collection(ax, paths, offsets, colours, zorder):
+    """Glyph outlines drawn at ``offsets`` (data coordinates), sized in points."""
+    from matplotlib.collections import PathCollection
+    from matplotlib.transforms import IdentityTransform
+
+    # sizes = 1: a PathCollection scales its paths by sqrt(size) * dpi / 72 at draw
+    # time, so outlines made in points keep their size at every dpi.
+    coll = PathCollection(
+        paths,
+        sizes=np.ones(len(paths)),
+        offsets=offsets,
+        offset_transform=ax.transData,
+        facecolors=colours,
+        edgecolors="none",
+        zorder=zorder,
+    )
+    coll.set_transform(IdentityTransform())  # paths in pixels after the size scaling
+    ax.add_collection(coll, autolim=False)
+    return coll
+
+
+def _rgb(colour) -> tuple[float, float, float]:
+    import matplotlib.colors as mcolors
+
+    return mcolors.to_rgb(colour)
+
+
+def _darker(colour, factor: float = 0.6) -> tuple[float, float, float]:
+    r, g, b = _rgb(colour)
+    return (r * factor, g * factor, b * factor)
+
+
+def _clip(text: str, n: int) -> str:
+    return text if len(text) <= n else text[: n - 1] + "…"
+
+
 class Recorder:
-    """Headless video of a figure: mp4 with ffmpeg, else an animated gif.
+    """Headless video of a :class:`MissionFigure`: mp4 with ffmpeg, else an animated gif.
 
     Parameters
     ----------
     figure:
-        The matplotlib figure to capture.
+        The :class:`MissionFigure` to capture (frames include its legend panel).
     path_stem:
         Output path without suffix; ``.mp4`` or ``.gif`` is added.
     every:
-        Capture every ``every``-th call of :meth:`maybe_capture`.
-    fps:
-        Frames per second of the output.
+        Capture every ``every``-th call of :meth:`maybe_capture` (control step).
+    time_step:
+        Mission time between two calls, s (the Robotarium's 0.033 s).
+    speed:
+        Playback speed: 1 plays the mission in real time, 2 twice as fast.
     dpi:
         Resolution of the captured frames.
     max_frames:
@@ -319,74 +728,110 @@ class Recorder:
 
     def __init__(
         self,
-        figure,
+        figure: MissionFigure,
         path_stem: str | Path,
         *,
         every: int = 10,
-        fps: int = 10,
-        dpi: int = 60,
+        time_step: float = 0.033,
+        speed: float = 1.0,
+        dpi: int = 100,
         max_frames: int = 300,
         prefer: str = "auto",
     ) -> None:
+        if speed <= 0:
+            raise ValueError(f"Recorder speed must be > 0, got {speed!r}")
         self.figure = figure
         self.every = max(1, int(every))
-        self.fps = int(fps)
+        self.time_step = float(time_step)
+        self.speed = float(speed)
         self.dpi = int(dpi)
         self.max_frames = int(max_frames)
         self._calls = 0
         self.frames_written = 0
-        use_mp4 = prefer == "mp4" or (prefer == "auto" and shutil.which("ffmpeg") is not None)
+        self._ffmpeg = shutil.which("ffmpeg") if prefer in ("auto", "mp4") else None
+        if prefer == "mp4" and self._ffmpeg is None:
+            raise RuntimeError("an mp4 video needs ffmpeg on the path")
+        use_mp4 = self._ffmpeg is not None
         # Append (not with_suffix): stems such as "thesis-5.2" contain dots.
         stem = Path(path_stem)
         self.path = stem.with_name(stem.name + (".mp4" if use_mp4 else ".gif"))
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = None
+        self._pipe = None
         self._gif: list = []
-        if use_mp4:
-            from matplotlib.animation import FFMpegWriter
-
-            self._writer = FFMpegWriter(fps=self.fps)
-            self._writer.setup(figure, str(self.path), dpi=self.dpi)
+        self._durations: list[int] = []
 
     @property
     def format(self) -> str:
         return self.path.suffix[1:]
 
-    def maybe_capture(self) -> bool:
+    @property
+    def frame_interval_s(self) -> float:
+        """Mission time between two frames, s."""
+        return self.every * self.time_step
+
+    def pace(self) -> str:
+        """How the video's time relates to the mission's, for the frame's clock line."""
+        if abs(self.speed - 1.0) < 1e-9:
+            return "video plays in real time"
+        return f"video plays at {self.speed:g}x real time"
+
+    def maybe_capture(self, time_s: float | None = None) -> bool:
         """Capture a frame on every ``every``-th call; returns whether it did."""
         self._calls += 1
         if (self._calls - 1) % self.every:
             return False
-        self.capture()
+        self.capture(time_s)
         return True
 
-    def capture(self) -> None:
-        if self._writer is not None:
-            self._writer.grab_frame()
-            self.frames_written += 1
-            return
-        from PIL import Image
+    def capture(self, time_s: float | None = None) -> None:
+        """One frame; ``time_s`` (mission time) goes on its clock line."""
+        if time_s is not None:
+            self.figure.set_clock(f"t = {time_s:5.1f} s   ({self.pace()})")
+        rgb = self.figure.frame_rgb(self.dpi)
+        if self._ffmpeg is not None:
+            self._write_mp4(rgb)
+        else:
+            from PIL import Image
 
-        canvas = self.figure.canvas
-        dpi0 = self.figure.dpi
-        self.figure.set_dpi(self.dpi)
-        canvas.draw()
-        rgba = np.asarray(canvas.buffer_rgba())
-        self.figure.set_dpi(dpi0)
-        img = Image.fromarray(rgba[:, :, :3].copy()).quantize(colors=64)
-        self._gif.append(img)
+            self._gif.append(Image.fromarray(rgb).quantize(colors=128))
+            self._durations.append(self._duration_ms())
+            if len(self._gif) >= self.max_frames:
+                # Every other frame stays; each now covers twice the mission time.
+                self._gif = self._gif[::2]
+                self._durations = [2 * d for d in self._durations[::2]]
+                self.every *= 2
         self.frames_written += 1
-        if len(self._gif) >= self.max_frames:
-            self._gif = self._gif[::2]
-            self.every *= 2
+
+    def _duration_ms(self) -> int:
+        return max(20, int(round(1000 * self.frame_interval_s / self.speed)))
+
+    def _write_mp4(self, rgb: np.ndarray) -> None:
+        h, w = rgb.shape[:2]
+        if self._pipe is None:
+            fps = 1.0 / (self.frame_interval_s / self.speed)
+            self._size = (w - w % 2, h - h % 2)  # yuv420p needs even sizes
+            cmd = [
+                self._ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+                "-s", f"{self._size[0]}x{self._size[1]}", "-r", f"{fps:.6f}", "-i", "-",
+                "-pix_fmt", "yuv420p", "-vcodec", "libx264", str(self.path),
+            ]  # fmt: skip
+            self._pipe = subprocess.Popen(cmd, stdin=subprocess.PIPE)
+        sw, sh = self._size
+        self._pipe.stdin.write(np.ascontiguousarray(rgb[:sh, :sw]).tobytes())
 
     def finish(self) -> Path:
         """Write the file and return its path."""
-        if self._writer is not None:
-            self._writer.finish()
+        if self._pipe is not None:
+            self._pipe.stdin.close()
+            if self._pipe.wait() != 0:
+                raise RuntimeError(f"ffmpeg failed writing {self.path}")
+            self._pipe = None
         elif self._gif:
-            duration = int(1000 / max(1, self.fps))
             self._gif[0].save(
-                self.path, save_all=True, append_images=self._gif[1:], duration=duration, loop=0
+                self.path,
+                save_all=True,
+                append_images=self._gif[1:],
+                duration=self._durations,
+                loop=0,
             )
         return self.path

@@ -104,6 +104,9 @@ def test_boolean_goals_experiment_5_1(tmp_path, capsys):
         assert json.loads((tmp_path / f"thesis_5_1_goal{k + 1}_summary.json").read_text()) == g
     assert summary["satisfied"] is True
     assert (tmp_path / "thesis_5_1.png").is_file()
+    # One figure per goal (the thesis shows each goal's trajectories), each its own.
+    figures = [(tmp_path / f"thesis_5_1_goal{k + 1}.png").read_bytes() for k in range(len(goals))]
+    assert len(set(figures)) == len(goals)
     _clean(goals[-1]["report"])
 
 

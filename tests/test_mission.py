@@ -336,3 +336,63 @@ def test_an_error_in_the_loop_fails_the_mission_and_the_script_goes_on(monkeypat
     assert np.allclose(r._velocities, 0.0)  # stopped (v2 keeps the last commands)
     end_of_script_report(r)  # the robotarium is still usable for the report
     assert "in your simulation" in capsys.readouterr().out
+
+
+def _spied_view(scenario, r):
+    """A figure whose red-cell and event updates are recorded as they are made."""
+    from rmpp.mission_view import make_view
+
+    view = make_view(r, scenario)
+    shown = []
+    update = view.figure.update_waiting
+
+    def spy(waiting):
+        shown.append(dict(waiting))
+        update(waiting)
+
+    view.figure.update_waiting = spy
+    return view, shown
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_waiting_robots_cells_are_red_in_both_modes(mode):
+    """Against the trace: every robot that waited has its cell drawn red, in either mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    scenario = load_scenario(CROSSING)
+    r = _v2(scenario)
+    view, shown = _spied_view(scenario, r)
+    result = run_mission(r, scenario, mode=mode, view=view)
+    assert result.satisfied and result.trace.waits, "5.2 must make a robot wait"
+    waited = {w.wait.robot for w in result.trace.waits}
+    drawn = {robot for frame in shown for robot in frame}
+    assert waited <= drawn
+    # One figure update per control step, in step with the log: the red cells are
+    # exactly the logged waiting robots' logged cells.
+    log = result.log.arrays()
+    assert len(shown) == len(log["waiting"]) and log["waiting"].any()
+    for frame, waiting, cells in zip(shown, log["waiting"], log["cells"]):
+        assert frame == {int(r): tuple(int(v) for v in cells[r]) for r in np.flatnonzero(waiting)}
+    matplotlib.pyplot.close(view.figure.figure)
+
+
+def test_event_lines_on_the_figure_match_the_trace():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    scenario = load_scenario(ROOT / "experiments" / "thesis_5_6" / "scenario.toml")
+    r = _v2(scenario)
+    from rmpp.mission_view import make_view
+
+    view = make_view(r, scenario)
+    result = run_mission(r, scenario, view=view)
+    trace = result.trace
+    expected = [
+        (trace.events[k].applied_time_s, trace.events[k].label) for k in trace.applied_order
+    ]
+    assert len(expected) == len(scenario.events)  # every event of 5.6 is applied
+    assert view.figure.events == expected
+    t, label = expected[-1]
+    assert view.figure.last_event.get_text() == f"event at t = {t:.1f} s: {label}"
+    matplotlib.pyplot.close(view.figure.figure)

@@ -13,7 +13,15 @@ from PIL import Image
 from rmpp.arena import Arena
 from rmpp.environment import Environment, EnvironmentUpdate
 from rmpp.trajectory import build_trajectory
-from rmpp.visual import OBSTACLE_COLOUR, ZONE_ALPHA, ZONE_COLOURS, MissionFigure, Recorder
+from rmpp.visual import (
+    PROBABILITY_TICKS,
+    WAIT_COLOUR,
+    ZONE_ALPHA,
+    ZONE_COLOURS,
+    MissionFigure,
+    Recorder,
+    obstacle_rgba,
+)
 
 
 def _env():
@@ -25,8 +33,16 @@ def _env():
     return Environment(6, 4, zp, op)
 
 
+def _expected_rgba(k: int, n_zones: int, p: float) -> tuple:
+    """The documented colour of layer ``k`` at probability ``p`` (written out here)."""
+    if k < n_zones:
+        return (*to_rgb(ZONE_COLOURS[k % len(ZONE_COLOURS)]), ZONE_ALPHA * p)
+    grey = 0.0 if p >= 1 else 0.85 - 0.5 * p
+    return (grey, grey, grey, 1.0)
+
+
 def _shown(fig) -> dict:
-    """``{(layer, cell): alpha}`` of the environment squares, checked square by square."""
+    """``{(layer, cell): rgba}`` of the environment squares, checked square by square."""
     shown = {}
     colours = fig.environment_patches.get_facecolor()
     paths = fig.environment_patches.get_paths()
@@ -38,9 +54,7 @@ def _shown(fig) -> dict:
         v = path.vertices
         assert np.allclose([v[:, 0].min(), v[:, 1].min()], [x0, y0])
         assert np.allclose([v[:, 0].max(), v[:, 1].max()], [x0 + w, y0 + h])
-        colour = OBSTACLE_COLOUR if k == len(fig._layer_rgb) - 1 else ZONE_COLOURS[k]
-        assert np.allclose(rgba[:3], to_rgb(colour))
-        shown[(k, cell)] = float(rgba[3])
+        shown[(k, cell)] = tuple(float(c) for c in rgba)
     return shown
 
 
@@ -60,37 +74,36 @@ def test_environment_squares_are_exactly_the_cells_with_probability(values):
     env = Environment(6, 4, np.moveaxis(p[:2], 0, 2), p[2])
     fig.update_environment(env)
     expected = {
-        (k, (x, y)): p[k, y, x] * (ZONE_ALPHA if k < 2 else 1.0)
+        (k, (x, y)): _expected_rgba(k, 2, p[k, y, x])
         for k in range(3)
         for y in range(4)
         for x in range(6)
         if p[k, y, x] > 0
     }
-    assert _shown(fig).keys() == expected.keys()
-    assert all(np.isclose(_shown(fig)[key], a) for key, a in expected.items())
+    shown = _shown(fig)
+    assert shown.keys() == expected.keys()
+    assert all(np.allclose(shown[key], c) for key, c in expected.items())
 
 
 def _artists(ax):
     return list(ax.collections) + list(ax.lines) + list(ax.texts) + list(ax.patches)
 
 
-def test_updates_change_artists_in_place_and_never_add_any():
+def test_updates_change_artists_in_place_and_never_add_any(tmp_path):
     arena = Arena(6, 4, secure_area=0.1)
     env = _env()
     fig = MissionFigure(arena, env, 2)
     before = [id(a) for a in _artists(fig.ax)]
     squares = fig.environment_patches
 
-    # Alpha = probability; only cells with a probability above 0 get a square.
-    assert _shown(fig) == {
-        (0, (5, 0)): 0.9 * ZONE_ALPHA,
-        (1, (5, 3)): 0.4 * ZONE_ALPHA,
-        (2, (2, 2)): 1.0,
-    }
+    # Only cells with a probability above 0 get a square.
+    assert set(_shown(fig)) == {(0, (5, 0)), (1, (5, 3)), (2, (2, 2))}
+    assert np.isclose(_shown(fig)[(0, (5, 0))][3], 0.9 * ZONE_ALPHA)
+    assert _shown(fig)[(2, (2, 2))] == (0.0, 0.0, 0.0, 1.0)  # certain obstacle: black
     env2 = env.apply(EnvironmentUpdate(obstacle_rows=((1, 1, 0.5),)))
     assert fig.update_environment(env2)
     assert fig.environment_patches is squares  # updated in place
-    assert _shown(fig)[(2, (1, 1))] == 0.5 and len(_shown(fig)) == 4
+    assert np.allclose(_shown(fig)[(2, (1, 1))], (0.6, 0.6, 0.6, 1.0)) and len(_shown(fig)) == 4
     assert not fig.update_environment(env2)  # nothing changed: nothing touched
     assert fig.redraws["environment"] == 2  # the first draw and one change
 
@@ -103,7 +116,8 @@ def test_updates_change_artists_in_place_and_never_add_any():
     assert len(x) > 10 and fig.plan_lines[0].get_linestyle() == "--"
     assert len(fig.plan_lines[1].get_data()[0]) >= 1
     fig.update_waiting({1: (0, 3)})
-    assert fig.wait_patches.get_visible()
+    assert fig.wait_patches.get_visible() and fig.waiting == {1: (0, 3)}
+    assert np.allclose(fig.wait_patches.get_facecolor()[0][:3], to_rgb(WAIT_COLOUR))
     verts = fig.wait_patches.get_paths()[0].vertices
     x0, y0, w, h = arena.cell_rect((0, 3))
     assert np.isclose(verts[:, 0].min(), x0) and np.isclose(verts[:, 1].max(), y0 + h)
@@ -111,10 +125,12 @@ def test_updates_change_artists_in_place_and_never_add_any():
     assert not fig.wait_patches.get_visible()
     fig.update_status("stage 1/2 | goal b | P = 0.90")
     assert fig.status.get_text().startswith("stage 1/2")
+    fig.update_events([(1.5, "a wall")])
     fig.draw_robots(arena.initial_poses([(0, 0), (0, 3)]))
     robots = fig._robots
     fig.draw_robots(arena.initial_poses([(1, 0), (0, 3)]))
     assert fig._robots is robots
+    fig.save_png(tmp_path / "f.png")  # the legend panel is built (in its own axes)
 
     after = [id(a) for a in _artists(fig.ax)]
     # Only the two robot collections were added; everything else is the same objects.
@@ -135,18 +151,129 @@ def test_draws_on_a_given_axes():
     assert fig._robots is None
 
 
-def test_recorder_writes_a_gif_sampling_every_kth_step(tmp_path):
+def test_recorder_writes_a_gif_sampling_every_kth_step_at_a_stated_pace(tmp_path):
     arena = Arena(6, 4)
     fig = MissionFigure(arena, _env(), 1)
-    rec = Recorder(fig.figure, tmp_path / "video", every=3, prefer="gif", max_frames=4)
+    rec = Recorder(
+        fig, tmp_path / "video", every=3, prefer="gif", max_frames=4, time_step=0.05, speed=2.0
+    )
+    assert rec.pace() == "video plays at 2x real time"
     for k in range(12):
-        fig.draw_robots(arena.initial_poses([(k % 6, k // 6)]))
-        rec.maybe_capture()
+        fig.update_robots(arena.initial_poses([(k % 6, k // 6)]))
+        rec.maybe_capture(0.05 * k)
     path = rec.finish()
     assert path.suffix == ".gif" and path.exists()
     with Image.open(path) as img:
         frames = img.n_frames
+        durations = []
+        for j in range(frames):
+            img.seek(j)
+            durations.append(img.info["duration"])
     # 12 calls, every 3rd -> 4 frames; the cap of 4 halves them to 2, then every 6th.
     assert frames == 2 and rec.every == 6
+    # Each frame lasts the mission time it covers / speed: 6 steps x 0.05 s / 2.
+    assert durations == [150, 150]
+    # The last frame's clock says the mission time of the last capture and the pace.
+    assert fig._clock.startswith("t =   0.5 s") and "2x real time" in fig._clock
     png = fig.save_png(tmp_path / "final.png")
     assert png.exists() and png.stat().st_size > 1000
+    with Image.open(png) as img:  # the legend panel is to the right of the arena
+        assert img.width > fig.figure.get_size_inches()[0] * 110 + 200
+
+
+def test_obstacle_shading_tells_certain_from_likely_obstacles():
+    grey = obstacle_rgba(np.array(PROBABILITY_TICKS))[:, 0]
+    assert np.all(np.diff(grey) < 0)  # darker with probability
+    assert grey[-1] == 0.0 and grey[-2] > 0.3  # 1.0 black, 0.9 a clearly lighter grey
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    st.integers(1, 6),
+    st.integers(1, 12),
+    st.lists(
+        st.text("abcdefghijklmnopqrstuvwxyz", min_size=2, max_size=8),
+        min_size=6,
+        max_size=6,
+        unique=True,
+    ),
+    st.integers(0, 2**16),
+)
+def test_legend_and_labels_match_the_environment_and_the_team(n_zones, n, names, seed):
+    """Legend rows, zone letters and robot numbers against the environment and team."""
+    import matplotlib.pyplot as plt
+
+    rng = np.random.default_rng(seed)
+    zp = np.where(rng.random((4, 6, n_zones)) < 0.3, rng.uniform(0.05, 1.0, (4, 6, n_zones)), 0)
+    env = Environment(6, 4, zp, np.zeros((4, 6)), zone_names=tuple(names[:n_zones]))
+    fig = MissionFigure(Arena(6, 4), env, n)
+    fig._fill_panel()
+    letters = "bcdefg"
+    rows = fig.legend_rows
+    assert len(rows) == n_zones + 1 and rows[-1][0] == "obstacle"
+    for k, (label, colours) in enumerate(rows[:-1]):
+        assert label == f"zone {letters[k]}  {names[k]}"
+        assert label in fig.legend_labels
+        for p, rgba in zip(PROBABILITY_TICKS, colours):
+            assert np.allclose(rgba, _expected_rgba(k, n_zones, p))
+    for p, rgba in zip(PROBABILITY_TICKS, rows[-1][1]):
+        assert np.allclose(rgba, _expected_rgba(n_zones, n_zones, p))
+    # Robots: the legend lists 0..n-1, each in the colour of its path, ring and number.
+    assert [number for number, _ in fig.legend_robots] == [str(i) for i in range(n)]
+    assert all(number in fig.legend_labels for number, _ in fig.legend_robots)
+    assert [colour for _, colour in fig.legend_robots] == fig.colours
+    assert len(set(fig.colours)) == n
+    for i in range(n):
+        assert np.allclose(to_rgb(fig.plan_lines[i].get_color()), fig.colours[i][:3])
+    assert np.allclose(fig.robot_labels.get_facecolor(), fig.colours)
+    assert np.allclose(fig.robot_rings.get_edgecolor(), fig.colours)
+    # Zone letters: one per zone with a cell above 0, on a cell of maximal probability.
+    present = {k for k in range(n_zones) if (zp[:, :, k] > 0).any()}
+    assert set(fig.zone_label_cells) == present
+    for k, (x, y) in fig.zone_label_cells.items():
+        assert zp[y, x, k] == zp[:, :, k].max()
+    offsets = fig.zone_labels.get_offsets()
+    for (_k, cell), xy in zip(sorted(fig.zone_label_cells.items()), offsets):
+        x0, y0, w, h = fig.arena.cell_rect(cell)
+        assert np.allclose(xy, (x0 + w / 2, y0 + h / 2))
+    plt.close(fig.figure)
+
+
+def test_robot_numbers_follow_the_robots_and_sit_on_their_paths():
+    arena = Arena(6, 4)
+    fig = MissionFigure(arena, _env(), 2)
+    poses = arena.initial_poses([(0, 0), (3, 2)])
+    fig.update_robots(poses)
+    offsets = fig.robot_labels.get_offsets()
+    assert np.all(np.linalg.norm(offsets - poses[:2].T, axis=1) < 0.1)  # beside each robot
+    curve = build_trajectory(arena, [(0, 0), (1, 0), (1, 1)], 4).curve.dense()
+    fig.update_plans([curve, None])
+    assert set(fig.path_label_points) == {0}  # robot 1 has no path: no number
+    d = np.min(np.linalg.norm(curve.T - fig.path_label_points[0], axis=1))
+    assert d < 1e-9
+
+
+def test_event_log_keeps_every_event_and_shows_the_last_on_the_floor():
+    fig = MissionFigure(Arena(6, 4), _env(), 1)
+    events = [(float(t), f"event {t}") for t in range(40)]
+    fig.update_events(events[:1])
+    assert fig.last_event.get_text() == "event at t = 0.0 s: event 0"
+    fig.update_events(events)
+    assert fig.events == events and fig.last_event.get_text().endswith("event 39")
+    fig._fill_panel()
+    lines = [g.get_text() for g in fig._panel[1]["events"] if g.get_text()]
+    # More events than lines: the most recent ones, and how many were left out.
+    assert lines[-1] == " 39.0 s  event 39"
+    assert lines[0].startswith(f"({40 - len(lines) + 1} earlier")
+
+
+def test_the_floor_never_shows_the_legend_panel():
+    """Live draws (what the testbed projects) leave the panel out; exports include it."""
+    fig = MissionFigure(Arena(6, 4), _env(), 1)
+    fig.figure.canvas.draw()
+    assert fig._panel is None or not fig._panel[0].get_visible()
+    fig.frame_rgb(40)
+    assert not fig._panel[0].get_visible()
+    assert fig.figure.canvas.get_width_height()[0] == int(
+        fig.figure.get_size_inches()[0] * fig.figure.dpi
+    )

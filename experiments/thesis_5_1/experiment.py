@@ -1,7 +1,9 @@
 """Thesis 5.1: one map, 2 robots, zones b (green) and c (blue), several Boolean goals.
 
 The goals run one after the other on the same robots, each planned from where
-the previous one left them.  A Robotarium submission; locally:
+the previous one left them; the figure after each goal is written as
+``thesis_5_1_goal<k>.png`` (its paths and final positions), as the thesis shows
+the trajectories of each goal.  A Robotarium submission; locally:
 ``python experiments/thesis_5_1/experiment.py --fast --out out/thesis_5_1``.
 """
 
@@ -29,6 +31,8 @@ for goal in GOALS:
     # Each goal starts from the cells where the previous one left the robots.
     mission_scenario = next_scenario(scenario, session, mission=Mission("boolean", goal))
     results.append(run_mission(session, mission_scenario, view=view))
+    # The figure after each goal shows that goal's paths: NAME_goal<k>.png.
+    experiment.save_figure(view, f"_goal{len(results)}.png", results[-1])
 
 experiment.save(results, view)  # NAME_goal<k>.* per goal, NAME_summary.json, NAME.png
 r.debug()
