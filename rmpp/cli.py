@@ -16,6 +16,8 @@
     status is 0 exactly when it holds (the runtime's verdict is the same check).
 ``rmpp bundle ...``
     The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
+``rmpp evaluate | sweep | generate ...``
+    The evaluation layer (:mod:`rmpp.evaluation.cli`, ``docs/evaluation.md``).
 """
 
 from __future__ import annotations
@@ -109,7 +111,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "bundle", help="package an experiment for the Robotarium (rmpp bundle -h)", add_help=False
     )
+    _add_evaluation_commands(sub)
     return p
+
+
+def _add_evaluation_commands(sub) -> None:
+    """``evaluate``, ``sweep``, ``generate``: their own module (optional dependencies)."""
+    from rmpp.evaluation.cli import add_parsers
+
+    add_parsers(sub)
 
 
 def _make_robotarium(scenario, api: str, *, show: bool, realtime: bool, skip_init: bool):
@@ -297,6 +307,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args)
+        if args.command in ("evaluate", "sweep", "generate"):
+            from rmpp.evaluation.cli import run as run_evaluation
+
+            return run_evaluation(args)
         return cmd_plan(args)
     except (RmppError, _RobotariumFailed) as exc:
         print(f"rmpp {args.command}: {exc}", file=sys.stderr)
