@@ -67,6 +67,11 @@ class PlannerParams:
         Relative MIP gap at which the solver stops.  Default 1e-6.
     backend:
         ``"auto"`` (highspy when importable, else scipy), ``"highs"`` or ``"scipy"``.
+    b:
+        Congestion bound of thesis A.17 (``Post sigma <= b``: no cell entered
+        more than ``b`` times), fixed to this whole number >= 1; ``None``
+        (default): ``b`` is chosen as ``congestion`` says.  A plan that needs a
+        larger ``b`` is infeasible.
     """
 
     tau: float = 0.5
@@ -80,6 +85,7 @@ class PlannerParams:
     time_limit_s: float = 60.0
     mip_gap: float = 1e-6
     backend: Literal["auto", "highs", "scipy"] = "auto"
+    b: int | None = None
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import math
 import re
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -458,6 +458,10 @@ def _check_planner(p: PlannerParams, ctx: _Ctx) -> None:
         raise ctx.err("must be in [0, 1)", "planner.mip_gap", p.mip_gap)
     if p.backend not in ("auto", "highs", "scipy"):
         raise ctx.err("backend is 'auto', 'highs' or 'scipy'", "planner.backend", p.backend)
+    if p.b is not None and (isinstance(p.b, bool) or float(p.b) != int(p.b) or p.b < 1):
+        raise ctx.err(
+            "b (the congestion bound, thesis A.17) must be a whole number >= 1", "planner.b", p.b
+        )
 
 
 def _check_execution(e: ExecutionParams, ctx: _Ctx) -> None:
@@ -656,6 +660,8 @@ def scenario_from_dict(
     # --- planner / execution (before robots: tau_obs is not used for robots, see docs)
     planner = _params(PlannerParams, top.get("planner"), "planner", ctx)
     _check_planner(planner, ctx)
+    if planner.b is not None:
+        planner = replace(planner, b=int(planner.b))
     execution = _params(ExecutionParams, top.get("execution"), "execution", ctx)
     _check_execution(execution, ctx)
     if execution.replan_every_cells is not None:

@@ -1,10 +1,12 @@
 """A reference model of the planning MILP in cvxpy, used only by tests.
 
 Written straight from ``method.md`` section 3 and the cost definition in
-``rmpp/milp/model.py``'s docstring, with none of the fast model's
-reformulations: ``m`` is a variable with the state equation as equality
-rows, every transition is a variable (obstacles, avoided and pinned cells are
-constraints ``eta^T sigma = 0``), the big-M constants are the loose
+``rmpp/milp/model.py``'s docstring (the pieces of ``J_P`` are those of
+:func:`rmpp.milp.objective.objective_terms`, each written here from its
+definition), with none of the fast model's reformulations: ``m`` is a
+variable with the state equation as equality rows, every transition is a
+variable (obstacles, avoided and pinned cells are constraints
+``eta^T sigma = 0``), the big-M constants are the loose
 ``N_r * weight_floor`` ones, and no weight is clipped.  Its optimum must
 equal the fast model's.
 """
@@ -17,7 +19,8 @@ import cvxpy as cp
 import numpy as np
 
 from rmpp.boolean import CNF
-from rmpp.milp.model import jp_tangents, log_weights
+from rmpp.milp.model import JP_P_LOW, jp_tangents, log_weights
+from rmpp.milp.objective import objective_terms
 from rmpp.petri import RMPN
 
 
@@ -69,18 +72,48 @@ def _solve(net, cnf, params, b_fixed, avoid, pinned):
         cons.append(sum(xs[v] if pos else 1 - xs[v] for v, pos in clause) >= 1)
     big = -n_r * floor + 1.0  # loose but valid: |w . m| <= N_r * |floor|
     cost = np.append(1.0 + params.lambda_obs * (-w_obs[net.t_dst]), [0.0] * pad) @ sigma
+    u = {}
     for z in zones:
         k = ord(z) - ord("b")
-        u = W[:, k] @ m
+        u[z] = W[:, k] @ m
         x = xs[z]
-        cons += [u <= tau_p + big * (1 - x), u >= tau_p + params.activation_margin - big * x]
-        s = cp.Variable(nonneg=True)
-        t = cp.Variable(nonneg=True)
-        for f_j, g_j, u_j in jp_tangents(params.tau):
-            m_j = f_j - g_j * u_j + g_j * big  # tangent bound over u in [-big, 0]
-            cons.append(s >= f_j + g_j * (u - u_j) - m_j * (1 - x))
-        cons.append(t >= -u - big * x)
-        cost = cost + params.lambda_p * (s + t)
+        cons += [u[z] <= tau_p + big * (1 - x), u[z] >= tau_p + params.activation_margin - big * x]
+    # J_P: one piece per component of the goal (rmpp.milp.objective), written from the
+    # definitions: a positive clause -log(1 - e^U) (tangents), a negated zone -u, an
+    # implicant chosen by binaries
+    t_act = jp_tangents(params.tau)
+    t_imp = jp_tangents(params.tau, p_low=JP_P_LOW)
+    for term in objective_terms(cnf) or []:
+        if term.kind == "clause":
+            s = cp.Variable(nonneg=True)
+            big_u = sum(u[z] for z in term.zones)
+            cons += [s >= f_j + g_j * (big_u - u_j) for f_j, g_j, u_j in t_act]
+            cost = cost + params.lambda_p * s
+        elif term.kind == "negation":
+            t = cp.Variable(nonneg=True)
+            cons.append(t >= -u[term.zones[0]])
+            cost = cost + params.lambda_p * t
+        else:
+            pos = {z: cp.Variable(boolean=True) for z in term.zones}
+            neg = {z: cp.Variable(boolean=True) for z in term.zones}
+            av = {v: cp.Variable(boolean=True) for v in term.aux}
+            for z in term.zones:
+                s = cp.Variable(nonneg=True)
+                t = cp.Variable(nonneg=True)
+                cons.append(pos[z] + neg[z] <= 1)
+                for f_j, g_j, u_j in t_imp:
+                    m_j = f_j - g_j * u_j + g_j * big  # tangent bound over u in [-big, 0]
+                    cons.append(s >= f_j + g_j * (u[z] - u_j) - m_j * (1 - pos[z]))
+                cons.append(t >= -u[z] - big * (1 - neg[z]))
+                cost = cost + params.lambda_p * (s + t)
+            for clause in term.clauses:
+                cons.append(
+                    sum(
+                        (av[v] if p else 1 - av[v]) if v in av else (pos[v] if p else neg[v])
+                        for v, p in clause
+                    )
+                    >= 1
+                )
     cost = cost + params.lambda_b * b
     prob = cp.Problem(cp.Minimize(cost), cons)
     prob.solve(solver=cp.HIGHS)

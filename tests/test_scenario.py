@@ -202,6 +202,14 @@ def test_ltl_formulas_the_parser_rejects_name_file_and_field(formula, words):
     assert words in str(err) and str(err).startswith("bad.toml")
 
 
+def test_planner_b_loads_as_an_integer():
+    d = base()
+    assert scenario_from_dict(d).planner.b is None  # default: b is minimised
+    d["planner"] = {"b": 2}
+    b = scenario_from_dict(d).planner.b
+    assert b == 2 and isinstance(b, int)
+
+
 def test_robot_on_uncertain_obstacle_allowed():
     d = base()
     d["robots"] = [[1, 1]]  # obstacle probability 0.5 > tau_obs would forbid entering only
@@ -256,6 +264,9 @@ BAD = [
     ("planner.backend", "gurobi", "planner.backend", "'auto', 'highs' or 'scipy'"),
     ("planner.congestion", "x", "planner.congestion", "lexicographic"),
     ("planner.lambda_p", -1.0, "planner.lambda_p", ">= 0"),
+    ("planner.b", 0, "planner.b", "whole number >= 1"),
+    ("planner.b", 1.5, "planner.b", "whole number >= 1"),
+    ("planner.b", "two", "planner.b", "number"),
     ("execution.supervisor", "maybe", "execution.supervisor", "'sync' or 'async'"),
     ("execution.api", "v3", "execution.api", "'v1' or 'v2'"),
     ("execution.secure_area", 0.6, "execution.secure_area", "[0, 0.5)"),

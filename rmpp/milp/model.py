@@ -23,19 +23,24 @@ Formulation (what is built, and why it is smaller than the textbook one):
   negative weights of zone ``k`` over the places a robot can end in: the
   smallest value ``w_k . m`` can take when ``m <= 1`` holds ``N_r`` tokens.
   A zone fixed by a unit clause gets only its own row, with no big-M.
-* ``J_P = -lambda_p * log P(assignment x | m)``: the (negated, scaled) log
-  probability that the zones are active exactly as the indicators ``x`` the
-  solver picks say ("needs" is read from ``x``: a zone with ``x_k = 1`` is
-  needed active, one with ``x_k = 0`` needed inactive).  With
-  ``u_k = w_k . m = log(1 - P(y_k))`` the two pieces are
-  ``-log P(y_k) = -log(1 - e^u_k)`` (convex in ``u_k``: the maximum of a few
-  tangents, one continuous column and one row per tangent) and
-  ``-log(1 - P(y_k)) = -u_k`` (linear).  For a conjunction of literals (the
-  usual goal) this is exactly ``-lambda_p * log`` of the success probability
-  of section 4, so the MILP trades one move against ``1 / lambda_p`` nats of
-  success probability; gains fade as a zone approaches certainty, so spare
-  robots do not crowd into zones that are already almost surely active.
-  Zones outside the goal get no term.
+* ``J_P`` follows ``-lambda_p * log P(phi | m)`` (section 4), piece by
+  piece (:mod:`rmpp.milp.objective`): the goal's CNF is split into components
+  that share no zone, and ``-log P`` is the sum of the components' terms.
+  A positive clause over zones ``K`` costs ``f(U)``, ``U = sum_K w_k . m``,
+  ``f(u) = -log(1 - e^u)`` convex: one continuous column ``s`` and one row
+  per tangent (:func:`jp_tangents`, within ``JP_TANGENT_EPS`` nats); the
+  activation rows make some zone of ``K`` active, so ``U <= tau_P`` and the
+  tangents from ``P = tau`` up suffice.  A negated zone costs ``-w_k . m``
+  (column ``t``, one row).  Any other component (mixed clauses, clauses
+  sharing zones) chooses an implicant with binaries ``+z``/``-z`` and pays
+  its ``-log P``: a lower bound of ``P`` within a factor ``N`` (the size of
+  a DNF cover).  ``jp_cover_nats`` (``B``) and ``jp_tangent_nats`` (``E``) say
+  how far the plan can be: ``J*(plan) <= J*(m) + lambda_p (B + E)`` for every
+  allowed marking ``m`` (``J*`` with the exact ``-log P``).  For a conjunction
+  of literals and for disjunctions of zones ``B = 0``: the MILP trades one
+  move against ``1 / lambda_p`` nats of ``P(phi | m)``.  Zones outside the
+  goal get no term.  The activation indicators ``x`` keep their role of
+  section 3 (feasibility with threshold ``tau``) and are not in ``J_P``.
 * ``J_sigma + J_obs`` is the per-transition cost
   ``1 + lambda_obs * (-w_obs[dst])``; ``J_col = lambda_b * b``.
 
@@ -45,6 +50,7 @@ Weights: ``w = max(log(1 - P), weight_floor)``, i.e. ``P`` clipped to
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
@@ -55,6 +61,7 @@ from scipy.sparse.csgraph import breadth_first_order
 
 from rmpp.boolean import CNF
 from rmpp.environment import Cell, zone_letter
+from rmpp.milp.objective import Term, objective_bound, objective_terms
 from rmpp.petri import RMPN
 
 __all__ = [
@@ -78,7 +85,9 @@ def log_weights(p: np.ndarray, floor: float) -> np.ndarray:
 class MilpModel:
     """A built MILP: ``min c.z`` s.t. ``row_lo <= A z <= row_hi``, bounds, integrality.
 
-    ``z = [sigma (kept transitions) | b | x (goal zones, then CNF aux) | s | t]``.
+    ``z = [sigma (kept transitions) | b | x (goal zones, then CNF aux) | J_P columns]``;
+    the ``J_P`` columns are named in ``s_cols`` (convex pieces), ``t_cols`` (linear
+    pieces) and ``imp_cols`` (implicant binaries), see :mod:`rmpp.milp.objective`.
     ``precheck`` is a reason when the goal is infeasible before any solve.
     """
 
@@ -97,13 +106,18 @@ class MilpModel:
     lambda_b: float
     congestion: str
     build_time_s: float = 0.0
-    s_cols: dict[str, int] = field(default_factory=dict)  # J_P reward column per zone
-    t_cols: dict[str, int] = field(default_factory=dict)  # J_P penalty column per zone
+    s_cols: dict[str, int] = field(default_factory=dict)  # J_P convex piece columns
+    t_cols: dict[str, int] = field(default_factory=dict)  # J_P linear piece columns
     units: dict[str, bool] = field(default_factory=dict)  # zones fixed by unit clauses
     precheck: str | None = None
     notes: list[str] = field(default_factory=list)
     structure: ModelStructure | None = field(default=None, repr=False)
     start_places: np.ndarray | None = field(default=None, repr=False)  # places holding robots
+    imp_cols: dict[str, int] = field(default_factory=dict)  # implicant binaries (+z, -z, ~aux)
+    jp_terms: list[Term] = field(default_factory=list)  # the pieces of J_P
+    jp_cover_nats: float = 0.0  # B: J_P over-states -lambda_p log P by <= lambda_p * B
+    jp_tangent_nats: float = 0.0  # E: ... and under-states it by <= lambda_p * E
+    b_fixed: int | None = None  # planner.b: the congestion bound is fixed, not minimised
 
     @property
     def n_cols(self) -> int:
@@ -121,21 +135,58 @@ class MilpModel:
         return out
 
 
-def jp_tangents(tau: float, n: int = 14) -> list[tuple[float, float, float]]:
-    """The tangents that define ``J_P``'s piece ``-log P(y_k)`` for an active zone.
+#: Largest error (nats) of the tangent approximation of ``-log P(y)`` (see :func:`jp_tangents`).
+JP_TANGENT_EPS = 0.005
+#: Smallest zone probability at which the tangents of implicant pieces are exact to
+#: ``JP_TANGENT_EPS`` (:mod:`rmpp.milp.objective`): below it a positive literal is
+#: under-priced, which only matters when every implicant is that unlikely.
+JP_P_LOW = 0.05
 
-    Returns ``(f(u_j), f'(u_j), u_j)`` for ``f(u) = -log(1 - e^u)``,
-    ``u = log(1 - P)``, at ``n`` breakpoints geometric in ``1 - P`` from
-    ``1 - tau`` down to ``1e-6``.  ``f`` is convex and decreasing, so the
-    maximum of the tangents is a lower approximation an LP handles exactly;
-    ``J_P`` is defined with this approximation (the reported success
-    probability is always the exact one of section 4).
+
+def _tangent(u: float) -> tuple[float, float, float]:
+    q = math.exp(u)
+    p = 1.0 - q
+    return (-math.log(p), q / p, u)
+
+
+def _pair_error(t1, t2) -> float:
+    """Error of ``max(t1, t2)`` against ``f`` at their intersection (the piece's worst point)."""
+    (f1, g1, u1), (f2, g2, u2) = t1, t2
+    u = (f2 - f1 + g1 * u1 - g2 * u2) / (g1 - g2)
+    return -math.log(-math.expm1(u)) - (f1 + g1 * (u - u1))
+
+
+@functools.lru_cache(maxsize=64)
+def _adaptive_tangents(p_from: float, eps: float, q_min: float) -> tuple:
+    out = [_tangent(math.log1p(-p_from))]
+    lo_end = math.log(q_min)
+    while out[-1][2] > lo_end + 1e-12:
+        if _pair_error(out[-1], _tangent(lo_end)) <= eps:
+            out.append(_tangent(lo_end))
+            break
+        lo, hi = lo_end, out[-1][2]
+        for _ in range(50):  # the farthest next breakpoint whose piece stays within eps
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if _pair_error(out[-1], _tangent(mid)) <= eps else (mid, hi)
+        out.append(_tangent(hi))
+    return tuple(out)
+
+
+def jp_tangents(
+    tau: float, eps: float = JP_TANGENT_EPS, p_low: float | None = None
+) -> list[tuple[float, float, float]]:
+    """The tangents that define ``J_P``'s convex pieces ``f(u) = -log(1 - e^u)``.
+
+    Returns ``(f(u_j), f'(u_j), u_j)``, ``u = log(1 - P)``, at breakpoints from
+    ``P = tau`` (or ``p_low`` when given: implicant pieces, whose zones need
+    not be active) up to ``P = 1 - 1e-6``, each placed as far from the previous
+    one as keeps ``f - max_j tangent_j <= eps`` nats (about 10 tangents for
+    ``tau = 0.5``).  ``f`` is convex and increasing in ``u``, so the maximum of
+    the tangents is a lower approximation an LP handles exactly; ``J_P`` is
+    defined with it (the reported success probability is always the exact one
+    of section 4).
     """
-    out = []
-    for qj in np.geomspace(1.0 - tau, 1e-6, n):
-        p_j = 1.0 - qj
-        out.append((-math.log(p_j), qj / p_j, math.log(qj)))
-    return out
+    return list(_adaptive_tangents(float(p_low if p_low is not None else tau), eps, 1e-6))
 
 
 def _tangent_rows(wk, src, dst, m0, tangents):
@@ -158,6 +209,75 @@ def _tangent_rows(wk, src, dst, m0, tangents):
         nz = np.flatnonzero(a[j])
         out.append((nz, a[j, nz], float(c0[j])))
     return out
+
+
+def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_cols) -> None:
+    """The rows of ``J_P`` (:mod:`rmpp.milp.objective`), one group per piece.
+
+    ``u = c0 + a sigma`` is ``w . m`` with ``m = m0 + C sigma``; the convex
+    pieces use the clipped weights of :func:`_tangent_rows`.
+    """
+    t_act = jp_tangents(tau)
+    t_imp = jp_tangents(tau, p_low=JP_P_LOW)
+
+    def linear(wk):
+        a = wk[dst] - wk[src]
+        nz = np.flatnonzero(a)
+        return nz, a[nz], float(wk @ m0)
+
+    for term in terms:
+        if term.kind == "clause":
+            # log P(clause fails) = sum of the zones' weights: one combined weight vector
+            wk = sum(W[:, zidx[z]] for z in term.zones)
+            sc = s_cols["|".join(term.zones)]
+            for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(
+                t_act, _tangent_rows(wk, src, dst, m0, t_act)
+            ):
+                # s >= f_j + g_j (u - u_j)
+                add_row(
+                    np.append(ci_, sc), np.append(-g_j * cv_, 1.0), f_j + g_j * (c0_ - u_j), np.inf
+                )
+        elif term.kind == "negation":
+            z = term.zones[0]
+            nz, av, c0 = linear(W[:, zidx[z]])
+            add_row(np.append(nz, t_cols["!" + z]), np.append(av, 1.0), -c0, np.inf)  # t >= -u
+        else:
+            for z in term.zones:
+                wk = W[:, zidx[z]]
+                pj, nj = imp_cols["+" + z], imp_cols["-" + z]
+                add_row([pj, nj], [1.0, 1.0], -np.inf, 1.0)
+                # s >= tangent_j(u) - M_j (1 - pos), M_j = tangent_j(0), the largest
+                # value on u <= 0: s = 0 is allowed when the literal is not in the implicant
+                for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(
+                    t_imp, _tangent_rows(wk, src, dst, m0, t_imp)
+                ):
+                    big = f_j - g_j * u_j
+                    add_row(
+                        np.concatenate([ci_, [s_cols["+" + z], pj]]),
+                        np.concatenate([-g_j * cv_, [1.0, -big]]),
+                        f_j + g_j * (c0_ - u_j) - big,
+                        np.inf,
+                    )
+                # t >= -u + L (1 - neg): t = -u when !z is in the implicant, else 0 is allowed
+                nz, av, c0 = linear(wk)
+                add_row(
+                    np.concatenate([nz, [t_cols["-" + z], nj]]),
+                    np.concatenate([av, [1.0, L[z]]]),
+                    L[z] - c0,
+                    np.inf,
+                )
+            # the implicant fixes a true literal in every clause of the piece
+            for clause in term.clauses:
+                cidx, vals, rhs = [], [], 1.0
+                for v, pos in clause:
+                    if v.startswith("_"):
+                        cidx.append(imp_cols["~" + v])
+                        vals.append(1.0 if pos else -1.0)
+                        rhs -= 0.0 if pos else 1.0
+                    else:
+                        cidx.append(imp_cols[("+" if pos else "-") + v])
+                        vals.append(1.0)
+                add_row(cidx, vals, rhs, np.inf)
 
 
 def _reachable(n_places: int, src: np.ndarray, dst: np.ndarray, starts: np.ndarray) -> np.ndarray:
@@ -408,13 +528,29 @@ def build_model(
     for v in free_x:
         x_cols[v] = nxt
         nxt += 1
-    s_zones = [z for z in letters if units.get(z, True)]  # may be active
-    t_zones = [z for z in letters if not units.get(z, False)]  # may be inactive
-    s_cols = {z: nxt + i for i, z in enumerate(s_zones)}
-    nxt += len(s_zones)
-    t_cols = {z: nxt + i for i, z in enumerate(t_zones)}
-    nxt += len(t_zones)
+    # J_P columns (rmpp.milp.objective): s = a convex piece -log P (tangents),
+    # t = a linear piece -w.m, and the implicant binaries (+z, -z, ~aux)
+    terms = objective_terms(cnf) or []
+    s_cols: dict[str, int] = {}
+    t_cols: dict[str, int] = {}
+    imp_cols: dict[str, int] = {}
+    for term in terms:
+        if term.kind == "clause":
+            s_cols["|".join(term.zones)] = nxt
+            nxt += 1
+        elif term.kind == "negation":
+            t_cols["!" + term.zones[0]] = nxt
+            nxt += 1
+        else:
+            for z in term.zones:
+                s_cols["+" + z], t_cols["-" + z] = nxt, nxt + 1
+                imp_cols["+" + z], imp_cols["-" + z] = nxt + 2, nxt + 3
+                nxt += 4
+            for v in term.aux:
+                imp_cols["~" + v] = nxt
+                nxt += 1
     n_col = nxt
+    cover_nats, tangent_nats = objective_bound(terms, jp_tangents(params.tau))
 
     c = np.zeros(n_col)
     c[:n_s] = cost_sigma
@@ -431,12 +567,14 @@ def build_model(
         col_hi[j] = 1.0
     for j in s_cols.values():
         col_lo[j] = 0.0
-    for z, j in t_cols.items():
-        col_lo[j], col_hi[j] = 0.0, max(-L[z], 0.0)
+    for name, j in t_cols.items():
+        col_lo[j], col_hi[j] = 0.0, max(-L[name[1:]], 0.0)
     integ = np.zeros(n_col, dtype=np.int8)
     integ[: n_s + 1] = 1
-    for j in x_cols.values():
+    for j in (*x_cols.values(), *imp_cols.values()):
         integ[j] = 1
+        col_hi[j] = 1.0
+        c[j] = 0.0
 
     # ---- rows, assembled as COO triplets
     ri: list[np.ndarray] = []
@@ -470,8 +608,6 @@ def build_model(
         hi.append(np.array([rhi], dtype=float))
         n_row += 1
 
-    tangents = jp_tangents(params.tau)
-    tan_args = (src, dst, net.m0, tangents)
     for z in letters:
         wk = W[:, zidx[z]]
         a = wk[dst] - wk[src]  # w_k^T C on kept transitions
@@ -508,17 +644,8 @@ def build_model(
         u = units.get(z)
         if u is True:
             add_row(nzcc, acv, -np.inf, tau_p - c0c)
-            for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(tangents, _tangent_rows(wk, *tan_args)):
-                # s >= f_j + g_j (u - u_j), u = c0 + a sigma (clipped weights, see _tangent_rows)
-                add_row(
-                    np.append(ci_, s_cols[z]),
-                    np.append(-g_j * cv_, 1.0),
-                    f_j + g_j * (c0_ - u_j),
-                    np.inf,
-                )
         elif u is False:
             add_row(nzc, av, tau_p + margin - c0, np.inf)
-            add_row(np.append(nzc, t_cols[z]), np.append(av, 1.0), -c0, np.inf)
             for k, _, cidx, cval, m0s in cliques:
                 add_row(cidx, cval, -np.inf, (k - 1) - m0s)
             for p in strong:
@@ -553,23 +680,8 @@ def build_model(
                 col_hi[xj] = 0.0
                 notes.append(f"zone {names[z]} cannot become active; fixed inactive")
                 add_row(nzc, av, tau_p + margin - c0, np.inf)
-            # J_P pieces: s >= tangent_j(u) - M_j (1 - x), M_j = tangent_j(0) (the
-            # largest value on u <= 0), so s = 0 is allowed when x = 0;
-            # t >= -u + L x (so t = 0 when x = 1)
-            for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(tangents, _tangent_rows(wk, *tan_args)):
-                big = f_j - g_j * u_j
-                add_row(
-                    np.concatenate([ci_, [s_cols[z], xj]]),
-                    np.concatenate([-g_j * cv_, [1.0, -big]]),
-                    f_j + g_j * (c0_ - u_j) - big,
-                    np.inf,
-                )
-            add_row(
-                np.concatenate([nzc, [t_cols[z], xj]]),
-                np.concatenate([av, [1.0, -L[z]]]),
-                -c0,
-                np.inf,
-            )
+
+    _jp_rows(add_row, terms, W, zidx, L, src, dst, net.m0, params.tau, s_cols, t_cols, imp_cols)
 
     # CNF clauses: sum_pos x + sum_neg (1 - x) >= 1 (fixed literals folded in)
     for clause in cnf.clauses:
@@ -616,6 +728,11 @@ def build_model(
         notes=notes,
         structure=st,
         start_places=np.flatnonzero(net.m0 > 0),
+        imp_cols=imp_cols,
+        jp_terms=terms,
+        jp_cover_nats=cover_nats,
+        jp_tangent_nats=tangent_nats,
+        b_fixed=None if getattr(params, "b", None) is None else int(params.b),
     )
     model.build_time_s = time.perf_counter() - t0
     return model

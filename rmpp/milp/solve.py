@@ -225,6 +225,12 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
     def feasible(b: int) -> bool:
         return at(b)[0] != "infeasible"
 
+    if model.b_fixed is not None:  # planner.b: thesis A.17 with a given bound
+        k = int(model.b_fixed)
+        out = at(k)
+        if out[0] == "infeasible":
+            return (*out, f"infeasible with the congestion bound fixed to b = {k} (planner.b)", {})
+        return (*out, f"b = {k} (fixed by planner.b)", stats[k])
     hi = model.b_max
     if at(1)[0] in ("time_limit", "error") or feasible(1):
         b_min = 1
@@ -278,6 +284,7 @@ def solve_model(
     * ``"weighted"``: the least ``J + lambda_b * b`` (thesis A.20), by trying
       ``b`` upwards from the smallest feasible one until ``lambda_b * b`` plus
       a lower bound of the other terms exceeds the best cost found.
+    * ``planner.b = k`` (``model.b_fixed``): one solve at ``b = k`` (A.17).
 
     The objective always includes ``J_col = lambda_b * b``.
 
@@ -305,7 +312,12 @@ def solve_model(
         milp_columns=int(stats.get("columns", -1)),
     )
     if z is None:
-        if status == "infeasible":
+        if status == "infeasible" and model.b_fixed is not None:
+            res.reason = note + (
+                ": no final placement satisfying the goal is reachable with every cell "
+                f"entered at most {int(model.b_fixed)} time(s)"
+            )
+        elif status == "infeasible":
             res.reason = (
                 f"no final placement of the {model.n_robots} robot(s) that they can reach "
                 "(avoiding cells above tau_obs and forbidden cells) satisfies the goal "

@@ -1,0 +1,139 @@
+"""Large-map planner benchmark (issue 12 section 2): build + solve time, worst goal shape.
+
+Maps (seeded, generated here):
+
+* ``open-7500``: a 100 x 100 grid with 20 % random blocked cells, largest free
+  component kept (about 7,500 places).
+* ``warehouse-40k``: a 280 x 280 grid of long shelf rows (every other row is
+  shelving) with one-cell aisles between them and a cross aisle every 40 columns,
+  about 40,000 places.
+
+Zones: 6 (b..g), each a disc of radius 3 cells around a random free cell
+(probabilities uniform in [0.3, 0.95]); 5 % of the free cells get an obstacle
+probability uniform in [0, 0.6].  Robots on distinct random free cells.
+
+Prints one line per (map, robots, goal, seed): build and solve seconds of
+``rmpp.planner.plan`` (highspy), status, moves, success probability, and a
+summary line per (map, robots) with the worst and median build + solve time.
+The script uses only ``plan()``, so the same file times any revision:
+``PYTHONPATH=/work/main python bench/bench_planner_large.py`` for the figures
+before a change.
+
+Usage: ``python bench/bench_planner_large.py [--seeds 3] [--cases open-7500:1000,...]
+[--goals ...] [--scipy] [--time-limit S]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from rmpp.environment import Environment
+from rmpp.planner import clear_model_cache, plan
+from rmpp.scenario import PlannerParams
+from rmpp.seeding import make_rng
+
+GOALS = (
+    "b & c & d & !e",
+    "(b & !c) | (d & e & !g)",
+    "(b | c) & e & !f",
+    "b | c | d",
+    "(b <-> c) & d",
+)
+CASES = (
+    "open-7500:1000",
+    "warehouse-40k:10",
+    "warehouse-40k:100",
+    "warehouse-40k:1000",
+)
+
+
+def open_map(rng, w: int = 100, h: int = 100, density: float = 0.2) -> np.ndarray:
+    """Random blocked cells, largest free component kept (True = blocked)."""
+    from scipy.ndimage import label
+
+    blocked = rng.random((h, w)) < density
+    lab, _ = label(~blocked)
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    return lab != int(np.argmax(sizes))
+
+
+def warehouse_map(w: int = 280, h: int = 280, cross_every: int = 40) -> np.ndarray:
+    """Shelf rows on odd y (blocked), one-cell aisles between, a cross aisle every few columns."""
+    blocked = np.zeros((h, w), dtype=bool)
+    blocked[1::2, :] = True
+    blocked[:, ::cross_every] = False
+    blocked[:, -1] = False
+    return blocked
+
+
+def make_env(blocked: np.ndarray, n_zones: int, rng, radius: int = 3) -> Environment:
+    h, w = blocked.shape
+    free = np.argwhere(~blocked)  # (y, x)
+    zp = np.zeros((h, w, n_zones))
+    yy, xx = np.mgrid[0:h, 0:w]
+    for k in range(n_zones):
+        cy, cx = free[rng.integers(len(free))]
+        disc = ((yy - cy) ** 2 + (xx - cx) ** 2 <= radius**2) & ~blocked
+        zp[disc, k] = rng.uniform(0.3, 0.95, size=int(disc.sum()))
+    obst = blocked.astype(float)
+    pick = free[rng.random(len(free)) < 0.05]
+    obst[pick[:, 0], pick[:, 1]] = rng.uniform(0.0, 0.6, size=len(pick))
+    return Environment(w, h, zp, obst)
+
+
+def robots_on(env: Environment, n: int, rng) -> list[tuple[int, int]]:
+    free = np.argwhere(env.obstacle_prob == 0.0)
+    idx = rng.choice(len(free), size=n, replace=False)
+    return [(int(free[i, 1]), int(free[i, 0])) for i in idx]
+
+
+def scenario(name: str, n_robots: int, seed: int):
+    rng = make_rng(seed)
+    blocked = open_map(rng) if name == "open-7500" else warehouse_map()
+    env = make_env(blocked, 6, rng)
+    return env, robots_on(env, n_robots, rng)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--goals", default=";".join(GOALS), help="goals separated by ';'")
+    ap.add_argument("--scipy", action="store_true", help="scipy backend instead of highspy")
+    ap.add_argument("--time-limit", type=float, default=120.0)
+    args = ap.parse_args()
+    backend = "scipy" if args.scipy else "highs"
+    params = PlannerParams(time_limit_s=args.time_limit)
+    goals = args.goals.split(";")
+    for case in args.cases.split(","):
+        name, n = case.split(":")
+        totals = []
+        for seed in range(args.seeds):
+            env, starts = scenario(name, int(n), seed)
+            for goal in goals:
+                clear_model_cache()
+                t0 = time.perf_counter()
+                p = plan(env, starts, goal, params, backend=backend)
+                wall = time.perf_counter() - t0
+                tot = p.build_time_s + p.solve_time_s
+                totals.append(tot)
+                print(
+                    f"{name:14s} robots={int(n):5d} seed={seed} goal={goal:26s} "
+                    f"build={p.build_time_s:6.3f}s solve={p.solve_time_s:6.3f}s "
+                    f"plan()={wall:6.3f}s status={p.status:10s} moves={p.n_moves:5d} "
+                    f"P={p.success_probability:.3f}",
+                    flush=True,
+                )
+        print(
+            f"== {name} robots={n} {backend}: build+solve worst {max(totals):.3f}s "
+            f"median {np.median(totals):.3f}s over {len(totals)} runs",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
