@@ -34,7 +34,7 @@ from rmpp.environment import EnvironmentUpdate
 from rmpp.runtime import MissionRuntime, MissionTrace
 from rmpp.seeding import make_rng
 
-__all__ = ["Observer", "feed_updates", "run_mission"]
+__all__ = ["Observer", "drive", "feed_updates", "run_mission"]
 
 #: ``observer(runtime, now_s)`` -> the updates seen now: each an
 #: :class:`~rmpp.environment.EnvironmentUpdate` or ``(update, label)``.
@@ -101,7 +101,29 @@ def run_mission(
         raise ValueError(f"jitter must be in [0, 1), got {jitter!r}")
     seed = scenario.seed if seed is None else seed
     rt = MissionRuntime(scenario, mode=mode, seed=seed, allow_follow=allow_follow, backend=backend)
-    dt = float(scenario.execution.seconds_per_cell)
+    return drive(
+        rt, seed=seed, durations=durations, jitter=jitter, max_steps=max_steps, observer=observer
+    )
+
+
+def drive(
+    rt: MissionRuntime,
+    *,
+    seed: int | None = None,
+    durations: Literal["fixed", "random"] = "fixed",
+    jitter: float = 0.5,
+    max_steps: int = 100_000,
+    observer: Observer | None = None,
+) -> MissionTrace:
+    """Drive a runtime that has not started yet to the end (what :func:`run_mission` does).
+
+    For callers that build their own :class:`~rmpp.runtime.MissionRuntime` (e.g. a
+    subclass that senses a true world as each step is recorded,
+    :mod:`rmpp.evaluation.loops`).  Parameters as in :func:`run_mission`; ``seed``
+    defaults to the runtime's recorded seed.
+    """
+    dt = float(rt.scenario.execution.seconds_per_cell)
+    seed = rt.trace.seed if seed is None else seed
     if rt.mode == "sync":
         _run_sync(rt, dt, max_steps, observer)
     else:
