@@ -16,6 +16,16 @@
     The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
 ``rmpp evaluate | sweep | generate ...``
     The evaluation layer (:mod:`rmpp.evaluation.cli`, ``docs/evaluation.md``).
+
+Conventions: ``rmpp --version``; Ctrl-C ends any command with one line and exit
+status 130 (``rmpp run`` removes the output folder it created if it is still
+empty); a closed output pipe (``rmpp plan --json | head``) ends quietly (141);
+bad input and impossible choices (``--out`` naming a file, ``--show`` without a
+display, a scenario whose goal is ``true``: the 5.4 / 5.5 tracking scenarios,
+which belong to their experiment scripts) are one line on stderr and status 2;
+a run into a non-empty folder says that it overwrites; JSON output keeps 4
+significant digits; a step still running after 5 s prints a progress line on
+stderr every 10 s.
 """
 
 from __future__ import annotations
@@ -23,10 +33,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
-from collections.abc import Sequence
+import threading
+import time
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
+from rmpp import __version__
 from rmpp.errors import RmppError
 
 __all__ = ["main", "build_parser"]
@@ -35,6 +50,87 @@ __all__ = ["main", "build_parser"]
 #: staging slots (robotarium_api.md B2); v1 accepts up to 50.  The testbed has 20.
 MAX_ROBOTS = {"v1": 50, "v2": 22}
 TESTBED_ROBOTS = 20
+#: A step still running after this long gets a progress line, then one every
+#: PROGRESS_EVERY_S (s; stderr, so ``--json`` output stays clean).
+PROGRESS_AFTER_S = 5.0
+PROGRESS_EVERY_S = 10.0
+#: The exit status of a run stopped by Ctrl-C (128 + SIGINT, the shell convention).
+EXIT_INTERRUPTED = 130
+
+
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """``"1 robot"``, ``"2 robots"``: a count that agrees with its noun."""
+    return f"{n} {word if n == 1 else (words or word + 's')}"
+
+
+@contextmanager
+def progress(what: str, status: Callable[[], str] | None = None):
+    """While the body runs: after PROGRESS_AFTER_S, a line on stderr every PROGRESS_EVERY_S
+    saying that ``what`` is still running, for how long, and ``status()`` if given."""
+    done = threading.Event()
+    t0 = time.perf_counter()
+
+    def beat() -> None:
+        wait = PROGRESS_AFTER_S
+        while not done.wait(wait):
+            extra = ""
+            if status is not None:
+                try:
+                    extra = f"; {status()}"
+                except Exception:  # noqa: BLE001 - a progress line never fails the step
+                    extra = ""
+            print(f"  ... {what}: {time.perf_counter() - t0:.0f} s{extra}", file=sys.stderr)
+            sys.stderr.flush()
+            wait = PROGRESS_EVERY_S
+
+    thread = threading.Thread(target=beat, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+
+
+def _display_problem() -> str | None:
+    """Why ``--show`` cannot open a window here, or None."""
+    import matplotlib
+
+    backend = matplotlib.get_backend().lower()
+    if backend in ("agg", "pdf", "ps", "svg", "pgf", "cairo", "template") or "inline" in backend:
+        return (
+            f"--show needs an interactive matplotlib backend, but it is {backend!r} "
+            "(MPLBACKEND?); run without --show to record a video instead"
+        )
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        return (
+            "--show needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set; "
+            "run without --show to record a video instead"
+        )
+    return None
+
+
+def _trivial_goal(scenario) -> bool:
+    """The goal holds before anything moves (thesis 5.4 / 5.5: tracking scenarios)."""
+    return str(scenario.mission.formula).strip().lower() in ("true", "1")
+
+
+def _belongs_to_script(scenario, source: str) -> str:
+    script = Path(source).resolve().parent / "experiment.py"
+    where = f": run `python {_shown_path(script)}`" if script.is_file() else ""
+    return (
+        f"scenario {scenario.name!r} has the goal 'true' (nothing to plan or drive); "
+        f"it belongs to its experiment script{where}"
+    )
+
+
+def _shown_path(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
 
 
 def _seed(text: str) -> int:
@@ -64,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Probabilistic, specification-driven multi-robot missions on the "
         "Robotarium (and rps_compat, its local simulator).",
     )
+    p.add_argument("--version", action="version", version=f"rmpp {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a scenario's mission on simulated robots")
@@ -178,24 +275,56 @@ def _constructor_failure(scenario, api: str, args: argparse.Namespace, exc: Base
     return f"could not create the {api} Robotarium for this scenario [{cause}]"
 
 
+def _output_dir(args: argparse.Namespace, scenario) -> tuple[Path, bool]:
+    """The output directory and whether this run creates it; refuses a file."""
+    out = Path(args.out) if args.out else Path("out") / scenario.name
+    if out.exists() and not out.is_dir():
+        raise _UsageError(f"--out {out}: is a file, not a directory")
+    created = not out.exists()
+    if not created and any(out.iterdir()):
+        print(f"rmpp run: note: {out}/ is not empty; files of this run overwrite theirs")
+    return out, created
+
+
+class _UsageError(Exception):
+    """A command-line choice that cannot work here (one line for the user)."""
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    if not args.show:
+    if args.show:
+        problem = _display_problem()
+        if problem is not None:
+            raise _UsageError(problem)
+    else:
         import matplotlib
 
         matplotlib.use("Agg")
+    from rmpp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if _trivial_goal(scenario):
+        raise _UsageError(_belongs_to_script(scenario, args.scenario))
+    out, created = _output_dir(args, scenario)
+    try:
+        return _run(args, scenario, out)
+    except KeyboardInterrupt:
+        # Nothing is written before the mission ends: leave no empty folder behind.
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
+
+
+def _run(args: argparse.Namespace, scenario, out: Path) -> int:
     from rmpp.experiment import Experiment
     from rmpp.robotarium_mission import run_mission
     from rmpp.robotarium_setup import end_of_script_report
-    from rmpp.scenario import load_scenario
     from rps_compat import seed as seed_simulator
 
-    scenario = load_scenario(args.scenario)
     if args.seed is not None:
         scenario = dataclasses.replace(scenario, seed=args.seed)
     seed_simulator(scenario.seed)
     api = args.api or scenario.execution.api
     _check_team_size(scenario, api, args.scenario)
-    out = Path(args.out) if args.out else Path("out") / scenario.name
     experiment = Experiment(
         name=scenario.name.replace(" ", "_"),
         scenario=scenario,
@@ -207,8 +336,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     out.mkdir(parents=True, exist_ok=True)
     print(
-        f"rmpp run: {scenario.name} ({scenario.n_robots} robots, {scenario.mission.kind} "
-        f"'{scenario.mission.formula}', API {api}) -> {out}/"
+        f"rmpp run: {scenario.name} ({plural(scenario.n_robots, 'robot')}, "
+        f"{scenario.mission.kind} '{scenario.mission.formula}', API {api}) -> {out}/"
     )
     try:
         r = _make_robotarium(
@@ -217,18 +346,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (RuntimeError, AssertionError, ValueError) as exc:
         raise _RobotariumFailed(_constructor_failure(scenario, api, args, exc)) from exc
     view = experiment.view(r)
-    result = run_mission(r, scenario, mode=args.mode, view=view)
-    files = experiment.save(result, view)
+    with progress("mission running"):
+        result = run_mission(r, scenario, mode=args.mode, view=view)
+    with progress("writing the figure, video and logs"):
+        files = experiment.save(result, view)
     end_of_script_report(r)
     s = result.summary
     print(f"mission {'satisfied' if result.satisfied else 'NOT satisfied'}: {result.reason}")
     print(
-        f"  stages {len(s['stages'])}, replans {len(s['replans'])}, waits {s['waits']}, "
-        f"cell moves {s['cell_moves']}"
+        f"  {plural(len(s['stages']), 'stage')}, {plural(len(s['replans']), 'replan')}, "
+        f"{plural(s['waits'], 'wait')}, {plural(s['cell_moves'], 'cell move')}"
     )
+    mean = s["replan_latency_s"]["mean"]
+    latency = "-" if mean is None else f"{mean:.2f} s"
     print(
         f"  makespan {result.makespan_s:.1f} s simulated, wall {result.wall_s:.1f} s, "
-        f"replan latency mean {s['replan_latency_s']['mean']} s"
+        f"replan latency mean {latency}"
     )
     print(f"  report: {s['report']}")
     for key, path in sorted(files.items()):
@@ -244,17 +377,23 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from rmpp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    trace = run_cells(scenario, mode="sync")
+    if _trivial_goal(scenario):
+        raise _UsageError(_belongs_to_script(scenario, args.scenario))
+    with progress(f"planning {scenario.name} ({plural(scenario.n_robots, 'robot')})"):
+        trace = run_cells(scenario, mode="sync")
     # The runtime's own verdict is not enough (method.md section 7): the executed
     # mission is checked by the independent checker as well.
     checks, check_error = verify_trace(scenario, trace)
     holds = bool(trace.success) and check_error is None
     holds = holds and all(v is not False for v in checks.values())
     if args.json:
-        print(json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str, indent=2))
+        from rmpp.datalog import round_floats
+
+        raw = json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str)
+        print(json.dumps(round_floats(json.loads(raw)), indent=2))
         return 0 if holds else 1
     print(
-        f"{scenario.name}: {scenario.n_robots} robots, {scenario.mission.kind} "
+        f"{scenario.name}: {plural(scenario.n_robots, 'robot')}, {scenario.mission.kind} "
         f"'{scenario.mission.formula}'"
     )
     for st in trace.stages:
@@ -276,8 +415,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
             print(f"    robot {i}: {cells}")
     checked = ", ".join(f"{k} {'-' if v is None else v}" for k, v in checks.items())
     verdict = "mission holds" if holds else "mission fails"
+    makespan = "-" if trace.makespan_s is None else f"{trace.makespan_s:.1f} s"
     print(
-        f"{verdict}: {trace.reason} (cell-level makespan {trace.makespan_s} s; "
+        f"{verdict}: {trace.reason} (cell-level makespan {makespan}; "
         f"trace checker: {check_error or checked})"
     )
     if trace.success and not holds:
@@ -291,12 +431,34 @@ def cmd_bundle(argv: Sequence[str]) -> int:
     except ImportError as exc:  # the packager is a separate part of the project
         print(f"rmpp bundle: the submission packager is not available ({exc})", file=sys.stderr)
         return 2
-    return int(bundle_main(list(argv), prog="rmpp bundle") or 0)
+    # Verification runs the whole bundle in a clean process: minutes, silently.
+    with progress("packaging and verifying the bundle (a full run in a clean process)"):
+        return int(bundle_main(list(argv), prog="rmpp bundle") or 0)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``rmpp`` and ``python -m rmpp``; returns the exit status."""
+    """Entry point of ``rmpp`` and ``python -m rmpp``; returns the exit status.
+
+    Ctrl-C ends any command with one line and status 130; a closed output pipe
+    (``rmpp plan --json | head``) ends it quietly.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv[0] if argv and not argv[0].startswith("-") else "rmpp"
+    try:
+        status = _dispatch(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
+    except KeyboardInterrupt:
+        print(f"rmpp {command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # The reader went away (``| head``): stop writing, say nothing.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a tool killed by the signal reports
+
+
+def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] == "bundle":
         return cmd_bundle(argv[1:])
     args = build_parser().parse_args(argv)
@@ -308,6 +470,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return run_evaluation(args)
         return cmd_plan(args)
-    except (RmppError, _RobotariumFailed) as exc:
+    except (RmppError, _RobotariumFailed, _UsageError) as exc:
         print(f"rmpp {args.command}: {exc}", file=sys.stderr)
         return 2

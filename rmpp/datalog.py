@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["RunLog", "save_summary", "load_run"]
+__all__ = ["RunLog", "save_summary", "load_run", "round_floats"]
 
 _CSV_COLUMNS = (
     "step",
@@ -181,10 +182,30 @@ class RunLog:
         return {"npz": npz, "csv": csv_path, "summary": summary}
 
 
-def save_summary(summary: dict, path: str | Path) -> Path:
-    """Write ``summary`` as indented JSON (numpy values converted)."""
+def round_floats(obj: Any, digits: int = 4) -> Any:
+    """``obj`` (JSON-like) with every float rounded to ``digits`` significant digits."""
+    if isinstance(obj, float):
+        if not math.isfinite(obj) or obj == 0.0:
+            return obj
+        return round(obj, digits - 1 - math.floor(math.log10(abs(obj))))
+    if isinstance(obj, dict):
+        return {k: round_floats(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [round_floats(v, digits) for v in obj]
+    return obj
+
+
+def save_summary(summary: dict, path: str | Path, digits: int | None = 4) -> Path:
+    """Write ``summary`` as indented JSON (numpy values converted).
+
+    Floats keep ``digits`` significant digits (a summary is read by people; the
+    ``.npz`` log keeps full precision); ``digits=None`` keeps them all.
+    """
     path = Path(path)
-    path.write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    data = _jsonable(summary)
+    if digits is not None:
+        data = round_floats(data, digits)
+    path.write_text(json.dumps(data, indent=2) + "\n")
     return path
 
 

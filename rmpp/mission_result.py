@@ -142,5 +142,8 @@ def save_result(result: MissionResult, out_dir: str | Path, stem: str | None = N
     out_dir = Path(out_dir)
     stem = stem or result.scenario
     paths = result.log.save(out_dir / stem)
-    paths["trace"] = save_summary(result.trace.to_dict(), out_dir / f"{stem}_trace.json")
+    # The trace is data for programs (checks, replays): every digit is kept.
+    paths["trace"] = save_summary(
+        result.trace.to_dict(), out_dir / f"{stem}_trace.json", digits=None
+    )
     return paths

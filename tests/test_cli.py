@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
+from rmpp import __version__
 from rmpp.cli import main
+from rmpp.datalog import round_floats
 
 ROOT = Path(__file__).resolve().parents[1]
 CROSSING = ROOT / "experiments" / "thesis_5_2" / "scenario.toml"
@@ -21,6 +30,8 @@ def test_plan_prints_paths_and_probabilities(capsys):
 
 def test_run_writes_every_output_headless(tmp_path, capsys):
     out_dir = tmp_path / "demo"
+    out_dir.mkdir()
+    (out_dir / "older.txt").write_text("from an earlier run")
     code = main(
         [
             "run",
@@ -36,6 +47,8 @@ def test_run_writes_every_output_headless(tmp_path, capsys):
     )
     printed = capsys.readouterr().out
     assert code == 0, printed
+    assert f"rmpp run: note: {out_dir}/ is not empty; files of this run overwrite theirs" in printed
+    assert "2 robots" in printed and "1 wait," in printed  # 5.2 makes one robot wait
     names = {p.name for p in out_dir.iterdir()}
     stem = "thesis-5.2"
     for suffix in (".npz", ".csv", ".png", "_summary.json", "_trace.json"):
@@ -158,3 +171,140 @@ def test_plan_verdict_comes_from_the_independent_trace_checker(tmp_path, capsys,
     out = capsys.readouterr().out
     assert "mission fails" in out and "independent trace check rejects" in out
     assert main(["plan", str(CROSSING), "--json"]) == 1
+
+
+# -- command-line conventions (issue 15 §3) ------------------------------------------
+
+
+ONE_ROBOT = """
+name = "solo"
+robots = [[0, 0]]
+[grid]
+width = 4
+height = 3
+[zones]
+rows = [[3, 2, "b", 0.9]]
+[mission]
+kind = "boolean"
+formula = "b"
+"""
+
+
+def _cli(*args, **kw):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    return subprocess.Popen(
+        [sys.executable, "-m", "rmpp", *args],
+        cwd=kw.pop("cwd", ROOT),
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"rmpp {__version__}"
+
+
+def test_ctrl_c_exits_130_with_one_line_and_leaves_no_empty_folder(tmp_path):
+    out = tmp_path / "never"
+    proc = _cli("run", str(CROSSING), "--out", str(out), "--skip-init", "--realtime", "--no-video")
+    first = proc.stdout.readline()  # the run has started (and created its folder)
+    assert first.startswith("rmpp run:"), first
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert err.strip().splitlines() == ["rmpp run: interrupted"], err
+    assert not out.exists()
+
+
+def test_a_closed_pipe_ends_plan_json_quietly():
+    proc = _cli("plan", "--json", str(CROSSING))
+    proc.stdout.close()  # like `| head` that has gone away
+    err = proc.stderr.read()
+    proc.wait(timeout=120)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert proc.returncode == 141
+
+
+def test_out_naming_a_file_is_a_one_line_error(tmp_path, capsys):
+    target = tmp_path / "taken"
+    target.write_text("x")
+    assert main(["run", str(CROSSING), "--out", str(target)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"rmpp run: --out {target}: is a file, not a directory"]
+
+
+def test_show_without_a_display_says_so(capsys, monkeypatch):
+    import matplotlib
+
+    from rmpp import cli
+
+    assert main(["run", str(CROSSING), "--show"]) == 2  # Agg here: no window possible
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--show needs an interactive matplotlib backend" in err[0]
+    monkeypatch.setattr(matplotlib, "get_backend", lambda: "TkAgg")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert "neither DISPLAY nor WAYLAND_DISPLAY" in cli._display_problem()
+
+
+def test_counts_agree_in_number_and_json_is_rounded(tmp_path, capsys):
+    scenario = tmp_path / "solo.toml"
+    scenario.write_text(ONE_ROBOT)
+    assert main(["plan", str(scenario)]) == 0
+    out = capsys.readouterr().out
+    assert "solo: 1 robot," in out and "1 robots" not in out
+    assert main(["plan", "--json", str(scenario)]) == 0
+    plans = json.loads(capsys.readouterr().out)
+    floats = []
+
+    def collect(v):
+        if isinstance(v, float):
+            floats.append(v)
+        elif isinstance(v, dict):
+            [collect(x) for x in v.values()]
+        elif isinstance(v, list):
+            [collect(x) for x in v]
+
+    collect(plans)
+    assert floats and all(len(f"{abs(v):.10g}".replace(".", "").strip("0")) <= 4 for v in floats)
+
+
+@given(st.floats(allow_nan=False, allow_infinity=False, min_value=-1e9, max_value=1e9))
+def test_round_floats_keeps_four_significant_digits(v):
+    r = round_floats(v)
+    assert abs(r - v) <= 5e-4 * abs(v) + 1e-300
+    assert round_floats(r) == r
+
+
+def test_progress_lines_for_a_long_step(tmp_path, capsys, monkeypatch):
+    from rmpp import cli
+
+    monkeypatch.setattr(cli, "PROGRESS_AFTER_S", 0.0)
+    monkeypatch.setattr(cli, "PROGRESS_EVERY_S", 0.05)
+    with cli.progress("a long step", status=lambda: "3 of 5 done"):
+        time.sleep(0.2)
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) >= 2 and all(e.startswith("  ... a long step: ") for e in err)
+    assert err[0].endswith("s; 3 of 5 done")
+    # rmpp plan goes through it (stderr, so --json stays clean).
+    assert main(["plan", "--json", str(CROSSING)]) == 0
+    captured = capsys.readouterr()
+    assert "... planning thesis-5.2 (2 robots)" in captured.err
+    json.loads(captured.out)
+
+
+@pytest.mark.parametrize("name", ["thesis_5_4", "thesis_5_5"])
+@pytest.mark.parametrize("command", ["run", "plan"])
+def test_tracking_scenarios_say_they_belong_to_their_scripts(name, command, capsys):
+    path = ROOT / "experiments" / name / "scenario.toml"
+    assert main([command, str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "belongs to its experiment script" in err[0]
+    assert f"experiments/{name}/experiment.py" in err[0]
