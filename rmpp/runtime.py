@@ -52,16 +52,38 @@ still buffered (so every fired event is applied exactly once).  It applies the
 CHANGE buffer first.  In asynchronous mode no new move is granted while a replan
 is due; it runs once the robots in motion have arrived.
 
+Environment updates
+-------------------
+Scripted events fire on their triggers (:mod:`rmpp.events`); updates observed while
+the mission runs come in through :meth:`MissionRuntime.update`, which classifies them
+by their effect unless told the kind (``execution.update_threshold``).  Both take the
+same path: a CHANGE is buffered, an INSTANT applies the older buffered CHANGEs and
+then itself (the order the updates happened in) and makes a replan due.
+
 A robot standing on a cell whose obstacle probability exceeds ``tau_obs`` (it
 turned into an obstacle under it) moves out first: the replan first sends such
 robots to the nearest free cell (breadth-first search through cells at most
-``tau_obs``, avoiding the other robots), supervised like any plan, and plans the
-stage once they are out.  The planner never lets a robot enter such a cell.
+``tau_obs``, avoiding the other robots; a robot boxed in by robots pushes them
+one cell each along the shortest route to a free cell), supervised like any
+plan, and plans the stage once they are out.  A robot that cannot get out yet is
+tried again at every later decision, and no stage ends while one could; the
+mission never ends successfully with a robot on such a cell (it fails, saying
+which).  The planner never lets a robot enter such a cell.
 
 If the planned paths are unsafe (section 6) they are first repaired by exchanging
 tails (:func:`rmpp.supervisor.repair_paths`), then replanned once with the robots
 of the precedence cycle but one pinned; if that fails too the mission stops with
 ``success = False`` and the reason.  An infeasible stage likewise stops the mission.
+
+Verdict
+-------
+When the last stage ends and every stage goal held, the executed trace is judged by
+the independent check (:func:`rmpp.mission_check.judge`, method.md section 7): the
+mission is complete for a *strict* run (the formula holds on the whole step trace)
+and for a *positioned* one (it holds from the end of stage 1 on) unless the start
+allowed a strict one (``trace.strict_required``: the start observation satisfies
+the automaton's initial self-loop guard, which stage 1 keeps as its stay guard);
+otherwise it fails with the reason.  ``trace.run_kind`` says which.
 
 Stages
 ------
@@ -88,7 +110,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from rmpp.environment import Cell, Environment
+from rmpp.environment import Cell, Environment, EnvironmentEvent, EnvironmentUpdate
 from rmpp.errors import PlanningError
 from rmpp.events import EventQueue, FiredEvent
 from rmpp.logic import Formula, evaluate
@@ -201,6 +223,11 @@ class EventRecord:
     unfired_reason: str | None = None
     fired_seq: int | None = None  # record sequence numbers: order fire/apply/replan/step
     applied_seq: int | None = None
+    source: str = "scenario"  # "scenario" (scripted) or "runtime" (MissionRuntime.update)
+    # what the update's effect says when it fired (MissionRuntime.classify): the
+    # kind an observed update without a kind gets, and why; scripted events keep theirs
+    effect_kind: str | None = None
+    effect_reason: str | None = None
 
 
 @dataclass
@@ -236,6 +263,12 @@ class MissionTrace:
     reason: str = ""
     makespan_s: float | None = None
     moves: int = 0
+    # method.md section 7: "strict" | "positioned" | "failed" (rmpp.mission_check),
+    # and whether the start allowed a strict run (the start observation satisfies the
+    # automaton's initial self-loop guard; X-free LTL only, else False)
+    run_kind: str | None = None
+    strict_required: bool | None = None
+    checks: dict[str, bool | None] = field(default_factory=dict)
 
     def cells(self) -> list[list[Cell]]:
         """Cells per robot per step (``[step][robot]``)."""
@@ -350,6 +383,8 @@ class MissionRuntime:
         self.index: list[int] = [0] * self.n
         self.moving: dict[int, Cell] = {}
         self.queue = EventQueue(scenario.events)
+        # every event by position: the scenario's, then the updates given to update()
+        self.events: list[EnvironmentEvent] = list(scenario.events)
         seed = scenario.seed if seed is None else seed
         self.trace = MissionTrace(
             scenario=scenario.name,
@@ -381,6 +416,7 @@ class MissionRuntime:
         self._seq = 0
         self._ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of self.stages
         self._ltl_env: Environment | None = None  # the env _ltl_stages were checked in
+        self._finals: dict[int, list[Cell]] = {}  # stage index -> planned final cells
 
     # ------------------------------------------------------------------ public API
 
@@ -447,6 +483,119 @@ class MissionRuntime:
         """Stop the mission unsuccessfully (a driver's failure, e.g. a time-out)."""
         if not self.done:
             self._fail(now_s, reason)
+
+    # environment updates observed while the mission runs
+
+    def update(
+        self,
+        update: EnvironmentUpdate,
+        now_s: float,
+        *,
+        label: str = "",
+        kind: str | None = None,
+    ) -> str:
+        """Take an environment update observed now; returns ``"instant"`` or ``"change"``.
+
+        The thesis raises an event when the robot and zone data coming in differ
+        from the previous state (section 3.1).  ``kind`` None: the update is
+        classified by its effect (:meth:`classify`): INSTANT CHANGE when it moves
+        the current plan's success probability by more than
+        ``execution.update_threshold`` or puts an obstacle on a remaining path,
+        CHANGE otherwise.  An INSTANT is applied now, after the older CHANGEs
+        still buffered, and a replan is due; a CHANGE is buffered until the next
+        replan.  The replan runs at the next :meth:`tick` / :meth:`decide_round`
+        / :meth:`poll` once no robot is moving (never inside this call: in
+        synchronous mode a round may be under way).  Scripted events take the
+        same path with their scripted kind.  An update after the mission ended
+        is recorded, not applied.
+
+        Example::
+
+            from rmpp.environment import EnvironmentUpdate
+
+            rt = MissionRuntime(scenario, mode="async")
+            rt.start(0.0)
+            ...
+            seen = EnvironmentUpdate(obstacle_rows=((3, 0, 1.0),), zone_rows=((4, 0, 0, 0.2),))
+            how = rt.update(seen, t, label="lidar sweep")  # "instant" or "change"
+            rt.tick(t)  # the replan, when due, runs once nobody moves
+
+        Parameters
+        ----------
+        update:
+            The change (:class:`rmpp.environment.EnvironmentUpdate`; zone rows with
+            0-based zone indices).
+        now_s:
+            The caller's clock, s.
+        label:
+            Free text for the logs.
+        kind:
+            ``"instant"`` or ``"change"`` to force the kind; None to classify.
+
+        Returns
+        -------
+        str
+            The kind it was taken as.
+        """
+        if self.t0 is None:
+            raise RuntimeError("MissionRuntime.start() has not been called")
+        if kind is not None and kind not in ("instant", "change"):
+            raise ValueError(f"kind must be 'instant', 'change' or None, got {kind!r}")
+        effect, why = self.classify(update)
+        taken = kind or effect
+        pos = len(self.events)
+        t = self.mission_time(now_s)
+        ev = EnvironmentEvent(kind=taken, update=update, time_s=t, label=label, index=pos)  # type: ignore[arg-type]
+        self.events.append(ev)
+        rec = EventRecord(pos, label, taken, source="runtime")
+        rec.effect_kind, rec.effect_reason = effect, why
+        self.trace.events.append(rec)
+        if self.done:
+            rec.unfired_reason = "observed after the mission ended"
+            return taken
+        f = self.queue.push(pos, ev, t, self.stage_number, self.stage_moves)
+        self._take(f, now_s)
+        return taken
+
+    def classify(self, update: EnvironmentUpdate) -> tuple[str, str]:
+        """How :meth:`update` takes ``update`` without a kind, and why.
+
+        Judged against the newest knowledge (the environment with the buffered
+        CHANGEs applied) and the installed plan: ``"instant"`` when a cell of a
+        remaining path (a robot's own cell and a moving robot's target included)
+        gets obstacle probability above ``tau_obs`` (it was at most that), or
+        when the plan's success probability moves by more than
+        ``execution.update_threshold``; ``"change"`` otherwise.  The plan's
+        success probability is the product over the stages still to come of
+        ``P(stage goal | the stage's planned final cells)`` (section 4): the
+        current stage's installed paths, later LTL stages as last planned.
+
+        Returns
+        -------
+        (kind, reason) : tuple of str
+        """
+        known = self.env
+        for f in self.queue.buffered:  # the CHANGEs fired before it
+            known = known.apply(f.event.update)
+        new = known.apply(update)
+        tau_obs = self.params.tau_obs
+        on_path = {c for p in self.remaining_paths() for c in p} | set(self.moving.values())
+        for x, y in sorted(on_path):
+            if new.obstacle_prob[y, x] > tau_obs >= known.obstacle_prob[y, x]:
+                return "instant", f"obstacle on a remaining path at ({x}, {y})"
+        finals = self._plan_finals()
+        if not finals:
+            return "change", "no plan installed"
+        from rmpp.probability import success_probability
+
+        p0 = p1 = 1.0
+        for goal, cells in finals:
+            p0 *= success_probability(known, goal, cells)
+            p1 *= success_probability(new, goal, cells)
+        thr = self.exec.update_threshold
+        if abs(p1 - p0) > thr:
+            return "instant", f"P(success) of the plan {p0:.3f} -> {p1:.3f} (> {thr:g})"
+        return "change", f"P(success) of the plan {p0:.3f} -> {p1:.3f} (within {thr:g})"
 
     # synchronous rounds
 
@@ -619,15 +768,30 @@ class MissionRuntime:
     def _fire(self, now_s: float) -> None:
         fired = self.queue.fire(self.mission_time(now_s), self.stage_number, self.stage_moves)
         for f in fired:
-            rec = self.trace.events[f.position]
-            rec.fired_time_s = f.time_s
-            rec.fired_step = self.step
-            rec.fired_stage = f.stage
-            rec.fired_seq = self._next_seq()
-            if f.event.kind == "instant":
-                self._apply(f, now_s, "instant")
-                self._instant_applied.append(f.position)
-                self.replan_due = "instant"
+            self._take(f, now_s)
+
+    def _take(self, f: FiredEvent, now_s: float) -> None:
+        """A fired event (scripted or observed): book it; an INSTANT is applied now.
+
+        Updates are applied in the order they happened: an INSTANT first applies
+        the CHANGEs buffered before it (older information), then itself.
+        """
+        rec = self.trace.events[f.position]
+        if rec.effect_kind is None:  # what its effect says, against what is known before it
+            rec.effect_kind, rec.effect_reason = self.classify(f.event.update)
+        rec.fired_time_s = f.time_s
+        rec.fired_step = self.step
+        rec.fired_stage = f.stage
+        rec.fired_seq = self._next_seq()
+        if f.event.kind == "change":
+            self.queue.hold(f)
+        else:
+            for g in self.queue.take_buffer():
+                self._apply(g, now_s, f"before instant {f.position}")
+                self._instant_applied.append(g.position)
+            self._apply(f, now_s, "instant")
+            self._instant_applied.append(f.position)
+            self.replan_due = "instant"
 
     def _apply(self, f: FiredEvent, now_s: float, by: str) -> None:
         self.env = self.env.apply(f.event.update)
@@ -643,6 +807,11 @@ class MissionRuntime:
     def _schedule(self, now_s: float) -> None:
         if self.replan_due is not None or self.evacuating:
             return
+        # a robot left on an obstacle (it was boxed in): retry until it is out
+        if any(self._next_cell(r) is None for r in self._stuck()):
+            if self._evacuation_paths() is not None:
+                self.replan_due = "evacuate"
+                return
         k = self.exec.replan_every_cells
         if k and self.moves_since_replan >= k:
             self.replan_due = "cells"
@@ -659,7 +828,9 @@ class MissionRuntime:
         for _ in range(4 * (len(self.stages) + len(self.scenario.events)) + 8):
             if self.done or self.moving:
                 return
-            if self.replan_due is not None and not self.evacuating:
+            if self.replan_due is not None:
+                # an INSTANT during an evacuation: the replan evacuates afresh if need be
+                self.evacuating = False
                 reason, self.replan_due = self.replan_due, None
                 self._replan(now_s, reason)
                 continue
@@ -676,6 +847,9 @@ class MissionRuntime:
                 if self._stage_complete():
                     continue
                 return
+            if self._stuck() and self._evacuation_paths() is not None:
+                self._replan(now_s, "evacuate")  # never end a stage on an obstacle
+                continue
             self._end_stage(now_s)
             if self.done:
                 return
@@ -696,10 +870,43 @@ class MissionRuntime:
             self.stage_moves = 0
             self.trace.stages.append(self._stage_record())
             return
+        stuck = self._stuck()
+        if stuck:
+            r = stuck[0]
+            x, y = self.cells[r]
+            self._fail(
+                now_s,
+                f"robot {r} stands on an obstacle at ({x}, {y}) (P = "
+                f"{float(self.env.obstacle_prob[y, x]):.2f} > tau_obs = {self.params.tau_obs:g}) "
+                "and cannot get out",
+            )
+            return
         self.done = True
         self.success = all(s.goal_holds for s in self.trace.stages)
         self.trace.reason = "mission complete" if self.success else "a stage goal does not hold"
+        if self.success:
+            self._judge()
         self._finish(now_s)
+
+    def _judge(self) -> None:
+        """The verdict of the independent check (method.md section 7) is the runtime's:
+        a run is complete only when it is strict, or positioned where the start did
+        not allow a strict one."""
+        from rmpp.mission_check import judge
+
+        if self.trace.strict_required is None and self.scenario.mission.kind == "boolean":
+            self.trace.strict_required = False
+        try:
+            kind, checks, why = judge(self.scenario, self.trace)
+        except Exception as exc:  # noqa: BLE001 - the mission fails and says why
+            kind, checks, why = "failed", {}, f"mission check failed: {type(exc).__name__}: {exc}"
+        self.trace.checks = checks
+        self.trace.run_kind = kind
+        if kind == "failed":
+            self.success = False
+            self.trace.reason = f"stage goals held, but {why}"
+        else:
+            self.trace.reason = f"mission complete ({kind} run)"
 
     def _fail(self, now_s: float, reason: str) -> None:
         self.done = True
@@ -710,6 +917,8 @@ class MissionRuntime:
     def _finish(self, now_s: float) -> None:
         self.trace.done = True
         self.trace.success = self.success
+        if not self.success:
+            self.trace.run_kind = "failed"
         self.trace.makespan_s = self.mission_time(now_s)
         for pos, why in self.queue.unfired(
             self.stage_number, self.stage_moves, self.mission_time(now_s)
@@ -723,34 +932,77 @@ class MissionRuntime:
     def _blocked(self, c: Cell) -> bool:
         return bool(self.env.obstacle_prob[c[1], c[0]] > self.params.tau_obs)
 
+    def _plan_finals(self) -> list[tuple[Formula, list[Cell]]]:
+        """(goal, planned final cells) of the current and every later planned stage."""
+        out = []
+        for i in range(self.stage, len(self.stages)):
+            # the stage's installed plan, else the search's plan of it (a stage that
+            # just began; an evacuation under way keeps the plan it interrupted)
+            cells = self._finals.get(i)
+            if cells is None:
+                break
+            out.append((self.stages[i].goal, cells))
+        return out
+
+    def _stuck(self) -> list[int]:
+        """Robots standing on a cell whose obstacle probability exceeds ``tau_obs``."""
+        return [r for r in range(self.n) if self._blocked(self.cells[r])]
+
+    def _route_out(self, start: Cell, taken: set[Cell], through: bool) -> list[Cell] | None:
+        """Shortest route from ``start`` to the nearest free usable cell (None: none).
+
+        ``through`` False: other robots' cells (``taken``) are walls; True: the route
+        may pass them (they will be pushed along it).  Blocked cells are never entered.
+        """
+        prev: dict[Cell, Cell | None] = {start: None}
+        q = deque([start])
+        while q:
+            c = q.popleft()
+            if c != start and c not in taken:
+                path = [c]
+                while prev[path[-1]] is not None:
+                    path.append(prev[path[-1]])
+                return path[::-1]
+            for d in self.env.neighbours(c):
+                if d in prev or self._blocked(d) or (d in taken and not through):
+                    continue
+                prev[d] = c
+                q.append(d)
+        return None
+
     def _evacuation_paths(self) -> list[list[Cell]] | None:
-        """Paths that take robots off cells turned into obstacles (None: nobody is)."""
-        stuck = [r for r in range(self.n) if self._blocked(self.cells[r])]
+        """Paths that take robots off cells turned into obstacles (None: nobody can move).
+
+        A stuck robot goes to the nearest free usable cell around the others; one
+        that is boxed in by robots pushes them: along the shortest route to a free
+        cell through their cells, each robot on it moves one cell on (a convoy the
+        supervisor orders front first).  Robots no route frees stay; the runtime
+        tries again at every later decision (:meth:`_schedule`).
+        """
+        stuck = self._stuck()
         if not stuck:
             return None
         taken = set(self.cells)
         paths = [[c] for c in self.cells]
+        boxed = []
         for r in stuck:
-            start = self.cells[r]
-            prev: dict[Cell, Cell | None] = {start: None}
-            q = deque([start])
-            goal = None
-            while q:
-                c = q.popleft()
-                if c != start and not self._blocked(c) and c not in taken:
-                    goal = c
-                    break
-                for d in self.env.neighbours(c):
-                    if d not in prev and d not in taken and not self._blocked(d):
-                        prev[d] = c
-                        q.append(d)
-            if goal is None:
-                continue  # boxed in: nothing to do but plan from where it is
-            path = [goal]
-            while prev[path[-1]] is not None:
-                path.append(prev[path[-1]])
-            paths[r] = path[::-1]
-            taken.add(goal)
+            route = self._route_out(self.cells[r], taken, through=False)
+            if route is None:
+                boxed.append(r)
+                continue
+            paths[r] = route
+            taken.add(route[-1])
+        who = {c: r for r, c in enumerate(self.cells)}
+        for r in boxed:
+            route = self._route_out(self.cells[r], taken, through=True)
+            if route is None:
+                continue
+            chain = [who[c] for c in route[:-1]]  # every cell but the last is held
+            if any(len(paths[q]) > 1 for q in chain):
+                continue  # those robots already move: try again at a later decision
+            for i, q in enumerate(chain):
+                paths[q] = [route[i], route[i + 1]]
+            taken.add(route[-1])
         if all(len(p) == 1 for p in paths):
             return None
         return paths
@@ -824,6 +1076,7 @@ class MissionRuntime:
             now_s, reason, applied, result.status, result.reason, rest, result, repaired
         )
         self._install(rest)
+        self._finals[self.stage] = [p[-1] for p in rest]
 
     def _plan_stage(self):
         """Plan the current stage from the current cells: (plan, avoid, pinned).
@@ -882,10 +1135,28 @@ class MissionRuntime:
         except InfeasibleMission as e:
             return _NoPlan("infeasible", e.reason), set(), set()
         self._set_ltl_stages([sp.stage for sp in mission.stages])
+        for i, sp in enumerate(mission.stages):
+            self._finals[self.stage + i] = list(sp.final_cells)
+        if self.trace.strict_required is None:
+            self.trace.strict_required = self._strict_required(mission.automaton, mission.formula)
         if not mission.stages:  # already in an accepting state: nothing to move
             return _NoPlan("infeasible", "no stage to plan"), set(), set()
         first = mission.stages[0]
         return first.plan, set(first.avoid_cells), set(first.pinned_cells)
+
+    def _strict_required(self, automaton, formula) -> bool:
+        """Whether the start observation satisfies the initial state's self-loop guard
+        (X-free formulas): then the run must be strict (method.md section 7).  Stage 1
+        keeps that guard while it moves (its stay guard), so the automaton stays in
+        its initial state from the first observation on."""
+        from rmpp.ltl.ast import has_next
+        from rmpp.ltl.automaton import cube_holds
+
+        if has_next(formula):
+            return False
+        loop = automaton.self_loop(automaton.initial)
+        u0 = self.trace.steps[0].observation
+        return loop is not None and any(cube_holds(c, u0) for c in loop.cubes)
 
     def _set_ltl_stages(self, rest) -> None:
         """The automaton stages from the current one on (rmpp.ltl.Stage objects)."""

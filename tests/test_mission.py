@@ -73,7 +73,9 @@ def test_trace_checker_rejects_a_violating_execution():
         stage_trace=lambda: [frozenset({"c"}), frozenset({"c", "d"})],
         step_trace=lambda: [frozenset(), frozenset({"c"}), frozenset({"c", "d"})],
     )
-    assert check_mission(scenario, good) == {"stage_trace": True, "step_trace": True}
+    # no stage records: where stage 1 ended is unknown, so no positioned verdict
+    want = {"stage_trace": True, "step_trace": True, "positioned": None}
+    assert check_mission(scenario, good) == want
 
 
 def test_robot_count_must_match(tmp_path):
@@ -232,7 +234,7 @@ def test_figure_gives_every_robot_its_own_colour_and_ends_with_the_outcome():
     result = run_mission(r, scenario, view=view)
     assert result.satisfied
     status = view.figure.status.get_text()
-    assert "mission complete" in status and "next goal" not in status, status
+    assert "mission complete (strict)" in status and "next goal" not in status, status
     matplotlib.pyplot.close(view.figure.figure)
 
 
@@ -260,13 +262,21 @@ def test_boolean_goal_letters_are_case_insensitive_in_the_check():
         stage_trace=lambda: [frozenset({"f"})],
         step_trace=lambda: [frozenset(), frozenset({"f"})],
     )
-    assert check_mission(scenario, trace) == {"stage_trace": True, "step_trace": None}
+    want = {"stage_trace": True, "step_trace": None, "positioned": None}
+    assert check_mission(scenario, trace) == want
     both = SimpleNamespace(stage_trace=lambda: [], step_trace=lambda: [frozenset({"f", "g"})])
     assert check_mission(scenario, both)["stage_trace"] is False
     r = _v2(scenario)
     result = run_mission(r, scenario)
     assert result.success and result.satisfied, result.reason
-    assert result.checks == {"stage_trace": True, "step_trace": None}
+    assert result.checks == {
+        "stage_trace": True,
+        "step_trace": None,
+        "positioned": None,
+        "strict_required": False,
+        "kind": "strict",
+    }
+    assert result.summary["run_kind"] == "strict"
 
 
 def test_a_failing_mission_check_fails_the_mission_instead_of_raising(monkeypatch):
@@ -278,8 +288,10 @@ def test_a_failing_mission_check_fails_the_mission_instead_of_raising(monkeypatc
     monkeypatch.setattr(mission, "check_mission", broken)
     scenario = _fg_scenario()
     result = run_mission(_v2(scenario), scenario)
-    assert result.success and not result.satisfied
+    # the runtime judges with the same check: one verdict, and it says why
+    assert not result.success and not result.satisfied
     assert "checker exploded" in result.reason and result.summary["satisfied"] is False
+    assert result.summary["run_kind"] == "failed"
 
 
 def test_saving_failures_never_stop_the_script_before_its_report(tmp_path, capsys):
@@ -367,3 +379,63 @@ def test_an_error_in_the_loop_fails_the_mission_and_the_script_goes_on(monkeypat
     assert np.allclose(r._velocities, 0.0)  # stopped (v2 keeps the last commands)
     end_of_script_report(r)  # the robotarium is still usable for the report
     assert "in your simulation" in capsys.readouterr().out
+
+
+def _spied_view(scenario, r):
+    """A figure whose red-cell and event updates are recorded as they are made."""
+    from rmpp.mission_view import make_view
+
+    view = make_view(r, scenario)
+    shown = []
+    update = view.figure.update_waiting
+
+    def spy(waiting):
+        shown.append(dict(waiting))
+        update(waiting)
+
+    view.figure.update_waiting = spy
+    return view, shown
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_waiting_robots_cells_are_red_in_both_modes(mode):
+    """Against the trace: every robot that waited has its cell drawn red, in either mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    scenario = load_scenario(CROSSING)
+    r = _v2(scenario)
+    view, shown = _spied_view(scenario, r)
+    result = run_mission(r, scenario, mode=mode, view=view)
+    assert result.satisfied and result.trace.waits, "5.2 must make a robot wait"
+    waited = {w.wait.robot for w in result.trace.waits}
+    drawn = {robot for frame in shown for robot in frame}
+    assert waited <= drawn
+    # One figure update per control step, in step with the log: the red cells are
+    # exactly the logged waiting robots' logged cells.
+    log = result.log.arrays()
+    assert len(shown) == len(log["waiting"]) and log["waiting"].any()
+    for frame, waiting, cells in zip(shown, log["waiting"], log["cells"]):
+        assert frame == {int(r): tuple(int(v) for v in cells[r]) for r in np.flatnonzero(waiting)}
+    matplotlib.pyplot.close(view.figure.figure)
+
+
+def test_event_lines_on_the_figure_match_the_trace():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    scenario = load_scenario(ROOT / "experiments" / "thesis_5_6" / "scenario.toml")
+    r = _v2(scenario)
+    from rmpp.mission_view import make_view
+
+    view = make_view(r, scenario)
+    result = run_mission(r, scenario, view=view)
+    trace = result.trace
+    expected = [
+        (trace.events[k].applied_time_s, trace.events[k].label) for k in trace.applied_order
+    ]
+    assert len(expected) == len(scenario.events)  # every event of 5.6 is applied
+    assert view.figure.events == expected
+    t, label = expected[-1]
+    assert view.figure.last_event.get_text() == f"event at t = {t:.1f} s: {label}"
+    matplotlib.pyplot.close(view.figure.figure)
