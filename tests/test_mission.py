@@ -439,3 +439,35 @@ def test_event_lines_on_the_figure_match_the_trace():
     t, label = expected[-1]
     assert view.figure.last_event.get_text() == f"event at t = {t:.1f} s: {label}"
     matplotlib.pyplot.close(view.figure.figure)
+
+
+def test_a_start_reached_only_through_drive_fix_ups_is_a_failed_run(capsys):
+    """One verdict: rps_compat's robust drive fixed a start the server would hang on, so
+    the mission may hold locally, but the run is not satisfied and the report says
+    the script will NOT run."""
+    scenario = load_scenario(CROSSING)
+    r = _v2(scenario)
+    r.initialization_interventions = 2  # what the robust drive records at a stall
+    r.initialization_intervention_counts = {"re-armed approach": 2, "waypoint reached": 0}
+    result = run_mission(r, scenario)
+    assert result.success and not result.satisfied
+    assert "interventions the Robotarium does not make" in result.reason
+    assert not result.summary["satisfied"]
+    capsys.readouterr()
+    end_of_script_report(r)
+    report = capsys.readouterr().out
+    assert "Errors detected, your script will NOT run on the Robotarium!" in report
+    assert "will run on the Robotarium" not in report.replace("will NOT run", "")
+
+
+def test_a_prepared_mission_runs_the_plan_made_before_the_robotarium():
+    from rmpp.robotarium_mission import prepare_mission
+
+    scenario = load_scenario(CROSSING)
+    prepared = prepare_mission(scenario)
+    first = [list(map(tuple, p)) for p in prepared.runtime.paths]
+    result = run_mission(_v2(scenario), scenario, prepared=prepared)
+    assert result.satisfied, result.reason
+    assert [list(map(tuple, p)) for p in result.trace.replans[0].paths] == first
+    with pytest.raises(ValueError, match="runs once"):
+        run_mission(_v2(scenario), scenario, prepared=prepared)
