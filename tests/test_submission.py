@@ -542,7 +542,7 @@ def test_traceback_maps_bundle_lines_to_original_files():
     """An error inside an embedded module, run where rmpp is not importable."""
     probe = DATA / "probe" / "raises.py"
     res = package(probe, verify=False)
-    run = verify_bundle(res.text, api="v2")
+    run = verify_bundle(res.text, api="v2", init_draws=1)
     assert run.returncode == 1 and not run.ok
     arena_src = (default_root() / "rmpp" / "arena.py").read_text().split("\n")
     raise_line = next(i for i, ln in enumerate(arena_src, 1) if "must be a positive integer" in ln)

@@ -58,9 +58,9 @@ def _params():
     return out
 
 
-#: The verification's charger draw (RPS_COMPAT_SEED), pinned so the test is reproducible.
-#: The server draws at random; the start cells are checked over many draws with the
-#: faithful drive (experiments/large_mission/scenario.toml says how often they pass).
+#: The verification's charger draws (RPS_COMPAT_SEED=k: the run k, the extra draws k + 1,
+#: ...), pinned so the test is reproducible. The server draws at random; the start cells
+#: are checked over many draws by bench/bench_init_drive.py (docs/submission.md).
 VERIFY_SEED = "1"
 
 
@@ -71,8 +71,10 @@ def test_every_experiment_bundles_and_verifies(name, tmp_path, monkeypatch):
     # Every experiment records a verdict (the tracking runs of 5.4 / 5.5 too), so the
     # verification requires a satisfied one whatever the packager guesses.
     assert records_verdict(ast.parse(exp.read_text()), exp.read_text())
-    res = package(exp, out_dir=tmp_path, require_verdict=True)
+    # two extra charger draws (the default is more; each costs a process and a drive)
+    res = package(exp, out_dir=tmp_path, require_verdict=True, init_draws=2)
     assert res.verification.satisfied is True
+    assert [d.reached for d in res.verification.init_draws] == [True, True]
     assert "rmpp mission verdict: satisfied" in res.verification.stdout
     manifest = _check_written_bundle(res, tmp_path, exp.with_name("scenario.toml"))
     # The run's data come back as files in the working directory.
@@ -85,7 +87,7 @@ def tiny_bundles(tmp_path_factory):
     out = {}
     for api in ("v2", "v1"):
         d = tmp_path_factory.mktemp(f"tiny_{api}")
-        out[api] = (package(DATA / "tiny" / "experiment.py", api=api, out_dir=d), d)
+        out[api] = (package(DATA / "tiny" / "experiment.py", api=api, out_dir=d, init_draws=1), d)
     return out
 
 
@@ -133,7 +135,7 @@ def test_rmpp_bundle_command_delegates_here(tmp_path, capsys):
 def test_verification_hides_local_solvers_and_forces_scipy():
     """Locally highspy/osqp/cvxpy are installed; bundle code must not see them."""
     res = package(DATA / "probe" / "solver_probe.py", verify=False)
-    run = verify_bundle(res.text, api="v2")
+    run = verify_bundle(res.text, api="v2", init_draws=0)
     assert run.ok, run.problems
     lines = {ln.split(":")[0]: ln for ln in run.stdout.splitlines() if ln.startswith("probe")}
     for solver in ("highspy", "osqp", "cvxpy"):
@@ -145,7 +147,7 @@ def test_verification_hides_local_solvers_and_forces_scipy():
 def test_rmpp_is_not_importable_in_the_verification_run():
     res = package(DATA / "probe" / "dynamic_rmpp.py", verify=False)
     assert "rmpp.supervisor" not in res.manifest.rmpp_modules
-    run = verify_bundle(res.text, api="v2", require_verdict=False)
+    run = verify_bundle(res.text, api="v2", require_verdict=False, init_draws=0)
     assert not run.ok and run.returncode == 1
     assert "rmpp.supervisor is not embedded in this bundle" in run.stderr
 
