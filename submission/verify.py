@@ -111,16 +111,37 @@ class RpsAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
 sys.meta_path[1:1] = [ServerOnly(), RpsAlias()]
 os.environ["RPS_COMPAT_REAL_TIME"] = "0"  # rps_compat's public switch: no 0.033 s pacing
-if cfg.get("init_only"):
-    # One more charger draw: the script up to the end of the v2 initialization drive.
-    import rps_compat.robotarium as _rr
-    _drive = _rr.RobotariumV2.initialize
-    def _initialize_then_stop(self, initial_conditions):
-        _drive(self, initial_conditions)
+
+
+def _stop_after_the_drive(module):
+    drive = module.RobotariumV2.initialize
+    def initialize_then_stop(self, initial_conditions):
+        drive(self, initial_conditions)
         print(f"{INIT_REACHED} after {self._iteration} steps", flush=True)
         sys.stderr.flush()
         os._exit(0)
-    _rr.RobotariumV2.initialize = _initialize_then_stop
+    module.RobotariumV2.initialize = initialize_then_stop
+
+
+class StopAfterDrive(importlib.abc.MetaPathFinder):
+    """One more charger draw: the script up to the end of its v2 initialization drive.
+
+    Patches rps_compat.robotarium when the script first imports it (not before:
+    the simulator is imported by the script, as in a normal run)."""
+    def find_spec(self, name, path=None, target=None):
+        if name != "rps_compat.robotarium":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        run = spec.loader.exec_module
+        def exec_module(module):
+            run(module)
+            _stop_after_the_drive(module)
+        spec.loader.exec_module = exec_module
+        return spec
+
+if cfg.get("init_only"):
+    sys.meta_path.insert(0, StopAfterDrive())
 sys.argv = [BUNDLE]
 runpy.run_path(BUNDLE, run_name="__main__")
 '''
