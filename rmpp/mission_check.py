@@ -122,8 +122,8 @@ def run_kind(scenario, trace, checks: dict[str, bool | None]) -> tuple[str, str]
         return "failed", "the step trace does not satisfy the formula, even from the end of stage 1"
     if getattr(trace, "strict_required", None):
         return "failed", (
-            "the run is only positioned (the formula holds from the end of stage 1 on), "
-            "but the start observation allowed a strict one"
+            "the run is only positioned (the formula holds from the end of stage 1 on) "
+            "where the start observation allowed a strict one"
         )
     return "positioned", ""
 

@@ -948,27 +948,52 @@ class MissionRuntime:
         """Robots standing on a cell whose obstacle probability exceeds ``tau_obs``."""
         return [r for r in range(self.n) if self._blocked(self.cells[r])]
 
-    def _route_out(self, start: Cell, taken: set[Cell], through: bool) -> list[Cell] | None:
+    def _route_out(
+        self, start: Cell, taken: set[Cell], through: bool, reserved: frozenset[Cell] = frozenset()
+    ) -> list[Cell] | None:
         """Shortest route from ``start`` to the nearest free usable cell (None: none).
 
         ``through`` False: other robots' cells (``taken``) are walls; True: the route
-        may pass them (they will be pushed along it).  Blocked cells are never entered.
+        may pass them (they will be pushed along it).  Blocked cells and ``reserved``
+        ones (where other evacuations end) are never entered.
+        Routes whose cells keep the current stage's stay guard (that robot there, the
+        others where they stand) are preferred, so an evacuation does not break the
+        guard when it need not; any route is taken otherwise.
         """
-        prev: dict[Cell, Cell | None] = {start: None}
-        q = deque([start])
-        while q:
-            c = q.popleft()
-            if c != start and c not in taken:
-                path = [c]
-                while prev[path[-1]] is not None:
-                    path.append(prev[path[-1]])
-                return path[::-1]
-            for d in self.env.neighbours(c):
-                if d in prev or self._blocked(d) or (d in taken and not through):
-                    continue
-                prev[d] = c
-                q.append(d)
+        keeps = self._stay_keeper(start)
+        for ok in (keeps, None) if keeps is not None else (None,):
+            prev: dict[Cell, Cell | None] = {start: None}
+            q = deque([start])
+            while q:
+                c = q.popleft()
+                if c != start and c not in taken:
+                    path = [c]
+                    while prev[path[-1]] is not None:
+                        path.append(prev[path[-1]])
+                    return path[::-1]
+                for d in self.env.neighbours(c):
+                    if d in prev or self._blocked(d) or d in reserved:
+                        continue
+                    if d in taken and not through:
+                        continue
+                    if ok is not None and not ok(d):
+                        continue
+                    prev[d] = c
+                    q.append(d)
         return None
+
+    def _stay_keeper(self, moving: Cell):
+        """``ok(cell)``: whether the stay guard holds with the robot on ``moving`` at
+        ``cell`` instead (None: no guard to keep, or it does not hold now anyway)."""
+        spec = self.stages[self.stage] if self.stage < len(self.stages) else None
+        if spec is None or spec.stay is None:
+            return None
+        tau = self.params.tau
+        others = list(self.cells)
+        others.remove(moving)
+        if not evaluate(spec.stay, observe(self.env, others + [moving], tau)):
+            return None
+        return lambda cell: evaluate(spec.stay, observe(self.env, others + [cell], tau))
 
     def _evacuation_paths(self) -> list[list[Cell]] | None:
         """Paths that take robots off cells turned into obstacles (None: nobody can move).
@@ -994,7 +1019,8 @@ class MissionRuntime:
             taken.add(route[-1])
         who = {c: r for r, c in enumerate(self.cells)}
         for r in boxed:
-            route = self._route_out(self.cells[r], taken, through=True)
+            reserved = frozenset(taken - set(self.cells))
+            route = self._route_out(self.cells[r], taken, through=True, reserved=reserved)
             if route is None:
                 continue
             chain = [who[c] for c in route[:-1]]  # every cell but the last is held
@@ -1020,6 +1046,8 @@ class MissionRuntime:
         self._instant_applied = []
         self.moves_since_replan = 0
         self.last_replan_t = self.mission_time(now_s)
+        if self._stuck() and not self.stages and self.scenario.mission.kind == "ltl":
+            self._plan_ltl_mission()  # the stages first: evacuations keep stage 1's guard
         evac = self._evacuation_paths()
         if evac is not None:
             safety = check_safety(evac)

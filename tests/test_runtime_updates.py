@@ -483,3 +483,24 @@ def test_random_obstacles_under_robots(seed, w, h, n, mode):
             assert not free_cell_reachable(rt.env, rt.cells[r], set(rt.cells), tau_obs)
     else:
         assert "infeasible" in trace.reason, trace.reason
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_evacuation_keeps_the_stay_guard(mode):
+    """``!d U b``: the robot's cell becomes an obstacle; two of its three ways out are
+    cells of d.  It leaves by the third, and the run stays strict."""
+    sc = scenario_from_dict(
+        {
+            "name": "evacuate-guard",
+            "robots": [[1, 0]],
+            "grid": {"width": 4, "height": 2},
+            "zones": {"rows": [[0, 0, "d", 0.9], [2, 0, "d", 0.9], [3, 1, "b", 0.9]]},
+            "mission": {"kind": "ltl", "formula": "!d U b"},
+            "events": [{"kind": "instant", "time_s": 0.0, "obstacle_rows": [[1, 0, 1.0]]}],
+        }
+    )
+    trace = run_mission(sc, mode=mode)
+    assert trace.success, trace.reason
+    assert trace.replans[0].reason == "evacuate" and trace.replans[0].paths[0][1] == (1, 1)
+    assert trace.run_kind == "strict" and trace.strict_required
+    assert all("d" not in s.observation for s in trace.steps)
