@@ -1,23 +1,34 @@
 """Which Robotarium API generation (v1 or v2) is being imitated.
 
-Most names exist in only one generation, so they need no choice.  Where a name
-exists in both with different behaviour (``create_si_to_uni_dynamics``,
-``create_si_position_controller`` defaults, ``create_si_to_uni_mapping``,
-``determine_font_size``, ``topological_neighbors``, the ``Robotarium``
-constructor when called with keywords both generations accept), the
-generation is:
+The generation decides what ``Robotarium(...)`` builds (v1: axle 0.105 m, no
+initialization drive, ``call_at_scripts_end()``; v2: axle 0.11 m, the charger
+initialization drive, ``debug()``), how the names that exist in both
+generations with different behaviour act (``create_si_to_uni_dynamics``,
+``create_si_to_uni_dynamics_with_backwards_motion``, ``create_si_to_uni_mapping``,
+``create_si_position_controller`` defaults, ``topological_neighbors``), and which
+names a star import gives (:mod:`rps_compat._star`). It is, first rule that
+applies:
 
-1. whatever :func:`set_generation` set in this process, else
-2. the environment variable ``RPS_COMPAT_API`` (``v1`` or ``v2``), else
-3. the generation of the last ``Robotarium`` whose constructor call was
-   unambiguous (see below), so that ``create_si_to_uni_mapping()`` called after
-   ``Robotarium(5, True, False)`` behaves as in v1, else
-4. ``v2``, the generation the server runs now.
+1. what :func:`set_generation` set in this process;
+2. the environment variable ``RPS_COMPAT_API`` (``v1`` or ``v2``);
+3. for ``Robotarium(...)`` only: a call only one generation accepts (positional
+   arguments: v1, v2 is keyword-only; a v2-only keyword such as
+   ``skip_initialization``: v2, v1 rejects it). These win even over 1 and 2,
+   which could only turn the call into a TypeError;
+4. what the calling script shows (:mod:`rps_compat._detect`): its constructor
+   call, its end-of-script report (``call_at_scripts_end()`` v1, ``debug()`` v2),
+   names only one generation has (``r.axes``/``r.figure`` v1,
+   ``r._axes_handle``/``r._fig`` v2, the generation-only utility functions). The
+   whole module is read, so a factory called before the Robotarium is created
+   already follows the script. Code of an imported module (a library such as
+   ``rmpp``) is not read; it follows the Robotarium already created (5), else the
+   ``__main__`` script;
+5. the generation of the last ``Robotarium`` created in this process;
+6. v2, the generation the server runs now, with a one-time
+   :class:`GenerationWarning` saying how to choose v1.
 
-The ``Robotarium`` constructor overrides this from the call itself: positional
-arguments are v1 only (v2 is keyword-only); a v2-only keyword
-(``skip_initialization``, ``use_distance_sensors``, ``obstacles``,
-``show_*``) means v2.
+:func:`generation_shown_by` is rules 1, 2, 4 and 5 for a given frame (None when
+nothing decides); :func:`generation` adds rule 6.
 
 Randomness
 ----------
@@ -33,6 +44,9 @@ else from OS entropy. ``seed(k)`` followed by the same script gives the same run
 from __future__ import annotations
 
 import os
+import sys
+import types
+import warnings
 from typing import Literal
 
 import numpy as np
@@ -44,22 +58,87 @@ _inferred: str | None = None
 _rng: np.random.Generator | None = None
 
 
-def generation() -> Generation:
-    """The generation in force for names whose behaviour differs."""
+class GenerationWarning(UserWarning):
+    """The script shows neither generation; rps_compat simulates v2 (how to choose v1)."""
+
+
+_warned = False
+
+
+def _explicit() -> Generation | None:
     if _override is not None:
         return _override  # type: ignore[return-value]
     env = os.environ.get("RPS_COMPAT_API", "").strip().lower()
     if not env:
-        return _inferred or "v2"  # type: ignore[return-value]
+        return None
     if env not in _VALID:
         raise ValueError(f"RPS_COMPAT_API must be 'v1' or 'v2', got {env!r}")
     return env  # type: ignore[return-value]
 
 
+def generation_shown_by(frame: types.FrameType | None) -> Generation | None:
+    """Rules 1, 2, 4, 5 of the module docstring for code running in ``frame``.
+
+    ``frame`` may be an rps_compat frame: the first frame outside rps_compat is
+    the one read. None when nothing decides (rule 6 is the caller's).
+    """
+    from rps_compat import _detect
+
+    explicit = _explicit()
+    if explicit is not None:
+        return explicit
+    user = _detect.caller(frame)
+    if user is not None and _detect.is_script(user):
+        verdict = _detect.evidence_of(user).verdict
+        if verdict is not None:
+            return verdict  # type: ignore[return-value]
+    elif _inferred is not None:
+        return _inferred  # type: ignore[return-value]  # a library follows the Robotarium
+    main = _detect.main_frame_evidence()
+    if main is not None and main.verdict is not None:
+        return main.verdict  # type: ignore[return-value]
+    return _inferred  # type: ignore[return-value]
+
+
+def generation() -> Generation:
+    """The generation in force for the code calling this (see the module docstring)."""
+    gen = generation_shown_by(sys._getframe(1))
+    if gen is not None:
+        return gen
+    _warn_default(sys._getframe(1))
+    return "v2"
+
+
+def _warn_default(frame: types.FrameType | None) -> None:
+    """Rule 6: say once per process that v2 was assumed, why, and how to choose v1."""
+    global _warned
+    if _warned:
+        return
+    _warned = True
+    from rps_compat import _detect
+
+    user = _detect.caller(frame)
+    if user is not None and _detect.is_script(user):
+        ev = _detect.evidence_of(user)
+        what = ev.summary()
+        filename, lineno = user.f_code.co_filename, user.f_lineno
+    else:
+        what = "no script to read"
+        filename, lineno = (user.f_code.co_filename, user.f_lineno) if user else ("rps_compat", 0)
+    message = (
+        f"rps_compat: the script does not show which Robotarium API it is written for "
+        f"({what}); simulating v2, the API the Robotarium runs now. A v1 script "
+        "shows it by calling r.call_at_scripts_end() (a v2 one by r.debug()); or choose "
+        "with RPS_COMPAT_API=v1|v2 or rps_compat.set_generation('v1') before creating the "
+        "Robotarium."
+    )
+    warnings.warn_explicit(message, GenerationWarning, filename, lineno or 0)
+
+
 def set_generation(gen: Generation | None) -> None:
     """Force ``'v1'`` or ``'v2'`` for this process; ``None`` restores the default.
 
-    ``None`` also forgets the generation inferred from earlier constructor calls.
+    ``None`` also forgets the generation of earlier ``Robotarium`` objects.
     """
     global _override, _inferred
     if gen is None:
@@ -70,7 +149,7 @@ def set_generation(gen: Generation | None) -> None:
 
 
 def _note_constructor_generation(gen: Generation) -> None:
-    """Remember the generation an unambiguous ``Robotarium(...)`` call asked for."""
+    """Remember the generation of the ``Robotarium`` just created (rule 5)."""
     global _inferred
     _inferred = gen
 

@@ -1,16 +1,20 @@
 """The simulated Robotarium (``rps.robotarium.Robotarium``), v1 and v2 in one name.
 
-``Robotarium(...)`` returns a v1 or a v2 simulator depending on the call:
+``Robotarium(...)`` returns a v1 or a v2 simulator, decided in ``__new__``
+before either constructor has any effect:
 
 - positional arguments (v2 is keyword-only) -> v1;
 - a v2-only keyword (``skip_initialization``, ``use_distance_sensors``,
   ``obstacles``, ``show_arena_boundaries``, ``show_robot_patches``,
   ``show_distance_endpoints``, ``show_distance_rays``, ``show_obstacles``) -> v2;
-- otherwise (only keywords both generations accept) the generation of
-  :func:`rps_compat.api.generation` (``RPS_COMPAT_API``, default v2).
+- otherwise (only keywords both generations accept)
+  :func:`rps_compat.api.generation`: ``set_generation``, ``RPS_COMPAT_API``, else
+  what the calling script shows (``call_at_scripts_end()`` / ``debug()``,
+  ``r.axes`` / ``r._axes_handle``, generation-only names; see
+  :mod:`rps_compat._detect`), else v2 with a one-time warning.
 
-An unambiguous call also sets the default generation for the factories that
-exist in both generations (see :mod:`rps_compat.api`). Each object offers
+The generation of every Robotarium created is remembered: library code calling
+the factories that exist in both generations follows it. Each object offers
 exactly its generation's surface: a v2 object has ``debug()`` and no
 ``call_at_scripts_end()``, as on the v2 server; using the other generation's
 name raises AttributeError with a hint.
@@ -75,11 +79,8 @@ import time
 import numpy as np
 
 from rps_compat import _kinematics as kin
-from rps_compat import api, diagnostics
-from rps_compat.robotarium_abc import *  # noqa: F403 (v1 re-exports the abc module)
+from rps_compat import _star, api, diagnostics
 from rps_compat.robotarium_abc import ARobotarium, RobotariumABC, _wait_for_real_time
-
-__all__ = ["Robotarium", "RobotariumABC", "ARobotarium", "faithful_initialization"]
 
 #: Environment variable selecting the faithful v2 initialization drive (``1``).
 FAITHFUL_INIT_ENV = "RPS_COMPAT_FAITHFUL_INIT"
@@ -177,13 +178,13 @@ class Robotarium:
                     "Robotarium(): positional arguments are the v1 API, but "
                     f"{sorted(v2_keys)} are v2-only keywords (v2 takes keywords only)."
                 )
-            gen = "v1"
-            api._note_constructor_generation("v1")
+            gen = "v1"  # v2 is keyword-only: no setting could make this call work there
         elif v2_keys:
-            gen = "v2"
-            api._note_constructor_generation("v2")
+            gen = "v2"  # v1 rejects these keywords
         else:
+            # Decided here, before any effect of either constructor (see rps_compat.api).
             gen = api.generation()
+        api._note_constructor_generation(gen)
         return super().__new__(RobotariumV1 if gen == "v1" else RobotariumV2)
 
     def _other_generation_hint(self, name: str) -> str | None:
@@ -195,8 +196,9 @@ class Robotarium:
         hint = f"; the {self._api_generation} name is {alt}" if alt else ""
         return (
             f"'{name}' belongs to the {other} Robotarium API but this Robotarium is "
-            f"{self._api_generation}{hint}. Select the generation with RPS_COMPAT_API or "
-            f"rps_compat.set_generation()."
+            f"{self._api_generation}{hint}. rps_compat reads the generation from the script "
+            "(docs/rps_compat.md); choose it with RPS_COMPAT_API=v1|v2 or "
+            "rps_compat.set_generation()."
         )
 
     def __getattr__(self, name: str):
@@ -695,3 +697,9 @@ def _print_barrier_failures() -> None:
             f"Barrier certificate QP failures (not reported by the original simulator): "
             f"{sum(failures.values())} ({detail})."
         )
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

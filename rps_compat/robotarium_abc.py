@@ -43,10 +43,9 @@ from matplotlib import patches as mpatches
 from matplotlib.transforms import Affine2D
 
 from rps_compat import _kinematics as kin
+from rps_compat import _star
 from rps_compat.api import rng
 from rps_compat.utilities import sensors as _sensors
-
-__all__ = ["RobotariumABC", "ARobotarium"]
 
 
 def _canvas_is_interactive(fig) -> bool:
@@ -631,3 +630,9 @@ class ARobotarium(ABC):
     @abstractmethod
     def debug(self) -> None:
         """Print the end-of-script report."""
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

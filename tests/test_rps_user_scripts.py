@@ -197,10 +197,10 @@ r.debug()
 """
 
 SCRIPTS = {
-    "v1_leader_follower": ("v1", V1_LEADER_FOLLOWER),
-    "v1_go_to_point_plotting": (None, V1_GO_TO_POINT_PLOTTING),
-    "v2_formation_with_sensors": (None, V2_FORMATION_WITH_SENSORS),
-    "v2_pose_clf_plotting": (None, V2_POSE_CLF_PLOTTING),
+    "v1_leader_follower": V1_LEADER_FOLLOWER,
+    "v1_go_to_point_plotting": V1_GO_TO_POINT_PLOTTING,
+    "v2_formation_with_sensors": V2_FORMATION_WITH_SENSORS,
+    "v2_pose_clf_plotting": V2_POSE_CLF_PLOTTING,
 }
 
 
@@ -224,9 +224,10 @@ def _clean(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("name", sorted(SCRIPTS))
 def test_user_script_runs_unchanged(name, monkeypatch, capsys, tmp_path):
-    gen, source = SCRIPTS[name]
-    if gen:  # a keyword-only v1 constructor call is ambiguous: say which API the script uses
-        monkeypatch.setenv("RPS_COMPAT_API", gen)
+    source = SCRIPTS[name]
+    # No RPS_COMPAT_API: the generation comes from the script (exec'd from a string, so
+    # from its code objects), also for v1_leader_follower's keyword-only constructor.
+    monkeypatch.delenv("RPS_COMPAT_API", raising=False)
     rps_compat.seed(7)
     code = compile(to_rps_compat(source), f"<{name}>", "exec")
     with warnings.catch_warnings():
@@ -234,7 +235,7 @@ def test_user_script_runs_unchanged(name, monkeypatch, capsys, tmp_path):
         exec(code, {"__name__": "__main__"})
     out = capsys.readouterr().out
     if name.startswith("v1"):
-        assert "##### DEBUG OUTPUT #####" in out
+        assert "##### DEBUG OUTPUT #####" in out and "Initializing" not in out
         assert "collided" not in out and "outside the boundaries" not in out
     else:
         assert "Your simulation took approximately" in out and "will NOT run" not in out

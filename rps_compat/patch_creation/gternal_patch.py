@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.patches import Polygon
 from matplotlib.transforms import Affine2D
 
-__all__ = ["GTERNALPatchData", "gternal_patch", "GTERNALRobotPatch"]
+from rps_compat import _star
 
 GT_GOLD = np.array([179, 163, 105]) / 255.0
 DARK_GREY = np.array([0.2, 0.2, 0.2])
@@ -120,3 +120,9 @@ class GTERNALRobotPatch:
         for p in self.patches:
             p.remove()
         self.patches = []
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

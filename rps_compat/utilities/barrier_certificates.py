@@ -91,28 +91,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from rps_compat import _star
 from rps_compat.diagnostics import record_barrier_failure
 from rps_compat.utilities import transformations as _tf
 from rps_compat.utilities._qp import PairQP, QPResult, solve_dense_qp
-from rps_compat.utilities.transformations import *  # noqa: F403  (v1 does the same)
-
-__all__ = [
-    # v1
-    "create_single_integrator_barrier_certificate",
-    "create_single_integrator_barrier_certificate_with_boundary",
-    "create_single_integrator_barrier_certificate2",
-    "create_unicycle_barrier_certificate",
-    "create_unicycle_barrier_certificate_with_boundary",
-    "create_unicycle_barrier_certificate2",
-    "create_unicycle_differential_drive_barrier_certificate",
-    "create_unicycle_differential_drive_barrier_certificate_with_boundary",
-    # v2
-    "create_si_barrier_certificate",
-    "create_si_barrier_certificate_with_boundary",
-    "create_uni_barrier_certificate",
-    "create_uni_barrier_certificate_with_boundary",
-    *_tf.__all__,
-]
 
 Array = np.ndarray
 
@@ -951,3 +933,9 @@ def create_uni_barrier_certificate_with_boundary(
 
     barrier_unicycle.core = core  # type: ignore[attr-defined]
     return barrier_unicycle
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

@@ -28,29 +28,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from rps_compat import _star
 from rps_compat.api import generation
-from rps_compat.utilities.transformations import *  # noqa: F403 (v2 re-exports them)
-from rps_compat.utilities.transformations import (
-    __all__ as _transformation_names,
-)
 from rps_compat.utilities.transformations import (
     create_si_to_uni_dynamics_v1,
     create_si_to_uni_dynamics_v2,
     create_si_to_uni_mapping_v2,
 )
-
-__all__ = [
-    "create_si_position_controller",
-    "create_clf_unicycle_position_controller",
-    "create_clf_unicycle_pose_controller",
-    "create_hybrid_unicycle_pose_controller",
-    "create_uni_position_controller",
-    "create_pose_controller_clf",
-    "create_pose_controller_hybrid",
-    "create_pose_parking_controller_clf",
-    "create_pose_parking_controller_hybrid",
-    *_transformation_names,
-]
 
 Array = np.ndarray
 _NUMBER = (int, float)
@@ -433,3 +417,9 @@ def create_pose_parking_controller_hybrid(
         return out
 
     return controller_parking_hybrid
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

@@ -21,18 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rps_compat import _star
 from rps_compat.api import generation, rng
-
-__all__ = [
-    "cycle_GL",
-    "cycleGL",
-    "lineGL",
-    "completeGL",
-    "random_connectedGL",
-    "randomGL",
-    "topological_neighbors",
-    "delta_disk_neighbors",
-]
 
 
 def _is_int(x: object) -> bool:
@@ -140,3 +130,9 @@ def delta_disk_neighbors(poses: np.ndarray, agent: int, delta: float) -> np.ndar
     close = d <= delta
     close[agent] = False
     return np.flatnonzero(close)
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

@@ -27,22 +27,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from rps_compat import _star
 from rps_compat.api import rng
-
-__all__ = [
-    "generate_initial_conditions",
-    "at_pose",
-    "at_position",
-    "determine_marker_size",
-    "determine_font_size",
-    "generate_initial_poses",
-    "generate_random_poses",
-    "generate_random_positions",
-    "create_at_pose",
-    "create_at_position",
-    "rotation_matrix",
-    "unique_filename",
-]
 
 _NUMBER = (int, float)
 
@@ -365,3 +351,9 @@ def rotation_matrix(theta) -> np.ndarray:
 def unique_filename(file_name: str) -> str:
     """v2: ``"{file_name}_{YYYY_mm_dd_HH_MM_SS}.npy"`` in local time."""
     return f"{file_name}_{time.strftime('%Y_%m_%d_%H_%M_%S')}.npy"
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

@@ -14,9 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rps_compat import _star
 from rps_compat.api import rng as _default_rng
-
-__all__ = ["simulate_distance_sensors", "simulate_distance_sensors_without_robots"]
 
 _PARALLEL_EPS = 1e-10
 
@@ -194,3 +193,9 @@ def simulate_distance_sensors_without_robots(
         distance_sensor_outlier_prob,
         g,
     )
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)

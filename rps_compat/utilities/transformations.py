@@ -13,13 +13,14 @@ name                                           v1          v2
 =============================================  ==========  ==========
 
 Names that exist in both generations dispatch on :func:`rps_compat.api.generation`
-*when the factory is called*. Code that needs one generation regardless of the
+*when the factory is called* (so they follow the calling script's generation,
+even when called before its ``Robotarium(...)``). Code that needs one generation regardless of the
 switch (the barrier certificates, the controllers, the simulator's initialization
 drive) calls the explicit variants: ``create_si_to_uni_dynamics_v1`` /
 ``create_si_to_uni_dynamics_v2``, ``create_si_to_uni_dynamics_with_backwards_motion_v1``
-/ ``_v2``, ``create_si_to_uni_mapping_v1`` / ``_v2``. They are importable but kept
-out of ``__all__`` so ``from ... import *`` gives a user script exactly the
-original names.
+/ ``_v2``, ``create_si_to_uni_mapping_v1`` / ``_v2``. They are importable, but a
+star import gives only the official module's names (its functions and ``np``,
+per generation: :mod:`rps_compat._star`).
 
 Conventions: poses/states are 3xN (x, y, θ) in m and rad; SI velocities 2xN in
 m/s; unicycle commands 2xN (v in m/s, ω in rad/s).
@@ -41,15 +42,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from rps_compat import _star
 from rps_compat.api import generation
-
-__all__ = [
-    "create_si_to_uni_dynamics",
-    "create_si_to_uni_dynamics_with_backwards_motion",
-    "create_si_to_uni_mapping",
-    "create_uni_to_si_dynamics",
-    "create_uni_to_si_mapping",
-]
 
 Array = np.ndarray
 Dynamics = Callable[[Array, Array], Array]
@@ -418,3 +412,9 @@ def create_si_to_uni_mapping(projection_distance: float = 0.05, *args, **kwargs)
 def _wrap(a: Array) -> Array:
     """Angle(s) in (-π, π] via atan2(sin a, cos a)."""
     return np.arctan2(np.sin(a), np.cos(a))
+
+
+def __getattr__(name: str):
+    # ``__all__`` (what a star import gives) depends on the importing script's
+    # generation, and the official module's own imports resolve lazily: see _star.
+    return _star.module_getattr(__name__, name)
