@@ -52,11 +52,23 @@ still buffered (so every fired event is applied exactly once).  It applies the
 CHANGE buffer first.  In asynchronous mode no new move is granted while a replan
 is due; it runs once the robots in motion have arrived.
 
+Environment updates
+-------------------
+Scripted events fire on their triggers (:mod:`rmpp.events`); updates observed while
+the mission runs come in through :meth:`MissionRuntime.update`, which classifies them
+by their effect unless told the kind (``execution.update_threshold``).  Both take the
+same path: a CHANGE is buffered, an INSTANT applies the older buffered CHANGEs and
+then itself (the order the updates happened in) and makes a replan due.
+
 A robot standing on a cell whose obstacle probability exceeds ``tau_obs`` (it
 turned into an obstacle under it) moves out first: the replan first sends such
 robots to the nearest free cell (breadth-first search through cells at most
-``tau_obs``, avoiding the other robots), supervised like any plan, and plans the
-stage once they are out.  The planner never lets a robot enter such a cell.
+``tau_obs``, avoiding the other robots; a robot boxed in by robots pushes them
+one cell each along the shortest route to a free cell), supervised like any
+plan, and plans the stage once they are out.  A robot that cannot get out yet is
+tried again at every later decision, and no stage ends while one could; the
+mission never ends successfully with a robot on such a cell (it fails, saying
+which).  The planner never lets a robot enter such a cell.
 
 If the planned paths are unsafe (section 6) they are first repaired by exchanging
 tails (:func:`rmpp.supervisor.repair_paths`), then replanned once with the robots
@@ -88,7 +100,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from rmpp.environment import Cell, Environment
+from rmpp.environment import Cell, Environment, EnvironmentEvent, EnvironmentUpdate
 from rmpp.errors import PlanningError
 from rmpp.events import EventQueue, FiredEvent
 from rmpp.logic import Formula, evaluate
@@ -201,6 +213,11 @@ class EventRecord:
     unfired_reason: str | None = None
     fired_seq: int | None = None  # record sequence numbers: order fire/apply/replan/step
     applied_seq: int | None = None
+    source: str = "scenario"  # "scenario" (scripted) or "runtime" (MissionRuntime.update)
+    # what the update's effect says when it fired (MissionRuntime.classify): the
+    # kind an observed update without a kind gets, and why; scripted events keep theirs
+    effect_kind: str | None = None
+    effect_reason: str | None = None
 
 
 @dataclass
@@ -350,6 +367,8 @@ class MissionRuntime:
         self.index: list[int] = [0] * self.n
         self.moving: dict[int, Cell] = {}
         self.queue = EventQueue(scenario.events)
+        # every event by position: the scenario's, then the updates given to update()
+        self.events: list[EnvironmentEvent] = list(scenario.events)
         seed = scenario.seed if seed is None else seed
         self.trace = MissionTrace(
             scenario=scenario.name,
@@ -447,6 +466,115 @@ class MissionRuntime:
         """Stop the mission unsuccessfully (a driver's failure, e.g. a time-out)."""
         if not self.done:
             self._fail(now_s, reason)
+
+    # environment updates observed while the mission runs
+
+    def update(
+        self,
+        update: EnvironmentUpdate,
+        now_s: float,
+        *,
+        label: str = "",
+        kind: str | None = None,
+    ) -> str:
+        """Take an environment update observed now; returns ``"instant"`` or ``"change"``.
+
+        The thesis raises an event when the robot and zone data coming in differ
+        from the previous state (section 3.1).  ``kind`` None: the update is
+        classified by its effect (:meth:`classify`): INSTANT CHANGE when it moves
+        the current plan's success probability by more than
+        ``execution.update_threshold`` or puts an obstacle on a remaining path,
+        CHANGE otherwise.  An INSTANT is applied now, after the older CHANGEs
+        still buffered, and a replan is due; a CHANGE is buffered until the next
+        replan.  The replan runs at the next :meth:`tick` / :meth:`decide_round`
+        / :meth:`poll` once no robot is moving (never inside this call: in
+        synchronous mode a round may be under way).  Scripted events take the
+        same path with their scripted kind.  An update after the mission ended
+        is recorded, not applied.
+
+        Example::
+
+            from rmpp.environment import EnvironmentUpdate
+
+            rt = MissionRuntime(scenario, mode="async")
+            rt.start(0.0)
+            ...
+            seen = EnvironmentUpdate(obstacle_rows=((3, 0, 1.0),), zone_rows=((4, 0, 0, 0.2),))
+            how = rt.update(seen, t, label="lidar sweep")  # "instant" or "change"
+            rt.tick(t)  # the replan, when due, runs once nobody moves
+
+        Parameters
+        ----------
+        update:
+            The change (:class:`rmpp.environment.EnvironmentUpdate`; zone rows with
+            0-based zone indices).
+        now_s:
+            The caller's clock, s.
+        label:
+            Free text for the logs.
+        kind:
+            ``"instant"`` or ``"change"`` to force the kind; None to classify.
+
+        Returns
+        -------
+        str
+            The kind it was taken as.
+        """
+        if self.t0 is None:
+            raise RuntimeError("MissionRuntime.start() has not been called")
+        if kind is not None and kind not in ("instant", "change"):
+            raise ValueError(f"kind must be 'instant', 'change' or None, got {kind!r}")
+        effect, why = self.classify(update)
+        taken = kind or effect
+        pos = len(self.events)
+        t = self.mission_time(now_s)
+        ev = EnvironmentEvent(kind=taken, update=update, time_s=t, label=label, index=pos)  # type: ignore[arg-type]
+        self.events.append(ev)
+        rec = EventRecord(pos, label, taken, source="runtime")
+        rec.effect_kind, rec.effect_reason = effect, why
+        self.trace.events.append(rec)
+        if self.done:
+            rec.unfired_reason = "observed after the mission ended"
+            return taken
+        f = self.queue.push(pos, ev, t, self.stage_number, self.stage_moves)
+        self._take(f, now_s)
+        return taken
+
+    def classify(self, update: EnvironmentUpdate) -> tuple[str, str]:
+        """How :meth:`update` takes ``update`` without a kind, and why.
+
+        Judged against the newest knowledge (the environment with the buffered
+        CHANGEs applied) and the installed plan: ``"instant"`` when a cell of a
+        remaining path (a robot's own cell and a moving robot's target included)
+        gets obstacle probability above ``tau_obs`` (it was at most that), or
+        when ``P(goal | final cells of the plan)`` of the current stage moves by
+        more than ``execution.update_threshold``; ``"change"`` otherwise.
+
+        Returns
+        -------
+        (kind, reason) : tuple of str
+        """
+        known = self.env
+        for f in self.queue.buffered:  # the CHANGEs fired before it
+            known = known.apply(f.event.update)
+        new = known.apply(update)
+        tau_obs = self.params.tau_obs
+        on_path = {c for p in self.remaining_paths() for c in p} | set(self.moving.values())
+        for x, y in sorted(on_path):
+            if new.obstacle_prob[y, x] > tau_obs >= known.obstacle_prob[y, x]:
+                return "instant", f"obstacle on a remaining path at ({x}, {y})"
+        if not self.stages or self.stage >= len(self.stages):
+            return "change", "no plan installed"
+        from rmpp.probability import success_probability
+
+        goal = self.stages[self.stage].goal
+        final = [p[-1] for p in self.paths]
+        p0 = success_probability(known, goal, final)
+        p1 = success_probability(new, goal, final)
+        thr = self.exec.update_threshold
+        if abs(p1 - p0) > thr:
+            return "instant", f"P(success) of the plan {p0:.3f} -> {p1:.3f} (> {thr:g})"
+        return "change", f"P(success) of the plan {p0:.3f} -> {p1:.3f} (within {thr:g})"
 
     # synchronous rounds
 
@@ -619,15 +747,30 @@ class MissionRuntime:
     def _fire(self, now_s: float) -> None:
         fired = self.queue.fire(self.mission_time(now_s), self.stage_number, self.stage_moves)
         for f in fired:
-            rec = self.trace.events[f.position]
-            rec.fired_time_s = f.time_s
-            rec.fired_step = self.step
-            rec.fired_stage = f.stage
-            rec.fired_seq = self._next_seq()
-            if f.event.kind == "instant":
-                self._apply(f, now_s, "instant")
-                self._instant_applied.append(f.position)
-                self.replan_due = "instant"
+            self._take(f, now_s)
+
+    def _take(self, f: FiredEvent, now_s: float) -> None:
+        """A fired event (scripted or observed): book it; an INSTANT is applied now.
+
+        Updates are applied in the order they happened: an INSTANT first applies
+        the CHANGEs buffered before it (older information), then itself.
+        """
+        rec = self.trace.events[f.position]
+        if rec.effect_kind is None:  # what its effect says, against what is known before it
+            rec.effect_kind, rec.effect_reason = self.classify(f.event.update)
+        rec.fired_time_s = f.time_s
+        rec.fired_step = self.step
+        rec.fired_stage = f.stage
+        rec.fired_seq = self._next_seq()
+        if f.event.kind == "change":
+            self.queue.hold(f)
+        else:
+            for g in self.queue.take_buffer():
+                self._apply(g, now_s, f"before instant {f.position}")
+                self._instant_applied.append(g.position)
+            self._apply(f, now_s, "instant")
+            self._instant_applied.append(f.position)
+            self.replan_due = "instant"
 
     def _apply(self, f: FiredEvent, now_s: float, by: str) -> None:
         self.env = self.env.apply(f.event.update)
@@ -643,6 +786,11 @@ class MissionRuntime:
     def _schedule(self, now_s: float) -> None:
         if self.replan_due is not None or self.evacuating:
             return
+        # a robot left on an obstacle (it was boxed in): retry until it is out
+        if any(self._next_cell(r) is None for r in self._stuck()):
+            if self._evacuation_paths() is not None:
+                self.replan_due = "evacuate"
+                return
         k = self.exec.replan_every_cells
         if k and self.moves_since_replan >= k:
             self.replan_due = "cells"
@@ -676,6 +824,9 @@ class MissionRuntime:
                 if self._stage_complete():
                     continue
                 return
+            if self._stuck() and self._evacuation_paths() is not None:
+                self._replan(now_s, "evacuate")  # never end a stage on an obstacle
+                continue
             self._end_stage(now_s)
             if self.done:
                 return
@@ -695,6 +846,17 @@ class MissionRuntime:
             self.stage += 1
             self.stage_moves = 0
             self.trace.stages.append(self._stage_record())
+            return
+        stuck = self._stuck()
+        if stuck:
+            r = stuck[0]
+            x, y = self.cells[r]
+            self._fail(
+                now_s,
+                f"robot {r} stands on an obstacle at ({x}, {y}) (P = "
+                f"{float(self.env.obstacle_prob[y, x]):.2f} > tau_obs = {self.params.tau_obs:g}) "
+                "and cannot get out",
+            )
             return
         self.done = True
         self.success = all(s.goal_holds for s in self.trace.stages)
@@ -723,34 +885,65 @@ class MissionRuntime:
     def _blocked(self, c: Cell) -> bool:
         return bool(self.env.obstacle_prob[c[1], c[0]] > self.params.tau_obs)
 
+    def _stuck(self) -> list[int]:
+        """Robots standing on a cell whose obstacle probability exceeds ``tau_obs``."""
+        return [r for r in range(self.n) if self._blocked(self.cells[r])]
+
+    def _route_out(self, start: Cell, taken: set[Cell], through: bool) -> list[Cell] | None:
+        """Shortest route from ``start`` to the nearest free usable cell (None: none).
+
+        ``through`` False: other robots' cells (``taken``) are walls; True: the route
+        may pass them (they will be pushed along it).  Blocked cells are never entered.
+        """
+        prev: dict[Cell, Cell | None] = {start: None}
+        q = deque([start])
+        while q:
+            c = q.popleft()
+            if c != start and c not in taken:
+                path = [c]
+                while prev[path[-1]] is not None:
+                    path.append(prev[path[-1]])
+                return path[::-1]
+            for d in self.env.neighbours(c):
+                if d in prev or self._blocked(d) or (d in taken and not through):
+                    continue
+                prev[d] = c
+                q.append(d)
+        return None
+
     def _evacuation_paths(self) -> list[list[Cell]] | None:
-        """Paths that take robots off cells turned into obstacles (None: nobody is)."""
-        stuck = [r for r in range(self.n) if self._blocked(self.cells[r])]
+        """Paths that take robots off cells turned into obstacles (None: nobody can move).
+
+        A stuck robot goes to the nearest free usable cell around the others; one
+        that is boxed in by robots pushes them: along the shortest route to a free
+        cell through their cells, each robot on it moves one cell on (a convoy the
+        supervisor orders front first).  Robots no route frees stay; the runtime
+        tries again at every later decision (:meth:`_schedule`).
+        """
+        stuck = self._stuck()
         if not stuck:
             return None
         taken = set(self.cells)
         paths = [[c] for c in self.cells]
+        boxed = []
         for r in stuck:
-            start = self.cells[r]
-            prev: dict[Cell, Cell | None] = {start: None}
-            q = deque([start])
-            goal = None
-            while q:
-                c = q.popleft()
-                if c != start and not self._blocked(c) and c not in taken:
-                    goal = c
-                    break
-                for d in self.env.neighbours(c):
-                    if d not in prev and d not in taken and not self._blocked(d):
-                        prev[d] = c
-                        q.append(d)
-            if goal is None:
-                continue  # boxed in: nothing to do but plan from where it is
-            path = [goal]
-            while prev[path[-1]] is not None:
-                path.append(prev[path[-1]])
-            paths[r] = path[::-1]
-            taken.add(goal)
+            route = self._route_out(self.cells[r], taken, through=False)
+            if route is None:
+                boxed.append(r)
+                continue
+            paths[r] = route
+            taken.add(route[-1])
+        who = {c: r for r, c in enumerate(self.cells)}
+        for r in boxed:
+            route = self._route_out(self.cells[r], taken, through=True)
+            if route is None:
+                continue
+            chain = [who[c] for c in route[:-1]]  # every cell but the last is held
+            if any(len(paths[q]) > 1 for q in chain):
+                continue  # those robots already move: try again at a later decision
+            for i, q in enumerate(chain):
+                paths[q] = [route[i], route[i + 1]]
+            taken.add(route[-1])
         if all(len(p) == 1 for p in paths):
             return None
         return paths
