@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rmpp.seeding import make_rng
-from rps_compat import diagnostics
+from rps_compat import api, diagnostics
 from rps_compat.utilities import barrier_certificates as bc
 
 V1_DEFAULTS = {
@@ -86,6 +86,9 @@ def test_v1_boundary_default(name):
 
 
 def test_star_import_exposes_transformations_and_certificates():
+    # A string exec'd here shows no generation, so the star import gives both generations'
+    # names, unless an earlier test's Robotarium set the process's generation: forget it.
+    api.set_generation(None)
     ns: dict = {}
     exec("from rps_compat.utilities.barrier_certificates import *", ns)
     for name in (

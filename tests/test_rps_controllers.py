@@ -185,6 +185,9 @@ def test_assertions(call, phrase):
 
 
 def test_module_reexports_transformations_like_v2():
+    # A string exec'd here shows no generation, so the star import gives both generations'
+    # names, unless an earlier test's Robotarium set the process's generation: forget it.
+    api.set_generation(None)
     ns: dict = {}
     exec("from rps_compat.utilities.controllers import *", ns)
     assert "create_si_to_uni_mapping" in ns and "create_pose_controller_hybrid" in ns

@@ -131,6 +131,9 @@ def test_dispatch_follows_generation():
 
 
 def test_star_import_gives_the_original_names():
+    # A string exec'd here shows no generation, so the star import gives both generations'
+    # names, unless an earlier test's Robotarium set the process's generation: forget it.
+    api.set_generation(None)
     ns: dict = {}
     exec("from rps_compat.utilities.transformations import *", ns)
     names = {k for k in ns if not k.startswith("__")}
