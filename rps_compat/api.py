@@ -25,7 +25,8 @@ applies:
    ``__main__`` script;
 5. the generation of the last ``Robotarium`` created in this process;
 6. v2, the generation the server runs now, with a one-time
-   :class:`GenerationWarning` saying how to choose v1.
+   :class:`GenerationWarning` saying how to choose v1 when the code asking is a
+   script (an imported module gets v2 silently).
 
 :func:`generation_shown_by` is rules 1, 2, 4 and 5 for a given frame (None when
 nothing decides); :func:`generation` adds rule 6.
@@ -110,29 +111,26 @@ def generation() -> Generation:
 
 
 def _warn_default(frame: types.FrameType | None) -> None:
-    """Rule 6: say once per process that v2 was assumed, why, and how to choose v1."""
+    """Rule 6: tell a script's author once per process that v2 was assumed, and how to choose.
+
+    Code of an imported module (a library constructing the Robotarium or calling a
+    factory) gets v2 silently: the warning is for the author of a script.
+    """
     global _warned
-    if _warned:
-        return
-    _warned = True
     from rps_compat import _detect
 
     user = _detect.caller(frame)
-    if user is not None and _detect.is_script(user):
-        ev = _detect.evidence_of(user)
-        what = ev.summary()
-        filename, lineno = user.f_code.co_filename, user.f_lineno
-    else:
-        what = "no script to read"
-        filename, lineno = (user.f_code.co_filename, user.f_lineno) if user else ("rps_compat", 0)
+    if _warned or user is None or not _detect.is_script(user):
+        return
+    _warned = True
     message = (
         f"rps_compat: the script does not show which Robotarium API it is written for "
-        f"({what}); simulating v2, the API the Robotarium runs now. A v1 script "
-        "shows it by calling r.call_at_scripts_end() (a v2 one by r.debug()); or choose "
-        "with RPS_COMPAT_API=v1|v2 or rps_compat.set_generation('v1') before creating the "
-        "Robotarium."
+        f"({_detect.evidence_of(user).summary()}); simulating v2, the API the Robotarium "
+        "runs now. A v1 script shows it by calling r.call_at_scripts_end() (a v2 one by "
+        "r.debug()); or choose with RPS_COMPAT_API=v1|v2 or rps_compat.set_generation('v1') "
+        "before creating the Robotarium."
     )
-    warnings.warn_explicit(message, GenerationWarning, filename, lineno or 0)
+    warnings.warn_explicit(message, GenerationWarning, user.f_code.co_filename, user.f_lineno)
 
 
 def set_generation(gen: Generation | None) -> None:
