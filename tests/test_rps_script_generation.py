@@ -185,10 +185,39 @@ def test_script_runs_through_runpy(name, tmp_path, monkeypatch, capsys, made):
     rps_compat.seed(5)
     with warnings.catch_warnings():
         warnings.simplefilter("error", api.GenerationWarning)
-        runpy.run_path(str(SCRIPTS_DIR / f"{name}.py"), run_name="__main__")
+        ns = runpy.run_path(str(SCRIPTS_DIR / f"{name}.py"), run_name="__main__")
     _check_report(name, capsys.readouterr().out)
     _check_made(name, made)
     _check_outputs(name, tmp_path)
+    _check_transformations(name, ns)
+
+
+#: Module-level maps of the scripts whose two generations differ, and their factories.
+MAPS = {
+    "leader_follower": ("si_to_uni", "create_si_to_uni_dynamics_with_backwards_motion"),
+    "consensus": ("si_to_uni_dyn", "create_si_to_uni_mapping"),
+}
+
+
+def _check_transformations(name: str, ns: dict) -> None:
+    """The script's map is its generation's (v1: no backwards motion, ω clipped at π)."""
+    from rps_compat.utilities import transformations as tf
+
+    gen, kind = name[:2], name[3:]
+    if kind not in MAPS:
+        return
+    var, factory = MAPS[kind]
+    dxi = numpy.array([[-0.1, 0.0], [0.02, 1.0]])  # backwards; a 1 m/s sideways pull
+    poses = numpy.array([[0.0, 0.3], [0.0, 0.1], [0.3, 0.0]])
+
+    def made_by(g):
+        f = getattr(tf, f"{factory}_{g}")()
+        return (f[0] if isinstance(f, tuple) else f)(dxi, poses)
+
+    got = ns[var](dxi, poses)
+    other = "v2" if gen == "v1" else "v1"
+    assert numpy.allclose(got, made_by(gen))
+    assert not numpy.allclose(got, made_by(other))
 
 
 # --------------------------------------------------------------------------- the rule
