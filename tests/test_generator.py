@@ -21,7 +21,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-MAPS = Path("/work/shared/maps")
+MAPS = Path("/work/shared/maps")  # the benchmark maps, where the team's shared folder is
 ROOT = Path(__file__).resolve().parents[1]
 # 12 x 9 with walls and a detached pocket (the generator must keep out of it)
 SMALL_MAP = ROOT / "tests" / "data" / "gen-small.map"
@@ -139,9 +139,7 @@ def test_every_spec_gives_a_valid_scenario_as_specified(spec, tmp_path_factory):
 
 
 def test_same_seed_same_scenario_other_seed_other_scenario():
-    spec = GeneratorSpec(
-        map=str(MAPS / "room-32-32-4.map"), zones=3, uncertain_obstacles=5, robots=6, seed=9
-    )
+    spec = GeneratorSpec(map=str(SMALL_MAP), zones=3, uncertain_obstacles=5, robots=6, seed=9)
     assert generate(spec) == generate(spec)
     other = generate(GeneratorSpec(**{**spec.__dict__, "seed": 10}))
     assert other["robots"] != generate(spec)["robots"]
@@ -172,7 +170,7 @@ def test_rmpp_generate_writes_a_scenario_rmpp_plan_runs(tmp_path, capsys):
         main(
             [
                 "generate",
-                str(MAPS / "random-32-32-20.map"),
+                str(SMALL_MAP),
                 "-o",
                 str(out),
                 "--zones",
@@ -200,3 +198,18 @@ def test_rmpp_generate_writes_a_scenario_rmpp_plan_runs(tmp_path, capsys):
         == 0
     )
     assert load_scenario(tmp_path / "p.toml").mission.formula == "b & !c"
+
+
+@pytest.mark.skipif(not MAPS.exists(), reason="shared maps not present")
+@pytest.mark.parametrize("name", ["room-32-32-4", "random-32-32-20", "den312d"])
+def test_benchmark_maps(name):
+    spec = GeneratorSpec(
+        map=str(MAPS / f"{name}.map"),
+        zones=4,
+        cells_per_zone=4,
+        uncertain_obstacles=20,
+        robots=10,
+        seed=1,
+    )
+    s = scenario_from_dict(generate(spec))
+    assert s.n_robots == 10 and s.environment.n_zones == 4

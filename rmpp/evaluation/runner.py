@@ -23,7 +23,7 @@ from rmpp.evaluation.spec import SweepSpec, Task
 from rmpp.evaluation.store import ResultStore
 from rmpp.evaluation.tasks import error_rows, run_task
 
-__all__ = ["SweepResult", "run_sweep", "draw_figures"]
+__all__ = ["SweepResult", "run_sweep", "draw_figures", "calibration_by_task"]
 
 
 @dataclass
@@ -58,6 +58,13 @@ class SweepResult:
                     f"  {loop:6s} loop: mean predicted P(success) {s.predicted:.3f}, "
                     f"observed {s.observed}"
                 )
+        per = calibration_by_task(missions)
+        if per:
+            inside = sum(ok for _, _, ok in per)
+            lines.append(
+                f"  open loop per configuration: prediction inside the 95% interval of the "
+                f"observed rate in {inside}/{len(per)} configurations"
+            )
         errors = [r for r in rows if r["outcome"] == "error"]
         for r in errors[:5]:
             lines.append(f"  error in {r['source']} {r['run']}: {r['reason']}")
@@ -68,6 +75,24 @@ class SweepResult:
         if self.interrupted:
             lines.append("  interrupted: run the same command again to resume")
         return lines
+
+
+def calibration_by_task(rows: list[dict], level: float = 0.95) -> list[tuple[str, object, bool]]:
+    """Per task (configuration x seed), open loop: (task id, observed interval, whether the
+    prediction lies inside it).  The prediction is the same for every world of a task."""
+    from collections import defaultdict
+
+    from rmpp.evaluation.stats import binomial_interval
+
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        if r["kind"] == "mission" and r["loop"] == "open" and r["outcome"] != "error":
+            groups[r["task_id"]].append(r)
+    out = []
+    for tid, rs in sorted(groups.items()):
+        iv = binomial_interval(sum(bool(r["success"]) for r in rs), len(rs), level)
+        out.append((tid, iv, iv.contains(float(rs[0]["predicted_success"]))))
+    return out
 
 
 def _warm() -> bool:
@@ -160,14 +185,19 @@ def run_sweep(
                 client = Client(scheduler, timeout="20s")
                 where = f"the Dask cluster at {scheduler}"
             else:
+                import dask
+
                 n = workers or _cores()
-                cluster = LocalCluster(
-                    n_workers=n,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
+                # the workers' statistical profiler samples every thread each 10 ms: about
+                # 10 % of a run's CPU time here, for a profile nobody reads
+                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                    cluster = LocalCluster(
+                        n_workers=n,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                    )
                 client = Client(cluster)
                 where = f"a local Dask cluster of {n} worker process(es)"
             client.run(_warm)
