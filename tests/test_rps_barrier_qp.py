@@ -6,9 +6,14 @@ one-sided form (the DD disturbance minimum by enumerating the four corners), all
 pairs are kept, and the QP is solved by an interior-point method to 1e-10.
 
 Tolerance: the certified input agrees with the reference to ``ATOL_U`` = 1e-5 m/s
-(relative 1e-6 of the largest entry for the huge unsafe-gain inputs) on the velocity
+(plus 1e-5 of the largest entry, for the huge unsafe-gain inputs) on the velocity
 the QP decides (u for SI variants, the point velocity for unicycle variants, the
 wheel speeds times r for DD); the unicycle outputs are compared after the same map.
+The relative part is the reference's own accuracy: an interior-point solver stops on
+tolerances relative to the problem's scale, and with the 1e6 unsafe gain (robots
+pushed apart at 8.9 m/s) Clarabel left 3.4e-5 m/s on an entry whose optimum is
+exactly 0 (checked by hand: zero satisfies every row and is the nominal input),
+which a relative 1e-6 wrongly blamed on the certificate.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from rps_compat import diagnostics
 from rps_compat.utilities import barrier_certificates as bc
 
 ATOL_U = 1e-5
-RTOL_U = 1e-6
+RTOL_U = 1e-5
 
 
 # ---------------------------------------------------------------------------
