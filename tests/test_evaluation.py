@@ -289,3 +289,30 @@ def test_no_bundle_reaches_the_evaluation_layer(script):
 
     graph = build_graph(ast.parse(script.read_text()))
     assert not [m for m in graph.modules if m.startswith("rmpp.evaluation")]
+
+
+def test_ltl_missions_in_the_extreme_worlds():
+    """Every zone cell a member and no obstacle: both loops succeed; no zone cell a member:
+    the open loop fails on the goal and the closed loop fails without crashing."""
+    d = generate(
+        GeneratorSpec(
+            width=8,
+            height=6,
+            zones=2,
+            goal="sequence",
+            robots=1,
+            seed=4,
+            probability="uniform(0.5, 0.9)",
+        )
+    )
+    s = scenario_from_dict(d)
+    nominal = nominal_run(s)
+    assert nominal.trace.success and len(nominal.trace.stages) >= 2
+    env = s.environment
+    full = TrueWorld(env.zone_prob > 0, env.obstacle_prob >= 1)
+    empty = TrueWorld(np.zeros_like(env.zone_prob, dtype=bool), env.obstacle_prob >= 1)
+    assert open_loop(nominal, full).success and closed_loop(s, full, nominal).success
+    row = open_loop(nominal, empty)
+    assert not row.success and row.path_free and row.goal_holds is False
+    row = closed_loop(s, empty, nominal)
+    assert not row.success and row.outcome == "failure" and row.reason

@@ -104,11 +104,28 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _missing_extra(serial: bool) -> list[str]:
+    import importlib.util
+
+    need = ["pyarrow"] + ([] if serial else ["distributed"])
+    return [m for m in need if importlib.util.find_spec(m) is None]
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from rmpp.evaluation.runner import run_sweep
     from rmpp.evaluation.spec import load_spec
 
     spec = load_spec(args.spec)
+    missing = _missing_extra(args.serial)
+    if missing:
+        print(
+            f"rmpp sweep: needs {', '.join(missing)} (the eval extra): "
+            ".venv/bin/pip install -e '.[eval]'",
+            file=sys.stderr,
+        )
+        return 2
+    if not args.no_progress and importlib_missing("tqdm"):
+        args.no_progress = True  # the bar is optional; the sweep is not
     result = run_sweep(
         spec,
         out=args.out,
@@ -121,6 +138,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for line in result.report():
         print(line)
     return 130 if result.interrupted else 0
+
+
+def importlib_missing(name: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(name) is None
 
 
 def cmd_generate(args: argparse.Namespace) -> int:

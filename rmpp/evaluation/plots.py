@@ -135,7 +135,7 @@ def plot_calibration(rows: Iterable, path, bins: int = 10, loop: str = "open") -
     ax.set_ylabel("observed success rate")
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1.02)
-    ax.set_title(f"calibration over {len(sel)} runs (numbers: runs per bin)", fontsize=10)
+    ax.set_title(f"calibration, {loop} loop: {len(sel)} runs (numbers: runs per bin)", fontsize=10)
     ax.legend(fontsize=8, loc="upper left")
     _save(plt, fig, path)
     return out
@@ -217,6 +217,17 @@ def plot_planning_time(rows: Iterable, path) -> dict:
         out[m] = {"n_robots": ns, "median_s": q[:, 1].tolist()}
     ax.set_xscale("log")
     ax.set_yscale("log")
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ns_all = sorted({n for v in out.values() for n in v["n_robots"]})
+    if ns_all:
+        ax.set_xticks(ns_all)
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    ax.xaxis.set_major_formatter(plain)
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(plain)
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("robots")
     ax.set_ylabel("planning time of the first plan, s (median, IQR)")
     ax.set_title("planning time vs robots (colour: map)", fontsize=10)
@@ -235,6 +246,7 @@ def plot_tracking(rows: Iterable, path) -> dict:
         key = (float(_get(r, "tolerance_m")), int(_get(r, "points_per_cell")))
         groups[key]["err"].append(float(_get(r, "mean_error_m")))
         groups[key]["speed"].append(float(_get(r, "mean_speed_mps")))
+        groups[key]["failed"].append(not _get(r, "success"))
     tols = sorted({k[0] for k in groups})
     ppcs = sorted({k[1] for k in groups})
     err = np.full((len(tols), len(ppcs)), np.nan)
@@ -256,11 +268,24 @@ def plot_tracking(rows: Iterable, path) -> dict:
         for i in range(len(tols)):
             for j in range(len(ppcs)):
                 if np.isfinite(data[i, j]):
+                    bright = im.norm(data[i, j]) > 0.6  # dark text on the light end
+                    n_failed = sum(groups[(tols[i], ppcs[j])]["failed"])
+                    text = f"{data[i, j]:.1f}" + (f"\n{n_failed} failed" if n_failed else "")
                     ax.text(
-                        j, i, f"{data[i, j]:.1f}", ha="center", va="center", color="w", fontsize=8
+                        j,
+                        i,
+                        text,
+                        ha="center",
+                        va="center",
+                        fontsize=7,
+                        color="black" if bright else "white",
                     )
         fig.colorbar(im, ax=ax, label=what.split(",")[-1].strip())
-    fig.suptitle("thesis 5.4/5.5 tracking metrics (one robot, rectangular loop)", fontsize=10)
+    fig.suptitle(
+        "thesis 5.4/5.5 tracking metrics (one robot, rectangular loop; 'failed': laps that "
+        "missed a checkpoint or left their cells)",
+        fontsize=9,
+    )
     _save(plt, fig, path)
     return {
         "tolerance_m": tols,
