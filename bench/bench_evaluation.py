@@ -8,8 +8,8 @@
    serial loop in this process and on the embedded ``distributed.LocalCluster``
    (one single-threaded worker process per core): the throughput ratio (target >=
    1.8 on 2 cores), cluster start-up excluded and printed apart; and the resident
-   memory of each worker after the sweep beside that of a fresh process that ran one
-   task of it (a worker should need no more than one run does).
+   memory of each worker before and after the sweep beside that of a fresh process
+   before and after one task of it (a worker should grow by no more than one run needs).
 
 The machine may be shared (2 cores, other jobs running): the figures are noisy
 then; the load average is printed with them.
@@ -170,7 +170,9 @@ def sweep_throughput(tasks: int) -> None:
         code = (
             "import pickle,sys; from rmpp.evaluation.tasks import run_task; "
             "from bench_evaluation import _rss_mb; "
-            "t = pickle.loads(sys.stdin.buffer.read()); run_task(t); print(_rss_mb())"
+            "from rmpp.evaluation.runner import _warm; _warm(); "
+            "t = pickle.loads(sys.stdin.buffer.read()); a = _rss_mb(); run_task(t); "
+            "print(a, _rss_mb())"
         )
         import pickle
 
@@ -182,12 +184,13 @@ def sweep_throughput(tasks: int) -> None:
             env={**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'bench'}"},
             check=True,
         )
-        single = float(out.stdout.decode().strip().splitlines()[-1])
+        idle, single = (float(x) for x in out.stdout.decode().strip().splitlines()[-1].split())
         print(
             f"  resident memory per worker: {', '.join(f'{m:.0f}' for m in before)} MB "
             f"after start-up, {', '.join(f'{m:.0f}' for m in worker_mb)} MB after all "
-            f"{len(todo)} tasks; a fresh process (no Dask) after the largest task alone: "
-            f"{single:.0f} MB"
+            f"{len(todo)} tasks (+{worker_mb[-1] - before[-1]:.0f} MB at most); a fresh "
+            f"process without Dask: {idle:.0f} MB after the imports, {single:.0f} MB after "
+            f"the largest task alone (+{single - idle:.0f} MB: what one run needs)"
         )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
