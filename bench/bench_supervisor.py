@@ -10,9 +10,14 @@ Prints:
    asynchronous grants (fixed and random move durations) on the same instances;
 3. how often the greedy grant grants fewer robots than the exhaustive all-subsets
    reference (small teams);
-4. whole-mission executor throughput (steps per second, planner time apart).
+4. whole-mission executor throughput (steps per second, planner time apart);
+5. the convoy case: n robots in one corridor, all driving the same way, each
+   to the cell n ahead of its start (robots behind pass the final cells of those
+   ahead), decision time per synchronous round and per asynchronous poll
+   (issue 13: the precedence graph has n^2 / 2 arcs there; before the
+   incremental topological order a round cost about n^3).
 
-Run: ``.venv/bin/python bench/bench_supervisor.py [--quick]``.
+Run: ``.venv/bin/python bench/bench_supervisor.py [--quick] [--convoy]``.
 """
 
 from __future__ import annotations
@@ -264,11 +269,57 @@ def section_executor(seed):
             )
 
 
+def convoy(n):
+    """n robots on one row, robot i at x = i, each driving to x = n + i."""
+    return [[(x, 0) for x in range(i, n + i + 1)] for i in range(n)]
+
+
+def section_convoy(sizes, reps):
+    print("\n5. Convoy: n robots down one corridor in the same direction (CPU time)")
+    print(f"{'robots':>6} {'rounds':>7} {'sync mean':>10} {'sync max':>9} {'async mean':>11}")
+    clock = time.process_time  # the CPU time of this process: less noisy on a shared machine
+    for n in sizes:
+        paths = convoy(n)
+        st: list[float] = []
+        at: list[float] = []
+        rounds = 0
+        for _ in range(reps):
+            index = [0] * n
+            rounds = 0
+            while any(k < len(p) - 1 for k, p in zip(index, paths)):
+                t = clock()
+                d = decide_sync(paths, index)
+                st.append(clock() - t)
+                assert d.granted
+                for r in d.granted:
+                    index[r] += 1
+                rounds += 1
+            # async: every robot asks at once, all moves last 1 s (lock-step arrivals)
+            index = [0] * n
+            while any(k < len(p) - 1 for k, p in zip(index, paths)):
+                idle = [r for r in range(n) if index[r] < len(paths[r]) - 1]
+                t = clock()
+                d = decide_async(paths, index, set(), idle)
+                at.append(clock() - t)
+                assert d.granted
+                for r in d.granted:
+                    index[r] += 1
+        print(
+            f"{n:6d} {rounds:7d} {np.mean(st) * 1e3:8.3f}ms {np.max(st) * 1e3:7.3f}ms "
+            f"{np.mean(at) * 1e3:9.3f}ms"
+        )
+    print("   targets (issue 13): < 0.5 ms at 20 robots, < 20 ms at 200 (sync mean)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--convoy", action="store_true", help="only section 5 (the convoy)")
     a = ap.parse_args()
+    if a.convoy:
+        section_convoy([20, 50, 100, 200], 1 if a.quick else 3)
+        return
     reps = 2 if a.quick else 5
     sizes = [5, 10, 20, 50, 100]
     section_decision_time(sizes, reps, a.seed)
@@ -276,6 +327,7 @@ def main() -> None:
     section_shortfall(a.seed + 2, 10 if a.quick else 40)
     section_repair(a.seed + 4, 10 if a.quick else 40)
     section_executor(a.seed + 3)
+    section_convoy([20, 50, 100, 200], 1 if a.quick else 3)
 
 
 if __name__ == "__main__":

@@ -460,7 +460,9 @@ class MissionRuntime:
         self.tick(now_s)
         if self.done:
             return None
-        d = decide_sync(self.paths, self.index, allow_follow=self.allow_follow)
+        d = decide_sync(
+            self.paths, self.index, allow_follow=self.allow_follow, admissible=self._stay_guard()
+        )
         if not d.safe:  # cannot happen after _install_paths; keep the mission honest
             self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
             return None
@@ -516,7 +518,9 @@ class MissionRuntime:
                 asks.append(r)
         if self.done or not asks or self.replan_due is not None:
             return out
-        d = decide_async(self.paths, self.index, set(self.moving), asks)
+        d = decide_async(
+            self.paths, self.index, set(self.moving), asks, admissible=self._stay_guard()
+        )
         if not d.safe:
             self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
             return out
@@ -574,6 +578,23 @@ class MissionRuntime:
             stay=None if spec.stay is None else str(spec.stay),
             start_step=self.step,
         )
+
+    def _stay_guard(self):
+        """The current stage's stay guard as the supervisor's ``admissible`` (or None).
+
+        A joint constraint (:class:`rmpp.ltl.guard.StayGuard`; robots in transit
+        count on both cells for a zone the guard forbids, on the weaker one for a
+        zone it needs).  Not enforced while evacuating, nor when the current state
+        already breaks it (the start of a stage that cannot be strict, or an event
+        that changed the zones): then no grant could keep it.
+        """
+        spec = self.stages[self.stage] if self.stage < len(self.stages) else None
+        if spec is None or spec.stay is None or self.evacuating:
+            return None
+        from rmpp.ltl.guard import StayGuard
+
+        guard = StayGuard(self.env, spec.stay, self.params.tau)
+        return guard if guard(self.cells, self.moving) else None
 
     def _observation(self) -> frozenset[str]:
         held = set(self.cells) | set(self.moving.values())

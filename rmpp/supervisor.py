@@ -31,14 +31,38 @@ Grant selection
 The thesis tries every subset (exponential).  :func:`decide_sync` and
 :func:`decide_async` pick greedily: candidates in priority order (longest remaining
 path first, because it bounds the makespan; ties by robot number), each kept when
-its move is collision-free and keeps the tentative successor state safe.  When a
-robot moves only the precedence arcs incident to it change, so each candidate costs
-one incremental update and one reachability search, ``O(|R_k| + n + arcs)``, and a
-step costs ``O(n (L + n + arcs))`` in the worst case, with a fixpoint over at most a
-few passes (a robot rejected because another one stood in its next cell is retried
-once that one has been granted).  :func:`decide_exhaustive` is the thesis's
-all-subsets reference, kept for tests and for measuring how often the greedy grants
-fewer robots.
+its move is collision-free and keeps the tentative successor state safe.  The
+tentative state keeps a topological order of its precedence graph: a one-cell
+move of robot ``k`` onto ``c`` only removes arcs, except ``k -> i`` for the robots
+``i`` that still need ``c``, so when those all come after ``k`` in the order the
+state stays safe at the cost of one pass over them; otherwise a search limited to
+the robots ordered between them and ``k`` decides, and the order is repaired
+locally (Pearce and Kelly).  A refused robot is retried only when a grant may have
+changed its answer (its blocker moved, or anyone moved after a "deadlock"
+refusal), with the same grants as retrying everyone in every pass.  So a convoy of
+``n`` robots down one corridor, whose graph has ``n^2 / 2`` arcs, costs ``O(n^2)``
+per step instead of ``n^3`` (``bench/bench_supervisor.py`` section 5).
+:func:`decide_exhaustive` is the thesis's all-subsets reference, kept for tests
+and for measuring how often the greedy grants fewer robots.
+
+Joint constraints (LTL stay guards)
+-----------------------------------
+``admissible(cells, moving)`` (see ``Admissible``) restricts which joint states
+the robots may pass through, e.g. "zone d never active" when two robots on two
+weak cells of d would activate it together.  With it the grant never makes a
+state the predicate rejects: a synchronous round is judged by the cells after it,
+an asynchronous grant by the state it starts (robots in motion hold both cells;
+the predicate decides how they count).  The state with every robot at the end of
+its path is not judged (the stage goal is the planner's business).  Greedy grants
+could walk into a state from which every way on breaks the guard, so a grant is
+kept only when :func:`find_schedule` (one robot one cell at a time, every state
+safe and admissible) still finishes from the state it makes; otherwise the first
+move of a schedule from the current state is granted alone.  From a state with
+such a schedule the supervisor therefore always has one, never blocks everyone
+for good and every robot finishes; the planner
+(:func:`rmpp.ltl.plan_stage`) returns only paths that have one.  The search has a
+state budget: when it is spent the greedy grant is kept (it still keeps the
+guard at that step).
 
 Collisions
 ----------
@@ -71,7 +95,7 @@ cells and the total length stay the same).
 from __future__ import annotations
 
 import heapq
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Literal
@@ -79,7 +103,9 @@ from typing import Literal
 from rmpp.environment import Cell
 
 __all__ = [
+    "Admissible",
     "Decision",
+    "Schedule",
     "Safety",
     "Wait",
     "WaitReason",
@@ -87,11 +113,12 @@ __all__ = [
     "decide_async",
     "decide_exhaustive",
     "decide_sync",
+    "find_schedule",
     "repair_paths",
     "validate_paths",
 ]
 
-WaitReason = Literal["occupied", "claimed", "swap", "deadlock", "unsafe_state"]
+WaitReason = Literal["occupied", "claimed", "swap", "deadlock", "guard", "unsafe_state"]
 """Why a robot waits.
 
 ``occupied``: its next cell is held by ``blocker`` (standing, or mid-move).
@@ -99,7 +126,16 @@ WaitReason = Literal["occupied", "claimed", "swap", "deadlock", "unsafe_state"]
 ``swap``: ``blocker`` is moving into this robot's cell from the one it wants.
 ``deadlock``: moving now would make the state unsafe; ``blocker`` is the next robot
 on the cycle of precedences the move would close.
+``guard``: the move would break the caller's admissibility predicate (an LTL
+stay guard), or lead where no schedule keeps it.
 ``unsafe_state``: the state itself is unsafe; nothing is granted (replan).
+"""
+
+Admissible = Callable[[Sequence[Cell], Mapping[int, Cell]], bool]
+"""``admissible(cells, moving) -> bool``: may the robots be in this joint state?
+
+``cells[r]`` is the cell robot ``r`` stands on (a robot in motion: the cell it
+leaves), ``moving`` maps each robot in motion to its target (it holds both).
 """
 
 
@@ -359,6 +395,157 @@ class _Graph:
         return tuple(reversed(cyc))
 
 
+class _Tentative:
+    """The precedence graph of the tentative successor state, for the grant loop.
+
+    The arcs are not stored: ``succ(a)`` is read off ``need``, which for every
+    cell a robot stands on, steps into next or ends on says which robots still
+    have it on their remaining paths (and the last index where they do).  A
+    topological order ``rank`` is kept instead.  A one-cell move of robot ``k``
+    onto ``c`` only removes arcs, except ``k -> i`` for the robots ``i`` that
+    still need ``c``: when they all come after ``k`` in ``rank`` the order stays
+    topological and no cycle can close, at the cost of one pass over
+    ``need[c]``.  Otherwise a search from those ``i`` restricted to robots
+    ranked before ``k`` decides whether one of them reaches ``k`` (a cycle), and
+    a granted move reorders the robots between them and ``k``.  So a convoy of ``n`` robots down one
+    corridor costs ``O(n)`` per grant instead of a search over its ``O(n^2)``
+    arcs.
+    """
+
+    def __init__(self, paths: Sequence[Sequence[Cell]], pos: list[int]):
+        self.paths = paths
+        self.pos = pos
+        n = len(paths)
+        self.cur: dict[Cell, int] = {paths[r][pos[r]]: r for r in range(n)}
+        final: dict[Cell, list[int]] = {}
+        for r, path in enumerate(paths):
+            final.setdefault(path[-1], []).append(r)
+        # cells whose needers are asked for: where robots stand and step next
+        asked = set(self.cur)
+        asked.update(p[k + 1] for p, k in zip(paths, pos) if k + 1 < len(p))
+        need: dict[Cell, dict[int, int]] = {c: {} for c in asked}
+        # fin_on[r]: the robots j whose final cell lies on r's remaining path
+        # (r before j)
+        self.final = final
+        finals = set(final)
+        self.fin_on: list[list[int]] = [[] for _ in range(n)]
+        for r, path in enumerate(paths):
+            k = pos[r]
+            if k + 1 >= len(path):
+                continue
+            last = dict(zip(path[k + 1 :], range(k + 1, len(path))))  # last visits
+            for c in asked.intersection(last):
+                need[c][r] = last[c]
+            fin = [j for c in finals.intersection(last) for j in final[c]]
+            fin.remove(r)  # its own final cell ends its remaining path
+            self.fin_on[r] = fin
+        self.need = need
+        self.rank: list[int] = []
+        self.at: list[int] = []
+
+    def succ(self, a: int) -> list[int]:
+        """Robots that must finish after ``a``."""
+        out = list(self.need[self.paths[a][self.pos[a]]])
+        if a in self.need[self.paths[a][self.pos[a]]]:
+            out.remove(a)
+        out.extend(self.fin_on[a])
+        return out
+
+    def order(self) -> bool:
+        """Compute ``rank`` (a topological order); False when there is a cycle."""
+        n = len(self.paths)
+        state = [0] * n  # 0 new, 1 on the stack, 2 done
+        post: list[int] = []
+        for s in range(n):
+            if state[s]:
+                continue
+            state[s] = 1
+            stack = [(s, iter(self.succ(s)))]
+            while stack:
+                a, it = stack[-1]
+                for b in it:
+                    if state[b] == 0:
+                        state[b] = 1
+                        stack.append((b, iter(self.succ(b))))
+                        break
+                    if state[b] == 1:
+                        return False
+                else:
+                    stack.pop()
+                    state[a] = 2
+                    post.append(a)
+        post.reverse()
+        rank = [0] * n
+        for i, a in enumerate(post):
+            rank[a] = i
+        self.rank = rank
+        self.at = post  # at[i]: the robot ranked i
+        return True
+
+    def advance(self, k: int) -> int | None:
+        """Move ``k`` one cell on if that keeps the graph acyclic.
+
+        Returns None when it moved, else the robot that starts the cycle the move
+        would close (``k`` must finish before it, and it before ``k``).
+        """
+        path = self.paths[k]
+        old = self.pos[k]
+        src, c = path[old], path[old + 1]
+        d = self.need[c]
+        rank = self.rank
+        rk = rank[k]
+        late = [i for i in d if rank[i] < rk and i != k]
+        # the move: k stands on c, and c leaves R_k if this was its last visit
+        last = d.get(k)
+        if self.cur.get(src) == k:
+            del self.cur[src]
+        self.cur[c] = k
+        self.pos[k] = old + 1
+        if last == old + 1:
+            del d[k]
+            gone = self.final.get(c)
+            if gone:  # f_j no longer on k's remaining path: no arc k -> j
+                fin = self.fin_on[k]
+                for j in gone:
+                    if j != k:
+                        fin.remove(j)
+        if not late:
+            return None
+        # a cycle needs a path from some i in ``late`` back to k; the order is
+        # topological apart from the arcs k -> late, so it runs below rank[k]
+        origin: dict[int, int] = {}
+        stack: list[int] = []
+        for i in sorted(late, reverse=True):
+            origin[i] = i
+            stack.append(i)
+        while stack:
+            a = stack.pop()
+            for b in self.succ(a):
+                if b == k:  # undo the move
+                    self.pos[k] = old
+                    del self.cur[c]
+                    self.cur[src] = k
+                    if last == old + 1:
+                        d[k] = last
+                        self.fin_on[k].extend(j for j in self.final.get(c, ()) if j != k)
+                    return origin[a]
+                if b not in origin and rank[b] < rk:
+                    origin[b] = origin[a]
+                    stack.append(b)
+        # No cycle.  Robots reached from ``late`` (all ranked between the first
+        # of them and k) move after the others of that window, k included, in
+        # their own order: an arc from a reached robot leads to a reached one
+        # or beyond k, so the order stays topological (Pearce and Kelly's
+        # local reordering).
+        lb = min(rank[i] for i in late)
+        window = self.at[lb : rk + 1]
+        new = [a for a in window if a not in origin] + [a for a in window if a in origin]
+        self.at[lb : rk + 1] = new
+        for i, a in enumerate(new, lb):
+            rank[a] = i
+        return None
+
+
 def _virtual_positions(
     paths: Sequence[Sequence[Cell]], index: Sequence[int], moving: Collection[int]
 ) -> list[int]:
@@ -408,14 +595,16 @@ def _greedy(
     candidates: Iterable[int],
     *,
     allow_follow: bool,
+    admissible: Admissible | None = None,
+    transit: bool = False,
 ) -> Decision:
     n = len(paths)
     moving = set(moving)
     vpos = _virtual_positions(paths, index, moving)
-    g = _Graph(paths, list(vpos))
-    base = g.topological()
+    g = _Tentative(paths, list(vpos))
     cands = [r for r in candidates if r not in moving and index[r] + 1 < len(paths[r])]
-    if not base.safe:
+    if not g.order():
+        base = _Graph(paths, list(vpos)).topological()  # names the cycle
         waits = tuple(Wait(r, paths[r][index[r] + 1], None, "unsafe_state") for r in sorted(cands))
         return Decision((), {}, waits, safe=False, cycle=base.cycle)
 
@@ -429,12 +618,24 @@ def _greedy(
     granted: list[int] = []
     targets: dict[int, Cell] = {}
     last: dict[int, Wait] = {}
-    pending = _priority(paths, index, cands)
-    progress = True
-    while pending and progress:
+    admits = None if admissible is None else _Admits(paths, index, moving, admissible, transit)
+    # Passes in priority order until one grants nobody.  A refusal that a later
+    # grant cannot lift ("claimed", "swap", "occupied" by a robot that stays) is
+    # not retried: a robot waiting for the cell robot j holds is retried once j
+    # has been granted (in the same pass when j came first), "deadlock" and
+    # "guard" refusals after every pass that granted someone.  The grants are
+    # those of retrying every waiting robot in every pass, without its
+    # quadratic cost in a convoy.
+    rank = {r: i for i, r in enumerate(_priority(paths, index, cands))}
+    behind: dict[int, list[int]] = {}  # j -> robots waiting for the cell j holds
+    queue = [(rank[r], r) for r in rank]
+    heapq.heapify(queue)
+    while queue:
+        retry: set[int] = set()  # refused for a reason a grant may lift
+        later: set[int] = set()  # freed by a grant after them in this pass
         progress = False
-        still: list[int] = []
-        for k in pending:
+        while queue:
+            pk, k = heapq.heappop(queue)
             src = paths[k][index[k]]
             tgt = paths[k][index[k] + 1]
             w = None
@@ -444,27 +645,84 @@ def _greedy(
                 j = holder[tgt]
                 if j not in targets:
                     w = Wait(k, tgt, j, "occupied")
+                    if allow_follow:
+                        behind.setdefault(j, []).append(k)
                 elif targets[j] == src:
                     w = Wait(k, tgt, j, "swap")
                 elif not allow_follow:
                     w = Wait(k, tgt, j, "occupied")
+            if w is None and admits is not None and not admits.test(k):
+                w = Wait(k, tgt, None, "guard")
+                retry.add(k)
             if w is None:
-                out, inn = g.arcs_of(k, index[k] + 1)
-                blocker = g.closes_cycle(k, out, inn)
+                blocker = g.advance(k)
                 if blocker is not None:
                     w = Wait(k, tgt, blocker, "deadlock")
+                    retry.add(k)
                 else:
-                    g.move(k, index[k] + 1, out, inn)
                     granted.append(k)
                     targets[k] = tgt
                     claimed[tgt] = k
+                    last.pop(k, None)
                     progress = True
+                    if admits is not None:
+                        admits.grant(k)
+                    for f in behind.pop(k, ()):
+                        if rank[f] > pk:
+                            heapq.heappush(queue, (rank[f], f))
+                        else:
+                            later.add(f)
             if w is not None:
                 last[k] = w
-                still.append(k)
-        pending = still
-    waits = tuple(last[k] for k in sorted(pending))
+        if not progress:
+            break
+        queue = [(rank[r], r) for r in retry | later]
+        heapq.heapify(queue)
+    waits = tuple(last[k] for k in sorted(last))
     return Decision(tuple(granted), targets, waits, safe=True)
+
+
+class _Admits:
+    """The admissibility test of a grant: the joint cells it leads to (see ``Admissible``).
+
+    Synchronous rounds: the cells after the round.  Asynchronous grants: the cells
+    robots stand on (a moving robot: its source) with every robot in motion, old
+    and new, and its target.  The state where every robot has reached the end of
+    its path is the goal's business, not the guard's, and is not tested: a round
+    that ends there, or the one grant whose arrival ends there.
+    """
+
+    def __init__(self, paths, index, moving: set[int], admissible: Admissible, transit: bool):
+        self.paths = paths
+        self.index = index
+        self.admissible = admissible
+        self.cells = [p[k] for p, k in zip(paths, index)]
+        self.moving = {r: paths[r][index[r] + 1] for r in moving}
+        self.transit = transit
+        self.granted: list[int] = []
+        self.left = sum(1 for p, k in zip(paths, index) if k + 1 < len(p))  # not at the end
+
+    def test(self, k: int) -> bool:
+        tgt = self.paths[k][self.index[k] + 1]
+        ends = tgt == self.paths[k][-1] and self.index[k] + 2 == len(self.paths[k])
+        if self.transit:
+            if ends and not self.moving and self.left == 1:
+                return True  # its arrival is the end of every path
+            return bool(self.admissible(self.cells, {**self.moving, k: tgt}))
+        if ends and self.left == 1:
+            return True
+        cells = list(self.cells)
+        cells[k] = tgt
+        return bool(self.admissible(cells, {}))
+
+    def grant(self, k: int) -> None:
+        tgt = self.paths[k][self.index[k] + 1]
+        if self.transit:
+            self.moving[k] = tgt
+        else:
+            self.cells[k] = tgt
+        if self.index[k] + 2 == len(self.paths[k]):
+            self.left -= 1
 
 
 def decide_sync(
@@ -472,6 +730,8 @@ def decide_sync(
     index: Sequence[int],
     *,
     allow_follow: bool = True,
+    admissible: Admissible | None = None,
+    max_states: int = 20000,
 ) -> Decision:
     """Grant one synchronous round: every granted robot advances one cell.
 
@@ -482,6 +742,12 @@ def decide_sync(
     allow_follow:
         Whether a robot may enter a cell that a robot granted in the same round
         leaves (never a swap).  See the module docstring.
+    admissible:
+        ``admissible(cells, moving) -> bool`` on the cells after the round
+        (``moving`` empty), e.g. an LTL stay guard; a round it rejects is never
+        granted (the module docstring says what else changes).
+    max_states:
+        Budget of the schedule search behind ``admissible`` (:func:`find_schedule`).
 
     Returns
     -------
@@ -489,7 +755,16 @@ def decide_sync(
         Granted robots keep the successor state safe; robots at the end of their
         paths neither move nor wait.
     """
-    return _greedy(paths, index, (), range(len(paths)), allow_follow=allow_follow)
+    return _decide(
+        paths,
+        index,
+        (),
+        range(len(paths)),
+        allow_follow=allow_follow,
+        admissible=admissible,
+        transit=False,
+        max_states=max_states,
+    )
 
 
 def decide_async(
@@ -497,6 +772,9 @@ def decide_async(
     index: Sequence[int],
     moving: Collection[int],
     requests: Iterable[int],
+    *,
+    admissible: Admissible | None = None,
+    max_states: int = 20000,
 ) -> Decision:
     """Grant asynchronous requests.
 
@@ -509,13 +787,203 @@ def decide_async(
         they hold both cells until they arrive.
     requests:
         Idle robots asking for their next cell.
+    admissible:
+        ``admissible(cells, moving) -> bool`` on the state the grants make:
+        ``cells`` where robots stand (a robot in motion: its source), ``moving``
+        every robot in motion, old and new, with its target.  A grant it rejects
+        is never made.
+    max_states:
+        Budget of the schedule search behind ``admissible`` (:func:`find_schedule`).
 
     Returns
     -------
     Decision
         The granted requests start moving (the caller adds them to ``moving``).
     """
-    return _greedy(paths, index, moving, requests, allow_follow=False)
+    return _decide(
+        paths,
+        index,
+        moving,
+        requests,
+        allow_follow=False,
+        admissible=admissible,
+        transit=True,
+        max_states=max_states,
+    )
+
+
+# --------------------------------------------------------------------------- guards
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Result of :func:`find_schedule`.
+
+    ``found`` is True with ``moves`` (the robot that advances one cell at each
+    step, in order), False when no such schedule exists, None when the search
+    gave up after ``states`` states without deciding.
+    """
+
+    found: bool | None
+    moves: tuple[int, ...] = ()
+    states: int = 0
+
+
+def find_schedule(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int] | None = None,
+    admissible: Admissible | None = None,
+    *,
+    transit: bool = False,
+    max_states: int = 20000,
+) -> Schedule:
+    """A schedule that moves one robot one cell at a time to the end of every path.
+
+    Every state it passes through is safe (Banker's test), no robot enters a cell
+    another one stands on, and every state but the last (every robot at the end
+    of its path) is ``admissible``: with ``transit=False`` the cells after each
+    move; with ``transit=True`` the cells during it (the mover holding its source
+    and its target, as an asynchronous robot does), which the caller's predicate
+    judges conservatively.  A depth-first search over the index vectors, the
+    robot that moved last tried first (one robot at a time crossing a zone),
+    then the longest remaining path; states found to lead nowhere are not
+    visited twice.
+
+    Parameters
+    ----------
+    paths, index:
+        As for :func:`check_safety` (default: every robot at its first cell).
+    admissible:
+        ``admissible(cells, moving) -> bool`` (see ``Admissible``); None: every
+        state is admissible (then a schedule exists iff the state is safe).
+    transit:
+        Test the state during each move (True) or after it (False).
+    max_states:
+        Give up (``found=None``) after expanding this many states.
+    """
+    n = len(paths)
+    start = tuple(index) if index is not None else (0,) * n
+    ends = tuple(len(p) - 1 for p in paths)
+    if not check_safety(paths, start).safe:
+        return Schedule(False)
+    dead: set[tuple[int, ...]] = set()
+    moves: list[int] = []
+    stack: list[tuple[tuple[int, ...], list[int]]] = [(start, _order_tried(paths, start, None))]
+    expanded = 1
+    while stack:
+        state, todo = stack[-1]
+        if state == ends:
+            return Schedule(True, tuple(moves), expanded)
+        nxt = None
+        while todo:
+            r = todo.pop(0)
+            cand = state[:r] + (state[r] + 1,) + state[r + 1 :]
+            if cand in dead or not _move_ok(paths, state, r, cand, ends, admissible, transit):
+                continue
+            nxt = (r, cand)
+            break
+        if nxt is None:
+            dead.add(state)
+            stack.pop()
+            if moves:
+                moves.pop()
+            continue
+        expanded += 1
+        if expanded > max_states:
+            return Schedule(None, (), expanded)
+        r, cand = nxt
+        moves.append(r)
+        stack.append((cand, _order_tried(paths, cand, r)))
+    return Schedule(False, (), expanded)
+
+
+def _order_tried(paths, state, last_moved: int | None) -> list[int]:
+    rest = [r for r in range(len(paths)) if state[r] + 1 < len(paths[r])]
+    order = _priority(paths, state, rest)
+    if last_moved in rest:
+        order.remove(last_moved)
+        order.insert(0, last_moved)
+    return order
+
+
+def _move_ok(paths, state, r, cand, ends, admissible, transit) -> bool:
+    tgt = paths[r][cand[r]]
+    cells = [p[k] for p, k in zip(paths, state)]
+    if tgt in cells:
+        return False
+    if not check_safety(paths, cand).safe:
+        return False
+    if admissible is None or cand == ends:
+        return True
+    if transit:
+        return bool(admissible(cells, {r: tgt}))
+    cells[r] = tgt
+    return bool(admissible(cells, {}))
+
+
+def _decide(
+    paths: Sequence[Sequence[Cell]],
+    index: Sequence[int],
+    moving: Collection[int],
+    candidates: Iterable[int],
+    *,
+    allow_follow: bool,
+    admissible: Admissible | None,
+    transit: bool,
+    max_states: int,
+) -> Decision:
+    """The greedy grant, kept on a path that can still finish when there is a guard.
+
+    With ``admissible`` the greedy grant is kept when a schedule of
+    :func:`find_schedule` leads from the state it makes to the end of every path
+    (or the search cannot tell); otherwise the first move of a schedule from the
+    current state is granted alone, or nothing when that robot cannot move yet
+    (async: a robot in motion still holds the cell).  So from a state with such a
+    schedule the supervisor always keeps one, and every robot finishes.
+    """
+    cands = list(candidates)
+    d = _greedy(
+        paths,
+        index,
+        moving,
+        cands,
+        allow_follow=allow_follow,
+        admissible=admissible,
+        transit=transit,
+    )
+    if admissible is None or not d.safe or not d.granted:
+        return d
+    moving = set(moving)
+    vpos = _virtual_positions(paths, index, moving)
+    after = list(vpos)
+    for r in d.granted:
+        after[r] += 1
+    if (
+        find_schedule(paths, after, admissible, transit=transit, max_states=max_states).found
+        is not False
+    ):
+        return d
+    here = find_schedule(paths, vpos, admissible, transit=transit, max_states=max_states)
+    if not here.found:
+        return d  # no schedule from here either: the greedy grant still keeps the guard now
+    r = here.moves[0]
+    asked = {k for k in cands if k not in moving and index[k] + 1 < len(paths[k])}
+    held = {paths[j][index[j]] for j in range(len(paths))}
+    held |= {paths[j][index[j] + 1] for j in moving}
+    tgt = paths[r][index[r] + 1] if r in asked else None
+    ok = tgt is not None and tgt not in held
+    if ok and transit and moving:
+        cells = [p[k] for p, k in zip(paths, index)]
+        ok = bool(admissible(cells, {**{j: paths[j][index[j] + 1] for j in moving}, r: tgt}))
+    granted = (r,) if ok else ()
+    waits = tuple(
+        Wait(k, paths[k][index[k] + 1], None, "guard")
+        if k in d.targets
+        else next(w for w in d.waits if w.robot == k)
+        for k in sorted(asked)
+        if k not in granted
+    )
+    return Decision(granted, {r: tgt} if ok else {}, waits, safe=True)
 
 
 def _round_valid(

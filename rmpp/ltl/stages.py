@@ -412,7 +412,9 @@ def _try_stage(env, cells, stage, params, run, tau, backend) -> StagePlan | str:
         if plan.ok:
             final = [p[-1] for p in plan.paths]
             seen = observe(env, final, tau)
-            if logic.evaluate(stage.goal, seen):
+            if logic.evaluate(stage.goal, seen) and not _keeps_guard(env, cells, stage, plan, tau):
+                last_reason = "no schedule of the planned paths keeps the stay guard"
+            elif logic.evaluate(stage.goal, seen):
                 if stage.end_targets:  # a last stage: the accepting state it reached
                     stage = dataclasses.replace(stage, to_state=stage.reached_state(seen))
                 return StagePlan(
@@ -424,6 +426,37 @@ def _try_stage(env, cells, stage, params, run, tau, backend) -> StagePlan | str:
         if term is None or not any(not v for _, v in term):
             break  # relaxing the avoidance rule changes nothing
     return last_reason
+
+
+def _keeps_guard(env, cells, stage, plan, tau) -> bool:
+    """Whether the robots can follow ``plan`` keeping the stage's stay guard.
+
+    The guard is a joint constraint (:class:`rmpp.ltl.guard.StayGuard`): avoided
+    cells keep a forbidden zone inactive only when strict, and under the weaker
+    rule two robots on weak cells may activate it together.  So the planned
+    paths, as the runtime will run them (after :func:`rmpp.supervisor.repair_paths`),
+    must have a schedule that moves one robot one cell at a time with the guard
+    kept at every step, robots in transit counted on both cells
+    (:func:`rmpp.supervisor.find_schedule` with ``transit=True``: good for
+    synchronous rounds and asynchronous grants alike).  A guard the start already
+    breaks cannot be kept and is not asked for; a search that runs out of budget
+    does not reject the plan.
+    """
+    if stage.stay is None:
+        return True
+    from rmpp.ltl.guard import StayGuard
+    from rmpp.supervisor import find_schedule, repair_paths
+
+    guard = StayGuard(env, stage.stay, tau)
+    if not guard(list(cells)):
+        return True
+    paths = [[tuple(c) for c in p] for p in plan.paths]
+    if len(paths) != len(cells):
+        return True  # a planner double without one path per robot: nothing to run
+    rest, safety = repair_paths(paths)
+    if not safety.safe:
+        return True  # the runtime replans unsafe paths itself
+    return find_schedule(rest, None, guard, transit=True).found is not False
 
 
 def _plan_sequence(env, cells, stages, params, run, tau, backend) -> list[StagePlan] | str:
