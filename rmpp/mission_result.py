@@ -26,7 +26,9 @@ class MissionResult:
         The runtime's verdict (every stage goal held).
     satisfied:
         The independent trace checker's verdict (stage trace, and step trace for
-        X-free formulas; final observation for Boolean goals).
+        X-free formulas; final observation for Boolean goals), the runtime's too;
+        ``checks["kind"]`` is the kind of run (``"strict"``, ``"positioned"`` or
+        ``"failed"``, :mod:`rmpp.mission_check`).
     makespan_s:
         Simulated mission time from the first plan to the end, s.
     wall_s:
@@ -69,6 +71,7 @@ def mission_summary(
         "robots": scenario.n_robots,
         "success": result.success,
         "satisfied": result.satisfied,
+        "run_kind": result.checks.get("kind", "failed") if result.satisfied else "failed",
         "checks": result.checks,
         "reason": result.reason,
         "stages": [
@@ -142,5 +145,8 @@ def save_result(result: MissionResult, out_dir: str | Path, stem: str | None = N
     out_dir = Path(out_dir)
     stem = stem or result.scenario
     paths = result.log.save(out_dir / stem)
-    paths["trace"] = save_summary(result.trace.to_dict(), out_dir / f"{stem}_trace.json")
+    # The trace is data for programs (checks, replays): every digit is kept.
+    paths["trace"] = save_summary(
+        result.trace.to_dict(), out_dir / f"{stem}_trace.json", digits=None
+    )
     return paths

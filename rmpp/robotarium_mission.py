@@ -21,7 +21,9 @@ The mission clock is the simulated time ``steps * TIME_STEP`` (s).  When the
 runtime says the mission is over, every executed mission is checked by the LTL
 trace checker (:func:`rmpp.ltl.trace.check_trace`, independent of the translator):
 on the stage trace, and on the step trace for formulas without ``X``.  A Boolean
-goal is checked on the final observation.
+goal is checked on the final observation.  The runtime's verdict is that check's
+(:mod:`rmpp.mission_check`), so the result, its summary (``run_kind``: strict,
+positioned or failed) and the figure's status line say the same.
 
 The end-of-script report is left to the script (:func:`end_of_script_report`),
 so one script can run several missions on one Robotarium (thesis 5.1).
@@ -56,13 +58,22 @@ from rmpp.tracking import (
 )
 from rmpp.trajectory import Trajectory, build_trajectory
 
-__all__ = ["run_mission"]
+__all__ = ["run_mission", "applied_events"]
+
+
+def applied_events(trace) -> list[tuple[float, str]]:
+    """``(mission time s, label)`` of every applied event of ``trace``, in applied order."""
+    out = []
+    for position in trace.applied_order:
+        rec = trace.events[position]
+        out.append((float(rec.applied_time_s), rec.label or f"event {position}"))
+    return out
 
 
 class _Driver:
     """Couples the runtime to the tracker; one instance per mission."""
 
-    def __init__(self, session, scenario, rt, tracker, arena, view, log, t0_step):
+    def __init__(self, session, scenario, rt, tracker, arena, view, log, t0_step, observer=None):
         self.session = session
         self.scenario = scenario
         self.rt = rt
@@ -71,6 +82,7 @@ class _Driver:
         self.view = view
         self.log = log
         self.t0_step = t0_step
+        self.observer = observer  # closed loop: updates observed on arrivals
         self.dt = tracker.tools.time_step
         self.ppc = scenario.execution.points_per_cell
         self.trajs: list[Trajectory] = []
@@ -80,6 +92,8 @@ class _Driver:
         self.latencies: list[float] = []
         self._env = None
         self._paths_id = None
+        self.round_waits: set[int] = set()  # sync: robots the current round leaves waiting
+        self._applied = 0  # events already shown on the figure
 
     @property
     def now(self) -> float:
@@ -103,6 +117,9 @@ class _Driver:
             self._env = rt.env
             if self.view is not None:
                 self.view.figure.update_environment(rt.env)
+        if self.view is not None and len(rt.trace.applied_order) != self._applied:
+            self._applied = len(rt.trace.applied_order)
+            self.view.figure.update_events(applied_events(rt.trace))
         if rt.paths is self._paths_id and len(rt.trace.replans) == self.n_replans:
             return
         self._paths_id = rt.paths
@@ -128,6 +145,18 @@ class _Driver:
             )
             self.status()
 
+    def observe(self) -> None:
+        """Give the updates the observer sees now to the runtime (it classifies them)."""
+        if self.observer is None or self.rt.done:
+            return
+        from rmpp.executor import feed_updates
+
+        before = len(self.rt.trace.events)
+        feed_updates(self.rt, self.observer, self.now)
+        for rec in self.rt.trace.events[before:]:
+            why = rec.effect_reason
+            self.log.event(self.now, "update", label=rec.label, kind=rec.kind, why=why)
+
     def status(self) -> None:
         if self.view is None:
             return
@@ -142,7 +171,8 @@ class _Driver:
         ptxt = "-" if p is None else f"{p:.2f}"
         # Once the runtime is done there is no next goal: say how the mission ended.
         if rt.done:
-            goal_txt = "mission complete" if rt.success else "mission failed"
+            kind = rt.trace.run_kind
+            goal_txt = f"mission complete ({kind})" if rt.success else "mission failed"
         else:
             goal_txt = f"next goal: {goal}"
         self.view.figure.update_status(
@@ -164,9 +194,11 @@ class _Driver:
         rt = self.rt
         poses = self.session.poses
         dxu = self.tracker.commands(poses)
-        waiting = rt.waiting if rt.mode == "async" else {}
+        # Async: the runtime's refused requests; sync: the robots this round holds back.
+        waiting = rt.waiting if rt.mode == "async" else self.round_waits
         if self.view is not None:
             self.view.figure.update_waiting({r: rt.cells[r] for r in waiting})
+            self.view.figure.update_robots(poses)
         error = np.full(rt.n, np.nan)
         for r in self.active:
             error[r] = distance_to_polyline(poses[:2, r : r + 1], self.move_curve[r])[0]
@@ -183,7 +215,7 @@ class _Driver:
         )
         self.session.step(dxu)
         if self.view is not None:
-            self.view.frame(self.session.poses)
+            self.view.frame(self.session.poses, self.now)
 
     def arrivals(self) -> list[int]:
         """Advance waypoints; robots that finished their move."""
@@ -199,6 +231,7 @@ class _Driver:
                 cell = self.active.pop(r)
                 self.call(rt.arrived, r, cell, self.now)
                 self.log.event(self.now, "arrive", robot=r, cell=cell)
+                self.observe()
             if rt.done:
                 return
             grants = self.call(rt.poll, self.now)
@@ -225,6 +258,7 @@ class _Driver:
                 return
             for r in decision.granted:
                 self.give(r, rt.paths[r][rt.index[r] + 1])
+            self.round_waits = {w.robot for w in decision.waits}
             while self.active:
                 for r in self.arrivals():
                     self.active.pop(r)
@@ -235,7 +269,9 @@ class _Driver:
                 if steps >= max_steps:
                     rt.abort(self.now, f"step limit of {max_steps} control steps reached")
                     return
+            self.round_waits = set()
             self.call(rt.complete_round, decision, self.now)
+            self.observe()
 
 
 def run_mission(
@@ -248,6 +284,7 @@ def run_mission(
     log: RunLog | None = None,
     max_steps: int | None = None,
     backend: str | None = None,
+    observer=None,
 ) -> MissionResult:
     """Run ``scenario``'s mission on a Robotarium until it holds (or fails).
 
@@ -272,6 +309,11 @@ def run_mission(
         Control-step safety net; default from ``execution.max_time_s``.
     backend:
         Planner backend; default the scenario's.
+    observer:
+        ``observer(runtime, now_s)`` -> environment updates observed now (see
+        :data:`rmpp.executor.Observer`); called after the start, every arrival
+        (async) and every round (sync); each goes to
+        :meth:`rmpp.runtime.MissionRuntime.update`, which classifies it.
 
     Returns
     -------
@@ -307,12 +349,16 @@ def run_mission(
         problems.append(clearance)
     else:
         clearance = None
-    driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps)
+    driver = _Driver(session, scenario, rt, tracker, arena, view, log, session.steps, observer)
+    if view is not None:
+        view.figure.title = f"{scenario.name}\n{scenario.mission.kind} {scenario.mission.formula}"
+        view.figure.update_events([])
     if max_steps is None:
         max_steps = int(np.ceil(scenario.execution.max_time_s / tools.time_step)) + 10
     wall0 = time.perf_counter()
     try:
         driver.call(rt.start, driver.now)
+        driver.observe()
         if not rt.done:
             (driver.run_async if mode == "async" else driver.run_sync)(max_steps)
         # One zero command so the robots stand still when the mission is over.
@@ -332,8 +378,8 @@ def run_mission(
     wall = time.perf_counter() - wall0
     trace = rt.trace
     checks, check_error = verify_trace(scenario, trace)
-    satisfied = check_error is None and bool(rt.success)
-    satisfied = satisfied and all(v is not False for v in checks.values())
+    # one verdict (method.md section 7): the runtime judged with the same check
+    satisfied = check_error is None and bool(rt.success) and checks["kind"] != "failed"
     reason = trace.reason if check_error is None else f"{trace.reason}; {check_error}"
     if clearance is not None and not rt.success and "limit" in trace.reason:
         # A stall ends at a time or step limit; say what most likely caused it.
