@@ -415,7 +415,10 @@ class MissionRuntime:
         self._evac_reason = ""
         self._seq = 0
         self._ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of self.stages
-        self._ltl_env: Environment | None = None  # the env _ltl_stages were checked in
+        self._ltl_env: Environment | None = None
+        # the stage whose first decision decided whether its stay guard is kept
+        self._guard_stage: int | None = None
+        self._guard_kept = False  # the env _ltl_stages were checked in
         self._finals: dict[int, list[Cell]] = {}  # stage index -> planned final cells
 
     # ------------------------------------------------------------------ public API
@@ -733,9 +736,9 @@ class MissionRuntime:
 
         A joint constraint (:class:`rmpp.ltl.guard.StayGuard`; robots in transit
         count on both cells for a zone the guard forbids, on the weaker one for a
-        zone it needs).  Not enforced while evacuating, nor when the current state
-        already breaks it (the start of a stage that cannot be strict, or an event
-        that changed the zones): then no grant could keep it.
+        zone it needs).  Not enforced while evacuating, in a stage whose start
+        broke it (stage 1 of a positioned run: the robots must first get into
+        place), nor when the current state breaks it (an event changed the zones).
         """
         spec = self.stages[self.stage] if self.stage < len(self.stages) else None
         if spec is None or spec.stay is None or self.evacuating:
@@ -743,7 +746,14 @@ class MissionRuntime:
         from rmpp.ltl.guard import StayGuard
 
         guard = StayGuard(self.env, spec.stay, self.params.tau)
-        return guard if guard(self.cells, self.moving) else None
+        holds = guard(self.cells, self.moving)
+        if self._guard_stage != self.stage_number:  # the stage's first decision decides
+            self._guard_stage, self._guard_kept = self.stage_number, holds
+        return guard if self._guard_kept and holds else None
+
+    def _guard_kept_here(self) -> bool | None:
+        """For a replan: whether this stage keeps its stay guard (None: not decided yet)."""
+        return self._guard_kept if self._guard_stage == self.stage_number else None
 
     def _observation(self) -> frozenset[str]:
         held = set(self.cells) | set(self.moving.values())
@@ -1128,7 +1138,12 @@ class MissionRuntime:
             if rest is not None:
                 try:
                     sp = plan_stage(
-                        self.env, list(self.cells), rest[0], self.params, backend=self.backend
+                        self.env,
+                        list(self.cells),
+                        rest[0],
+                        self.params,
+                        backend=self.backend,
+                        keep_guard=self._guard_kept_here(),
                     )
                 except InfeasibleMission:
                     pass  # another automaton path may still work: search again
@@ -1152,6 +1167,7 @@ class MissionRuntime:
                 self.params,
                 start_state=start_state,
                 backend=self.backend,
+                keep_guard=self._guard_kept_here(),
             )
         except InfeasibleMission as e:
             return _NoPlan("infeasible", e.reason), set(), set()

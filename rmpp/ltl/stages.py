@@ -217,6 +217,7 @@ def plan_ltl_mission(
     max_sequences: int = 8,
     start_state: int | None = None,
     backend: str = "auto",
+    keep_guard: bool | None = None,
 ) -> LtlMissionPlan:
     """Plan every stage of an LTL mission.
 
@@ -240,6 +241,9 @@ def plan_ltl_mission(
         kept (module doc); longer ones are tried only when those fail.
     start_state:
         Automaton state to start from (a replan mid-mission).
+    keep_guard:
+        Whether the first stage's paths must have a schedule that keeps its stay
+        guard (see :func:`plan_stage`); None: when the guard holds at ``starts``.
 
     Returns
     -------
@@ -282,7 +286,7 @@ def plan_ltl_mission(
         if best is not None and rank(stages) != best_rank:
             break  # only equally short (and equally enforceable) paths compete
         tried += 1
-        result = _plan_sequence(env, list(starts), stages, params, run, tau, backend)
+        result = _plan_sequence(env, list(starts), stages, params, run, tau, backend, keep_guard)
         if isinstance(result, str):
             failures.append(f"path {tried} ({len(stages)} stages): {result}")
             continue
@@ -354,6 +358,7 @@ def plan_stage(
     *,
     planner: Planner | None = None,
     backend: str = "auto",
+    keep_guard: bool | None = None,
 ) -> StagePlan:
     """Plan one stage from ``cells``, its stay guard as planner constraints.
 
@@ -379,6 +384,13 @@ def plan_stage(
         the real planner.
     backend:
         Planner backend (``"auto"``: the planner's default).
+    keep_guard:
+        Whether the planned paths must have a schedule that keeps the stay guard
+        jointly (one robot one cell at a time, robots in transit counted as
+        :mod:`rmpp.ltl.guard` says); a plan without one is rejected ("no schedule
+        of the planned paths keeps the stay guard") and the weaker avoidance rule,
+        then the caller's next option, is tried.  None: when the guard holds at
+        ``cells`` (a mid-stage replan passes what the stage's start decided).
 
     Returns
     -------
@@ -393,13 +405,13 @@ def plan_stage(
     """
     tau = float(getattr(params, "tau", 0.5))
     run = planner if planner is not None else _default_planner()
-    result = _try_stage(env, list(cells), stage, params, run, tau, backend)
+    result = _try_stage(env, list(cells), stage, params, run, tau, backend, keep_guard)
     if isinstance(result, str):
         raise InfeasibleMission(f"stage goal {logic.to_str(stage.goal)}: {result}")
     return result
 
 
-def _try_stage(env, cells, stage, params, run, tau, backend) -> StagePlan | str:
+def _try_stage(env, cells, stage, params, run, tau, backend, keep=None) -> StagePlan | str:
     """The stage's plan, or the reason it could not be planned."""
     term = _choose_term(stage, observe(env, cells, tau))
     last_reason = ""
@@ -412,15 +424,16 @@ def _try_stage(env, cells, stage, params, run, tau, backend) -> StagePlan | str:
         if plan.ok:
             final = [p[-1] for p in plan.paths]
             seen = observe(env, final, tau)
-            if logic.evaluate(stage.goal, seen) and not _keeps_guard(env, cells, stage, plan, tau):
+            if not logic.evaluate(stage.goal, seen):
+                last_reason = f"final cells observe {sorted(seen)}, not the goal"
+            elif not _keeps_guard(env, cells, stage, plan, tau, keep):
                 last_reason = "no schedule of the planned paths keeps the stay guard"
-            elif logic.evaluate(stage.goal, seen):
+            else:
                 if stage.end_targets:  # a last stage: the accepting state it reached
                     stage = dataclasses.replace(stage, to_state=stage.reached_state(seen))
                 return StagePlan(
                     stage, plan, list(cells), final, seen, term, avoid, pinned, not strict
                 )
-            last_reason = f"final cells observe {sorted(seen)}, not the goal"
         else:
             last_reason = getattr(plan, "reason", "") or plan.status
         if term is None or not any(not v for _, v in term):
@@ -428,7 +441,7 @@ def _try_stage(env, cells, stage, params, run, tau, backend) -> StagePlan | str:
     return last_reason
 
 
-def _keeps_guard(env, cells, stage, plan, tau) -> bool:
+def _keeps_guard(env, cells, stage, plan, tau, keep=None) -> bool:
     """Whether the robots can follow ``plan`` keeping the stage's stay guard.
 
     The guard is a joint constraint (:class:`rmpp.ltl.guard.StayGuard`): avoided
@@ -440,15 +453,16 @@ def _keeps_guard(env, cells, stage, plan, tau) -> bool:
     (:func:`rmpp.supervisor.find_schedule` with ``transit=True``: good for
     synchronous rounds and asynchronous grants alike).  A guard the start already
     breaks cannot be kept and is not asked for; a search that runs out of budget
-    does not reject the plan.
+    does not reject the plan.  ``keep``: False asks for nothing, True for a
+    schedule even when the guard does not hold at ``cells`` (None decides by it).
     """
-    if stage.stay is None:
+    if stage.stay is None or keep is False:
         return True
     from rmpp.ltl.guard import StayGuard
     from rmpp.supervisor import find_schedule, repair_paths
 
     guard = StayGuard(env, stage.stay, tau)
-    if not guard(list(cells)):
+    if keep is None and not guard(list(cells)):
         return True
     paths = [[tuple(c) for c in p] for p in plan.paths]
     if len(paths) != len(cells):
@@ -459,10 +473,13 @@ def _keeps_guard(env, cells, stage, plan, tau) -> bool:
     return find_schedule(rest, None, guard, transit=True).found is not False
 
 
-def _plan_sequence(env, cells, stages, params, run, tau, backend) -> list[StagePlan] | str:
+def _plan_sequence(
+    env, cells, stages, params, run, tau, backend, keep_first=None
+) -> list[StagePlan] | str:
     out: list[StagePlan] = []
     for i, stage in enumerate(stages, start=1):
-        done = _try_stage(env, cells, stage, params, run, tau, backend)
+        keep = keep_first if i == 1 else None
+        done = _try_stage(env, cells, stage, params, run, tau, backend, keep)
         if isinstance(done, str):
             return f"stage {i} goal {logic.to_str(stage.goal)}: {done}"
         out.append(done)
