@@ -336,3 +336,75 @@ def test_decisions_are_deterministic():
     d1 = decide_sync(paths, [0] * len(paths))
     d2 = decide_sync([list(p) for p in paths], [0] * len(paths))
     assert d1 == d2
+
+
+# ------------------------------------------------------------------- convoys (issue 13 §5)
+
+
+def convoy(n, gap=0, length=None):
+    """n robots on one row, robot i at x = i * (gap + 1), all driving right by ``length``."""
+    length = n if length is None else length
+    return [[(x, 0) for x in range(i * (gap + 1), i * (gap + 1) + length + 1)] for i in range(n)]
+
+
+@pytest.mark.parametrize("n, gap", [(2, 0), (5, 0), (8, 0), (6, 1), (7, 2)])
+def test_convoy_moves_as_one(n, gap):
+    """Every robot follows the one ahead: all n move in every synchronous round, as
+    the exhaustive reference would grant; without following only the leader can."""
+    paths = convoy(n, gap)
+    index = [0] * n
+    while any(index[r] < len(paths[r]) - 1 for r in range(n)):
+        d = decide_sync(paths, index)
+        if n <= 6:
+            assert len(d.granted) == len(decide_exhaustive(paths, index).granted)
+        assert len(d.granted) == n
+        index = check_round(paths, index, d)
+    assert run_sync(paths, allow_follow=False) >= len(paths[0]) - 1
+    run_async(paths, 7)
+
+
+def assert_maximal(paths, index, d, allow_follow=True):
+    """No waiting robot could have been added: the round would collide or be unsafe
+    (checked with the collision rules of the reference and the safety test)."""
+    from rmpp.supervisor import _round_valid
+
+    n = len(paths)
+    for w in d.waits:
+        movers = set(d.granted) | {w.robot}
+        nxt = list(index)
+        for r in movers:
+            nxt[r] += 1
+        assert not (
+            _round_valid(paths, index, movers, allow_follow) and check_safety(paths, nxt).safe
+        )
+    assert {w.robot for w in d.waits} | set(d.granted) == {
+        r for r in range(n) if index[r] < len(paths[r]) - 1
+    }
+
+
+corridors = st.builds(
+    lambda seed, w, n: (seed, w, 2, n, 0.0),
+    st.integers(0, 2**32 - 1),
+    st.integers(4, 12),
+    st.integers(2, 10),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.one_of(corridors, instances), st.booleans())
+def test_greedy_round_is_maximal_and_safe(params, follow):
+    """Two-row corridors (many precedences, the incremental order's reordering) and
+    open grids: each round is safe (brute force on small teams), collision-free, and
+    no waiting robot could have joined it."""
+    paths = safe_instance(params)
+    if paths is None:
+        return
+    n = len(paths)
+    index = [0] * n
+    while any(index[r] < len(paths[r]) - 1 for r in range(n)):
+        d = decide_sync(paths, index, allow_follow=follow)
+        assert d.safe and d.granted
+        assert_maximal(paths, index, d, follow)
+        index = check_round(paths, index, d)
+        if n <= 5:
+            assert brute_safe(paths, index)
