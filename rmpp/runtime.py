@@ -92,6 +92,13 @@ automaton path :func:`rmpp.ltl.plan_ltl_mission` chooses at the start; while a
 stage's robots move, the observations must satisfy its stay guard, which the
 planner is told as ``avoid_cells`` (cells of zones the guard forbids to become
 active) and ``pinned_cells`` (robots that keep a zone the guard needs active).
+The guard is a joint constraint (two robots on weak cells may activate a zone
+together), so the supervisor is also given it as its ``admissible`` predicate
+(:class:`rmpp.ltl.guard.StayGuard`: a robot in transit counts on both cells for a
+forbidden zone and on its weaker cell for a required one) and never grants a move
+whose resulting observation breaks it; the planner returns only paths with a
+schedule that keeps it.  A stage whose start already breaks its guard (stage 1 of
+a positioned run) is not held to it.
 Later replans keep that path and plan the current stage alone
 (:func:`rmpp.ltl.plan_stage`) as long as it is still feasible in the current
 environment (:func:`rmpp.ltl.feasible_stages`, re-checked after events only); when

@@ -16,6 +16,16 @@ becomes planner constraints:
   (no single robot activates ``k``; several robots on low-probability cells
   could).  A zone the stage's goal needs active is not avoided: the robots
   must enter it at the end of the stage.
+* The guard is a joint constraint, so avoided cells alone do not keep it: a
+  plan counts only when its paths have a schedule, one robot one cell at a
+  time, that keeps the guard at every step (:func:`rmpp.supervisor.find_schedule`
+  with :class:`rmpp.ltl.guard.StayGuard`, robots in transit counted as that
+  module says).  The supervisor then keeps one at run time (its
+  ``admissible`` predicate).  A plan without one is rejected with the reason
+  "no schedule of the planned paths keeps the stay guard" (then the weaker
+  rule, then the next automaton path).  In the issue-13 case (``!d U (b & c)``,
+  both robots must cross a column of two 0.3 cells of d) the weaker rule's paths
+  are kept and the robots cross one at a time.
 * Zones the term needs active (positive literals): the robots standing on
   cells with ``P[cell, k] > 0`` keep them (``pinned_cells``), so ``P(y_k)``
   never drops during the stage.
