@@ -218,3 +218,25 @@ def test_fixed_congestion_bound(backend):
     assert math.isclose(p3.objective - p2.objective, PlannerParams().lambda_b, rel_tol=1e-9)
     free = plan(env, starts, "b & c", PlannerParams(), backend=backend)
     assert free.b == 2 and math.isclose(free.objective, p2.objective, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["highs", "scipy"])
+def test_one_milp_per_prime_implicant_equals_the_joint_milp(backend):
+    """Solving once per combination of prime implicants gives the joint MILP's optimum."""
+    from dataclasses import replace as dc_replace
+
+    from rmpp.milp import solve_model
+
+    split = 0
+    for env, starts, goal, params in _cases(40, seed=11):
+        net = build_rmpn(env, starts)
+        model = build_model(net, to_cnf(goal), params)
+        if not model.implicant_splits or model.precheck:
+            continue
+        split += 1
+        a = solve_model(model, net, backend=backend, mip_gap=1e-9)
+        b = solve_model(dc_replace(model, implicant_splits=[]), net, backend=backend, mip_gap=1e-9)
+        assert a.status == b.status
+        if a.ok:
+            assert math.isclose(a.objective, b.objective, rel_tol=1e-7, abs_tol=1e-5)
+    assert split >= 10

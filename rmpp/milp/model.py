@@ -51,6 +51,7 @@ Weights: ``w = max(log(1 - P), weight_floor)``, i.e. ``P`` clipped to
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
@@ -118,6 +119,10 @@ class MilpModel:
     jp_cover_nats: float = 0.0  # B: J_P over-states -lambda_p log P by <= lambda_p * B
     jp_tangent_nats: float = 0.0  # E: ... and under-states it by <= lambda_p * E
     b_fixed: int | None = None  # planner.b: the congestion bound is fixed, not minimised
+    zone_places: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # P > 0 cells
+    # one column fixing per combination of prime implicants (rmpp.milp.solve solves one
+    # MILP per entry and keeps the best); empty: the MILP chooses the implicant itself
+    implicant_splits: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
     @property
     def n_cols(self) -> int:
@@ -133,6 +138,14 @@ class MilpModel:
         col_lo[self.b_col], col_hi[self.b_col], c[self.b_col] = lo, hi, cost
         out = MilpModel(**{**self.__dict__, "c": c, "col_lo": col_lo, "col_hi": col_hi})
         return out
+
+    def with_fixed(self, cols: np.ndarray, vals: np.ndarray) -> MilpModel:
+        """A copy with columns ``cols`` fixed to ``vals`` (one entry of ``implicant_splits``)."""
+        col_lo, col_hi = self.col_lo.copy(), self.col_hi.copy()
+        col_lo[cols], col_hi[cols] = vals, vals
+        return MilpModel(
+            **{**self.__dict__, "col_lo": col_lo, "col_hi": col_hi, "implicant_splits": []}
+        )
 
 
 #: Largest error (nats) of the tangent approximation of ``-log P(y)`` (see :func:`jp_tangents`).
@@ -208,6 +221,40 @@ def _tangent_rows(wk, src, dst, m0, tangents):
     for j in range(u0.size):
         nz = np.flatnonzero(a[j])
         out.append((nz, a[j, nz], float(c0[j])))
+    return out
+
+
+#: Largest number of prime-implicant combinations solved one MILP each.
+MAX_SPLITS = 8
+
+
+def _implicant_splits(terms, imp_cols) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(columns, values)`` fixing the implicant binaries, one per combination of primes.
+
+    The MILP's joint choice of an implicant has a weak LP relaxation (measured: a
+    7,900-cell map, 1,000 robots, ``(b & !c) | (d & e & !g)``, LP gap 7 and no proof
+    in 60 s), while each fixed choice is a conjunction-like model solved at the root.
+    The best implicant can always be taken prime (dropping a literal never raises
+    ``-log P``), so the least cost over the combinations is the MILP's optimum.
+    Empty when there is no implicant piece, a piece's primes were not enumerated
+    or there are more than ``MAX_SPLITS`` combinations.
+    """
+    imp = [t for t in terms if t.kind == "implicant"]
+    if not imp or any(not t.primes or t.aux for t in imp):
+        return []
+    n = 1
+    for t in imp:
+        n *= len(t.primes)
+    if n > MAX_SPLITS:
+        return []
+    out = []
+    for combo in itertools.product(*(t.primes for t in imp)):
+        cols, vals = [], []
+        for t, (pos, neg) in zip(imp, combo):
+            for z in t.zones:
+                cols += [imp_cols["+" + z], imp_cols["-" + z]]
+                vals += [1.0 if z in pos else 0.0, 1.0 if z in neg else 0.0]
+        out.append((np.asarray(cols, dtype=np.int64), np.asarray(vals)))
     return out
 
 
@@ -551,6 +598,7 @@ def build_model(
                 nxt += 1
     n_col = nxt
     cover_nats, tangent_nats = objective_bound(terms, jp_tangents(params.tau))
+    splits = _implicant_splits(terms, imp_cols)
 
     c = np.zeros(n_col)
     c[:n_s] = cost_sigma
@@ -733,6 +781,8 @@ def build_model(
         jp_cover_nats=cover_nats,
         jp_tangent_nats=tangent_nats,
         b_fixed=None if getattr(params, "b", None) is None else int(params.b),
+        zone_places={z: np.flatnonzero(W[:, zidx[z]] < 0) for z in letters},
+        implicant_splits=splits,
     )
     model.build_time_s = time.perf_counter() - t0
     return model

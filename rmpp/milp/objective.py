@@ -70,6 +70,7 @@ from rmpp.boolean import CNF
 __all__ = ["Term", "objective_terms", "objective_bound", "tangent_error", "cover_size"]
 
 Clause = tuple[tuple[str, bool], ...]
+Prime = tuple[tuple[str, ...], tuple[str, ...]]  # (zones positive, zones negated)
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,10 @@ class Term:
     ``kind``: ``"clause"`` (zones = the clause's positive zones), ``"negation"``
     (one zone) or ``"implicant"`` (``clauses`` over ``zones`` and ``aux``).
     ``cover``: terms of a DNF cover of the piece (1 for exact pieces): the
-    piece over-states ``-log P`` by at most ``log cover`` nats.
+    piece over-states ``-log P`` by at most ``log cover`` nats.  ``primes``:
+    the piece's prime implicants (the MILP's best implicant can always be
+    taken prime: dropping a literal never lowers ``P``), so the MILP may be
+    solved once per prime instead of choosing one (:mod:`rmpp.milp.solve`).
     """
 
     kind: str
@@ -87,6 +91,7 @@ class Term:
     clauses: tuple[Clause, ...] = ()
     aux: tuple[str, ...] = ()
     cover: int = 1
+    primes: tuple[Prime, ...] = ()  # prime implicants, when enumerated (<= 8 zones)
 
     @property
     def tangent_pieces(self) -> int:
@@ -154,18 +159,13 @@ def _components(clauses: list[Clause]) -> list[list[Clause]]:
 
 
 @functools.lru_cache(maxsize=256)
-def cover_size(clauses: tuple[Clause, ...], zones: tuple[str, ...], has_aux: bool) -> int:
-    """Terms of a DNF cover of the component (for the bound ``log N``).
-
-    Up to 8 zones: prime implicants by enumeration (3^n partial assignments),
-    then a greedy cover of the satisfying assignments.  Up to 16 zones: the
-    satisfying assignments themselves.  Beyond (or with Tseitin variables):
-    ``2^n``, the number of assignments.  Any cover is valid for the bound;
-    the smaller, the tighter.
-    """
+def _primes_and_cover(
+    clauses: tuple[Clause, ...], zones: tuple[str, ...], has_aux: bool
+) -> tuple[tuple[Prime, ...], int]:
+    """Prime implicants (up to 8 zones, no Tseitin variables; else ``()``) and a cover size."""
     n = len(zones)
     if has_aux or n > 16:
-        return 2**n
+        return (), 2**n
     bit = {z: 1 << i for i, z in enumerate(zones)}
     cm = [
         (sum(bit[v] for v, p in c if p), sum(bit[v] for v, p in c if not p)) for c in clauses
@@ -177,7 +177,7 @@ def cover_size(clauses: tuple[Clause, ...], zones: tuple[str, ...], has_aux: boo
     full = (1 << n) - 1
     models = [a for a in range(1 << n) if implies(a, full & ~a)]
     if n > 8:
-        return max(len(models), 1)
+        return (), max(len(models), 1)
     primes = []
     for lits in product((0, 1, 2), repeat=n):  # 0 free, 1 positive, 2 negated
         pos = sum(1 << i for i, v in enumerate(lits) if v == 1)
@@ -188,15 +188,36 @@ def cover_size(clauses: tuple[Clause, ...], zones: tuple[str, ...], has_aux: boo
             not implies(pos & ~(1 << i), neg & ~(1 << i)) for i in range(n) if lits[i]
         ):  # no literal can be dropped
             primes.append((pos, neg))
+
+    def covered(pn, a) -> bool:
+        return a & pn[0] == pn[0] and not a & pn[1]
+
     left = set(models)
     count = 0
     while left:
-        best = max(
-            primes, key=lambda pn: sum(1 for a in left if a & pn[0] == pn[0] and not a & pn[1])
-        )
-        left = {a for a in left if not (a & best[0] == best[0] and not a & best[1])}
+        best = max(primes, key=lambda pn: sum(covered(pn, a) for a in left))
+        left = {a for a in left if not covered(best, a)}
         count += 1
-    return max(count, 1)
+    named = tuple(
+        (
+            tuple(z for z in zones if pos & bit[z]),
+            tuple(z for z in zones if neg & bit[z]),
+        )
+        for pos, neg in primes
+    )
+    return named, max(count, 1)
+
+
+def cover_size(clauses: tuple[Clause, ...], zones: tuple[str, ...], has_aux: bool) -> int:
+    """Terms of a DNF cover of the component (for the bound ``log N``).
+
+    Up to 8 zones: prime implicants by enumeration (3^n partial assignments),
+    then a greedy cover of the satisfying assignments.  Up to 16 zones: the
+    satisfying assignments themselves.  Beyond (or with Tseitin variables):
+    ``2^n``, the number of assignments.  Any cover is valid for the bound;
+    the smaller, the tighter.
+    """
+    return _primes_and_cover(clauses, zones, has_aux)[1]
 
 
 def objective_terms(cnf: CNF) -> list[Term] | None:
@@ -218,7 +239,8 @@ def objective_terms(cnf: CNF) -> list[Term] | None:
             out.append(Term("negation", zones))
         else:
             cs = tuple(comp)
-            out.append(Term("implicant", zones, cs, caux, cover_size(cs, zones, bool(caux))))
+            primes, cover = _primes_and_cover(cs, zones, bool(caux))
+            out.append(Term("implicant", zones, cs, caux, cover, primes))
     return out
 
 

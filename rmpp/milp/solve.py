@@ -130,8 +130,47 @@ def _path_reduced_costs(model: MilpModel, fixable: np.ndarray, dj: np.ndarray) -
 _DELTAS = (0.5, 2.0, 8.0)
 
 
-def _raw(
+def _split(
     model: MilpModel, backend: str, time_limit_s: float, mip_gap: float, stats: dict | None = None
+):
+    """:func:`_raw`, once per entry of ``model.implicant_splits`` when there are any.
+
+    Each entry fixes the implicant of every implicant piece to a prime
+    (:func:`rmpp.milp.model._implicant_splits`); the least cost over the
+    entries is the optimum of the model.  An entry whose LP bound is no
+    better than the best cost found is skipped (it cannot win).
+    """
+    if not model.implicant_splits:
+        return _raw(model, backend, time_limit_s, mip_gap, stats)
+    stats = {} if stats is None else stats
+    t0 = time.perf_counter()
+    best, best_stats, statuses = None, {}, []
+    for cols, vals in model.implicant_splits:
+        left = max(time_limit_s - (time.perf_counter() - t0), 1e-3)
+        cutoff = None if best is None else best[2]
+        st_i: dict = {}
+        out = _raw(model.with_fixed(cols, vals), backend, left, mip_gap, st_i, cutoff=cutoff)
+        statuses.append(out[0])
+        if out[1] is not None and (best is None or out[2] < best[2]):
+            best, best_stats = out, st_i
+    dt = time.perf_counter() - t0
+    stats.update(best_stats)
+    if best is None:
+        if all(s in ("infeasible", "pruned") for s in statuses):
+            return "infeasible", None, float("nan"), float("nan"), dt
+        bad = [s for s in statuses if s not in ("infeasible", "pruned")]
+        return bad[0], None, float("nan"), float("nan"), dt
+    exact = all(s in ("optimal", "infeasible", "pruned") for s in statuses)
+    return ("optimal" if exact else "feasible"), best[1], best[2], best[3], dt
+
+
+def _raw(
+    model: MilpModel,
+    backend: str,
+    time_limit_s: float,
+    mip_gap: float,
+    stats: dict | None = None,
+    cutoff: float | None = None,
 ):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
@@ -156,7 +195,8 @@ def _raw(
     second solve keeps more columns: with ``lambda_p = 100`` on room-32-32-4
     a few hundred of 1913, 30-210 ms (docs/scenario_format.md).
     ``stats`` (when given) receives ``lp_bound`` and ``columns`` (the
-    columns of the MILP whose solution is returned).
+    columns of the MILP whose solution is returned).  With ``cutoff``, a
+    model whose LP bound reaches it is not solved (status ``"pruned"``).
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
@@ -172,6 +212,8 @@ def _raw(
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
     if st == "infeasible":
         return done("infeasible", None, float("nan"), float("nan"))
+    if cutoff is not None and st == "optimal" and obj_lp >= cutoff - 1e-9 * max(1.0, abs(cutoff)):
+        return done("pruned", None, float("nan"), float("nan"))  # cannot beat the cutoff
     if st != "optimal" or dj is None:
         return done(*mod.solve_raw(model, left(), mip_gap)[:4])
     n_int = model.integrality.astype(bool)
@@ -217,9 +259,9 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
     def at(b: int):
         if b not in cache:
             stats[b] = {}
-            cache[b] = _raw(model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b])[
-                :4
-            ]
+            cache[b] = _split(
+                model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b]
+            )[:4]
         return cache[b]
 
     def feasible(b: int) -> bool:
