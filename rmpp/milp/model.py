@@ -202,7 +202,7 @@ def jp_tangents(
     return list(_adaptive_tangents(float(p_low if p_low is not None else tau), eps, 1e-6))
 
 
-def _tangent_rows(wk, src, dst, m0, tangents):
+def _tangent_rows(wk, src, dst, m0, tangents, tr=None):
     """Sigma coefficients of ``u = w . m`` for every tangent row, with clipped weights.
 
     The tangent ``f_j + g_j (u - u_j)`` is <= 0 (so ``s >= 0`` already implies
@@ -211,17 +211,29 @@ def _tangent_rows(wk, src, dst, m0, tangents):
     ``u0`` makes it slack either way) and tightens the LP relaxation: a
     fraction of a robot on a near-certain cell no longer buys a large share of
     the reward.  Returns one ``(columns, coefficients, w . m0)`` per tangent,
-    all tangents computed in one pass over the transitions.
+    all tangents computed in one pass over the transitions ``tr`` (default
+    all; :func:`_touching` gives the ones that can have a coefficient).
     """
     u0 = np.array([u_j - f_j / g_j for f_j, g_j, u_j in tangents])
-    wc = np.maximum(wk[:, None], u0[None, :])  # (P, n_tangents)
-    a = (wc[dst] - wc[src]).T  # (n_tangents, n_sigma)
-    c0 = m0.astype(float) @ wc
+    if tr is None:
+        tr = np.arange(src.size)
+    # clipped weights are 0 off the zone (u0 < 0): only moves touching it have coefficients
+    a = (np.maximum(wk[dst[tr], None], u0) - np.maximum(wk[src[tr], None], u0)).T
+    occ = np.flatnonzero(m0)
+    c0 = (m0[occ, None].astype(float) * np.maximum(wk[occ, None], u0)).sum(axis=0)
     out = []
     for j in range(u0.size):
         nz = np.flatnonzero(a[j])
-        out.append((nz, a[j, nz], float(c0[j])))
+        out.append((tr[nz], a[j, nz], float(c0[j])))
     return out
+
+
+def _touching(Cs: sp.csr_matrix, wk: np.ndarray) -> np.ndarray:
+    """Move columns with an end on a cell of nonzero weight (the only nonzero coefficients)."""
+    places = np.flatnonzero(wk)
+    if places.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.unique(Cs[places].indices).astype(np.int64)
 
 
 #: Largest number of prime-implicant combinations solved one MILP each.
@@ -258,7 +270,7 @@ def _implicant_splits(terms, imp_cols) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_cols) -> None:
+def _jp_rows(add_row, terms, W, zidx, L, Cs, src, dst, m0, tau, s_cols, t_cols, imp_cols) -> None:
     """The rows of ``J_P`` (:mod:`rmpp.milp.objective`), one group per piece.
 
     ``u = c0 + a sigma`` is ``w . m`` with ``m = m0 + C sigma``; the convex
@@ -268,9 +280,10 @@ def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_
     t_imp = jp_tangents(tau, p_low=JP_P_LOW)
 
     def linear(wk):
-        a = wk[dst] - wk[src]
+        tr = _touching(Cs, wk)
+        a = wk[dst[tr]] - wk[src[tr]]
         nz = np.flatnonzero(a)
-        return nz, a[nz], float(wk @ m0)
+        return tr[nz], a[nz], float(wk @ m0)
 
     for term in terms:
         if term.kind == "clause":
@@ -278,7 +291,7 @@ def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_
             wk = sum(W[:, zidx[z]] for z in term.zones)
             sc = s_cols["|".join(term.zones)]
             for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(
-                t_act, _tangent_rows(wk, src, dst, m0, t_act)
+                t_act, _tangent_rows(wk, src, dst, m0, t_act, _touching(Cs, wk))
             ):
                 # s >= f_j + g_j (u - u_j)
                 add_row(
@@ -296,7 +309,7 @@ def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_
                 # s >= tangent_j(u) - M_j (1 - pos), M_j = tangent_j(0), the largest
                 # value on u <= 0: s = 0 is allowed when the literal is not in the implicant
                 for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(
-                    t_imp, _tangent_rows(wk, src, dst, m0, t_imp)
+                    t_imp, _tangent_rows(wk, src, dst, m0, t_imp, _touching(Cs, wk))
                 ):
                     big = f_j - g_j * u_j
                     add_row(
@@ -658,18 +671,19 @@ def build_model(
 
     for z in letters:
         wk = W[:, zidx[z]]
-        a = wk[dst] - wk[src]  # w_k^T C on kept transitions
-        nzc = np.flatnonzero(a)
-        av = a[nzc]
+        tr = _touching(Cs, wk)
+        a = wk[dst[tr]] - wk[src[tr]]  # w_k^T C on kept transitions
+        nzc = tr[np.flatnonzero(a)]
+        av = a[np.flatnonzero(a)]
         c0 = float(wk @ net.m0)
         # Coefficient tightening for the "active" row: with m binary,
         # sum w_i m_i <= tau_P holds iff sum max(w_i, tau_P) m_i <= tau_P (one cell
         # at or below tau_P is enough on its own), and the clipped row is a much
         # tighter LP relaxation: no fractional robot can reach the threshold.
         wc = np.maximum(wk, tau_p)
-        ac = wc[dst] - wc[src]
-        nzcc = np.flatnonzero(ac)
-        acv = ac[nzcc]
+        ac = wc[dst[tr]] - wc[src[tr]]
+        nzcc = tr[np.flatnonzero(ac)]
+        acv = ac[np.flatnonzero(ac)]
         c0c = float(wc @ net.m0)
         # Cells that alone make the zone active (w_i <= tau_P + margin) must be empty
         # at the end when the zone is inactive: m_i <= x_k.  Implied for binary m by
@@ -729,7 +743,7 @@ def build_model(
                 notes.append(f"zone {names[z]} cannot become active; fixed inactive")
                 add_row(nzc, av, tau_p + margin - c0, np.inf)
 
-    _jp_rows(add_row, terms, W, zidx, L, src, dst, net.m0, params.tau, s_cols, t_cols, imp_cols)
+    _jp_rows(add_row, terms, W, zidx, L, Cs, src, dst, net.m0, params.tau, s_cols, t_cols, imp_cols)
 
     # CNF clauses: sum_pos x + sum_neg (1 - x) >= 1 (fixed literals folded in)
     for clause in cnf.clauses:
