@@ -13,11 +13,13 @@ Zones: 6 (b..g), each a disc of radius 3 cells around a random free cell
 probability uniform in [0, 0.6].  Robots on distinct random free cells.
 
 Prints one line per (map, robots, goal, seed): build and solve seconds of
-``rmpp.planner.plan`` (highspy), status, moves, success probability, and a
-summary line per (map, robots) with the worst and median build + solve time.
+``rmpp.planner.plan`` (highspy, wall clock), the process CPU time of the whole
+``plan()`` call (the fair figure on a shared machine: it does not count time
+other processes hold the cores), status, moves, success probability, and a
+summary line per (map, robots) with the worst and median figures.
 The script uses only ``plan()``, so the same file times any revision:
-``PYTHONPATH=/work/main python bench/bench_planner_large.py`` for the figures
-before a change.
+``PYTHONPATH=<old checkout> python bench/bench_planner_large.py`` for the
+figures before a change (e.g. ``git archive <commit> rmpp | tar -x -C DIR``).
 
 Usage: ``python bench/bench_planner_large.py [--seeds 3] [--cases open-7500:1000,...]
 [--goals ...] [--scipy] [--time-limit S]``
@@ -111,26 +113,30 @@ def main() -> None:
     goals = args.goals.split(";")
     for case in args.cases.split(","):
         name, n = case.split(":")
-        totals = []
+        totals, cpus = [], []
         for seed in range(args.seeds):
             env, starts = scenario(name, int(n), seed)
             for goal in goals:
                 clear_model_cache()
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 p = plan(env, starts, goal, params, backend=backend)
                 wall = time.perf_counter() - t0
+                cpu = time.process_time() - c0
                 tot = p.build_time_s + p.solve_time_s
                 totals.append(tot)
+                cpus.append(cpu)
                 print(
                     f"{name:14s} robots={int(n):5d} seed={seed} goal={goal:26s} "
                     f"build={p.build_time_s:6.3f}s solve={p.solve_time_s:6.3f}s "
-                    f"plan()={wall:6.3f}s status={p.status:10s} moves={p.n_moves:5d} "
+                    f"plan()={wall:6.3f}s cpu={cpu:6.3f}s status={p.status:10s} "
+                    f"moves={p.n_moves:5d} "
                     f"P={p.success_probability:.3f}",
                     flush=True,
                 )
         print(
             f"== {name} robots={n} {backend}: build+solve worst {max(totals):.3f}s "
-            f"median {np.median(totals):.3f}s over {len(totals)} runs",
+            f"median {np.median(totals):.3f}s; plan() CPU worst {max(cpus):.3f}s median "
+            f"{np.median(cpus):.3f}s over {len(totals)} runs",
             flush=True,
         )
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from rmpp.milp.model import MilpModel
 
-__all__ = ["available", "solve_raw", "solve_lp"]
+__all__ = ["available", "solve_raw", "solve_lp", "LpSession"]
 
 
 def available() -> bool:
@@ -123,3 +123,41 @@ def solve_lp(model: MilpModel, time_limit_s: float):
     dj = np.asarray(sol.col_dual) if has_sol and info.dual_solution_status == 2 else None
     obj = float(info.objective_function_value) if has_sol else float("nan")
     return _status(h, has_sol), z, obj, dj, time.perf_counter() - t0
+
+
+class LpSession:
+    """One LP relaxation re-solved under changed column bounds, warm-started.
+
+    The planner solves the same LP once per prime implicant with a few binary
+    columns fixed (:func:`rmpp.milp.solve._split`); after a bound change the
+    dual simplex restarts from the previous optimal basis instead of from
+    scratch.  ``solve`` returns what :func:`solve_lp` returns.
+    """
+
+    def __init__(self, model: MilpModel, time_limit_s: float):
+        self._h = _highs(model, time_limit_s, integer=False)
+        self._h.setOptionValue("presolve", "off")
+        self._n = model.n_cols
+
+    def solve(self, col_lo: np.ndarray, col_hi: np.ndarray, time_limit_s: float):
+        import highspy
+
+        t0 = time.perf_counter()
+        h = self._h
+        inf = highspy.kHighsInf
+        idx = np.arange(self._n, dtype=np.int32)
+        h.changeColsBounds(
+            self._n,
+            idx,
+            np.where(np.isinf(col_lo), -inf, col_lo),
+            np.where(np.isinf(col_hi), inf, col_hi),
+        )
+        h.setOptionValue("time_limit", float(time_limit_s))
+        h.run()
+        info = h.getInfo()
+        has_sol = info.primal_solution_status == 2
+        sol = h.getSolution()
+        z = np.asarray(sol.col_value) if has_sol else None
+        dj = np.asarray(sol.col_dual) if has_sol and info.dual_solution_status == 2 else None
+        obj = float(info.objective_function_value) if has_sol else float("nan")
+        return _status(h, has_sol), z, obj, dj, time.perf_counter() - t0

@@ -145,11 +145,23 @@ def _split(
     stats = {} if stats is None else stats
     t0 = time.perf_counter()
     best, best_stats, statuses = None, {}, []
+    session = None
+    if backend == "highs":  # one LP, re-solved warm after each fixing
+        from rmpp.milp.highs_backend import LpSession
+
+        session = LpSession(model, time_limit_s)
     for cols, vals in model.implicant_splits:
         left = max(time_limit_s - (time.perf_counter() - t0), 1e-3)
         cutoff = None if best is None else best[2]
         st_i: dict = {}
-        out = _raw(model.with_fixed(cols, vals), backend, left, mip_gap, st_i, cutoff=cutoff)
+        fixed = model.with_fixed(cols, vals)
+        lp = None
+        if session is not None:
+
+            def lp(m, limit, _fixed=fixed):
+                return session.solve(_fixed.col_lo, _fixed.col_hi, limit)
+
+        out = _raw(fixed, backend, left, mip_gap, st_i, cutoff=cutoff, lp=lp)
         statuses.append(out[0])
         if out[1] is not None and (best is None or out[2] < best[2]):
             best, best_stats = out, st_i
@@ -171,6 +183,7 @@ def _raw(
     mip_gap: float,
     stats: dict | None = None,
     cutoff: float | None = None,
+    lp=None,
 ):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
@@ -196,7 +209,8 @@ def _raw(
     a few hundred of 1913, 30-210 ms (docs/scenario_format.md).
     ``stats`` (when given) receives ``lp_bound`` and ``columns`` (the
     columns of the MILP whose solution is returned).  With ``cutoff``, a
-    model whose LP bound reaches it is not solved (status ``"pruned"``).
+    model whose LP bound reaches it is not solved (status ``"pruned"``);
+    ``lp`` replaces the backend's ``solve_lp`` (a warm-started session).
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
@@ -208,7 +222,7 @@ def _raw(
     def done(status, z, obj, gap):
         return status, z, obj, gap, time.perf_counter() - t0
 
-    st, z_lp, obj_lp, dj, _ = mod.solve_lp(model, left())
+    st, z_lp, obj_lp, dj, _ = (lp or mod.solve_lp)(model, left())
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
     if st == "infeasible":
         return done("infeasible", None, float("nan"), float("nan"))
