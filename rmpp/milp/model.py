@@ -41,6 +41,9 @@ Formulation (what is built, and why it is smaller than the textbook one):
   move against ``1 / lambda_p`` nats of ``P(phi | m)``.  Zones outside the
   goal get no term.  The activation indicators ``x`` keep their role of
   section 3 (feasibility with threshold ``tau``) and are not in ``J_P``.
+  ``implicant_splits`` lists one fixing of the implicant binaries per
+  combination of prime implicants: :mod:`rmpp.milp.solve` solves one MILP per
+  entry (same optimum, much tighter relaxations).
 * ``J_sigma + J_obs`` is the per-transition cost
   ``1 + lambda_obs * (-w_obs[dst])``; ``J_col = lambda_b * b``.
 

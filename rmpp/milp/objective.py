@@ -54,8 +54,15 @@ plan is optimal for ``J*`` up to ``lambda_p * E`` (``E`` = 0.005 nats per
 piece); ``B = log 2`` for ``b <-> c``, ``b -> c`` or ``(b & !c) | (d & e & !g)``.
 Probabilities are clipped to ``1 - exp(weight_floor)`` in the weights, so the
 statement holds for the clipped probabilities (a difference of about ``1e-9``).
-Measured by brute force (``bench/bench_objective_oracle.py``): the gap is far
-below the bound.
+Measured by brute force (``bench/bench_objective_oracle.py``, 400 random small
+grids, 17 goal shapes, ``lambda_p = 10``): the MILP's objective equals the
+brute-force optimum of its own objective in 362 of 362 feasible cases; goals of
+exact pieces reach the best true objective in 142 of 142; goals with implicant
+pieces in 207 of 220, largest gap 2.3 cost units (bound 7.1), success
+probability short of the best placement's by more than 0.001 in 4 cases (at most
+0.24, bought back in moves).  The former objective (probability of one activation
+pattern) reached the best true objective in 275 of 362 (gap up to 8.8, shortfall
+up to 0.40).
 """
 
 from __future__ import annotations
