@@ -133,35 +133,52 @@ _DELTAS = (0.5, 2.0, 8.0)
 def _split(
     model: MilpModel, backend: str, time_limit_s: float, mip_gap: float, stats: dict | None = None
 ):
-    """:func:`_raw`, once per entry of ``model.implicant_splits`` when there are any.
+    """:func:`_raw`, with one MILP per entry of ``model.implicant_splits`` when needed.
 
     Each entry fixes the implicant of every implicant piece to a prime
     (:func:`rmpp.milp.model._implicant_splits`); the least cost over the
-    entries is the optimum of the model.  An entry whose LP bound is no
-    better than the best cost found is skipped (it cannot win).
+    entries is the optimum of the model.  First the joint model gets the
+    quick proof of :func:`_raw` (LP, then one small restricted MILP); when
+    that proves nothing, the entries are solved in the order the joint LP
+    relaxation favours, each skipped when its LP bound cannot beat the best
+    cost found (the joint incumbent included).  With highspy the LPs share
+    one warm-started :class:`rmpp.milp.highs_backend.LpSession`.
     """
     if not model.implicant_splits:
         return _raw(model, backend, time_limit_s, mip_gap, stats)
     stats = {} if stats is None else stats
     t0 = time.perf_counter()
-    best, best_stats, statuses = None, {}, []
+
+    def left() -> float:
+        return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
+
     session = None
-    if backend == "highs":  # one LP, re-solved warm after each fixing
+    if backend == "highs":
         from rmpp.milp.highs_backend import LpSession
 
         session = LpSession(model, time_limit_s)
-    for cols, vals in model.implicant_splits:
-        left = max(time_limit_s - (time.perf_counter() - t0), 1e-3)
+
+    def lp_for(m: MilpModel):
+        if session is None:
+            return None
+        return lambda _m, limit: session.solve(m.col_lo, m.col_hi, limit)
+
+    st_j: dict = {}
+    joint = _raw(model, backend, left(), mip_gap, st_j, lp=lp_for(model), quick=True)
+    if joint[0] != "unproven":
+        stats.update(st_j)
+        return joint
+    best, best_stats = (joint, st_j) if joint[1] is not None else (None, {})
+    statuses = []
+    z_lp = st_j.get("z_lp")
+    splits = list(model.implicant_splits)
+    if z_lp is not None:  # the split the relaxation leans to first: a good cutoff early
+        splits.sort(key=lambda cv: -float(z_lp[cv[0][cv[1] > 0.5]].sum()))
+    for cols, vals in splits:
         cutoff = None if best is None else best[2]
         st_i: dict = {}
         fixed = model.with_fixed(cols, vals)
-        lp = None
-        if session is not None:
-
-            def lp(m, limit, _fixed=fixed):
-                return session.solve(_fixed.col_lo, _fixed.col_hi, limit)
-
-        out = _raw(fixed, backend, left, mip_gap, st_i, cutoff=cutoff, lp=lp)
+        out = _raw(fixed, backend, left(), mip_gap, st_i, cutoff=cutoff, lp=lp_for(fixed))
         statuses.append(out[0])
         if out[1] is not None and (best is None or out[2] < best[2]):
             best, best_stats = out, st_i
@@ -184,6 +201,7 @@ def _raw(
     stats: dict | None = None,
     cutoff: float | None = None,
     lp=None,
+    quick: bool = False,
 ):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
@@ -211,6 +229,9 @@ def _raw(
     columns of the MILP whose solution is returned).  With ``cutoff``, a
     model whose LP bound reaches it is not solved (status ``"pruned"``);
     ``lp`` replaces the backend's ``solve_lp`` (a warm-started session).
+    ``quick``: stop after the first restricted MILP when it proves nothing
+    (status ``"unproven"``, with its incumbent when it has one); ``stats``
+    then also holds the LP solution ``z_lp``.
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
@@ -224,6 +245,8 @@ def _raw(
 
     st, z_lp, obj_lp, dj, _ = (lp or mod.solve_lp)(model, left())
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
+    if quick:
+        stats["z_lp"] = z_lp
     if st == "infeasible":
         return done("infeasible", None, float("nan"), float("nan"))
     if cutoff is not None and st == "optimal" and obj_lp >= cutoff - 1e-9 * max(1.0, abs(cutoff)):
@@ -247,11 +270,15 @@ def _raw(
         if status == "time_limit":
             return done(status, None, float("nan"), float("nan"))
         if z is None:
+            if quick:
+                return done("unproven", None, float("nan"), float("nan"))
             continue
         limit = obj - obj_lp + tol
         stats["columns"] = int(keep.sum())
         if status == "optimal" and limit <= delta + tol:
             return done(status, z, obj, gap)  # the dropped columns are provably useless
+        if quick:
+            return done("unproven", z, obj, gap)
         keep2 = ~(fixable & (dj > limit))
         s2, z2, o2, g2, _ = _solve_columns(mod, model, keep2, left(), mip_gap)
         if z2 is not None and o2 <= obj + tol:
