@@ -134,3 +134,72 @@ def test_tracking_experiments_5_4_and_5_5(name, key, tmp_path, capsys):
         # Thesis 5.5: more points per cell, slower robot.
         assert runs[0]["mean_speed_mps"] > runs[-1]["mean_speed_mps"]
     assert (tmp_path / f"{name}.png").is_file() and (tmp_path / f"{name}.npz").is_file()
+
+
+def _visits(trace, n: int) -> list[list[tuple[int, int]]]:
+    """Each robot's executed cells in order (from the runtime's step records)."""
+    seqs: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for step in trace.steps:
+        for r, cell in enumerate(step.cells):
+            cell = (int(cell[0]), int(cell[1]))
+            if not seqs[r] or seqs[r][-1] != cell:
+                seqs[r].append(cell)
+    return seqs
+
+
+def _without(scenario, k: int):
+    import dataclasses
+
+    return dataclasses.replace(
+        scenario, events=tuple(e for j, e in enumerate(scenario.events) if j != k)
+    )
+
+
+@pytest.mark.parametrize("name", ["thesis_5_3", "thesis_5_6"])
+def test_every_event_changes_what_the_robots_do(name):
+    """Each event of 5.3 / 5.6, against the same mission without it: the robots'
+    executed cells differ (a route change), and the mission holds both ways."""
+    from rmpp.executor import run_mission
+    from rmpp.scenario import load_scenario
+
+    scenario = load_scenario(EXPERIMENTS / name / "scenario.toml")
+    assert scenario.events
+    full = run_mission(scenario)
+    assert full.success
+    assert all(e.applied_time_s is not None for e in full.events)  # every event applied
+    seen = _visits(full, scenario.n_robots)
+    for k, event in enumerate(scenario.events):
+        other = run_mission(_without(scenario, k))
+        assert other.success, (event.label, other.reason)
+        assert _visits(other, scenario.n_robots) != seen, f"{name}: {event.label!r} changes nothing"
+
+
+@pytest.mark.slow
+def test_5_6_events_change_the_routes_on_the_robotarium_too():
+    """The same comparison on the simulated Robotarium (continuous robots, async)."""
+    import dataclasses
+
+    import rps_compat.robotarium as robotarium
+    from rmpp.executor import run_mission as run_cells
+    from rmpp.robotarium_mission import run_mission
+    from rmpp.robotarium_setup import initial_conditions
+    from rmpp.scenario import load_scenario
+
+    scenario = load_scenario(EXPERIMENTS / "thesis_5_6" / "scenario.toml")
+
+    def drive(sc):
+        r = robotarium.Robotarium(
+            number_of_robots=sc.n_robots,
+            show_figure=False,
+            sim_in_real_time=False,
+            initial_conditions=initial_conditions(sc),
+            skip_initialization=True,
+        )
+        result = run_mission(r, sc)
+        assert result.satisfied, result.reason
+        return _visits(result.trace, sc.n_robots)
+
+    with_events = drive(scenario)
+    assert with_events != drive(dataclasses.replace(scenario, events=()))
+    # The continuous run follows the routes the cell-level executor predicts.
+    assert with_events == _visits(run_cells(scenario), scenario.n_robots)

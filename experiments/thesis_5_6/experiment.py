@@ -2,7 +2,8 @@
 
 Stage 1 ends with one robot in c and one in d, stage 2 with robots in c and b,
 and c stays occupied all along.  Obstacles and zones are updated progressively
-(a buffered CHANGE, then INSTANT CHANGEs in stage 2) and the robots replan.
+(a buffered CHANGE, then INSTANT CHANGEs in stage 2) and each update changes robot
+0's route (see the comment in ``scenario.toml`` and ``experiments/README.md``).
 A Robotarium submission; locally:
 ``python experiments/thesis_5_6/experiment.py --fast --out out/thesis_5_6``.
 """
