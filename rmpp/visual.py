@@ -277,18 +277,6 @@ class MissionFigure:
 
     # -- updates --------------------------------------------------------------------------
 
-    @property
-    def layer_alphas(self) -> np.ndarray:
-        """Alpha of every layer and cell, ``(n_zones + 1, H, W)`` indexed ``[k, y, x]``.
-
-        Layer ``k < n_zones`` is zone ``k`` (``ZONE_ALPHA`` x its probability); the
-        last one the obstacles (1 where there is one: their grey says the probability).
-        """
-        p = np.nan_to_num(self._probs)
-        out = p * ZONE_ALPHA
-        out[-1] = (p[-1] > 0).astype(float)
-        return out
-
     def update_environment(self, env: Environment) -> bool:
         """Show ``env``'s probabilities; the squares are rebuilt only when they changed."""
         probs = np.concatenate(
@@ -342,7 +330,7 @@ class MissionFigure:
     def update_plans(self, curves: Sequence[np.ndarray | None], starts: np.ndarray | None = None):
         """Dashed planned curves (``2 x m`` polylines, ``None`` hides one) and start points.
 
-        Each robot's number is put next to its curve's middle point.
+        Each robot's number is put next to a point of its curve (30-70 % along).
         """
         self.path_label_points = {}
         for i, (line, pts) in enumerate(zip(self.plan_lines, curves)):
@@ -352,7 +340,10 @@ class MissionFigure:
             pts = np.asarray(pts, dtype=float)
             line.set_data(pts[0], pts[1])
             if pts.shape[1] > 1:  # a robot that stays has no path to label
-                self.path_label_points[i] = pts[:2, pts.shape[1] // 2]
+                # Robots' numbers at different fractions of their paths, so two
+                # paths crossing in their middles do not put theirs on one spot.
+                frac = 0.3 + 0.4 * (i % 4) / 3
+                self.path_label_points[i] = pts[:2, int(frac * (pts.shape[1] - 1))]
         shown = sorted(self.path_label_points)
         self.path_labels.set_paths([self._number_glyphs[i] for i in shown])
         offsets = [self.path_label_points[i] + 0.02 for i in shown]
@@ -409,10 +400,6 @@ class MissionFigure:
         self.robot_labels.set_offsets(xy + self._label_offset)
         if self.own_figure:
             self._draw_discs(poses, xy)
-
-    def draw_robots(self, poses: np.ndarray) -> None:
-        """Former name of :meth:`update_robots`."""
-        self.update_robots(poses)
 
     def _draw_discs(self, poses: np.ndarray, xy: np.ndarray) -> None:
         from matplotlib.collections import EllipseCollection, LineCollection

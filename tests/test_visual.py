@@ -126,9 +126,9 @@ def test_updates_change_artists_in_place_and_never_add_any(tmp_path):
     fig.update_status("stage 1/2 | goal b | P = 0.90")
     assert fig.status.get_text().startswith("stage 1/2")
     fig.update_events([(1.5, "a wall")])
-    fig.draw_robots(arena.initial_poses([(0, 0), (0, 3)]))
+    fig.update_robots(arena.initial_poses([(0, 0), (0, 3)]))
     robots = fig._robots
-    fig.draw_robots(arena.initial_poses([(1, 0), (0, 3)]))
+    fig.update_robots(arena.initial_poses([(1, 0), (0, 3)]))
     assert fig._robots is robots
     fig.save_png(tmp_path / "f.png")  # the legend panel is built (in its own axes)
 
@@ -147,7 +147,7 @@ def test_draws_on_a_given_axes():
     fig = MissionFigure(Arena(6, 4), _env(), 1, ax=ax)
     assert fig.ax is ax and not fig.own_figure
     assert ax.get_xlim() == (-1.6, 1.6) and ax.get_ylim() == (-1.0, 1.0)  # limits kept
-    fig.draw_robots(np.zeros((3, 1)))  # the Robotarium draws robots on its own axes
+    fig.update_robots(np.zeros((3, 1)))  # the Robotarium draws robots on its own axes
     assert fig._robots is None
 
 
@@ -277,3 +277,36 @@ def test_the_floor_never_shows_the_legend_panel():
     assert fig.figure.canvas.get_width_height()[0] == int(
         fig.figure.get_size_inches()[0] * fig.figure.dpi
     )
+
+
+def test_recorder_pipes_even_sized_rgb_frames_to_ffmpeg(tmp_path, monkeypatch):
+    """With ffmpeg on the path the frames go down a pipe (a stand-in ffmpeg counts them)."""
+    import stat
+    import sys
+
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    fake.write_text(
+        f"#!{sys.executable}\n"
+        "import sys\n"
+        "data = sys.stdin.buffer.read()\n"
+        "args = sys.argv[1:]\n"
+        "size = args[args.index('-s') + 1]\n"
+        "rate = args[args.index('-r') + 1]\n"
+        "open(args[-1], 'w').write(f'{len(data)} {size} {rate}')\n"
+    )
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("PATH", f"{fake.parent}:{__import__('os').environ['PATH']}")
+    arena = Arena(6, 4)
+    fig = MissionFigure(arena, _env(), 1)
+    rec = Recorder(fig, tmp_path / "video", every=2, time_step=0.05, dpi=37)
+    assert rec.format == "mp4"
+    for k in range(6):
+        fig.update_robots(arena.initial_poses([(k, 0)]))
+        rec.maybe_capture(0.05 * k)
+    path = rec.finish()
+    n_bytes, size, rate = path.read_text().split()
+    w, h = (int(v) for v in size.split("x"))
+    assert w % 2 == 0 and h % 2 == 0
+    assert int(n_bytes) == 3 * w * h * 3  # 3 frames of w x h RGB
+    assert np.isclose(float(rate), 1 / (2 * 0.05))  # real time: one frame per 0.1 s
