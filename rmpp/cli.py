@@ -23,8 +23,8 @@ Conventions: ``rmpp --version``; Ctrl-C ends any command with one line and exit
 status 130 (``rmpp run`` removes the output folder it created if it is still
 empty); a closed output pipe (``rmpp plan --json | head``) ends quietly (141);
 bad input and impossible choices (``--out`` naming a file, ``--show`` without a
-display, a scenario whose goal is ``true``: the 5.4 / 5.5 tracking scenarios,
-which belong to their experiment scripts) are one line on stderr and status 2;
+display, a scenario whose goal is ``true`` next to an experiment script: the
+5.4 / 5.5 tracking scenarios, which belong to their scripts) are one line on stderr and status 2;
 a run into a non-empty folder says that it overwrites; JSON output keeps 4
 significant digits; a step still running after 5 s prints a progress line on
 stderr every 10 s.
@@ -114,17 +114,21 @@ def _display_problem() -> str | None:
     return None
 
 
-def _trivial_goal(scenario) -> bool:
-    """The goal holds before anything moves (thesis 5.4 / 5.5: tracking scenarios)."""
-    return str(scenario.mission.formula).strip().lower() in ("true", "1")
+def _script_scenario(scenario, source: str) -> str | None:
+    """Why ``rmpp run`` / ``plan`` has nothing to do with this scenario, or None.
 
-
-def _belongs_to_script(scenario, source: str) -> str:
+    A scenario whose goal is ``true`` next to an experiment script only places
+    the robots for that script (thesis 5.4 / 5.5: the tracking sweeps live in the
+    scripts).  A goal ``true`` elsewhere is an ordinary, trivially held mission.
+    """
+    if str(scenario.mission.formula).strip().lower() not in ("true", "1"):
+        return None
     script = Path(source).resolve().parent / "experiment.py"
-    where = f": run `python {_shown_path(script)}`" if script.is_file() else ""
+    if not script.is_file():
+        return None
     return (
         f"scenario {scenario.name!r} has the goal 'true' (nothing to plan or drive); "
-        f"it belongs to its experiment script{where}"
+        f"it belongs to its experiment script: run `python {_shown_path(script)}`"
     )
 
 
@@ -304,8 +308,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from rmpp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    if _trivial_goal(scenario):
-        raise _UsageError(_belongs_to_script(scenario, args.scenario))
+    problem = _script_scenario(scenario, args.scenario)
+    if problem is not None:
+        raise _UsageError(problem)
     out, created = _output_dir(args, scenario)
     try:
         return _run(args, scenario, out)
@@ -381,8 +386,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from rmpp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    if _trivial_goal(scenario):
-        raise _UsageError(_belongs_to_script(scenario, args.scenario))
+    problem = _script_scenario(scenario, args.scenario)
+    if problem is not None:
+        raise _UsageError(problem)
     with progress(f"planning {scenario.name} ({plural(scenario.n_robots, 'robot')})"):
         trace = run_cells(scenario, mode="sync")
     # The runtime's own verdict is not enough (method.md section 7): the executed

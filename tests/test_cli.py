@@ -308,3 +308,10 @@ def test_tracking_scenarios_say_they_belong_to_their_scripts(name, command, caps
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "belongs to its experiment script" in err[0]
     assert f"experiments/{name}/experiment.py" in err[0]
+
+
+def test_a_goal_true_scenario_of_its_own_is_an_ordinary_mission(tmp_path, capsys):
+    scenario = tmp_path / "trivial.toml"
+    scenario.write_text(ONE_ROBOT.replace('formula = "b"', 'formula = "true"'))
+    assert main(["plan", str(scenario)]) == 0
+    assert "mission holds" in capsys.readouterr().out
