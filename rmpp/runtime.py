@@ -92,6 +92,13 @@ automaton path :func:`rmpp.ltl.plan_ltl_mission` chooses at the start; while a
 stage's robots move, the observations must satisfy its stay guard, which the
 planner is told as ``avoid_cells`` (cells of zones the guard forbids to become
 active) and ``pinned_cells`` (robots that keep a zone the guard needs active).
+The guard is a joint constraint (two robots on weak cells may activate a zone
+together), so the supervisor is also given it as its ``admissible`` predicate
+(:class:`rmpp.ltl.guard.StayGuard`: a robot in transit counts on both cells for a
+forbidden zone and on its weaker cell for a required one) and never grants a move
+whose resulting observation breaks it; the planner returns only paths with a
+schedule that keeps it.  A stage whose start already breaks its guard (stage 1 of
+a positioned run) is not held to it.
 Later replans keep that path and plan the current stage alone
 (:func:`rmpp.ltl.plan_stage`) as long as it is still feasible in the current
 environment (:func:`rmpp.ltl.feasible_stages`, re-checked after events only); when
@@ -415,7 +422,10 @@ class MissionRuntime:
         self._evac_reason = ""
         self._seq = 0
         self._ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of self.stages
-        self._ltl_env: Environment | None = None  # the env _ltl_stages were checked in
+        self._ltl_env: Environment | None = None
+        # the stage whose first decision decided whether its stay guard is kept
+        self._guard_stage: int | None = None
+        self._guard_kept = False  # the env _ltl_stages were checked in
         self._finals: dict[int, list[Cell]] = {}  # stage index -> planned final cells
 
     # ------------------------------------------------------------------ public API
@@ -609,7 +619,9 @@ class MissionRuntime:
         self.tick(now_s)
         if self.done:
             return None
-        d = decide_sync(self.paths, self.index, allow_follow=self.allow_follow)
+        d = decide_sync(
+            self.paths, self.index, allow_follow=self.allow_follow, admissible=self._stay_guard()
+        )
         if not d.safe:  # cannot happen after _install_paths; keep the mission honest
             self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
             return None
@@ -665,7 +677,9 @@ class MissionRuntime:
                 asks.append(r)
         if self.done or not asks or self.replan_due is not None:
             return out
-        d = decide_async(self.paths, self.index, set(self.moving), asks)
+        d = decide_async(
+            self.paths, self.index, set(self.moving), asks, admissible=self._stay_guard()
+        )
         if not d.safe:
             self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
             return out
@@ -723,6 +737,30 @@ class MissionRuntime:
             stay=None if spec.stay is None else str(spec.stay),
             start_step=self.step,
         )
+
+    def _stay_guard(self):
+        """The current stage's stay guard as the supervisor's ``admissible`` (or None).
+
+        A joint constraint (:class:`rmpp.ltl.guard.StayGuard`; robots in transit
+        count on both cells for a zone the guard forbids, on the weaker one for a
+        zone it needs).  Not enforced while evacuating, in a stage whose start
+        broke it (stage 1 of a positioned run: the robots must first get into
+        place), nor when the current state breaks it (an event changed the zones).
+        """
+        spec = self.stages[self.stage] if self.stage < len(self.stages) else None
+        if spec is None or spec.stay is None or self.evacuating:
+            return None
+        from rmpp.ltl.guard import StayGuard
+
+        guard = StayGuard(self.env, spec.stay, self.params.tau)
+        holds = guard(self.cells, self.moving)
+        if self._guard_stage != self.stage_number:  # the stage's first decision decides
+            self._guard_stage, self._guard_kept = self.stage_number, holds
+        return guard if self._guard_kept and holds else None
+
+    def _guard_kept_here(self) -> bool | None:
+        """For a replan: whether this stage keeps its stay guard (None: not decided yet)."""
+        return self._guard_kept if self._guard_stage == self.stage_number else None
 
     def _observation(self) -> frozenset[str]:
         held = set(self.cells) | set(self.moving.values())
@@ -948,27 +986,52 @@ class MissionRuntime:
         """Robots standing on a cell whose obstacle probability exceeds ``tau_obs``."""
         return [r for r in range(self.n) if self._blocked(self.cells[r])]
 
-    def _route_out(self, start: Cell, taken: set[Cell], through: bool) -> list[Cell] | None:
+    def _route_out(
+        self, start: Cell, taken: set[Cell], through: bool, reserved: frozenset[Cell] = frozenset()
+    ) -> list[Cell] | None:
         """Shortest route from ``start`` to the nearest free usable cell (None: none).
 
         ``through`` False: other robots' cells (``taken``) are walls; True: the route
-        may pass them (they will be pushed along it).  Blocked cells are never entered.
+        may pass them (they will be pushed along it).  Blocked cells and ``reserved``
+        ones (where other evacuations end) are never entered.
+        Routes whose cells keep the current stage's stay guard (that robot there, the
+        others where they stand) are preferred, so an evacuation does not break the
+        guard when it need not; any route is taken otherwise.
         """
-        prev: dict[Cell, Cell | None] = {start: None}
-        q = deque([start])
-        while q:
-            c = q.popleft()
-            if c != start and c not in taken:
-                path = [c]
-                while prev[path[-1]] is not None:
-                    path.append(prev[path[-1]])
-                return path[::-1]
-            for d in self.env.neighbours(c):
-                if d in prev or self._blocked(d) or (d in taken and not through):
-                    continue
-                prev[d] = c
-                q.append(d)
+        keeps = self._stay_keeper(start)
+        for ok in (keeps, None) if keeps is not None else (None,):
+            prev: dict[Cell, Cell | None] = {start: None}
+            q = deque([start])
+            while q:
+                c = q.popleft()
+                if c != start and c not in taken:
+                    path = [c]
+                    while prev[path[-1]] is not None:
+                        path.append(prev[path[-1]])
+                    return path[::-1]
+                for d in self.env.neighbours(c):
+                    if d in prev or self._blocked(d) or d in reserved:
+                        continue
+                    if d in taken and not through:
+                        continue
+                    if ok is not None and not ok(d):
+                        continue
+                    prev[d] = c
+                    q.append(d)
         return None
+
+    def _stay_keeper(self, moving: Cell):
+        """``ok(cell)``: whether the stay guard holds with the robot on ``moving`` at
+        ``cell`` instead (None: no guard to keep, or it does not hold now anyway)."""
+        spec = self.stages[self.stage] if self.stage < len(self.stages) else None
+        if spec is None or spec.stay is None:
+            return None
+        tau = self.params.tau
+        others = list(self.cells)
+        others.remove(moving)
+        if not evaluate(spec.stay, observe(self.env, others + [moving], tau)):
+            return None
+        return lambda cell: evaluate(spec.stay, observe(self.env, others + [cell], tau))
 
     def _evacuation_paths(self) -> list[list[Cell]] | None:
         """Paths that take robots off cells turned into obstacles (None: nobody can move).
@@ -994,7 +1057,8 @@ class MissionRuntime:
             taken.add(route[-1])
         who = {c: r for r, c in enumerate(self.cells)}
         for r in boxed:
-            route = self._route_out(self.cells[r], taken, through=True)
+            reserved = frozenset(taken - set(self.cells))
+            route = self._route_out(self.cells[r], taken, through=True, reserved=reserved)
             if route is None:
                 continue
             chain = [who[c] for c in route[:-1]]  # every cell but the last is held
@@ -1020,6 +1084,8 @@ class MissionRuntime:
         self._instant_applied = []
         self.moves_since_replan = 0
         self.last_replan_t = self.mission_time(now_s)
+        if self._stuck() and not self.stages and self.scenario.mission.kind == "ltl":
+            self._plan_ltl_mission()  # the stages first: evacuations keep stage 1's guard
         evac = self._evacuation_paths()
         if evac is not None:
             safety = check_safety(evac)
@@ -1107,7 +1173,12 @@ class MissionRuntime:
             if rest is not None:
                 try:
                     sp = plan_stage(
-                        self.env, list(self.cells), rest[0], self.params, backend=self.backend
+                        self.env,
+                        list(self.cells),
+                        rest[0],
+                        self.params,
+                        backend=self.backend,
+                        keep_guard=self._guard_kept_here(),
                     )
                 except InfeasibleMission:
                     pass  # another automaton path may still work: search again
@@ -1131,6 +1202,7 @@ class MissionRuntime:
                 self.params,
                 start_state=start_state,
                 backend=self.backend,
+                keep_guard=self._guard_kept_here(),
             )
         except InfeasibleMission as e:
             return _NoPlan("infeasible", e.reason), set(), set()
