@@ -171,26 +171,29 @@ def sweep_throughput(tasks: int) -> None:
             "import pickle,sys; from rmpp.evaluation.tasks import run_task; "
             "from bench_evaluation import _rss_mb; "
             "from rmpp.evaluation.runner import _warm; _warm(); "
-            "t = pickle.loads(sys.stdin.buffer.read()); a = _rss_mb(); run_task(t); "
-            "print(a, _rss_mb())"
+            "ts = pickle.loads(sys.stdin.buffer.read()); a = _rss_mb(); run_task(ts[0]); "
+            "b = _rss_mb(); [run_task(t) for t in ts[1:]]; print(a, b, _rss_mb())"
         )
         import pickle
 
         one = max(todo, key=lambda t: t.params.get("robots", 0))
         out = subprocess.run(
             [sys.executable, "-c", code],
-            input=pickle.dumps(one),
+            input=pickle.dumps([one, *[t for t in todo if t is not one][: len(todo) // 2 - 1]]),
             capture_output=True,
             env={**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'bench'}"},
             check=True,
         )
-        idle, single = (float(x) for x in out.stdout.decode().strip().splitlines()[-1].split())
+        last = out.stdout.decode().strip().splitlines()[-1]
+        idle, single, half = (float(x) for x in last.split())
         print(
             f"  resident memory per worker: {', '.join(f'{m:.0f}' for m in before)} MB "
             f"after start-up, {', '.join(f'{m:.0f}' for m in worker_mb)} MB after all "
             f"{len(todo)} tasks (+{worker_mb[-1] - before[-1]:.0f} MB at most); a fresh "
             f"process without Dask: {idle:.0f} MB after the imports, {single:.0f} MB after "
-            f"the largest task alone (+{single - idle:.0f} MB: what one run needs)"
+            f"the largest task alone (+{single - idle:.0f} MB: what one run needs), "
+            f"{half:.0f} MB after {len(todo) // 2} tasks, a worker's share "
+            f"(+{half - idle:.0f} MB)"
         )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
