@@ -427,18 +427,22 @@ class _Tentative:
         # fin_on[r]: the robots j whose final cell lies on r's remaining path
         # (r before j)
         self.final = final
-        finals = set(final)
+        marks = asked | set(final)
         self.fin_on: list[list[int]] = [[] for _ in range(n)]
         for r, path in enumerate(paths):
             k = pos[r]
             if k + 1 >= len(path):
                 continue
             last = dict(zip(path[k + 1 :], range(k + 1, len(path))))  # last visits
-            for c in asked.intersection(last):
-                need[c][r] = last[c]
-            fin = [j for c in finals.intersection(last) for j in final[c]]
+            fin = self.fin_on[r]
+            for c in marks.intersection(last):
+                d = need.get(c)
+                if d is not None:
+                    d[r] = last[c]
+                js = final.get(c)
+                if js is not None:
+                    fin.extend(js)
             fin.remove(r)  # its own final cell ends its remaining path
-            self.fin_on[r] = fin
         self.need = need
         self.rank: list[int] = []
         self.at: list[int] = []
@@ -452,34 +456,29 @@ class _Tentative:
         return out
 
     def order(self) -> bool:
-        """Compute ``rank`` (a topological order); False when there is a cycle."""
+        """Compute ``rank`` (a topological order, Kahn); False when there is a cycle."""
         n = len(self.paths)
-        state = [0] * n  # 0 new, 1 on the stack, 2 done
-        post: list[int] = []
-        for s in range(n):
-            if state[s]:
-                continue
-            state[s] = 1
-            stack = [(s, iter(self.succ(s)))]
-            while stack:
-                a, it = stack[-1]
-                for b in it:
-                    if state[b] == 0:
-                        state[b] = 1
-                        stack.append((b, iter(self.succ(b))))
-                        break
-                    if state[b] == 1:
-                        return False
-                else:
-                    stack.pop()
-                    state[a] = 2
-                    post.append(a)
-        post.reverse()
+        succs = [self.succ(a) for a in range(n)]
+        indeg = [0] * n
+        for out in succs:
+            for b in out:
+                indeg[b] += 1
+        ready = [a for a in range(n) if indeg[a] == 0]
+        at: list[int] = []
+        while ready:
+            a = ready.pop()
+            at.append(a)
+            for b in succs[a]:
+                indeg[b] -= 1
+                if indeg[b] == 0:
+                    ready.append(b)
+        if len(at) < n:
+            return False
         rank = [0] * n
-        for i, a in enumerate(post):
+        for i, a in enumerate(at):
             rank[a] = i
         self.rank = rank
-        self.at = post  # at[i]: the robot ranked i
+        self.at = at  # at[i]: the robot ranked i
         return True
 
     def advance(self, k: int) -> int | None:
