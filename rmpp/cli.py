@@ -361,6 +361,8 @@ def _run(args: argparse.Namespace, scenario, out: Path) -> int:
     s = result.summary
     kind = result.summary["run_kind"]
     verdict = f"satisfied ({kind} run)" if result.satisfied else "NOT satisfied"
+    if f"({kind} run)" in result.reason:  # the runtime's reason already says it
+        verdict = "satisfied" if result.satisfied else verdict
     print(f"mission {verdict}: {result.reason}")
     print(
         f"  {plural(len(s['stages']), 'stage')}, {plural(len(s['replans']), 'replan')}, "
