@@ -130,8 +130,78 @@ def _path_reduced_costs(model: MilpModel, fixable: np.ndarray, dj: np.ndarray) -
 _DELTAS = (0.5, 2.0, 8.0)
 
 
-def _raw(
+def _split(
     model: MilpModel, backend: str, time_limit_s: float, mip_gap: float, stats: dict | None = None
+):
+    """:func:`_raw`, with one MILP per entry of ``model.implicant_splits`` when needed.
+
+    Each entry fixes the implicant of every implicant piece to a prime
+    (:func:`rmpp.milp.model._implicant_splits`); the least cost over the
+    entries is the optimum of the model.  First the joint model gets the
+    quick proof of :func:`_raw` (LP, then one small restricted MILP); when
+    that proves nothing, the entries are solved in the order the joint LP
+    relaxation favours, each skipped when its LP bound cannot beat the best
+    cost found (the joint incumbent included).  With highspy the LPs share
+    one warm-started :class:`rmpp.milp.highs_backend.LpSession`.
+    """
+    if not model.implicant_splits:
+        return _raw(model, backend, time_limit_s, mip_gap, stats)
+    stats = {} if stats is None else stats
+    t0 = time.perf_counter()
+
+    def left() -> float:
+        return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
+
+    session = None
+    if backend == "highs":
+        from rmpp.milp.highs_backend import LpSession
+
+        session = LpSession(model, time_limit_s)
+
+    def lp_for(m: MilpModel):
+        if session is None:
+            return None
+        return lambda _m, limit: session.solve(m.col_lo, m.col_hi, limit)
+
+    st_j: dict = {}
+    joint = _raw(model, backend, left(), mip_gap, st_j, lp=lp_for(model), quick=True)
+    if joint[0] != "unproven":
+        stats.update(st_j)
+        return joint
+    best, best_stats = (joint, st_j) if joint[1] is not None else (None, {})
+    statuses = []
+    z_lp = st_j.get("z_lp")
+    splits = list(model.implicant_splits)
+    if z_lp is not None:  # the split the relaxation leans to first: a good cutoff early
+        splits.sort(key=lambda cv: -float(z_lp[cv[0][cv[1] > 0.5]].sum()))
+    for cols, vals in splits:
+        cutoff = None if best is None else best[2]
+        st_i: dict = {}
+        fixed = model.with_fixed(cols, vals)
+        out = _raw(fixed, backend, left(), mip_gap, st_i, cutoff=cutoff, lp=lp_for(fixed))
+        statuses.append(out[0])
+        if out[1] is not None and (best is None or out[2] < best[2]):
+            best, best_stats = out, st_i
+    dt = time.perf_counter() - t0
+    stats.update(best_stats)
+    if best is None:
+        if all(s in ("infeasible", "pruned") for s in statuses):
+            return "infeasible", None, float("nan"), float("nan"), dt
+        bad = [s for s in statuses if s not in ("infeasible", "pruned")]
+        return bad[0], None, float("nan"), float("nan"), dt
+    exact = all(s in ("optimal", "infeasible", "pruned") for s in statuses)
+    return ("optimal" if exact else "feasible"), best[1], best[2], best[3], dt
+
+
+def _raw(
+    model: MilpModel,
+    backend: str,
+    time_limit_s: float,
+    mip_gap: float,
+    stats: dict | None = None,
+    cutoff: float | None = None,
+    lp=None,
+    quick: bool = False,
 ):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
@@ -156,7 +226,12 @@ def _raw(
     second solve keeps more columns: with ``lambda_p = 100`` on room-32-32-4
     a few hundred of 1913, 30-210 ms (docs/scenario_format.md).
     ``stats`` (when given) receives ``lp_bound`` and ``columns`` (the
-    columns of the MILP whose solution is returned).
+    columns of the MILP whose solution is returned).  With ``cutoff``, a
+    model whose LP bound reaches it is not solved (status ``"pruned"``);
+    ``lp`` replaces the backend's ``solve_lp`` (a warm-started session).
+    ``quick``: stop after the first restricted MILP when it proves nothing
+    (status ``"unproven"``, with its incumbent when it has one); ``stats``
+    then also holds the LP solution ``z_lp``.
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
@@ -168,10 +243,14 @@ def _raw(
     def done(status, z, obj, gap):
         return status, z, obj, gap, time.perf_counter() - t0
 
-    st, z_lp, obj_lp, dj, _ = mod.solve_lp(model, left())
+    st, z_lp, obj_lp, dj, _ = (lp or mod.solve_lp)(model, left())
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
+    if quick:
+        stats["z_lp"] = z_lp
     if st == "infeasible":
         return done("infeasible", None, float("nan"), float("nan"))
+    if cutoff is not None and st == "optimal" and obj_lp >= cutoff - 1e-9 * max(1.0, abs(cutoff)):
+        return done("pruned", None, float("nan"), float("nan"))  # cannot beat the cutoff
     if st != "optimal" or dj is None:
         return done(*mod.solve_raw(model, left(), mip_gap)[:4])
     n_int = model.integrality.astype(bool)
@@ -191,11 +270,15 @@ def _raw(
         if status == "time_limit":
             return done(status, None, float("nan"), float("nan"))
         if z is None:
+            if quick:
+                return done("unproven", None, float("nan"), float("nan"))
             continue
         limit = obj - obj_lp + tol
         stats["columns"] = int(keep.sum())
         if status == "optimal" and limit <= delta + tol:
             return done(status, z, obj, gap)  # the dropped columns are provably useless
+        if quick:
+            return done("unproven", z, obj, gap)
         keep2 = ~(fixable & (dj > limit))
         s2, z2, o2, g2, _ = _solve_columns(mod, model, keep2, left(), mip_gap)
         if z2 is not None and o2 <= obj + tol:
@@ -217,9 +300,9 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
     def at(b: int):
         if b not in cache:
             stats[b] = {}
-            cache[b] = _raw(model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b])[
-                :4
-            ]
+            cache[b] = _split(
+                model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b]
+            )[:4]
         return cache[b]
 
     def feasible(b: int) -> bool:
