@@ -41,6 +41,9 @@ Formulation (what is built, and why it is smaller than the textbook one):
   move against ``1 / lambda_p`` nats of ``P(phi | m)``.  Zones outside the
   goal get no term.  The activation indicators ``x`` keep their role of
   section 3 (feasibility with threshold ``tau``) and are not in ``J_P``.
+  ``implicant_splits`` lists one fixing of the implicant binaries per
+  combination of prime implicants: :mod:`rmpp.milp.solve` solves one MILP per
+  entry (same optimum, much tighter relaxations).
 * ``J_sigma + J_obs`` is the per-transition cost
   ``1 + lambda_obs * (-w_obs[dst])``; ``J_col = lambda_b * b``.
 
@@ -51,6 +54,7 @@ Weights: ``w = max(log(1 - P), weight_floor)``, i.e. ``P`` clipped to
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
@@ -118,6 +122,10 @@ class MilpModel:
     jp_cover_nats: float = 0.0  # B: J_P over-states -lambda_p log P by <= lambda_p * B
     jp_tangent_nats: float = 0.0  # E: ... and under-states it by <= lambda_p * E
     b_fixed: int | None = None  # planner.b: the congestion bound is fixed, not minimised
+    zone_places: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # P > 0 cells
+    # one column fixing per combination of prime implicants (rmpp.milp.solve solves one
+    # MILP per entry and keeps the best); empty: the MILP chooses the implicant itself
+    implicant_splits: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
     @property
     def n_cols(self) -> int:
@@ -133,6 +141,14 @@ class MilpModel:
         col_lo[self.b_col], col_hi[self.b_col], c[self.b_col] = lo, hi, cost
         out = MilpModel(**{**self.__dict__, "c": c, "col_lo": col_lo, "col_hi": col_hi})
         return out
+
+    def with_fixed(self, cols: np.ndarray, vals: np.ndarray) -> MilpModel:
+        """A copy with columns ``cols`` fixed to ``vals`` (one entry of ``implicant_splits``)."""
+        col_lo, col_hi = self.col_lo.copy(), self.col_hi.copy()
+        col_lo[cols], col_hi[cols] = vals, vals
+        return MilpModel(
+            **{**self.__dict__, "col_lo": col_lo, "col_hi": col_hi, "implicant_splits": []}
+        )
 
 
 #: Largest error (nats) of the tangent approximation of ``-log P(y)`` (see :func:`jp_tangents`).
@@ -189,7 +205,7 @@ def jp_tangents(
     return list(_adaptive_tangents(float(p_low if p_low is not None else tau), eps, 1e-6))
 
 
-def _tangent_rows(wk, src, dst, m0, tangents):
+def _tangent_rows(wk, src, dst, m0, tangents, tr=None):
     """Sigma coefficients of ``u = w . m`` for every tangent row, with clipped weights.
 
     The tangent ``f_j + g_j (u - u_j)`` is <= 0 (so ``s >= 0`` already implies
@@ -198,20 +214,66 @@ def _tangent_rows(wk, src, dst, m0, tangents):
     ``u0`` makes it slack either way) and tightens the LP relaxation: a
     fraction of a robot on a near-certain cell no longer buys a large share of
     the reward.  Returns one ``(columns, coefficients, w . m0)`` per tangent,
-    all tangents computed in one pass over the transitions.
+    all tangents computed in one pass over the transitions ``tr`` (default
+    all; :func:`_touching` gives the ones that can have a coefficient).
     """
     u0 = np.array([u_j - f_j / g_j for f_j, g_j, u_j in tangents])
-    wc = np.maximum(wk[:, None], u0[None, :])  # (P, n_tangents)
-    a = (wc[dst] - wc[src]).T  # (n_tangents, n_sigma)
-    c0 = m0.astype(float) @ wc
+    if tr is None:
+        tr = np.arange(src.size)
+    # clipped weights are 0 off the zone (u0 < 0): only moves touching it have coefficients
+    a = (np.maximum(wk[dst[tr], None], u0) - np.maximum(wk[src[tr], None], u0)).T
+    occ = np.flatnonzero(m0)
+    c0 = (m0[occ, None].astype(float) * np.maximum(wk[occ, None], u0)).sum(axis=0)
     out = []
     for j in range(u0.size):
         nz = np.flatnonzero(a[j])
-        out.append((nz, a[j, nz], float(c0[j])))
+        out.append((tr[nz], a[j, nz], float(c0[j])))
     return out
 
 
-def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_cols) -> None:
+def _touching(Cs: sp.csr_matrix, wk: np.ndarray) -> np.ndarray:
+    """Move columns with an end on a cell of nonzero weight (the only nonzero coefficients)."""
+    places = np.flatnonzero(wk)
+    if places.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.unique(Cs[places].indices).astype(np.int64)
+
+
+#: Largest number of prime-implicant combinations solved one MILP each.
+MAX_SPLITS = 8
+
+
+def _implicant_splits(terms, imp_cols) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(columns, values)`` fixing the implicant binaries, one per combination of primes.
+
+    The MILP's joint choice of an implicant has a weak LP relaxation (measured: a
+    7,900-cell map, 1,000 robots, ``(b & !c) | (d & e & !g)``, LP gap 7 and no proof
+    in 60 s), while each fixed choice is a conjunction-like model solved at the root.
+    The best implicant can always be taken prime (dropping a literal never raises
+    ``-log P``), so the least cost over the combinations is the MILP's optimum.
+    Empty when there is no implicant piece, a piece's primes were not enumerated
+    or there are more than ``MAX_SPLITS`` combinations.
+    """
+    imp = [t for t in terms if t.kind == "implicant"]
+    if not imp or any(not t.primes or t.aux for t in imp):
+        return []
+    n = 1
+    for t in imp:
+        n *= len(t.primes)
+    if n > MAX_SPLITS:
+        return []
+    out = []
+    for combo in itertools.product(*(t.primes for t in imp)):
+        cols, vals = [], []
+        for t, (pos, neg) in zip(imp, combo):
+            for z in t.zones:
+                cols += [imp_cols["+" + z], imp_cols["-" + z]]
+                vals += [1.0 if z in pos else 0.0, 1.0 if z in neg else 0.0]
+        out.append((np.asarray(cols, dtype=np.int64), np.asarray(vals)))
+    return out
+
+
+def _jp_rows(add_row, terms, W, zidx, L, Cs, src, dst, m0, tau, s_cols, t_cols, imp_cols) -> None:
     """The rows of ``J_P`` (:mod:`rmpp.milp.objective`), one group per piece.
 
     ``u = c0 + a sigma`` is ``w . m`` with ``m = m0 + C sigma``; the convex
@@ -221,9 +283,10 @@ def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_
     t_imp = jp_tangents(tau, p_low=JP_P_LOW)
 
     def linear(wk):
-        a = wk[dst] - wk[src]
+        tr = _touching(Cs, wk)
+        a = wk[dst[tr]] - wk[src[tr]]
         nz = np.flatnonzero(a)
-        return nz, a[nz], float(wk @ m0)
+        return tr[nz], a[nz], float(wk @ m0)
 
     for term in terms:
         if term.kind == "clause":
@@ -231,7 +294,7 @@ def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_
             wk = sum(W[:, zidx[z]] for z in term.zones)
             sc = s_cols["|".join(term.zones)]
             for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(
-                t_act, _tangent_rows(wk, src, dst, m0, t_act)
+                t_act, _tangent_rows(wk, src, dst, m0, t_act, _touching(Cs, wk))
             ):
                 # s >= f_j + g_j (u - u_j)
                 add_row(
@@ -249,7 +312,7 @@ def _jp_rows(add_row, terms, W, zidx, L, src, dst, m0, tau, s_cols, t_cols, imp_
                 # s >= tangent_j(u) - M_j (1 - pos), M_j = tangent_j(0), the largest
                 # value on u <= 0: s = 0 is allowed when the literal is not in the implicant
                 for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(
-                    t_imp, _tangent_rows(wk, src, dst, m0, t_imp)
+                    t_imp, _tangent_rows(wk, src, dst, m0, t_imp, _touching(Cs, wk))
                 ):
                     big = f_j - g_j * u_j
                     add_row(
@@ -551,6 +614,7 @@ def build_model(
                 nxt += 1
     n_col = nxt
     cover_nats, tangent_nats = objective_bound(terms, jp_tangents(params.tau))
+    splits = _implicant_splits(terms, imp_cols)
 
     c = np.zeros(n_col)
     c[:n_s] = cost_sigma
@@ -610,18 +674,19 @@ def build_model(
 
     for z in letters:
         wk = W[:, zidx[z]]
-        a = wk[dst] - wk[src]  # w_k^T C on kept transitions
-        nzc = np.flatnonzero(a)
-        av = a[nzc]
+        tr = _touching(Cs, wk)
+        a = wk[dst[tr]] - wk[src[tr]]  # w_k^T C on kept transitions
+        nzc = tr[np.flatnonzero(a)]
+        av = a[np.flatnonzero(a)]
         c0 = float(wk @ net.m0)
         # Coefficient tightening for the "active" row: with m binary,
         # sum w_i m_i <= tau_P holds iff sum max(w_i, tau_P) m_i <= tau_P (one cell
         # at or below tau_P is enough on its own), and the clipped row is a much
         # tighter LP relaxation: no fractional robot can reach the threshold.
         wc = np.maximum(wk, tau_p)
-        ac = wc[dst] - wc[src]
-        nzcc = np.flatnonzero(ac)
-        acv = ac[nzcc]
+        ac = wc[dst[tr]] - wc[src[tr]]
+        nzcc = tr[np.flatnonzero(ac)]
+        acv = ac[np.flatnonzero(ac)]
         c0c = float(wc @ net.m0)
         # Cells that alone make the zone active (w_i <= tau_P + margin) must be empty
         # at the end when the zone is inactive: m_i <= x_k.  Implied for binary m by
@@ -681,7 +746,7 @@ def build_model(
                 notes.append(f"zone {names[z]} cannot become active; fixed inactive")
                 add_row(nzc, av, tau_p + margin - c0, np.inf)
 
-    _jp_rows(add_row, terms, W, zidx, L, src, dst, net.m0, params.tau, s_cols, t_cols, imp_cols)
+    _jp_rows(add_row, terms, W, zidx, L, Cs, src, dst, net.m0, params.tau, s_cols, t_cols, imp_cols)
 
     # CNF clauses: sum_pos x + sum_neg (1 - x) >= 1 (fixed literals folded in)
     for clause in cnf.clauses:
@@ -733,6 +798,8 @@ def build_model(
         jp_cover_nats=cover_nats,
         jp_tangent_nats=tangent_nats,
         b_fixed=None if getattr(params, "b", None) is None else int(params.b),
+        zone_places={z: np.flatnonzero(W[:, zidx[z]] < 0) for z in letters},
+        implicant_splits=splits,
     )
     model.build_time_s = time.perf_counter() - t0
     return model
