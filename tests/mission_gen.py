@@ -1,6 +1,7 @@
 """Random LTL missions for the one-verdict tests (issue 13 section 2) and
 ``bench/bench_run_kinds.py``: formulas of every shape (the issue's, the thesis's,
-random ones) on small random grids, some robots starting inside zones, obstacle
+random ones) on small random grids, some robots starting inside zones, zone cells
+strong (0.9) and weak (0.3, 0.4: only two robots together activate them), obstacle
 events away from the zones (so the step trace stays the robots' doing)."""
 
 from __future__ import annotations
@@ -68,7 +69,9 @@ def random_mission(seed: int, mode: str, formula: str | None = None):
     pool = order[n // 2 :]  # some robots' cells among them
     for k, z in enumerate(ZONES):
         for x, y in pool[2 * k : 2 * k + 2]:
-            rows.append([x, y, z, 0.9])
+            # weak cells too: two robots on cells of 0.3 or 0.4 activate a zone together,
+            # so stay guards are joint constraints (issue 13 section 1)
+            rows.append([x, y, z, float(rng.choice([0.9, 0.9, 0.3, 0.4]))])
             used.add((x, y))
     free = [c for c in order[n:] if c not in used]
     events = []

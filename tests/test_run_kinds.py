@@ -176,9 +176,7 @@ def test_random_missions_one_verdict(seed, mode):
         # only the planner may declare a random mission impossible
         assert "infeasible" in trace.reason, trace.reason
     if mode == "sync" and seed % 5 == 0:  # the command line on some of them
-        # (a goal that is just 'true' is a usage error there: nothing to plan)
-        trivial = sc.mission.formula.strip().lower() == "true"
-        assert plan_exit_status(data) == (2 if trivial else 0 if trace.success else 1)
+        assert plan_exit_status(data) == (0 if trace.success else 1)
 
 
 def test_driver_reports_the_kind():
