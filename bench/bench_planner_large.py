@@ -18,11 +18,12 @@ Prints one line per (map, robots, goal, seed): build and solve seconds of
 other processes hold the cores), status, moves, success probability, and a
 summary line per (map, robots) with the worst and median figures.
 The script uses only ``plan()``, so the same file times any revision:
-``PYTHONPATH=<old checkout> python bench/bench_planner_large.py`` for the
-figures before a change (e.g. ``git archive <commit> rmpp | tar -x -C DIR``).
+``--before DIR`` runs each case also with the package in ``DIR`` (e.g.
+``git archive <commit> rmpp | tar -x -C DIR``), in a subprocess right after
+the current run, so both see the same machine load.
 
 Usage: ``python bench/bench_planner_large.py [--seeds 3] [--cases open-7500:1000,...]
-[--goals ...] [--scipy] [--time-limit S]``
+[--goals ...] [--scipy] [--time-limit S] [--before DIR]``
 """
 
 from __future__ import annotations
@@ -100,6 +101,43 @@ def scenario(name: str, n_robots: int, seed: int):
     return env, robots_on(env, n_robots, rng)
 
 
+def run_one(name: str, n: int, seed: int, goal: str, params, backend: str) -> dict:
+    """One ``plan()`` call: wall and CPU seconds, status, moves, success probability."""
+    env, starts = scenario(name, n, seed)
+    clear_model_cache()
+    t0, c0 = time.perf_counter(), time.process_time()
+    p = plan(env, starts, goal, params, backend=backend)
+    return {
+        "wall": time.perf_counter() - t0,
+        "cpu": time.process_time() - c0,
+        "build_solve": p.build_time_s + p.solve_time_s,
+        "status": p.status,
+        "moves": p.n_moves,
+        "P": p.success_probability,
+    }
+
+
+def _before(src: str, case: tuple, args) -> dict:
+    """The same run with the package found in ``src`` (another revision), in a subprocess."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": src, "MPLBACKEND": "Agg"}
+    cmd = [sys.executable, __file__, "--one", ":".join(map(str, case[:3])) + ":" + case[3]]
+    cmd += ["--time-limit", str(args.time_limit)] + (["--scipy"] if args.scipy else [])
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _fmt(r: dict) -> str:
+    return (
+        f"cpu={r['cpu']:6.3f}s build+solve={r['build_solve']:6.3f}s {r['status']:10s} "
+        f"moves={r['moves']:4d} P={r['P']:.3f}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
@@ -107,38 +145,46 @@ def main() -> None:
     ap.add_argument("--goals", default=";".join(GOALS), help="goals separated by ';'")
     ap.add_argument("--scipy", action="store_true", help="scipy backend instead of highspy")
     ap.add_argument("--time-limit", type=float, default=120.0)
+    ap.add_argument(
+        "--before",
+        metavar="DIR",
+        help="also time the rmpp package in DIR (an older revision: `git archive REV rmpp | "
+        "tar -x -C DIR`), each run right after the current one, and print both",
+    )
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # name:robots:seed:goal, JSON out
     args = ap.parse_args()
     backend = "scipy" if args.scipy else "highs"
     params = PlannerParams(time_limit_s=args.time_limit)
+    if args.one:
+        import json
+
+        name, n, seed, goal = args.one.split(":", 3)
+        print(json.dumps(run_one(name, int(n), int(seed), goal, params, backend)))
+        return
     goals = args.goals.split(";")
     for case in args.cases.split(","):
         name, n = case.split(":")
-        totals, cpus = [], []
+        runs: dict[str, list] = {"now": [], "before": []}
         for seed in range(args.seeds):
-            env, starts = scenario(name, int(n), seed)
             for goal in goals:
-                clear_model_cache()
-                t0, c0 = time.perf_counter(), time.process_time()
-                p = plan(env, starts, goal, params, backend=backend)
-                wall = time.perf_counter() - t0
-                cpu = time.process_time() - c0
-                tot = p.build_time_s + p.solve_time_s
-                totals.append(tot)
-                cpus.append(cpu)
+                r = run_one(name, int(n), seed, goal, params, backend)
+                runs["now"].append(r)
+                line = f"{name:14s} robots={int(n):5d} seed={seed} goal={goal:26s} {_fmt(r)}"
+                if args.before:
+                    b = _before(args.before, (name, n, seed, goal), args)
+                    runs["before"].append(b)
+                    line += f" | before: {_fmt(b)}"
+                print(line, flush=True)
+        for label, rs in runs.items():
+            if rs:
+                cpu = [r["cpu"] for r in rs]
+                bs = [r["build_solve"] for r in rs]
                 print(
-                    f"{name:14s} robots={int(n):5d} seed={seed} goal={goal:26s} "
-                    f"build={p.build_time_s:6.3f}s solve={p.solve_time_s:6.3f}s "
-                    f"plan()={wall:6.3f}s cpu={cpu:6.3f}s status={p.status:10s} "
-                    f"moves={p.n_moves:5d} "
-                    f"P={p.success_probability:.3f}",
+                    f"== {name} robots={n} {backend} {label}: plan() CPU worst {max(cpu):.3f}s "
+                    f"median {np.median(cpu):.3f}s; build+solve wall worst {max(bs):.3f}s "
+                    f"median {np.median(bs):.3f}s over {len(rs)} runs",
                     flush=True,
                 )
-        print(
-            f"== {name} robots={n} {backend}: build+solve worst {max(totals):.3f}s "
-            f"median {np.median(totals):.3f}s; plan() CPU worst {max(cpus):.3f}s median "
-            f"{np.median(cpus):.3f}s over {len(totals)} runs",
-            flush=True,
-        )
 
 
 if __name__ == "__main__":
