@@ -92,6 +92,13 @@ automaton path :func:`rmpp.ltl.plan_ltl_mission` chooses at the start; while a
 stage's robots move, the observations must satisfy its stay guard, which the
 planner is told as ``avoid_cells`` (cells of zones the guard forbids to become
 active) and ``pinned_cells`` (robots that keep a zone the guard needs active).
+The guard is a joint constraint (two robots on weak cells may activate a zone
+together), so the supervisor is also given it as its ``admissible`` predicate
+(:class:`rmpp.ltl.guard.StayGuard`: a robot in transit counts on both cells for a
+forbidden zone and on its weaker cell for a required one) and never grants a move
+whose resulting observation breaks it; the planner returns only paths with a
+schedule that keeps it.  A stage whose start already breaks its guard (stage 1 of
+a positioned run) is not held to it.
 Later replans keep that path and plan the current stage alone
 (:func:`rmpp.ltl.plan_stage`) as long as it is still feasible in the current
 environment (:func:`rmpp.ltl.feasible_stages`, re-checked after events only); when
@@ -415,7 +422,10 @@ class MissionRuntime:
         self._evac_reason = ""
         self._seq = 0
         self._ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of self.stages
-        self._ltl_env: Environment | None = None  # the env _ltl_stages were checked in
+        self._ltl_env: Environment | None = None
+        # the stage whose first decision decided whether its stay guard is kept
+        self._guard_stage: int | None = None
+        self._guard_kept = False  # the env _ltl_stages were checked in
         self._finals: dict[int, list[Cell]] = {}  # stage index -> planned final cells
 
     # ------------------------------------------------------------------ public API
@@ -609,7 +619,9 @@ class MissionRuntime:
         self.tick(now_s)
         if self.done:
             return None
-        d = decide_sync(self.paths, self.index, allow_follow=self.allow_follow)
+        d = decide_sync(
+            self.paths, self.index, allow_follow=self.allow_follow, admissible=self._stay_guard()
+        )
         if not d.safe:  # cannot happen after _install_paths; keep the mission honest
             self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
             return None
@@ -665,7 +677,9 @@ class MissionRuntime:
                 asks.append(r)
         if self.done or not asks or self.replan_due is not None:
             return out
-        d = decide_async(self.paths, self.index, set(self.moving), asks)
+        d = decide_async(
+            self.paths, self.index, set(self.moving), asks, admissible=self._stay_guard()
+        )
         if not d.safe:
             self._fail(now_s, f"supervisor: unsafe state, cycle {list(d.cycle)}")
             return out
@@ -723,6 +737,30 @@ class MissionRuntime:
             stay=None if spec.stay is None else str(spec.stay),
             start_step=self.step,
         )
+
+    def _stay_guard(self):
+        """The current stage's stay guard as the supervisor's ``admissible`` (or None).
+
+        A joint constraint (:class:`rmpp.ltl.guard.StayGuard`; robots in transit
+        count on both cells for a zone the guard forbids, on the weaker one for a
+        zone it needs).  Not enforced while evacuating, in a stage whose start
+        broke it (stage 1 of a positioned run: the robots must first get into
+        place), nor when the current state breaks it (an event changed the zones).
+        """
+        spec = self.stages[self.stage] if self.stage < len(self.stages) else None
+        if spec is None or spec.stay is None or self.evacuating:
+            return None
+        from rmpp.ltl.guard import StayGuard
+
+        guard = StayGuard(self.env, spec.stay, self.params.tau)
+        holds = guard(self.cells, self.moving)
+        if self._guard_stage != self.stage_number:  # the stage's first decision decides
+            self._guard_stage, self._guard_kept = self.stage_number, holds
+        return guard if self._guard_kept and holds else None
+
+    def _guard_kept_here(self) -> bool | None:
+        """For a replan: whether this stage keeps its stay guard (None: not decided yet)."""
+        return self._guard_kept if self._guard_stage == self.stage_number else None
 
     def _observation(self) -> frozenset[str]:
         held = set(self.cells) | set(self.moving.values())
@@ -1135,7 +1173,12 @@ class MissionRuntime:
             if rest is not None:
                 try:
                     sp = plan_stage(
-                        self.env, list(self.cells), rest[0], self.params, backend=self.backend
+                        self.env,
+                        list(self.cells),
+                        rest[0],
+                        self.params,
+                        backend=self.backend,
+                        keep_guard=self._guard_kept_here(),
                     )
                 except InfeasibleMission:
                     pass  # another automaton path may still work: search again
@@ -1159,6 +1202,7 @@ class MissionRuntime:
                 self.params,
                 start_state=start_state,
                 backend=self.backend,
+                keep_guard=self._guard_kept_here(),
             )
         except InfeasibleMission as e:
             return _NoPlan("infeasible", e.reason), set(), set()

@@ -379,3 +379,10 @@ def test_bundle_takes_a_folder_and_refuses_a_non_python_file_in_one_line(tmp_pat
     out = tmp_path / "b"
     assert main(["bundle", str(folder), "--no-verify", "-o", str(out)]) == 0
     assert (out / "main.py").is_file()
+
+
+def test_a_goal_true_scenario_of_its_own_is_an_ordinary_mission(tmp_path, capsys):
+    scenario = tmp_path / "trivial.toml"
+    scenario.write_text(ONE_ROBOT.replace('formula = "b"', 'formula = "true"'))
+    assert main(["plan", str(scenario)]) == 0
+    assert "mission holds" in capsys.readouterr().out
