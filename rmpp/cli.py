@@ -342,19 +342,18 @@ def _run(args: argparse.Namespace, scenario, out: Path) -> int:
         video=not (args.show or args.no_video),
         video_every=args.video_every,
     )
-    print(
-        f"rmpp run: {scenario.name} ({plural(scenario.n_robots, 'robot')}, "
-        f"{scenario.mission.kind} '{scenario.mission.formula}', API {api}) -> {out}/"
-    )
     # Plan at t = 0 before the Robotarium exists: an infeasible mission fails
     # before the initialization drive moves any robot (exit 1, no report).
     try:
-        with progress("planning the mission"):
-            prepared = prepare_mission(scenario, mode=args.mode)
+        prepared = prepare_mission(scenario, mode=args.mode)
     except InfeasibleMission as exc:
         print(f"rmpp run: the mission cannot start, no robot moved: {exc.reason}", file=sys.stderr)
         return 1
     out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"rmpp run: {scenario.name} ({plural(scenario.n_robots, 'robot')}, "
+        f"{scenario.mission.kind} '{scenario.mission.formula}', API {api}) -> {out}/"
+    )
     try:
         r = _make_robotarium(
             scenario, api, show=args.show, realtime=args.realtime, skip_init=args.skip_init
