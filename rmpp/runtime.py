@@ -1179,6 +1179,7 @@ class MissionRuntime:
                         self.params,
                         backend=self.backend,
                         keep_guard=self._guard_kept_here(),
+                        transit=self.mode == "async",
                     )
                 except InfeasibleMission:
                     pass  # another automaton path may still work: search again
@@ -1203,6 +1204,7 @@ class MissionRuntime:
                 start_state=start_state,
                 backend=self.backend,
                 keep_guard=self._guard_kept_here(),
+                transit=self.mode == "async",
             )
         except InfeasibleMission as e:
             return _NoPlan("infeasible", e.reason), set(), set()

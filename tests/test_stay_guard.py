@@ -394,6 +394,78 @@ def test_random_missions_never_break_the_stage_guard(seed, formula, mode):
     assert trace.done
     if not trace.success:
         assert "infeasible" in trace.reason or "no schedule" in trace.reason, trace.reason
+    assert_guarded_stages_keep_their_guard(sc, trace)
+
+
+def test_transit_between_two_weak_cells_sync_yes_async_no():
+    """One robot down a 5 x 1 corridor through two adjacent 0.3 cells of d: after each
+    move it stands on one (0.3 < tau), but while it moves between them it holds both
+    (0.51): synchronous rounds keep ``!d U b``, asynchronous grants count a robot in
+    transit on both cells, so there the planner says no schedule keeps the guard."""
+    data = {
+        "name": "transit",
+        "robots": [[0, 0]],
+        "grid": {"width": 5, "height": 1},
+        "zones": {"rows": [[1, 0, "d", 0.3], [2, 0, "d", 0.3], [4, 0, "b", 0.9]]},
+        "mission": {"kind": "ltl", "formula": "!d U b"},
+    }
+    sync = run_mission(scenario_from_dict({**data, "execution": {"supervisor": "sync"}}))
+    assert sync.success and "strict" in sync.reason
+    assert all("d" not in s.observation for s in sync.steps)
+    asyn = run_mission(scenario_from_dict({**data, "execution": {"supervisor": "async"}}))
+    assert not asyn.success and "no schedule" in asyn.reason
+    env = scenario_from_dict(data).environment
+    guard = StayGuard(env, logic.Not(logic.Var("d")), 0.5)
+    path = [[(x, 0) for x in range(5)]]
+    assert find_schedule(path, None, guard, transit=False).found
+    assert find_schedule(path, None, guard, transit=True).found is False
+
+
+CROSSING = ["!d U (b & c)", "!d U b", "G(!d) & F(b & c)", "(!d U b) & F c", "!d U (b | c)"]
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from(CROSSING), st.sampled_from(["sync", "async"]))
+def test_crossing_missions_keep_the_guard_jointly(seed, formula, mode):
+    """Robots on the left, b and c on the right, a full column of weak d cells (0.3 or
+    0.4: one robot alone keeps d inactive, two together do not) and a few more weak
+    cells: every path crosses d, so the strict rule fails and the joint guard decides.
+    Each run ends strict or says why it cannot be planned, and no step observation of a
+    guarded stage (before its last step) activates d."""
+    rng = np.random.default_rng(seed)
+    w, h = int(rng.integers(4, 7)), int(rng.integers(2, 4))
+    n = int(rng.integers(2, min(h, 3) + 1))
+    robots = [[0, int(y)] for y in rng.permutation(h)[:n]]
+    rows = [[w - 1, int(rng.integers(h)), "b", 0.9], [w - 1, int(rng.integers(h)), "c", 0.9]]
+    col, pd = int(rng.integers(1, w - 1)), float(rng.choice([0.3, 0.4]))
+    for y in range(h):
+        rows.append([col, y, "d", pd])
+        for x in range(1, w - 1):
+            if x != col and rng.random() < 0.3:
+                rows.append([x, y, "d", float(rng.choice([0.2, 0.3]))])
+    sc = scenario_from_dict(
+        {
+            "name": f"crossing-{seed}",
+            "robots": robots,
+            "grid": {"width": w, "height": h},
+            "zones": {"rows": rows},
+            "mission": {"kind": "ltl", "formula": formula},
+            "planner": {"time_limit_s": 10.0},
+            "execution": {"supervisor": mode, "max_time_s": 300.0},
+        }
+    )
+    trace = run_mission(sc, durations="random", seed=seed % 1000)
+    assert trace.done
+    if trace.success:
+        assert "strict" in trace.reason
+    else:
+        assert "no schedule" in trace.reason or "infeasible" in trace.reason, trace.reason
+    assert_guarded_stages_keep_their_guard(sc, trace)
+
+
+def assert_guarded_stages_keep_their_guard(sc, trace):
+    """In every stage whose start observation satisfies its stay guard, every step
+    observation before the stage's last one satisfies it (recomputed from the cells)."""
     env = sc.environment
     zones = {z: z for z in env.zone_letters}
     steps = trace.steps
@@ -405,8 +477,7 @@ def test_random_missions_never_break_the_stage_guard(seed, formula, mode):
         if not inside:
             continue
         first = steps[max(inside[0].step - 1, 0)] if rec.stage > 1 else steps[0]
-        start_obs = observation(env, first.cells, 0.5)
-        if not logic.evaluate(stay, start_obs):
+        if not logic.evaluate(stay, observation(env, first.cells, 0.5)):
             continue
         for s in inside[:-1]:
             held = s.cells + list(s.moving.values())

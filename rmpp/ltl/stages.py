@@ -228,6 +228,7 @@ def plan_ltl_mission(
     start_state: int | None = None,
     backend: str = "auto",
     keep_guard: bool | None = None,
+    transit: bool = True,
 ) -> LtlMissionPlan:
     """Plan every stage of an LTL mission.
 
@@ -254,6 +255,10 @@ def plan_ltl_mission(
     keep_guard:
         Whether the first stage's paths must have a schedule that keeps its stay
         guard (see :func:`plan_stage`); None: when the guard holds at ``starts``.
+    transit:
+        Whether that schedule must keep the guard during each move too (robots
+        run asynchronously) or only after it (synchronous rounds); see
+        :func:`plan_stage`.
 
     Returns
     -------
@@ -296,7 +301,9 @@ def plan_ltl_mission(
         if best is not None and rank(stages) != best_rank:
             break  # only equally short (and equally enforceable) paths compete
         tried += 1
-        result = _plan_sequence(env, list(starts), stages, params, run, tau, backend, keep_guard)
+        result = _plan_sequence(
+            env, list(starts), stages, params, run, tau, backend, keep_guard, transit
+        )
         if isinstance(result, str):
             failures.append(f"path {tried} ({len(stages)} stages): {result}")
             continue
@@ -369,6 +376,7 @@ def plan_stage(
     planner: Planner | None = None,
     backend: str = "auto",
     keep_guard: bool | None = None,
+    transit: bool = True,
 ) -> StagePlan:
     """Plan one stage from ``cells``, its stay guard as planner constraints.
 
@@ -401,6 +409,12 @@ def plan_stage(
         of the planned paths keeps the stay guard") and the weaker avoidance rule,
         then the caller's next option, is tried.  None: when the guard holds at
         ``cells`` (a mid-stage replan passes what the stage's start decided).
+    transit:
+        True (asynchronous grants, and the safe default): the schedule keeps the
+        guard during every move, the moving robot counted on both cells for a
+        forbidden zone; False (synchronous rounds): after every move.  A robot
+        stepping between two adjacent weak cells of d (0.3 each) breaks ``!d``
+        in transit but not in a synchronous round.
 
     Returns
     -------
@@ -415,13 +429,15 @@ def plan_stage(
     """
     tau = float(getattr(params, "tau", 0.5))
     run = planner if planner is not None else _default_planner()
-    result = _try_stage(env, list(cells), stage, params, run, tau, backend, keep_guard)
+    result = _try_stage(env, list(cells), stage, params, run, tau, backend, keep_guard, transit)
     if isinstance(result, str):
         raise InfeasibleMission(f"stage goal {logic.to_str(stage.goal)}: {result}")
     return result
 
 
-def _try_stage(env, cells, stage, params, run, tau, backend, keep=None) -> StagePlan | str:
+def _try_stage(
+    env, cells, stage, params, run, tau, backend, keep=None, transit=True
+) -> StagePlan | str:
     """The stage's plan, or the reason it could not be planned."""
     term = _choose_term(stage, observe(env, cells, tau))
     last_reason = ""
@@ -436,7 +452,7 @@ def _try_stage(env, cells, stage, params, run, tau, backend, keep=None) -> Stage
             seen = observe(env, final, tau)
             if not logic.evaluate(stage.goal, seen):
                 last_reason = f"final cells observe {sorted(seen)}, not the goal"
-            elif not _keeps_guard(env, cells, stage, plan, tau, keep):
+            elif not _keeps_guard(env, cells, stage, plan, tau, keep, transit):
                 last_reason = "no schedule of the planned paths keeps the stay guard"
             else:
                 if stage.end_targets:  # a last stage: the accepting state it reached
@@ -451,7 +467,7 @@ def _try_stage(env, cells, stage, params, run, tau, backend, keep=None) -> Stage
     return last_reason
 
 
-def _keeps_guard(env, cells, stage, plan, tau, keep=None) -> bool:
+def _keeps_guard(env, cells, stage, plan, tau, keep=None, transit=True) -> bool:
     """Whether the robots can follow ``plan`` keeping the stage's stay guard.
 
     The guard is a joint constraint (:class:`rmpp.ltl.guard.StayGuard`): avoided
@@ -460,8 +476,10 @@ def _keeps_guard(env, cells, stage, plan, tau, keep=None) -> bool:
     paths, as the runtime will run them (after :func:`rmpp.supervisor.repair_paths`),
     must have a schedule that moves one robot one cell at a time with the guard
     kept at every step, robots in transit counted on both cells
-    (:func:`rmpp.supervisor.find_schedule` with ``transit=True``: good for
-    synchronous rounds and asynchronous grants alike).  A guard the start already
+    (:func:`rmpp.supervisor.find_schedule`; ``transit=True``, the default, judges
+    each move with the mover on both cells, good for asynchronous grants and
+    synchronous rounds alike; ``transit=False`` after each move, enough for
+    synchronous rounds).  A guard the start already
     breaks cannot be kept and is not asked for; a search that runs out of budget
     does not reject the plan.  ``keep``: False asks for nothing, True for a
     schedule even when the guard does not hold at ``cells`` (None decides by it).
@@ -480,16 +498,16 @@ def _keeps_guard(env, cells, stage, plan, tau, keep=None) -> bool:
     rest, safety = repair_paths(paths)
     if not safety.safe:
         return True  # the runtime replans unsafe paths itself
-    return find_schedule(rest, None, guard, transit=True).found is not False
+    return find_schedule(rest, None, guard, transit=transit).found is not False
 
 
 def _plan_sequence(
-    env, cells, stages, params, run, tau, backend, keep_first=None
+    env, cells, stages, params, run, tau, backend, keep_first=None, transit=True
 ) -> list[StagePlan] | str:
     out: list[StagePlan] = []
     for i, stage in enumerate(stages, start=1):
         keep = keep_first if i == 1 else None
-        done = _try_stage(env, cells, stage, params, run, tau, backend, keep)
+        done = _try_stage(env, cells, stage, params, run, tau, backend, keep, transit)
         if isinstance(done, str):
             return f"stage {i} goal {logic.to_str(stage.goal)}: {done}"
         out.append(done)
