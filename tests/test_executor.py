@@ -215,6 +215,34 @@ missions = st.builds(
 )
 
 
+def free_cell_reachable(env, start, cells, tau_obs):
+    """Whether a cell that is usable and empty can be reached from ``start`` through
+    usable cells (robots ignored: they can always be pushed on)."""
+    seen = {start}
+    stack = [start]
+    while stack:
+        c = stack.pop()
+        if c != start and c not in cells:
+            return True
+        for d in env.neighbours(c):
+            if d not in seen and env.obstacle_prob[d[1], d[0]] <= tau_obs:
+                seen.add(d)
+                stack.append(d)
+    return False
+
+
+def boxed_in(scenario, trace):
+    """The mission failed because a robot stands on an obstacle with no way out (an
+    event turned its cell into one), and that is true of the final state."""
+    if "cannot get out" not in trace.reason:
+        return False
+    env = env_at(scenario, trace, len(trace.applied_order))
+    cells = trace.steps[-1].cells
+    tau_obs = scenario.planner.tau_obs
+    stuck = [c for c in cells if env.obstacle_prob[c[1], c[0]] > tau_obs]
+    return bool(stuck) and not any(free_cell_reachable(env, c, set(cells), tau_obs) for c in stuck)
+
+
 def acceptable_failure(trace):
     # only the planner may declare a random mission impossible (an event may wall a
     # zone off or remove it); anything else is a runtime or supervisor bug
@@ -232,7 +260,8 @@ def test_random_missions_hold_every_invariant(params, durations):
     check_trace_invariants(sc, trace)
     check_events(sc, trace)
     if not trace.success:
-        assert acceptable_failure(trace), trace.reason
+        # or a robot left boxed in on a cell an event made an obstacle (issue 13 §4)
+        assert acceptable_failure(trace) or boxed_in(sc, trace), trace.reason
         return
     from rmpp.boolean import parse_boolean
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_executor import check_events, check_trace_invariants
+from test_executor import check_events, check_trace_invariants, free_cell_reachable
 
 from rmpp.environment import EnvironmentUpdate
 from rmpp.errors import ScenarioError
@@ -410,22 +410,6 @@ def test_no_success_on_an_obstacle(mode):
     assert not trace.success
     assert trace.reason.startswith("robot 0 stands on an obstacle at (0, 0)")
     assert "cannot get out" in trace.reason
-
-
-def free_cell_reachable(env, start, cells, tau_obs):
-    """Whether a cell that is usable and empty can be reached from ``start`` through
-    usable cells (robots ignored: they can always be pushed on)."""
-    seen = {start}
-    stack = [start]
-    while stack:
-        c = stack.pop()
-        if c != start and c not in cells:
-            return True
-        for d in env.neighbours(c):
-            if d not in seen and env.obstacle_prob[d[1], d[0]] <= tau_obs:
-                seen.add(d)
-                stack.append(d)
-    return False
 
 
 @settings(max_examples=60, deadline=None)
