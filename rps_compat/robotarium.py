@@ -80,6 +80,7 @@ import numpy as np
 
 from rps_compat import _kinematics as kin
 from rps_compat import _star, api, diagnostics
+from rps_compat._detect import V2_ONLY_KEYWORDS
 from rps_compat.robotarium_abc import ARobotarium, RobotariumABC, _wait_for_real_time
 
 #: Environment variable selecting the faithful v2 initialization drive (``1``).
@@ -118,18 +119,6 @@ def _interventions_warning(counts: dict[str, int]) -> str:
     )
 
 
-_V2_ONLY = frozenset(
-    {
-        "skip_initialization",
-        "use_distance_sensors",
-        "obstacles",
-        "show_arena_boundaries",
-        "show_robot_patches",
-        "show_distance_endpoints",
-        "show_distance_rays",
-        "show_obstacles",
-    }
-)
 _V1_NAMES = {
     "call_at_scripts_end": "debug()",
     "poses": "get_poses() / _poses",
@@ -171,7 +160,7 @@ class Robotarium:
     def __new__(cls, *args, **kwargs):
         if cls is not Robotarium:  # a concrete subclass chosen explicitly
             return super().__new__(cls)
-        v2_keys = _V2_ONLY.intersection(kwargs)
+        v2_keys = V2_ONLY_KEYWORDS.intersection(kwargs)
         if args:
             if v2_keys:
                 raise TypeError(
