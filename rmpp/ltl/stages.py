@@ -26,9 +26,15 @@ becomes planner constraints:
   rule, then the next automaton path).  In the issue-13 case (``!d U (b & c)``,
   both robots must cross a column of two 0.3 cells of d) the weaker rule's paths
   are kept and the robots cross one at a time.
-* Zones the term needs active (positive literals): the robots standing on
-  cells with ``P[cell, k] > 0`` keep them (``pinned_cells``), so ``P(y_k)``
-  never drops during the stage.
+* Zones the term needs active (positive literals): the fewest robots whose
+  cells keep zone ``k`` active on their own (highest ``P[cell, k]`` first) stay
+  put (``pinned_cells``), so ``P(y_k)`` never drops below ``tau`` during the
+  stage while the other robots, in the zone or not, are free (thesis 5.6: robot
+  1 holds c, robot 0 crosses a c cell on its way to b).  When that cannot be
+  planned, the stage is planned once more with nobody pinned and kept only with
+  a schedule that hands the zone over (another robot enters it before the
+  keeper leaves); when that fails too the reason says which robots must keep
+  which zone and that no other robot can take over.
 
 Of the ``max_sequences`` shortest automaton paths, those whose stay guards
 the constraints can enforce are tried first: a stay term that forbids a zone
@@ -206,9 +212,28 @@ def _term_constraints(
         if not v and z not in needed_by_goal:
             avoid |= _zone_cells(env, k, strict, tau)
         elif v:
-            zone = _zone_cells(env, k, True, tau)
-            pinned |= {c for c in cells if c in zone}
+            pinned |= _keepers(env, k, cells, tau)
     return frozenset(avoid - pinned), frozenset(pinned)
+
+
+def _keepers(env: Environment, k: int, cells: Sequence[Cell], tau: float) -> set[Cell]:
+    """The fewest robots' cells that keep zone ``k`` active on their own.
+
+    Highest ``P[cell, k]`` first; robots only add to ``P(y_k)``, so while these
+    stay the zone stays active whatever the others do.  Pinning every robot in
+    the zone would also hold robots the goal needs elsewhere (two robots on c,
+    one of them due in b).  When the robots in the zone do not make it active,
+    all of them are kept (the guard does not hold at the start anyway).
+    """
+    z = env.zone_letters[k]
+    on = sorted(
+        {tuple(c) for c in cells if env.zone_prob[c[1], c[0], k] > 0},
+        key=lambda c: (-float(env.zone_prob[c[1], c[0], k]), c),
+    )
+    for i in range(1, len(on) + 1):
+        if z in observe(env, on[:i], tau):
+            return set(on[:i])
+    return set(on)
 
 
 def _default_planner() -> Planner:
@@ -422,33 +447,72 @@ def plan_stage(
 
 
 def _try_stage(env, cells, stage, params, run, tau, backend, keep=None) -> StagePlan | str:
-    """The stage's plan, or the reason it could not be planned."""
+    """The stage's plan, or the reason it could not be planned.
+
+    The strict avoidance rule, then the weaker one; then, when robots were pinned
+    to keep a zone of the stay term active, once more with nobody pinned: another
+    robot may take the zone over before a pinned one leaves (the guard is on
+    observations, so a hand-over keeps it), an order only the schedule check
+    (:func:`_keeps_guard`) can see, so that plan counts only with such a schedule.
+    """
     term = _choose_term(stage, observe(env, cells, tau))
     last_reason = ""
-    for strict in (True, False):
-        avoid, pinned = _term_constraints(env, stage, term, cells, strict, tau)
+
+    def attempt(avoid, pinned, strict):
+        nonlocal last_reason
         kwargs = {"avoid_cells": avoid, "pinned_cells": pinned}
         if backend != "auto":
             kwargs["backend"] = backend
         plan = run(env, cells, stage.goal, params, **kwargs)
-        if plan.ok:
-            final = [p[-1] for p in plan.paths]
-            seen = observe(env, final, tau)
-            if not logic.evaluate(stage.goal, seen):
-                last_reason = f"final cells observe {sorted(seen)}, not the goal"
-            elif not _keeps_guard(env, cells, stage, plan, tau, keep):
-                last_reason = "no schedule of the planned paths keeps the stay guard"
-            else:
-                if stage.end_targets:  # a last stage: the accepting state it reached
-                    stage = dataclasses.replace(stage, to_state=stage.reached_state(seen))
-                return StagePlan(
-                    stage, plan, list(cells), final, seen, term, avoid, pinned, not strict
-                )
-        else:
+        if not plan.ok:
             last_reason = getattr(plan, "reason", "") or plan.status
+            return None
+        final = [p[-1] for p in plan.paths]
+        seen = observe(env, final, tau)
+        if not logic.evaluate(stage.goal, seen):
+            last_reason = f"final cells observe {sorted(seen)}, not the goal"
+            return None
+        if not _keeps_guard(env, cells, stage, plan, tau, keep):
+            last_reason = "no schedule of the planned paths keeps the stay guard"
+            return None
+        done = stage
+        if stage.end_targets:  # a last stage: the accepting state it reached
+            done = dataclasses.replace(stage, to_state=stage.reached_state(seen))
+        return StagePlan(done, plan, list(cells), final, seen, term, avoid, pinned, not strict)
+
+    for strict in (True, False):
+        avoid, pinned = _term_constraints(env, stage, term, cells, strict, tau)
+        done = attempt(avoid, pinned, strict)
+        if done is not None:
+            return done
         if term is None or not any(not v for _, v in term):
             break  # relaxing the avoidance rule changes nothing
-    return last_reason
+    avoid, pinned = _term_constraints(env, stage, term, cells, True, tau)
+    if not pinned:
+        return last_reason
+    pinned_reason = last_reason
+    done = attempt(avoid, frozenset(), True)
+    if done is not None:
+        return done
+    return _pinned_reason(env, stage, cells, term, pinned, tau, pinned_reason, last_reason)
+
+
+def _pinned_reason(env, stage, cells, term, pinned, tau, pinned_reason, free_reason) -> str:
+    """Why a stage whose stay term needs zones active failed, in the user's words."""
+    robots = [str(i) for i, c in enumerate(cells) if tuple(c) in pinned]
+    letters = list(env.zone_letters)
+    zones = []
+    for z, v in sorted(term):
+        if v and z in letters and _keepers(env, letters.index(z), cells, tau) & pinned:
+            k = letters.index(z)
+            name = env.zone_names[k] if k < len(env.zone_names) else z
+            zones.append(z if name == z else f"{name} ({z})")
+    who = f"robot{'s' if len(robots) > 1 else ''} {', '.join(robots)}"
+    return (
+        f"{who} must keep zone {', '.join(zones)} active (stay guard "
+        f"{logic.to_str(stage.stay)}) and no other robot can take over "
+        f"(with {who} kept in place: {pinned_reason}; with a hand-over: {free_reason})"
+    )
 
 
 def _keeps_guard(env, cells, stage, plan, tau, keep=None) -> bool:
