@@ -9,7 +9,13 @@ Syntax (lowest precedence first)::
     unary := '!' unary | atom
     atom  := zone | 'true' | 'false' | '(' iff ')'
 
-``&&`` and ``||`` are accepted as spellings of ``&`` and ``|``.  A zone is a
+``&&`` and ``||`` are accepted as spellings of ``&`` and ``|``.
+
+Limits (hostile input gets a :class:`~rmpp.errors.FormulaError` naming the
+limit, never a ``RecursionError``): at most :data:`MAX_LENGTH` characters,
+parentheses nested at most :data:`MAX_DEPTH` deep, and at most
+:data:`MAX_SIZE` operators and zones once ``<->`` is expanded.  Chains of
+``!``, ``&``, ``|`` and ``->`` of any length are read in loops.  A zone is a
 letter ``b``..``z`` (case-insensitive, ``a`` is reserved for obstacles) or, when
 the caller passes zone names, one of those names.  The result is an
 :mod:`rmpp.logic` formula over lower-case zone letters.
@@ -66,11 +72,38 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
     return out
 
 
+#: Longest goal text accepted, characters.
+MAX_LENGTH = 20_000
+#: Deepest nesting of parentheses accepted.
+MAX_DEPTH = 64
+#: Largest formula accepted once ``<->`` is expanded (each one copies both
+#: operands twice), in operators and zones.
+MAX_SIZE = 20_000
+
+# Upper-case letters that are temporal operators in LTL: seen where a Boolean
+# operator is expected they mean the goal was written for the wrong mission kind.
+_TEMPORAL = frozenset("FGXURWM")
+
+
 class _Parser:
+    """Recursive descent with every chain read in a loop.
+
+    Only parentheses recurse (bounded by :data:`MAX_DEPTH`); ``!`` runs,
+    ``&``/``|`` chains and ``->`` chains are loops, so a long goal costs
+    no stack.  Each method returns ``(formula, size)``, ``size`` the
+    formula's size with ``<->`` expanded (checked against :data:`MAX_SIZE`
+    before the expansion is built).
+    """
+
     def __init__(self, text: str, resolve):
         self.text = text
+        if len(text) > MAX_LENGTH:
+            raise FormulaError(
+                f"the goal is {len(text):,} characters long; the limit is {MAX_LENGTH:,}"
+            )
         self.toks = _tokenize(text)
         self.i = 0
+        self.depth = 0
         self.resolve = resolve
 
     def peek(self) -> tuple[str, str, int]:
@@ -84,67 +117,98 @@ class _Parser:
     def error(self, msg: str, col: int) -> FormulaError:
         return FormulaError(msg, formula=self.text, column=col)
 
+    def unexpected(self, kind: str, tok: str, col: int, expected: str) -> FormulaError:
+        if kind == "id" and tok in _TEMPORAL:
+            return self.error(
+                f"{tok!r} is a temporal (LTL) operator: a Boolean goal has only "
+                "! & | -> <-> (use mission kind 'ltl' for temporal formulas)",
+                col,
+            )
+        return self.error(f"unexpected {tok!r} ({expected})", col)
+
     def parse(self) -> Formula:
         if self.peek()[0] == "end":
             raise self.error("empty formula", 1)
-        f = self.iff()
+        f, _ = self.iff()
         kind, tok, col = self.peek()
         if kind != "end":
-            raise self.error(f"unexpected {tok!r} (expected an operator or the end)", col)
+            raise self.unexpected(kind, tok, col, "expected an operator or the end")
         return f
 
-    def iff(self) -> Formula:
-        f = self.imp()
-        while self.peek()[1] == "<->" and self.peek()[0] == "op":
+    def at(self, op: str) -> bool:
+        kind, tok, _ = self.peek()
+        return kind == "op" and tok == op
+
+    def iff(self) -> tuple[Formula, int]:
+        f, n = self.imp()
+        while self.at("<->"):
+            col = self.take()[2]
+            g, m = self.imp()
+            size = 2 * (n + m) + 3
+            if size > MAX_SIZE:
+                raise self.error(
+                    f"the goal is too large once '<->' is expanded ({size:,} operators "
+                    f"and zones; the limit is {MAX_SIZE:,})",
+                    col,
+                )
+            f, n = or_(and_(f, g), and_(not_(f), not_(g))), size
+        return f, n
+
+    def imp(self) -> tuple[Formula, int]:
+        parts = [self.or_expr()]
+        while self.at("->"):
             self.take()
-            g = self.imp()
-            f = or_(and_(f, g), and_(not_(f), not_(g)))
-        return f
+            parts.append(self.or_expr())
+        f, n = parts[-1]
+        for g, m in reversed(parts[:-1]):  # right-associative: a -> (b -> c)
+            f, n = or_(not_(g), f), n + m + 2
+        return f, n
 
-    def imp(self) -> Formula:
-        f = self.or_expr()
-        if self.peek()[1] == "->" and self.peek()[0] == "op":
-            self.take()
-            g = self.imp()
-            return or_(not_(f), g)
-        return f
-
-    def or_expr(self) -> Formula:
+    def or_expr(self) -> tuple[Formula, int]:
         parts = [self.and_expr()]
-        while self.peek()[1] == "|" and self.peek()[0] == "op":
+        while self.at("|"):
             self.take()
             parts.append(self.and_expr())
-        return or_(*parts)
+        return or_(*(f for f, _ in parts)), sum(n for _, n in parts) + len(parts) - 1
 
-    def and_expr(self) -> Formula:
+    def and_expr(self) -> tuple[Formula, int]:
         parts = [self.unary()]
-        while self.peek()[1] == "&" and self.peek()[0] == "op":
+        while self.at("&"):
             self.take()
             parts.append(self.unary())
-        return and_(*parts)
+        return and_(*(f for f, _ in parts)), sum(n for _, n in parts) + len(parts) - 1
 
-    def unary(self) -> Formula:
-        kind, tok, col = self.peek()
-        if kind == "op" and tok == "!":
+    def unary(self) -> tuple[Formula, int]:
+        negations = 0
+        while self.at("!"):
             self.take()
-            return not_(self.unary())
-        return self.atom()
+            negations += 1
+        f, n = self.atom()
+        if negations % 2:  # !!x is x
+            return not_(f), n + 1
+        return f, n
 
-    def atom(self) -> Formula:
+    def atom(self) -> tuple[Formula, int]:
         kind, tok, col = self.take()
         if kind == "op" and tok == "(":
+            self.depth += 1
+            if self.depth > MAX_DEPTH:
+                raise self.error(f"parentheses nested more than {MAX_DEPTH} deep (the limit)", col)
             f = self.iff()
             k2, t2, c2 = self.take()
             if not (k2 == "op" and t2 == ")"):
+                if k2 == "id" and t2 in _TEMPORAL:
+                    raise self.unexpected(k2, t2, c2, "")
                 raise self.error(f"expected ')' to close the '(' at column {col}", c2)
+            self.depth -= 1
             return f
         if kind == "id":
             low = tok.lower()
             if low == "true":
-                return TRUE
+                return TRUE, 1
             if low == "false":
-                return FALSE
-            return Var(self.resolve(tok, col))
+                return FALSE, 1
+            return Var(self.resolve(tok, col)), 1
         if kind == "end":
             raise self.error("formula ends where a zone, '!' or '(' was expected", col)
         raise self.error(f"unexpected {tok!r} (expected a zone, '!' or '(')", col)
@@ -306,13 +370,17 @@ def _tseitin(f: Formula) -> tuple[list[tuple[Literal, ...]], list[str]]:
     """Plaisted-Greenbaum encoding of an NNF (equisatisfiable, linear size)."""
     clauses: list[tuple[Literal, ...]] = []
     aux: list[str] = []
+    seen: dict[int, Literal] = {}  # shared sub-formulas (from '<->') get one variable
 
     def lit(g: Formula) -> Literal:
         if isinstance(g, Var):
             return (g.name, True)
         if isinstance(g, Not):
             return (g.arg.name, False)
+        if id(g) in seen:
+            return seen[id(g)]
         name = f"_t{len(aux)}"
+        seen[id(g)] = (name, True)
         aux.append(name)
         kids = [lit(a) for a in g.args]
         if isinstance(g, And):  # t -> each kid

@@ -64,9 +64,15 @@ class FormulaError(RmppError, ValueError):
         self.column = column
         text = message
         if formula is not None:
-            text = f"{message}\n  {formula}"
-            if column is not None:
-                text += "\n  " + " " * (column - 1) + "^"
+            shown, caret = formula, column
+            if len(formula) > 120:  # a window around the column, not the whole text
+                at = (column or 1) - 1
+                lo = max(at - 60, 0)
+                shown = ("..." if lo else "") + formula[lo : lo + 120] + "..."
+                caret = at - lo + (4 if lo else 1) if column is not None else None
+            text = f"{message}\n  {shown}"
+            if caret is not None:
+                text += "\n  " + " " * (caret - 1) + "^"
         super().__init__(text)
 
 
@@ -80,6 +86,24 @@ class InfeasibleMission(RmppError):
 
 class PlanningError(RmppError, RuntimeError):
     """A solver failed in a way that is not a property of the mission."""
+
+
+class ModelTooLarge(PlanningError):
+    """The planning MILP would not fit in memory; refused before it is built.
+
+    ``places`` and ``transitions`` are the model's size, ``needed_bytes`` the
+    estimate of the memory building and solving it takes, ``limit_bytes`` what
+    the planner allows itself (see :mod:`rmpp.model_size`).
+    """
+
+    def __init__(
+        self, message: str, *, places: int, transitions: int, needed_bytes: int, limit_bytes: int
+    ):
+        self.places = places
+        self.transitions = transitions
+        self.needed_bytes = needed_bytes
+        self.limit_bytes = limit_bytes
+        super().__init__(message)
 
 
 class BundleError(RmppError, ValueError):

@@ -97,11 +97,17 @@ def _flatten(kind: type, args: Iterable[Formula]) -> list[Formula]:
     return out
 
 
+def _complementary(parts: list[Formula]) -> bool:
+    """Whether some part's negation is also a part (a set: long chains stay linear)."""
+    present = set(parts)
+    return any(not_(p) in present for p in parts)
+
+
 def and_(*args: Formula) -> Formula:
     parts = [a for a in _flatten(And, args) if a != TRUE]
     if FALSE in parts:
         return FALSE
-    if any(not_(p) in parts for p in parts):
+    if _complementary(parts):
         return FALSE
     if not parts:
         return TRUE
@@ -112,7 +118,7 @@ def or_(*args: Formula) -> Formula:
     parts = [a for a in _flatten(Or, args) if a != FALSE]
     if TRUE in parts:
         return TRUE
-    if any(not_(p) in parts for p in parts):
+    if _complementary(parts):
         return TRUE
     if not parts:
         return FALSE

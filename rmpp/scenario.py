@@ -505,7 +505,9 @@ def _check_formula(mission: Mission, zones: _Zones, ctx: _Ctx) -> None:
     try:
         parse(mission.formula, names)
     except FormulaError as exc:
-        raise ctx.err(str(exc), "mission.formula", mission.formula) from exc
+        text = mission.formula
+        shown = text if len(text) <= 120 else f"{text[:60]}... ({len(text):,} characters)"
+        raise ctx.err(str(exc), "mission.formula", shown) from exc
 
 
 def _event(e: Any, i: int, zones: _Zones, ctx: _Ctx, w: int, h: int) -> EnvironmentEvent:

@@ -185,8 +185,8 @@ def test_ltl_formulas_the_parser_accepts_load(formula):
 @pytest.mark.parametrize(
     "formula, words",
     [
-        ("b W c", "zone 'w' is not defined"),  # W / M are not operators of the parser
-        ("b M c", "zone 'm' is not defined"),
+        ("b W c", "weak until 'W' is not supported"),  # W / M: named as unsupported operators
+        ("b M c", "strong release 'M' is not supported"),
         ("F(b U", "ends where an operand was expected"),
         ("F a", "reserved for obstacles"),
         ("G(b -> F e)", "zone 'e' is not defined"),

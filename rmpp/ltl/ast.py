@@ -162,6 +162,36 @@ _SYMBOL = {
 }
 
 
+def chain(node: type, parts: list[LTL]) -> LTL:
+    """``parts[0] node parts[1] node ...`` as a balanced tree of ``node`` (``And``/``Or``).
+
+    Depth ``ceil(log2(n))`` instead of ``n - 1``: a long conjunction stays
+    shallow for every recursive algorithm.  Up to three parts it is the
+    left-nested chain (``(a & b) & c``).  The parser builds chains this way
+    and :func:`to_str` prints such a tree without parentheses.
+    """
+    if not parts:
+        raise ValueError("chain of no operands")
+    if len(parts) == 1:
+        return parts[0]
+    mid = (len(parts) + 1) // 2
+    return node(chain(node, parts[:mid]), chain(node, parts[mid:]))
+
+
+def operands(f: LTL, node: type) -> list[LTL]:
+    """The operands of the ``node`` chain at the top of ``f``, left to right (no recursion)."""
+    out: list[LTL] = []
+    stack = [f]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, node):
+            stack.append(g.right)
+            stack.append(g.left)
+        else:
+            out.append(g)
+    return out
+
+
 def to_str(f: LTL) -> str:
     """Fully readable text that :func:`rmpp.ltl.parse_ltl` reads back to ``f``."""
     if isinstance(f, Atom):
@@ -176,17 +206,18 @@ def to_str(f: LTL) -> str:
         sep = "" if isinstance(f, Not) else " "
         return f"{_SYMBOL[type(f)]}{sep}{inner}"
     if isinstance(f, BINARY):
-        left, right = to_str(f.left), to_str(f.right)
-        # Parenthesise every binary child except the left operand of a chain
-        # of the same associative operator (the parser reads & and | from the
-        # left): clearer than relying on the reader knowing the precedence table.
-        if isinstance(f.left, BINARY) and not (
-            type(f.left) is type(f) and isinstance(f, (And, Or))
-        ):
-            left = f"({left})"
-        if isinstance(f.right, BINARY):
-            right = f"({right})"
-        return f"{left} {_SYMBOL[type(f)]} {right}"
+
+        def wrap(g: LTL) -> str:
+            # every binary operand in parentheses: clearer than relying on the
+            # reader knowing the precedence table
+            return f"({to_str(g)})" if isinstance(g, BINARY) else to_str(g)
+
+        sym = f" {_SYMBOL[type(f)]} "
+        if isinstance(f, (And, Or)):
+            parts = operands(f, type(f))
+            if chain(type(f), parts) == f:  # the parser's own shape: no parentheses
+                return sym.join(wrap(p) for p in parts)
+        return f"{wrap(f.left)}{sym}{wrap(f.right)}"
     raise TypeError(f"not an LTL formula: {f!r}")
 
 

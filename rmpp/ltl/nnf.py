@@ -30,6 +30,8 @@ from rmpp.ltl.ast import (
     Release,
     Unary,
     Until,
+    chain,
+    operands,
 )
 
 __all__ = [
@@ -55,9 +57,7 @@ def _neg_literal(f: LTL) -> LTL | None:
 
 def _operands(f: LTL, node: type) -> list[LTL]:
     """The operands of a chain of ``node`` (And or Or), left to right."""
-    if isinstance(f, node):
-        return _operands(f.left, node) + _operands(f.right, node)
-    return [f]
+    return operands(f, node)
 
 
 def _mk_chain(a: LTL, b: LTL, node: type, unit: Const, zero: Const, merges, again) -> LTL:
@@ -71,15 +71,17 @@ def _mk_chain(a: LTL, b: LTL, node: type, unit: Const, zero: Const, merges, agai
     the other operands into the merged one (it may simplify further).
     """
     parts: list[LTL] = []
+    seen: set[LTL] = set()  # hashes are cached: long chains stay linear
     for p in _operands(a, node) + _operands(b, node):
         if p == zero:
             return zero
-        if p == unit or p in parts:
+        if p == unit or p in seen:
             continue
         neg = _neg_literal(p)
-        if neg is not None and neg in parts:
+        if neg is not None and neg in seen:
             return zero
         parts.append(p)
+        seen.add(p)
     for kind, build in merges:
         group = [p for p in parts if isinstance(p, kind)]
         if len(group) > 1:
@@ -93,10 +95,7 @@ def _mk_chain(a: LTL, b: LTL, node: type, unit: Const, zero: Const, merges, agai
             return out
     if not parts:
         return unit
-    out = parts[0]
-    for p in parts[1:]:
-        out = node(out, p)
-    return out
+    return chain(node, parts)  # balanced: a long chain stays shallow
 
 
 def mk_and(a: LTL, b: LTL) -> LTL:
@@ -183,25 +182,44 @@ _BUILD: dict[type, tuple] = {
 
 
 def to_nnf(f: LTL, negate: bool = False) -> LTL:
-    """Negation normal form of ``f`` (of ``!f`` when ``negate``), simplified."""
+    """Negation normal form of ``f`` (of ``!f`` when ``negate``), simplified.
+
+    Memoised on ``(sub-formula, polarity)``: ``<->`` needs both polarities of
+    both operands, which would otherwise make a chain of them exponential.
+    """
+    return _nnf(f, negate, {})
+
+
+def _nnf(f: LTL, negate: bool, memo: dict) -> LTL:
+    key = (f, negate)
+    hit = memo.get(key)
+    if hit is None:
+        hit = memo[key] = _nnf_node(f, negate, memo)
+    return hit
+
+
+def _nnf_node(f: LTL, negate: bool, memo: dict) -> LTL:
+    def rec(g: LTL, neg: bool = False) -> LTL:
+        return _nnf(g, neg, memo)
+
     if isinstance(f, Const):
         return Const(f.value != negate)
     if isinstance(f, Atom):
         return Not(f) if negate else f
     if isinstance(f, Not):
-        return to_nnf(f.arg, not negate)
+        return rec(f.arg, not negate)
     if type(f) in _BUILD:
         build = _BUILD[type(f)][negate]
         if isinstance(f, Unary):
-            return build(to_nnf(f.arg, negate))
-        return build(to_nnf(f.left, negate), to_nnf(f.right, negate))
+            return build(rec(f.arg, negate))
+        return build(rec(f.left, negate), rec(f.right, negate))
     if isinstance(f, Implies):
         if negate:
-            return mk_and(to_nnf(f.left), to_nnf(f.right, True))
-        return mk_or(to_nnf(f.left, True), to_nnf(f.right))
+            return mk_and(rec(f.left), rec(f.right, True))
+        return mk_or(rec(f.left, True), rec(f.right))
     if isinstance(f, Iff):
-        pos_l, neg_l = to_nnf(f.left), to_nnf(f.left, True)
-        pos_r, neg_r = to_nnf(f.right), to_nnf(f.right, True)
+        pos_l, neg_l = rec(f.left), rec(f.left, True)
+        pos_r, neg_r = rec(f.right), rec(f.right, True)
         if negate:
             return mk_or(mk_and(pos_l, neg_r), mk_and(neg_l, pos_r))
         return mk_or(mk_and(pos_l, pos_r), mk_and(neg_l, neg_r))

@@ -20,7 +20,16 @@ other letter, in either case, is a zone (so ``B`` and ``b`` are the same zone,
 and the zones ``f g r u x`` must be written in lower case).  A word made of
 unary operators optionally followed by one letter is split, so ``GFb`` reads
 ``G F b`` and ``GF b`` reads ``G F b``.  ``a`` is reserved for obstacles and rejected.  Optional
-multi-letter zone names are accepted when the caller passes them.
+multi-letter zone names are accepted when the caller passes them.  ``W``, ``M``
+and ``V`` (weak until, strong release and another spelling of release in other
+tools) are not operators: where an operator is expected they are an error that
+says so, elsewhere the zones w, m, v.
+
+Limits (hostile input gets a :class:`~rmpp.errors.FormulaError` naming the
+limit, never a ``RecursionError``): at most :data:`MAX_LENGTH` characters and
+a nesting depth (parentheses, and operators in the tree) of at most
+:data:`MAX_DEPTH`.  ``&`` and ``|`` chains are balanced trees
+(:func:`rmpp.ltl.ast.chain`), so a chain of any length is shallow.
 """
 
 from __future__ import annotations
@@ -31,9 +40,11 @@ from collections.abc import Mapping, Sequence
 from rmpp.environment import OBSTACLE_LETTER, Environment
 from rmpp.errors import FormulaError
 from rmpp.ltl.ast import (
+    BINARY,
     FALSE,
     LTL,
     TRUE,
+    UNARY,
     And,
     Atom,
     Finally,
@@ -45,9 +56,10 @@ from rmpp.ltl.ast import (
     Or,
     Release,
     Until,
+    chain,
 )
 
-__all__ = ["parse_ltl"]
+__all__ = ["parse_ltl", "check_depth", "MAX_DEPTH", "MAX_LENGTH", "MAX_SIZE"]
 
 _TOKEN = re.compile(
     r"\s*(?:(<->|<=>|->|=>|&&|\|\||\[\]|<>|[!~&|()])|([A-Za-z_][A-Za-z0-9_]*)|(\S))"
@@ -73,12 +85,26 @@ def _zone_table(zones: ZonesLike) -> tuple[set[str] | None, dict[str, str]]:
     return {str(z).lower() for z in zones}, {}
 
 
+#: Longest formula text accepted, characters.
+MAX_LENGTH = 20_000
+#: Deepest nesting accepted: of parentheses, and of operators in the tree
+#: (:func:`check_depth`).
+MAX_DEPTH = 64
+#: Largest formula accepted once ``<->`` is expanded, operators and zones.
+MAX_SIZE = 20_000
+
+
 class _Parser:
     def __init__(self, text: str, zones: ZonesLike):
         self.text = text
+        if len(text) > MAX_LENGTH:
+            raise FormulaError(
+                f"the formula is {len(text):,} characters long; the limit is {MAX_LENGTH:,}"
+            )
         self.letters, self.names = _zone_table(zones)
         self.toks = self._tokenize()
         self.i = 0
+        self.depth = 0
 
     def error(self, message: str, column: int) -> FormulaError:
         return FormulaError(message, formula=self.text, column=column)
@@ -112,6 +138,12 @@ class _Parser:
         if len(word) == 1:
             if word in _OPERATOR_LETTERS:
                 return [("op", word, col)]
+            if word in _UNSUPPORTED and (
+                self.letters is not None and word.lower() not in self.letters
+            ):
+                # not a zone here: an operator of another dialect, or an error
+                # about the zone once the parser knows which (see unexpected)
+                return [("foreign", word, col)]
             return [("zone", self._letter(word, col), col)]
         if _SPLITTABLE.fullmatch(word):
             toks = []
@@ -141,6 +173,11 @@ class _Parser:
         return low
 
     # -- parsing ----------------------------------------------------------------
+    # Only parentheses recurse (at most MAX_DEPTH deep); runs of unary
+    # operators and chains of binary ones are loops, so the parser itself
+    # never runs out of stack.  '&' and '|' chains become balanced trees
+    # (rmpp.ltl.ast.chain), so a long conjunction is shallow; the depth of the
+    # finished tree is checked once (check_depth).
     def peek(self) -> tuple[str, str, int]:
         return self.toks[self.i]
 
@@ -153,15 +190,24 @@ class _Parser:
         kind, value, _ = self.peek()
         return kind == "op" and value in ops
 
+    def unexpected(self, kind: str, value: str, col: int, expected: str) -> FormulaError:
+        """The error for a token where an operator or ')' was expected."""
+        source = self.text[col - 1 : col]
+        if kind in ("zone", "foreign") and source in _UNSUPPORTED:
+            if not self.text[col : col + 1].isalnum():
+                return self.error(_UNSUPPORTED[source], col)
+        if value == ")":
+            return self.error("unmatched ')'", col)
+        return self.error(f"unexpected {value!r} ({expected})", col)
+
     def parse(self) -> LTL:
         if self.peek()[0] == "end":
             raise self.error("empty formula", 1)
         f = self.iff()
         kind, value, col = self.peek()
         if kind != "end":
-            if value == ")":
-                raise self.error("unmatched ')'", col)
-            raise self.error(f"unexpected {value!r} (expected an operator or the end)", col)
+            raise self.unexpected(kind, value, col, "expected an operator or the end")
+        check_depth(f, self.text)
         return f
 
     def iff(self) -> LTL:
@@ -172,53 +218,69 @@ class _Parser:
         return f
 
     def imp(self) -> LTL:
-        f = self.disj()
-        if self.at_op("->"):
+        parts = [self.disj()]
+        while self.at_op("->"):
             self.take()
-            return Implies(f, self.imp())
+            parts.append(self.disj())
+        f = parts[-1]
+        for g in reversed(parts[:-1]):  # right-associative
+            f = Implies(g, f)
         return f
 
     def disj(self) -> LTL:
-        f = self.conj()
+        parts = [self.conj()]
         while self.at_op("|"):
             self.take()
-            f = Or(f, self.conj())
-        return f
+            parts.append(self.conj())
+        return chain(Or, parts)
 
     def conj(self) -> LTL:
-        f = self.until()
+        parts = [self.until()]
         while self.at_op("&"):
             self.take()
-            f = And(f, self.until())
-        return f
+            parts.append(self.until())
+        return chain(And, parts)
 
     def until(self) -> LTL:
-        f = self.unary()
-        if self.at_op("U", "R"):
-            op = self.take()[1]
-            right = self.until()
-            return Until(f, right) if op == "U" else Release(f, right)
+        parts = [self.unary()]
+        ops: list[str] = []
+        while self.at_op("U", "R"):
+            ops.append(self.take()[1])
+            parts.append(self.unary())
+        f = parts[-1]
+        for op, g in zip(reversed(ops), reversed(parts[:-1])):  # right-associative
+            f = Until(g, f) if op == "U" else Release(g, f)
         return f
 
     def unary(self) -> LTL:
-        if self.at_op("!", "X", "F", "G"):
-            op = self.take()[1]
-            arg = self.unary()
-            return {"!": Not, "X": Next, "F": Finally, "G": Globally}[op](arg)
-        return self.primary()
+        ops: list[str] = []
+        while self.at_op("!", "X", "F", "G"):
+            ops.append(self.take()[1])
+        f = self.primary()
+        for op in reversed(ops):
+            f = _UNARY_NODE[op](f)
+        return f
 
     def primary(self) -> LTL:
         kind, value, col = self.take()
         if kind == "zone":
             return Atom(value)
+        if kind == "foreign":  # an operand: the zone of that letter, undefined here
+            self._letter(value, col)
         if kind == "const":
             return TRUE if value == "true" else FALSE
         if kind == "op" and value == "(":
+            self.depth += 1
+            if self.depth > MAX_DEPTH:
+                raise self.error(f"parentheses nested more than {MAX_DEPTH} deep (the limit)", col)
             f = self.iff()
             k2, v2, c2 = self.take()
             if not (k2 == "op" and v2 == ")"):
+                if k2 in ("zone", "foreign") and self.text[c2 - 1 : c2] in _UNSUPPORTED:
+                    raise self.unexpected(k2, v2, c2, "")
                 what = "the end of the formula" if k2 == "end" else repr(v2)
                 raise self.error(f"expected ')' to close the '(' at column {col}, got {what}", c2)
+            self.depth -= 1
             return f
         if kind == "end":
             raise self.error("formula ends where an operand was expected", col)
@@ -226,6 +288,71 @@ class _Parser:
             f"unexpected {value!r} (expected a zone, 'true', 'false', a unary operator or '(')",
             col,
         )
+
+
+_UNARY_NODE = {"!": Not, "X": Next, "F": Finally, "G": Globally}
+
+# Operators of other LTL dialects, named when they stand where an operator is
+# expected (elsewhere the letter is a zone, as the convention says).
+_UNSUPPORTED = {
+    "W": "weak until 'W' is not supported: write 'a W b' as '(a U b) | G a'",
+    "M": "strong release 'M' is not supported: write 'a M b' as '(a R b) & F a'",
+    "V": "'V' (release in some tools) is not an operator here: write 'a R b'",
+}
+
+
+def check_depth(f: LTL, text: str | None = None) -> int:
+    """The nesting depth of ``f`` (an atom has depth 0); FormulaError past the limits.
+
+    Limits: depth :data:`MAX_DEPTH`, and :data:`MAX_SIZE` operators and
+    zones once ``<->`` is expanded (the translator needs both polarities of
+    both its operands).  Computed without recursion, so it also guards
+    formulas built in code before they reach the recursive algorithms
+    (NNF, translation, printing).
+    """
+    shown = text if text is not None and len(text) <= 200 else None
+    memo: dict[int, tuple[int, int]] = {}
+    stack: list[tuple[LTL, bool]] = [(f, False)]
+    while stack:
+        g, ready = stack.pop()
+        if id(g) in memo:
+            continue
+        kids = (
+            (g.arg,) if isinstance(g, UNARY) else (g.left, g.right) if isinstance(g, BINARY) else ()
+        )
+        if kids and not ready:
+            stack.append((g, True))
+            stack.extend((k, False) for k in kids if id(k) not in memo)
+            if len(stack) > 2 * MAX_DEPTH + 2 and _path_depth(stack) > MAX_DEPTH:
+                raise _depth_error(shown)
+            continue
+        depth = 1 + max(memo[id(k)][0] for k in kids) if kids else 0
+        size = sum(memo[id(k)][1] for k in kids)
+        size = 2 * size + 3 if isinstance(g, Iff) else size + 1
+        if depth > MAX_DEPTH:
+            raise _depth_error(shown)
+        if size > MAX_SIZE:
+            raise FormulaError(
+                f"the formula is too large once '<->' is expanded (more than {MAX_SIZE:,} "
+                "operators and zones; the limit)",
+                formula=shown,
+            )
+        memo[id(g)] = (depth, size)
+    return memo[id(f)][0]
+
+
+def _path_depth(stack: list) -> int:
+    """Nodes on the current root-to-leaf path of the traversal (the 'ready' entries)."""
+    return sum(1 for _, ready in stack if ready)
+
+
+def _depth_error(shown: str | None) -> FormulaError:
+    return FormulaError(
+        f"the formula nests operators more than {MAX_DEPTH} deep (the limit; unary "
+        "operators such as X, F, G, '!' and chains of U, R, '->', '<->' each add a "
+        "level; '&' and '|' chains of n terms add about log2(n))",
+        formula=shown,
+    )
 
 
 def parse_ltl(text: str, zones: ZonesLike = None) -> LTL:

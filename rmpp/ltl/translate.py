@@ -39,6 +39,7 @@ from functools import lru_cache
 
 import networkx as nx
 
+from rmpp.errors import FormulaError
 from rmpp.ltl.ast import (
     LTL,
     And,
@@ -54,7 +55,7 @@ from rmpp.ltl.ast import (
 )
 from rmpp.ltl.automaton import BuchiAutomaton, Cube, Edge
 from rmpp.ltl.nnf import to_nnf
-from rmpp.ltl.parser import parse_ltl
+from rmpp.ltl.parser import check_depth, parse_ltl
 
 __all__ = ["translate", "simplify_cubes"]
 
@@ -230,7 +231,22 @@ def _minimal_sets(sets: list[frozenset]) -> list[frozenset]:
     return out
 
 
+#: Largest transition product built while translating (VWAA and GBA steps), and
+#: largest GBA: past these the automaton would not fit the planner anyway.
+MAX_PRODUCT = 1_000
+MAX_GBA_STATES = 1_000
+
+
+def _too_large(what: str, n: int, limit: int) -> FormulaError:
+    return FormulaError(
+        f"the formula's automaton is too large to build: {what} {n:,} (the limit is {limit:,}); "
+        "simplify the formula (fewer eventualities F/U in conjunction, fewer '<->')"
+    )
+
+
 def _product2(a: list[tuple[Cube, frozenset]], b: list[tuple[Cube, frozenset]]):
+    if len(a) * len(b) > MAX_PRODUCT:
+        raise _too_large("a product of", len(a) * len(b), MAX_PRODUCT)
     out = []
     for ga, ea in a:
         for gb, eb in b:
@@ -245,6 +261,8 @@ def _gba_transitions(vwaa: _Vwaa, config: frozenset) -> list[_GTrans]:
     partial: list[_GTrans] = [(_EMPTY, frozenset(), frozenset())]
     # Fewest options first keeps the partial products small.
     for q in sorted(config, key=lambda s: (len(vwaa.state_delta(s)), vwaa.order(s))):
+        if len(partial) * len(vwaa.state_delta(q)) > MAX_PRODUCT:
+            raise _too_large("a product of", len(partial) * len(vwaa.state_delta(q)), MAX_PRODUCT)
         nxt = []
         for g1, e1, d1 in partial:
             for g2, e2, dis in vwaa.state_delta(q):
@@ -286,6 +304,8 @@ def _build_gba(nnf: LTL):
         cfg = todo.pop()
         if cfg in trans:
             continue
+        if len(trans) >= MAX_GBA_STATES:
+            raise _too_large("more states than", len(trans), MAX_GBA_STATES)
         out = []
         for g, target, discharged in _gba_transitions(vwaa, cfg):
             acc = frozenset(index[u] for u in evs if u not in target or u in discharged)
@@ -625,7 +645,11 @@ def translate(formula: LTL | str, zones=None) -> BuchiAutomaton:
         Accepting exactly the infinite words (sequences of sets of active zones)
         that satisfy the formula; edge guards are :mod:`rmpp.logic` formulas.
     """
-    ast = parse_ltl(formula, zones) if isinstance(formula, str) else formula
+    if isinstance(formula, str):
+        ast = parse_ltl(formula, zones)
+    else:
+        check_depth(formula)  # formulas built in code meet the parser's limits too
+        ast = formula
     n, initial, accepting, edges, labels = _translate_nnf(to_nnf(ast))
     edge_objs = {(s, t): Edge(s, t, cubes) for (s, t), cubes in edges.items()}
     return BuchiAutomaton(
