@@ -119,7 +119,11 @@ class RMPN:
 
 
 def build_rmpn(
-    env: Environment, starts: Sequence[Cell] = (), *, keep_cells: Collection[Cell] = ()
+    env: Environment,
+    starts: Sequence[Cell] = (),
+    *,
+    keep_cells: Collection[Cell] = (),
+    region: np.ndarray | None = None,
 ) -> RMPN:
     """Build the RMPN of ``env`` with robots at ``starts``.
 
@@ -131,6 +135,10 @@ def build_rmpn(
         Robot cells (the initial marking); they always get a place.
     keep_cells:
         Further cells that get a place whatever their obstacle probability.
+    region:
+        ``(W * H,)`` bool: only these cells (and ``starts``, ``keep_cells``)
+        get a place, e.g. the planner's move-budget region
+        (:mod:`rmpp.reachability`); ``None`` = every cell.
 
     Returns
     -------
@@ -139,6 +147,8 @@ def build_rmpn(
     w, h = env.width, env.height
     obst = env.obstacle_prob.reshape(-1)
     has_place = obst < 1.0
+    if region is not None:
+        has_place &= np.asarray(region, dtype=bool).reshape(-1)
     for x, y in list(starts) + list(keep_cells):
         has_place[y * w + x] = True
     place_cells = np.flatnonzero(has_place)

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmpp.boolean import parse_boolean, to_cnf
+from rmpp.boolean import parse_boolean, to_cnf, zone_polarity
 from rmpp.environment import Cell, Environment
 from rmpp.errors import PlanningError
 from rmpp.logic import Formula, evaluate, variables
@@ -52,9 +52,11 @@ from rmpp.milp import (
     resolve_backend,
     solve_model,
 )
+from rmpp.model_size import check_model_size
 from rmpp.params import PlannerParams
 from rmpp.petri import RMPN, build_rmpn
 from rmpp.probability import obstacle_free_probability, success_probability, zone_probabilities
+from rmpp.reachability import Region, budget_region, count_transitions, zone_reach_distance
 
 __all__ = ["Plan", "plan", "decompose", "goal_formula", "clear_model_cache"]
 
@@ -123,6 +125,12 @@ class Plan:
     reused_structure:
         True when the model's structure came from an earlier plan (a replan
         after a probability change or robot moves; see the module docstring).
+    model_places, model_transitions:
+        Size of the RMPN the final MILP was built over (the move-budget
+        region, :mod:`rmpp.reachability`).
+    move_budget:
+        The move budget that region was built for; ``None`` when it holds
+        every cell a plan can use (no restriction was needed or possible).
     goal:
         The goal formula.
     milp:
@@ -144,6 +152,9 @@ class Plan:
     goal: Formula | None = None
     reused_structure: bool = False
     milp: MilpResult | None = field(default=None, repr=False)
+    model_places: int = 0
+    model_transitions: int = 0
+    move_budget: int | None = None
 
     @property
     def ok(self) -> bool:
@@ -281,6 +292,132 @@ def decompose(net: RMPN, sigma: np.ndarray, starts: Sequence[Cell]) -> tuple[lis
     return paths, removed
 
 
+# First move budget tried; a plan then says how large the budget must be.
+_FIRST_BUDGET = 24
+
+
+def _budget_needed(model, res: MilpResult, params: PlannerParams) -> int | None:
+    """Largest number of moves any plan at least as good as ``res`` can make.
+
+    Every move costs at least 1 (``1 + lambda_obs * (-w_obs)``, ``w_obs <= 0``),
+    so a plan costing no more than ``res.objective`` makes at most
+    ``res.objective - L`` moves, ``L`` a lower bound of every other term: the
+    non-move columns at their cheapest bound (``J_P``, aux and indicator
+    columns) and ``lambda_b * b`` with ``b >= 1``.  ``None`` when no finite
+    bound exists (a negative weight on an unbounded column, ``lambda_obs < 0``).
+    """
+    if params.lambda_obs < 0 or not np.isfinite(res.objective):
+        return None
+    n_s = model.kept.size
+    other = np.ones(model.n_cols, dtype=bool)
+    other[:n_s] = False
+    other[model.b_col] = False
+    c, lo, hi = model.c[other], model.col_lo[other], model.col_hi[other]
+    with np.errstate(invalid="ignore"):
+        low = np.where(c >= 0, c * np.where(c == 0, 0.0, lo), c * hi)
+    if not np.all(np.isfinite(low)):
+        return None
+    lower = float(low.sum()) + model.lambda_b * 1.0
+    slack = 1e-6 * max(1.0, abs(res.objective))
+    return max(int(np.floor(res.objective - lower + slack)), 0)
+
+
+def _solve_in_region(env, starts, goal, cnf, params, backend, avoid_cells, pinned_cells, restrict):
+    """Build and solve the MILP over the smallest region that gives the exact plan.
+
+    The region (:func:`rmpp.reachability.budget_region`) holds every cell an
+    optimal plan with at most ``M`` moves can use.  Starting from a small
+    ``M``: a plan on the region costing ``C`` bounds the moves of every plan
+    at least as good by ``M' = C - L`` (:func:`_budget_needed`); when
+    ``M' <= M`` the region's plan is optimal for the whole grid, otherwise
+    the region for ``M'`` is solved, and that plan is (it holds every plan
+    costing at most ``C``).  With congestion ``"lexicographic"`` the smallest
+    ``b`` comes first, which a move budget does not bound: a region plan with
+    ``b > 1`` is followed by the complete region.  No plan on a region
+    (infeasible) quadruples ``M`` until the region is complete (holds every
+    cell a plan can use), where infeasibility is final.
+
+    Returns ``(net, result, reused_structure, region)`` (``region`` is None
+    when ``restrict`` is False); build and solve times add up every round.
+    Each model's size is checked before it is built (:mod:`rmpp.model_size`).
+    """
+    import time
+
+    t0 = time.perf_counter()
+    zone_ids = sorted(ord(z) - ord("b") for z in cnf.zones)
+    full_budget = 2 * env.width * env.height + 2  # past every distance: complete
+    budget = _FIRST_BUDGET
+    if restrict:  # robots far from a zone the goal may need active: that many moves
+        polarity = zone_polarity(goal)
+        wanted = [ord(z) - ord("b") for z, how in polarity.items() if how != "neg"]
+        far = zone_reach_distance(
+            env,
+            starts,
+            wanted,
+            tau_obs=params.tau_obs,
+            avoid_cells=avoid_cells,
+            pinned_cells=pinned_cells,
+        )
+        budget = max(budget, far + budget // 2)
+    build_s = solve_s = 0.0
+    while True:
+        tb = time.perf_counter()
+        region: Region | None = None
+        mask = None
+        if restrict:
+            region = budget_region(
+                env,
+                starts,
+                zone_ids,
+                budget,
+                tau_obs=params.tau_obs,
+                avoid_cells=avoid_cells,
+                pinned_cells=pinned_cells,
+            )
+            mask = region.mask
+        cells = env.obstacle_prob.reshape(-1) < 1.0
+        if mask is not None:
+            cells &= mask
+        for x, y in list(starts) + list(pinned_cells):
+            if env.in_grid((x, y)):
+                cells[y * env.width + x] = True
+        check_model_size(
+            int(np.count_nonzero(cells)),
+            count_transitions(env.width, env.height, cells),
+            what=f"{len(starts)} robot(s) on a {env.width} x {env.height} grid",
+        )
+        net = build_rmpn(env, starts, keep_cells=pinned_cells, region=mask)
+        cached = _cached_structure(model_structure_key(net, params, avoid_cells, pinned_cells))
+        model = build_model(
+            net,
+            cnf,
+            params,
+            avoid_cells=avoid_cells,
+            pinned_cells=pinned_cells,
+            zone_names=env.zone_names,
+            structure=cached,
+        )
+        reused = cached is not None and model.structure is cached
+        if not reused:
+            _remember(model.structure)
+        build_s += time.perf_counter() - tb
+        left = max(params.time_limit_s - (time.perf_counter() - t0), 1e-3)
+        res = solve_model(model, net, backend=backend, time_limit_s=left, mip_gap=params.mip_gap)
+        solve_s += res.solve_time_s
+        res.build_time_s, res.solve_time_s = build_s, solve_s
+        if region is None or region.complete or res.status in ("time_limit", "error"):
+            return net, res, reused, region
+        if res.ok:
+            need = _budget_needed(model, res, params)
+            if params.congestion == "lexicographic" and (res.b or 1) > 1:
+                need = None
+            if need is not None and need <= budget:
+                return net, res, reused, region
+            budget = full_budget if need is None else need
+        else:
+            budget = min(budget * 4, full_budget)
+
+
 def plan(
     env: Environment,
     starts: Sequence[Cell],
@@ -290,6 +427,7 @@ def plan(
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
     backend: str = "auto",
+    restrict: bool = True,
 ) -> Plan:
     """Plan robot paths whose final cells satisfy ``goal`` with the highest probability.
 
@@ -312,6 +450,10 @@ def plan(
         ``params.backend``, then to the environment variable
         ``RMPP_MILP_BACKEND`` (see :func:`rmpp.milp.resolve_backend`), and
         then prefers highspy.
+    restrict:
+        Build the MILP over the move-budget region only (:func:`_solve_in_region`;
+        the plan is the same).  ``False`` builds it over every cell, the
+        reference the tests compare against.
 
     Returns
     -------
@@ -324,6 +466,9 @@ def plan(
         When the goal does not parse or names an undefined zone.
     PlanningError
         On inconsistent input (robots outside the grid or sharing a cell).
+    ModelTooLarge
+        When the model needed would not fit in memory (:mod:`rmpp.model_size`),
+        before it is built.
     """
     params = params or PlannerParams()
     starts = [(int(x), int(y)) for x, y in starts]
@@ -337,23 +482,14 @@ def plan(
     f = goal_formula(goal, env)
     name = resolve_backend(params.backend if backend == "auto" else backend)
 
-    net = build_rmpn(env, starts, keep_cells=pinned_cells)
-    cached = _cached_structure(model_structure_key(net, params, avoid_cells, pinned_cells))
-    model = build_model(
-        net,
-        to_cnf(f),
-        params,
-        avoid_cells=avoid_cells,
-        pinned_cells=pinned_cells,
-        zone_names=env.zone_names,
-        structure=cached,
+    net, res, reused, region = _solve_in_region(
+        env, starts, f, to_cnf(f), params, name, avoid_cells, pinned_cells, restrict
     )
-    reused = cached is not None and model.structure is cached
-    if not reused:
-        _remember(model.structure)
-    res = solve_model(
-        model, net, backend=name, time_limit_s=params.time_limit_s, mip_gap=params.mip_gap
-    )
+    sized = {
+        "model_places": net.n_places,
+        "model_transitions": net.n_transitions,
+        "move_budget": None if region is None or region.complete else region.budget,
+    }
     if not res.ok:
         zp = zone_probabilities(env, starts)
         return Plan(
@@ -370,6 +506,7 @@ def plan(
             goal=f,
             milp=res,
             reused_structure=reused,
+            **sized,
         )
     paths, removed = decompose(net, res.sigma, starts)
     final = [p[-1] for p in paths]
@@ -395,4 +532,5 @@ def plan(
         goal=f,
         milp=res,
         reused_structure=reused,
+        **sized,
     )

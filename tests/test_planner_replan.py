@@ -60,17 +60,19 @@ def replans(draw):
 def test_replan_with_reused_structure_equals_cold_plan(case):
     """Same model arrays, same status, reason, objective and paths as planning from scratch."""
     env1, env2, starts1, starts2, goal, params = case
-    clear_model_cache()
-    plan(env1, starts1, goal, params, backend="highs")
-    warm = plan(env2, starts2, goal, params, backend="highs")
-    clear_model_cache()
-    cold = plan(env2, starts2, goal, params, backend="highs")
-    assert not cold.reused_structure
-    assert (warm.status, warm.reason, warm.paths) == (cold.status, cold.reason, cold.paths)
-    assert warm.b == cold.b
-    assert warm.objective == cold.objective or np.isnan(warm.objective + cold.objective)
-    if warm.ok:
-        check_paths(env2, starts2, warm.paths, params.tau_obs)
+    for restrict in (True, False):  # the move-budget region, and every cell
+        clear_model_cache()
+        plan(env1, starts1, goal, params, backend="highs", restrict=restrict)
+        warm = plan(env2, starts2, goal, params, backend="highs", restrict=restrict)
+        clear_model_cache()
+        cold = plan(env2, starts2, goal, params, backend="highs", restrict=restrict)
+        assert not cold.reused_structure
+        assert (warm.status, warm.reason, warm.paths) == (cold.status, cold.reason, cold.paths)
+        assert warm.b == cold.b
+        assert warm.objective == cold.objective or np.isnan(warm.objective + cold.objective)
+        if warm.ok:
+            check_paths(env2, starts2, warm.paths, params.tau_obs)
+    # which replans reuse the structure, on models over every cell (restrict=False)
     net1, net2 = build_rmpn(env1, starts1), build_rmpn(env2, starts2)
     cnf = to_cnf(parse_boolean(goal))
     first = build_model(net1, cnf, params)
@@ -88,9 +90,10 @@ def test_replan_with_reused_structure_equals_cold_plan(case):
 def test_robots_moving_inside_their_region_reuse_the_structure():
     s = load_scenario(DATA / "thesis_5_1.toml")
     clear_model_cache()
-    p1 = plan(s.environment, s.robots, "b & c", s.planner)
+    # over every cell: the move-budget region follows the robots, so it changes
+    p1 = plan(s.environment, s.robots, "b & c", s.planner, restrict=False)
     moved = [p1.paths[0][2], p1.paths[1][3]]  # part-way along the plan
-    p2 = plan(s.environment, moved, "b & c", s.planner)
+    p2 = plan(s.environment, moved, "b & c", s.planner, restrict=False)
     assert p2.reused_structure and p2.ok and p2.final_cells == p1.final_cells
     assert p2.n_moves == p1.n_moves - 5
 

@@ -1,0 +1,289 @@
+"""Which cells can matter to a plan: the move-budget region of the planning MILP.
+
+The planner builds its MILP over a *region* of the grid rather than every
+reachable cell.  This module computes that region; :mod:`rmpp.planner`
+decides how large it must be (the move budget) and when the answer on it is
+the answer on the whole grid.
+
+Why a region is enough (the argument the planner relies on)
+-----------------------------------------------------------
+Write ``R`` for the *relevant* cells: those with a positive probability of
+belonging to a zone the goal mentions.  The MILP (``method.md`` section 3)
+depends on the final marking ``m`` only through the goal zones' weights
+``w_k . m`` (zero outside ``R``) and the bounds ``0 <= m <= 1``; every move
+costs at least 1 (``1 + lambda_obs * (-w_obs) >= 1``) and the congestion
+``b`` and ``J_obs`` only grow with moves.
+
+1. *Paths touch R.*  Decompose an optimal firing vector into token paths
+   (from a cell that loses a robot to one that gains one) and cycles.  A
+   cycle can be removed (same marking, fewer moves), so there is none.  A
+   path whose two ends are both outside ``R`` can be removed too: the
+   marking changes only on two cells of weight 0 (the start keeps its
+   robot, the end stays empty; both within ``0..1``), so the activation
+   rows, ``J_P`` and feasibility are unchanged, and cost and congestion
+   drop.  So every path of an optimal plan starts or ends in ``R``.
+2. *Paths are short.*  If some feasible plan costs ``C`` and the terms other
+   than moves are at least ``L``, an optimal plan makes at most
+   ``M = floor(C - L)`` moves in all, so each path has at most ``M`` moves.
+
+Hence every cell ``x`` an optimal plan uses satisfies ``d_S(x) + d_R(x) <= M``
+(on a path from a start to a cell of ``R``) or ``d_SR(x) <= M`` (on a path
+from a start in ``R``), where ``d_S``, ``d_R``, ``d_SR`` are move distances
+from the robots' cells, from ``R`` and from the robots' cells inside ``R``.
+The distances here are taken on the undirected grid of cells a robot may
+enter (plus the robots' own cells), never longer than the directed ones, so
+the region is a superset of what the argument needs.  A region whose
+searches all ran out before ``M`` (``complete``) holds every cell any
+optimal plan can use, whatever the budget.
+
+Everything is vectorised over frontier arrays: the work is proportional to
+the cells reached, not to the grid (a 5000 x 5000 map with 10 robots costs
+what their neighbourhood costs), and the loop runs in Python between numpy
+calls, so Ctrl-C acts at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from rmpp.environment import Cell, Environment
+
+__all__ = [
+    "Region",
+    "passable_cells",
+    "move_distances",
+    "budget_region",
+    "zone_reach_distance",
+    "count_transitions",
+]
+
+#: Distance of a cell not reached (within the limit) by a search.
+UNREACHED = np.iinfo(np.int32).max
+
+
+def _flat(env: Environment, cells: Collection[Cell]) -> np.ndarray:
+    out = [y * env.width + x for x, y in cells if env.in_grid((x, y))]
+    return np.unique(np.asarray(out, dtype=np.int64))
+
+
+def passable_cells(
+    env: Environment,
+    tau_obs: float,
+    *,
+    avoid_cells: Collection[Cell] = (),
+    pinned_cells: Collection[Cell] = (),
+) -> np.ndarray:
+    """``(W * H,)`` bool: cells a robot may enter in this plan.
+
+    Not a certain obstacle, obstacle probability at most ``tau_obs``, not
+    avoided and not pinned (the MILP's rule for kept transitions).
+    """
+    obst = env.obstacle_prob.reshape(-1)
+    ok = (obst < 1.0) & (obst <= tau_obs)
+    ok[_flat(env, avoid_cells)] = False
+    ok[_flat(env, pinned_cells)] = False
+    return ok
+
+
+def move_distances(
+    width: int, height: int, passable: np.ndarray, sources: np.ndarray, limit: int
+) -> tuple[np.ndarray, bool]:
+    """Breadth-first move distances from ``sources`` over ``passable`` cells.
+
+    Parameters
+    ----------
+    width, height:
+        Grid size in cells.
+    passable:
+        ``(W * H,)`` bool, the cells the search may step into.
+    sources:
+        Flat indices of the cells at distance 0 (passable or not).
+    limit:
+        Largest distance searched.
+
+    Returns
+    -------
+    (dist, exhausted)
+        ``dist`` is ``(W * H,)`` int32 with :data:`UNREACHED` beyond ``limit``;
+        ``exhausted`` is True when the search ran out of cells before
+        ``limit`` (a larger limit would reach nothing more).
+    """
+    n = width * height
+    dist = np.full(n, UNREACHED, dtype=np.int32)
+    front = np.unique(np.asarray(sources, dtype=np.int64))
+    dist[front] = 0
+    d = 0
+    while front.size and d < limit:
+        x = front % width
+        nb = np.concatenate(
+            [
+                front[x > 0] - 1,
+                front[x < width - 1] + 1,
+                front[front >= width] - width,
+                front[front < n - width] + width,
+            ]
+        )
+        nb = nb[passable[nb] & (dist[nb] == UNREACHED)]
+        front = np.unique(nb)
+        d += 1
+        dist[front] = d
+    return dist, front.size == 0
+
+
+@dataclass(frozen=True)
+class Region:
+    """The cells a plan's MILP is built over.
+
+    Attributes
+    ----------
+    mask:
+        ``(W * H,)`` bool, the cells of the region (robots' cells included).
+    budget:
+        The move budget ``M`` the region was built for.
+    complete:
+        True when the region holds every cell an optimal plan can use,
+        whatever the budget (every search ran out before ``M``).
+    n_cells:
+        Number of cells in ``mask``.
+    """
+
+    mask: np.ndarray
+    budget: int
+    complete: bool
+
+    @property
+    def n_cells(self) -> int:
+        return int(np.count_nonzero(self.mask))
+
+
+def budget_region(
+    env: Environment,
+    starts: Sequence[Cell],
+    zones: Collection[int],
+    budget: int,
+    *,
+    tau_obs: float,
+    avoid_cells: Collection[Cell] = (),
+    pinned_cells: Collection[Cell] = (),
+) -> Region:
+    """The cells an optimal plan making at most ``budget`` moves can use.
+
+    Parameters
+    ----------
+    env:
+        The environment.
+    starts:
+        Robot cells.
+    zones:
+        0-based indices of the zones the goal mentions.
+    budget:
+        Largest total number of moves (see the module docstring).
+    tau_obs, avoid_cells, pinned_cells:
+        As for :func:`rmpp.planner.plan`.
+
+    Returns
+    -------
+    Region
+        ``{x : d_S(x) + d_R(x) <= budget} | {x : d_SR(x) <= budget}`` plus the
+        robots' and pinned cells.
+    """
+    w, h = env.width, env.height
+    passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
+    pinned = _flat(env, pinned_cells)
+    start_flat = _flat(env, starts)
+    movable = np.setdiff1d(start_flat, pinned)
+    zp = env.zone_prob.reshape(w * h, -1)
+    cols = sorted(int(k) for k in zones)
+    relevant = np.zeros(w * h, dtype=bool)
+    if cols:
+        relevant = np.any(zp[:, cols] > 0.0, axis=1)
+    # robots' cells are stepping stones too (a robot may leave a cell nobody may enter)
+    step = passable.copy()
+    step[movable] = True
+    r_cells = np.flatnonzero(relevant & step)
+    mask = np.zeros(w * h, dtype=bool)
+    complete = True
+    if movable.size and r_cells.size:
+        d_s, ex_s = move_distances(w, h, step, movable, budget)
+        d_r, ex_r = move_distances(w, h, step, r_cells, budget)
+        d_sr, ex_sr = move_distances(w, h, step, movable[relevant[movable]], budget)
+        both = np.flatnonzero((d_s != UNREACHED) & (d_r != UNREACHED))
+        within = d_s[both].astype(np.int64) + d_r[both] <= budget
+        mask[both[within]] = True
+        mask |= d_sr <= budget
+        # a larger budget adds nothing once every search has run dry and the
+        # sum test cut nothing
+        complete = ex_s and ex_r and ex_sr and bool(np.all(within))
+    mask[start_flat] = True
+    mask[pinned] = True
+    return Region(mask=mask, budget=int(budget), complete=complete)
+
+
+def count_transitions(width: int, height: int, cells: np.ndarray) -> int:
+    """Transitions of the RMPN over ``cells`` (``(W * H,)`` bool): two per adjacent pair."""
+    g = cells.reshape(height, width)
+    pairs = np.count_nonzero(g[:, :-1] & g[:, 1:]) + np.count_nonzero(g[:-1, :] & g[1:, :])
+    return 2 * int(pairs)
+
+
+def zone_reach_distance(
+    env: Environment,
+    starts: Sequence[Cell],
+    zones: Collection[int],
+    *,
+    tau_obs: float,
+    avoid_cells: Collection[Cell] = (),
+    pinned_cells: Collection[Cell] = (),
+) -> int:
+    """Moves from the robots to the farthest goal zone: ``max_k min_{x in zone k} d_S(x)``.
+
+    Zones no robot can reach are left out (0 when none is reachable).  Only a
+    starting point for the move budget (any budget gives the exact plan, see
+    :mod:`rmpp.planner`): a goal that needs zone ``k`` active needs at least
+    that many moves, so smaller budgets would be tried in vain.  The search
+    stops once every zone is reached.
+    """
+    w, h = env.width, env.height
+    cols = sorted(int(k) for k in zones)
+    if not cols:
+        return 0
+    passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
+    movable = np.setdiff1d(_flat(env, starts), _flat(env, pinned_cells))
+    zp = env.zone_prob.reshape(w * h, -1)[:, cols] > 0.0
+    bits = (zp.astype(np.uint32) << np.arange(len(cols), dtype=np.uint32)).sum(
+        axis=1, dtype=np.uint32
+    )
+    standable = passable.copy()
+    standable[movable] = True
+    wanted = int(np.bitwise_or.reduce(bits[standable]))
+    if movable.size == 0 or wanted == 0:
+        return 0
+    seen = np.zeros(w * h, dtype=bool)
+    front = movable
+    seen[front] = True
+    hit, d, last = 0, 0, 0
+    n = w * h
+    while front.size:
+        new = int(np.bitwise_or.reduce(bits[front])) & ~hit
+        if new:
+            hit |= new
+            last = d
+            if hit == wanted:
+                break
+        x = front % w
+        nb = np.concatenate(
+            [
+                front[x > 0] - 1,
+                front[x < w - 1] + 1,
+                front[front >= w] - w,
+                front[front < n - w] + w,
+            ]
+        )
+        nb = nb[passable[nb] & ~seen[nb]]
+        front = np.unique(nb)
+        seen[front] = True
+        d += 1
+    return last

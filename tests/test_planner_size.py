@@ -1,0 +1,195 @@
+"""Large maps: the move-budget region never changes the plan, and oversize models are refused."""
+
+from __future__ import annotations
+
+import sys
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import rmpp.planner as planner
+from rmpp.cli import main
+from rmpp.environment import Environment
+from rmpp.errors import ModelTooLarge
+from rmpp.planner import clear_model_cache, plan
+from rmpp.reachability import UNREACHED, budget_region, move_distances
+from rmpp.scenario import PlannerParams
+
+sys.path.insert(0, str(Path(__file__).parent))
+from planner_oracles import check_paths  # noqa: E402
+
+GOALS = [
+    "b",
+    "b & c",
+    "b & !c",
+    "!b",
+    "b | c",
+    "(b & !c) | (c & !b)",
+    "(b | c) & !d",
+    "b & c & d",
+    "(b | c) & (c | d)",
+    "!(b & c)",
+]
+
+
+@st.composite
+def spread_instances(draw):
+    """Grids up to 9 x 5 with zones in patches and robots anywhere."""
+    w = draw(st.integers(3, 9))
+    h = draw(st.integers(1, 5))
+    obst = np.array(
+        draw(st.lists(st.sampled_from([0.0] * 6 + [0.3, 0.7, 1.0]), min_size=w * h, max_size=w * h))
+    ).reshape(h, w)
+    zp = np.array(
+        draw(
+            st.lists(
+                st.sampled_from([0.0] * 8 + [0.3, 0.6, 0.9, 1.0]),
+                min_size=3 * w * h,
+                max_size=3 * w * h,
+            )
+        )
+    ).reshape(h, w, 3)
+    free = [(x, y) for y in range(h) for x in range(w) if obst[y, x] < 1.0]
+    if not free:
+        obst[0, 0] = 0.0
+        free = [(0, 0)]
+    n = draw(st.integers(1, min(4, len(free))))
+    starts = draw(st.lists(st.sampled_from(free), min_size=n, max_size=n, unique=True))
+    params = PlannerParams(
+        tau=draw(st.sampled_from([0.3, 0.5, 0.7])),
+        lambda_p=draw(st.sampled_from([1.0, 10.0, 100.0])),
+        congestion=draw(st.sampled_from(["lexicographic", "weighted"])),
+    )
+    cells = [(x, y) for y in range(h) for x in range(w)]
+    avoid = draw(st.lists(st.sampled_from(cells), max_size=2, unique=True))
+    pinned = draw(st.lists(st.sampled_from(starts), max_size=1))
+    return Environment(w, h, zp, obst), starts, draw(st.sampled_from(GOALS)), params, avoid, pinned
+
+
+@settings(max_examples=80, deadline=None)
+@given(spread_instances(), st.sampled_from([0, 1, 2, 3]))
+def test_the_region_never_changes_the_optimum(case, first_budget):
+    """Restricted and unrestricted models agree on status, objective and b.
+
+    A tiny first budget forces the restriction (and its enlargement rounds)
+    on grids small enough for the unrestricted model to be the oracle.
+    """
+    env, starts, goal, params, avoid, pinned = case
+    saved = planner._FIRST_BUDGET
+    planner._FIRST_BUDGET = first_budget
+    try:
+        clear_model_cache()
+        cut = plan(env, starts, goal, params, avoid_cells=avoid, pinned_cells=pinned)
+        clear_model_cache()
+        full = plan(
+            env, starts, goal, params, avoid_cells=avoid, pinned_cells=pinned, restrict=False
+        )
+    finally:
+        planner._FIRST_BUDGET = saved
+    assert cut.status == full.status, (cut.reason, full.reason)
+    if full.ok:
+        assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
+        assert cut.b == full.b
+        check_paths(env, starts, cut.paths, params.tau_obs, avoid=avoid, pinned=pinned)
+    assert cut.model_places <= full.model_places
+
+
+def _bfs_oracle(w, h, passable, sources):
+    dist = {s: 0 for s in sources}
+    q = deque(sources)
+    while q:
+        c = q.popleft()
+        x, y = c % w, c // w
+        for nx_, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
+            n = ny * w + nx_
+            if 0 <= nx_ < w and 0 <= ny < h and passable[n] and n not in dist:
+                dist[n] = dist[c] + 1
+                q.append(n)
+    return dist
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 12),
+    st.integers(1, 12),
+    st.data(),
+)
+def test_move_distances_match_a_plain_bfs(w, h, data):
+    passable = np.array(data.draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h)))
+    sources = data.draw(st.lists(st.integers(0, w * h - 1), min_size=1, max_size=3, unique=True))
+    limit = data.draw(st.integers(0, 30))
+    dist, exhausted = move_distances(w, h, passable, np.array(sources), limit)
+    oracle = _bfs_oracle(w, h, passable, sources)
+    for c in range(w * h):
+        want = oracle.get(c)
+        if want is not None and want <= limit:
+            assert dist[c] == want
+        else:
+            assert dist[c] == UNREACHED
+    assert exhausted == (max(oracle.values()) < limit)
+
+
+def _far_apart(width: int, height: int) -> tuple[Environment, list]:
+    """Zone b at the far end of the bottom rows, c in the far corner, two robots bottom left."""
+    zp = np.zeros((height, width, 2))
+    zp[:3, width - 3 :, 0] = 0.8
+    zp[height - 2 :, width - 2 :, 1] = 0.9
+    return Environment(width, height, zp, np.zeros((height, width))), [(0, 0), (1, 0)]
+
+
+def test_a_large_map_with_few_robots_plans_over_a_small_region():
+    env, starts = _far_apart(1200, 500)  # 600,000 cells
+    p = plan(env, starts, "b & !c")
+    assert p.ok and p.n_moves >= 1200 - 3 - 1  # a robot must cross the map
+    assert any(x >= 1197 and y < 3 for x, y in p.final_cells)
+    assert p.model_places < 0.05 * env.n_cells
+    check_paths(env, starts, p.paths, 0.5)
+
+
+def test_a_near_goal_on_a_large_map_builds_a_tiny_model():
+    env = Environment(3000, 3000, np.zeros((3000, 3000, 1)), np.zeros((3000, 3000)))
+    env.zone_prob[10, 12, 0] = 0.9
+    p = plan(env, [(10, 10), (2000, 2000)], "b")
+    assert p.ok and p.n_moves == 2 and p.final_cells[0] == (12, 10)
+    assert p.model_places < 2000 and p.move_budget is not None
+
+
+def test_region_keeps_robot_cells_and_is_complete_without_zones():
+    env = Environment(50, 50, np.zeros((50, 50, 1)), np.zeros((50, 50)))
+    r = budget_region(env, [(3, 4), (40, 40)], [0], 5, tau_obs=0.5)
+    assert r.complete and r.n_cells == 2 and r.mask[4 * 50 + 3] and r.mask[40 * 50 + 40]
+    p = plan(env, [(3, 4), (40, 40)], "!b")
+    assert p.ok and p.n_moves == 0 and p.model_places == 2
+
+
+def test_an_oversize_model_is_refused_before_it_is_built(monkeypatch):
+    monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "100")
+    n = 300
+    rng = np.random.default_rng(1)
+    env = Environment(n, n, rng.uniform(0, 0.2, (n, n, 1)), np.zeros((n, n)))
+    starts = [(int(x), int(y)) for x, y in rng.choice(n, size=(50, 2), replace=False)]
+    with pytest.raises(ModelTooLarge) as err:
+        plan(env, starts, "b", restrict=False)
+    msg = str(err.value)
+    assert "too large" in msg and "90,000 cells" in msg and "358,800 moves" in msg
+    assert "RMPP_MODEL_MEMORY_MB" in msg and "100 MB" in msg
+    assert err.value.needed_bytes > err.value.limit_bytes == 100 * 2**20
+
+
+def test_the_cli_refuses_an_oversize_model_in_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "80")
+    path = tmp_path / "huge.toml"
+    # zone b everywhere with a small probability: every cell is relevant
+    path.write_text(
+        'name = "huge"\nrobots = [[0, 0], [5, 5]]\n[grid]\nwidth = 400\nheight = 300\n'
+        "[zones]\ndense = { b = " + repr([[0.01] * 400] * 300) + " }\n"
+        '[mission]\nformula = "b"\n'
+    )
+    assert main(["plan", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "too large" in err and "120,000 cells" in err and "MB of memory" in err
+    assert "Traceback" not in err
