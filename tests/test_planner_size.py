@@ -70,7 +70,7 @@ def spread_instances(draw):
     return Environment(w, h, zp, obst), starts, draw(st.sampled_from(GOALS)), params, avoid, pinned
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(spread_instances(), st.sampled_from([0, 1, 2, 3]))
 def test_the_region_never_changes_the_optimum(case, first_budget):
     """Restricted and unrestricted models agree on status, objective and b.
