@@ -415,7 +415,7 @@ def _solve_in_region(env, starts, goal, cnf, params, backend, avoid_cells, pinne
                 return net, res, reused, region
             budget = full_budget if need is None else need
         else:
-            budget = min(budget * 4, full_budget)
+            budget = min(max(budget * 4, 1), full_budget)
 
 
 def plan(

@@ -191,5 +191,6 @@ def test_the_cli_refuses_an_oversize_model_in_one_line(tmp_path, capsys, monkeyp
     )
     assert main(["plan", str(path)]) == 2
     err = capsys.readouterr().err
-    assert "too large" in err and "120,000 cells" in err and "MB of memory" in err
+    assert "too large" in err and " cells and " in err and "MB of memory" in err
+    assert "400 x 300 grid" in err and "RMPP_MODEL_MEMORY_MB" in err
     assert "Traceback" not in err
