@@ -322,8 +322,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, scenario, out: Path) -> int:
+    from rmpp.errors import InfeasibleMission
     from rmpp.experiment import Experiment
-    from rmpp.robotarium_mission import run_mission
+    from rmpp.robotarium_mission import prepare_mission, run_mission
     from rmpp.robotarium_setup import end_of_script_report
     from rps_compat import seed as seed_simulator
 
@@ -341,6 +342,13 @@ def _run(args: argparse.Namespace, scenario, out: Path) -> int:
         video=not (args.show or args.no_video),
         video_every=args.video_every,
     )
+    # Plan at t = 0 before the Robotarium exists: an infeasible mission fails
+    # before the initialization drive moves any robot (exit 1, no report).
+    try:
+        prepared = prepare_mission(scenario, mode=args.mode)
+    except InfeasibleMission as exc:
+        print(f"rmpp run: the mission cannot start, no robot moved: {exc.reason}", file=sys.stderr)
+        return 1
     out.mkdir(parents=True, exist_ok=True)
     print(
         f"rmpp run: {scenario.name} ({plural(scenario.n_robots, 'robot')}, "
@@ -354,7 +362,7 @@ def _run(args: argparse.Namespace, scenario, out: Path) -> int:
         raise _RobotariumFailed(_constructor_failure(scenario, api, args, exc)) from exc
     view = experiment.view(r)
     with progress("mission running"):
-        result = run_mission(r, scenario, mode=args.mode, view=view)
+        result = run_mission(r, scenario, view=view, prepared=prepared)
     with progress("writing the figure, video and logs"):
         files = experiment.save(result, view)
     end_of_script_report(r)

@@ -58,9 +58,9 @@ def _params():
     return out
 
 
-#: The verification's charger draw (RPS_COMPAT_SEED), pinned so the test is reproducible.
-#: The server draws at random; the start cells are checked over many draws with the
-#: faithful drive (experiments/large_mission/scenario.toml says how often they pass).
+#: The verification's charger draws (RPS_COMPAT_SEED=k: the run k, the extra draws k + 1,
+#: ...), pinned so the test is reproducible. The server draws at random; the start cells
+#: are checked over many draws by bench/bench_init_drive.py (docs/submission.md).
 VERIFY_SEED = "1"
 
 
@@ -71,8 +71,10 @@ def test_every_experiment_bundles_and_verifies(name, tmp_path, monkeypatch):
     # Every experiment records a verdict (the tracking runs of 5.4 / 5.5 too), so the
     # verification requires a satisfied one whatever the packager guesses.
     assert records_verdict(ast.parse(exp.read_text()), exp.read_text())
-    res = package(exp, out_dir=tmp_path, require_verdict=True)
+    # two extra charger draws (the default is more; each costs a process and a drive)
+    res = package(exp, out_dir=tmp_path, require_verdict=True, init_draws=2)
     assert res.verification.satisfied is True
+    assert [d.reached for d in res.verification.init_draws] == [True, True]
     assert "rmpp mission verdict: satisfied" in res.verification.stdout
     manifest = _check_written_bundle(res, tmp_path, exp.with_name("scenario.toml"))
     # The run's data come back as files in the working directory.
@@ -85,7 +87,7 @@ def tiny_bundles(tmp_path_factory):
     out = {}
     for api in ("v2", "v1"):
         d = tmp_path_factory.mktemp(f"tiny_{api}")
-        out[api] = (package(DATA / "tiny" / "experiment.py", api=api, out_dir=d), d)
+        out[api] = (package(DATA / "tiny" / "experiment.py", api=api, out_dir=d, init_draws=1), d)
     return out
 
 
@@ -133,7 +135,7 @@ def test_rmpp_bundle_command_delegates_here(tmp_path, capsys):
 def test_verification_hides_local_solvers_and_forces_scipy():
     """Locally highspy/osqp/cvxpy are installed; bundle code must not see them."""
     res = package(DATA / "probe" / "solver_probe.py", verify=False)
-    run = verify_bundle(res.text, api="v2")
+    run = verify_bundle(res.text, api="v2", init_draws=0)
     assert run.ok, run.problems
     lines = {ln.split(":")[0]: ln for ln in run.stdout.splitlines() if ln.startswith("probe")}
     for solver in ("highspy", "osqp", "cvxpy"):
@@ -145,7 +147,7 @@ def test_verification_hides_local_solvers_and_forces_scipy():
 def test_rmpp_is_not_importable_in_the_verification_run():
     res = package(DATA / "probe" / "dynamic_rmpp.py", verify=False)
     assert "rmpp.supervisor" not in res.manifest.rmpp_modules
-    run = verify_bundle(res.text, api="v2", require_verdict=False)
+    run = verify_bundle(res.text, api="v2", require_verdict=False, init_draws=0)
     assert not run.ok and run.returncode == 1
     assert "rmpp.supervisor is not embedded in this bundle" in run.stderr
 
@@ -235,3 +237,79 @@ def test_verification_uses_the_faithful_initialization_drive():
     assert "interventions" not in run.stdout  # never got past the drive
     assert run.problems[0].startswith("the v2 initialization drive would not bring the robots")
     assert "Space the start cells further apart" in run.problems[0]
+
+
+#: large_mission's 10 start cells (before issue 11) as a bare script: the faithful
+#: drive reaches them in charger draw 1 and 2 and stalls in draw 20 (bench/bench_init_drive.py).
+_CROWDED_START = """
+import numpy as np
+import rps.robotarium as robotarium
+
+ic = np.array([[-1.1636, -0.6982, 0.0, 0.6982, 1.1636, -0.9309, -0.4655, 0.0, 0.4655, 0.9309],
+               [-0.6857] * 5 + [0.6857] * 5, [0.0] * 10])
+r = robotarium.Robotarium(number_of_robots=10, sim_in_real_time=False, initial_conditions=ic)
+r.get_poses()
+r.step()
+r.debug()
+"""
+
+
+def test_verification_refuses_a_start_that_stalls_in_one_charger_draw():
+    """The whole run (draw 1) is clean; one of the extra draws stalls: refused, and the
+    problem names the failing draw so it can be rerun."""
+    run = verify_bundle(
+        _CROWDED_START, api="v2", require_verdict=False, init_draws=2, seeds=[1, 2, 20]
+    )
+    assert run.returncode == 0 and run.report_ok  # the draw of the whole run was fine
+    assert [(d.seed, d.reached) for d in run.init_draws] == [(2, True), (20, False)]
+    assert not run.ok
+    assert run.problems[0].startswith(
+        "the v2 initialization drive would not bring the robots to their start poses in "
+        "1 of 2 charger draws"
+    )
+    assert "RPS_COMPAT_SEED=20" in run.problems[0]
+    assert "initialization drive stalled" in run.init_draws[1].detail
+
+
+def test_verification_passes_when_every_draw_reaches_the_start():
+    two = _CROWDED_START.replace("number_of_robots=10", "number_of_robots=2").replace(
+        "initial_conditions=ic", "initial_conditions=ic[:, [0, 9]]"
+    )
+    run = verify_bundle(two, api="v2", require_verdict=False, init_draws=3, seeds=[5, 6, 7, 8])
+    assert run.ok, run.problems
+    assert [d.reached for d in run.init_draws] == [True, True, True]
+    assert all(d.steps and d.steps > 0 for d in run.init_draws)
+
+
+_OVER_THE_LIMITS = """
+import numpy as np
+import rps_compat.robotarium as robotarium
+
+r = robotarium.Robotarium(number_of_robots=1, sim_in_real_time=False,
+                          initial_conditions=np.array([[0.0], [0.0], [0.0]]))
+for k in range(30):
+    r.get_poses()
+    r.set_velocities(np.arange(1), np.array([[0.0], [6.0 if k < 12 else 0.0]]))
+    r.step()
+r.debug()
+"""
+
+
+def test_the_actuator_warning_is_a_warning_and_the_bundle_builds(tmp_path, capsys):
+    from rmpp.cli import main as rmpp_main
+
+    script = tmp_path / "spin.py"
+    script.write_text(_OVER_THE_LIMITS)
+    out = tmp_path / "out"
+    status = rmpp_main(
+        ["bundle", str(script), "--no-mission-check", "--init-draws", "1", "-o", str(out)]
+    )
+    captured = capsys.readouterr()
+    assert status == 0, captured.err
+    assert (out / "main.py").is_file()
+    # 12 spinning steps over the wheel limit, out of the drive's steps plus 30
+    assert "  12 of " in captured.out and "steps exceeded the actuator limits" in captured.out
+    assert "has errors" not in captured.out + captured.err
+    assert "actuator limits" in captured.err  # the BundleWarning, printed
+    notes = json.loads((out / "manifest.json").read_text())["notes"]
+    assert any("12 of" in n and "actuator limits" in n for n in notes)
