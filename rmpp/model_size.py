@@ -8,7 +8,7 @@ coefficients are measured (``bench/bench_planner_scale.py``): about
 1.2 kB per transition on open maps of 256 x 256 and 512 x 512 cells, all
 included; the estimate rounds that up.
 
-The limit is what the machine has free: half of ``MemAvailable``
+The limit is a share of what the machine has free: a quarter of ``MemAvailable``
 (``/proc/meminfo``; the physical memory where that file does not exist),
 or ``RMPP_MODEL_MEMORY_MB`` (megabytes) when that environment variable is
 set.  A model above it is refused before any array is built, with its size
@@ -51,7 +51,7 @@ def _available_bytes() -> int | None:
 
 
 def memory_limit_bytes() -> int | None:
-    """The memory a model may take: ``RMPP_MODEL_MEMORY_MB``, else half of what is free."""
+    """The memory a model may take: ``RMPP_MODEL_MEMORY_MB``, else a quarter of what is free."""
     raw = os.environ.get(MEMORY_ENV, "").strip()
     if raw:
         try:
@@ -66,7 +66,7 @@ def memory_limit_bytes() -> int | None:
             ) from None
         return int(mb * 2**20)
     avail = _available_bytes()
-    return None if avail is None else avail // 2
+    return None if avail is None else avail // 4
 
 
 def _mb(n: int) -> str:
@@ -94,7 +94,7 @@ def check_model_size(places: int, transitions: int, *, what: str = "") -> int:
         origin = (
             f"{MEMORY_ENV}"
             if os.environ.get(MEMORY_ENV, "").strip()
-            else ("half of the memory this machine has free")
+            else ("a quarter of the memory this machine has free")
         )
         raise ModelTooLarge(
             f"the planning model is too large: {places:,} cells and {transitions:,} moves"
