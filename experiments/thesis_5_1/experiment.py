@@ -32,11 +32,13 @@ mission = experiment.prepare(first)
 r = robotarium.Robotarium(**experiment.robotarium_kwargs())
 session = RobotariumSession(r)
 view = experiment.view(r)
-results = [run_mission(session, first, view=view, prepared=mission)]
-for goal in GOALS[1:]:
-    # Each later goal starts from the cells where the previous one left the robots.
-    mission_scenario = next_scenario(scenario, session, mission=Mission("boolean", goal))
-    results.append(run_mission(session, mission_scenario, view=view))
+results = []
+for goal in GOALS:
+    if results:  # each later goal starts from the cells where the previous one left them
+        mission_scenario = next_scenario(scenario, session, mission=Mission("boolean", goal))
+        results.append(run_mission(session, mission_scenario, view=view))
+    else:
+        results.append(run_mission(session, first, view=view, prepared=mission))
     # The figure after each goal shows that goal's paths: NAME_goal<k>.png.
     experiment.save_figure(view, f"_goal{len(results)}.png", results[-1])
 

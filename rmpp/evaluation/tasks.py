@@ -224,7 +224,6 @@ def _mission_rows(task: Task) -> list[dict]:
 
 
 def _tracking_rows(task: Task) -> list[dict]:
-    os.environ.setdefault("RPS_COMPAT_REAL_TIME", "0")
     import rps_compat
     import rps_compat.robotarium as robotarium
     from rmpp.metrics import follow_path, rectangle_loop
