@@ -33,6 +33,9 @@ import time
 
 import numpy as np
 
+# the synthetic environments of bench_planner (zone discs, 5 % uncertain obstacles)
+from bench_planner import make_env  # noqa: E402  (bench/ is the script's directory)
+
 from rmpp.environment import Environment
 from rmpp.planner import clear_model_cache, plan
 from rmpp.scenario import PlannerParams
@@ -71,21 +74,6 @@ def warehouse_map(w: int = 280, h: int = 280, cross_every: int = 40) -> np.ndarr
     blocked[:, ::cross_every] = False
     blocked[:, -1] = False
     return blocked
-
-
-def make_env(blocked: np.ndarray, n_zones: int, rng, radius: int = 3) -> Environment:
-    h, w = blocked.shape
-    free = np.argwhere(~blocked)  # (y, x)
-    zp = np.zeros((h, w, n_zones))
-    yy, xx = np.mgrid[0:h, 0:w]
-    for k in range(n_zones):
-        cy, cx = free[rng.integers(len(free))]
-        disc = ((yy - cy) ** 2 + (xx - cx) ** 2 <= radius**2) & ~blocked
-        zp[disc, k] = rng.uniform(0.3, 0.95, size=int(disc.sum()))
-    obst = blocked.astype(float)
-    pick = free[rng.random(len(free)) < 0.05]
-    obst[pick[:, 0], pick[:, 1]] = rng.uniform(0.0, 0.6, size=len(pick))
-    return Environment(w, h, zp, obst)
 
 
 def robots_on(env: Environment, n: int, rng) -> list[tuple[int, int]]:

@@ -34,6 +34,21 @@ SHAPES = [
 ZONES = "bcde"
 
 
+def random_obstacle_event(rng: np.random.Generator, x: int, y: int) -> dict:
+    """A scenario event (as in a file) that clears or blocks cell (x, y): INSTANT or
+    CHANGE, triggered by time (0-5 s) or by stage progress (stage 1-2, 0-3 cells)."""
+    ev = {
+        "kind": str(rng.choice(["instant", "change"])),
+        "obstacle_rows": [[x, y, float(rng.choice([0.0, 1.0]))]],
+    }
+    if rng.random() < 0.5:
+        ev["time_s"] = float(rng.integers(0, 6))
+    else:
+        ev["stage"] = int(rng.integers(1, 3))
+        ev["cells"] = int(rng.integers(0, 4))
+    return ev
+
+
 def random_formula(rng: np.random.Generator, depth: int, allow_next: bool) -> str:
     """A random LTL formula over b, c, d (every operator; ``X`` only if allowed)."""
     unary = [op for op in UNARY if allow_next or op is not Next]
@@ -79,16 +94,7 @@ def random_mission(seed: int, mode: str, formula: str | None = None):
         if not free:
             break
         x, y = free[int(rng.integers(len(free)))]
-        ev = {
-            "kind": str(rng.choice(["instant", "change"])),
-            "obstacle_rows": [[x, y, float(rng.choice([0.0, 1.0]))]],
-        }
-        if rng.random() < 0.5:
-            ev["time_s"] = float(rng.integers(0, 6))
-        else:
-            ev["stage"] = int(rng.integers(1, 3))
-            ev["cells"] = int(rng.integers(0, 4))
-        events.append(ev)
+        events.append(random_obstacle_event(rng, x, y))
     data = {
         "name": f"kinds-{seed}",
         "seed": int(seed),

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mission_gen import random_obstacle_event
 from test_executor import check_events, check_trace_invariants
 
 from rmpp.executor import run_mission
@@ -89,18 +90,9 @@ def random_ltl(seed, w, h, n, formula, mode, n_events):
             rows.append([x, y, z, 0.9])
     events = []
     for _ in range(n_events):
+        # obstacles away from the zones, so the step trace stays the robots' doing
         x, y = rest[int(rng.integers(9, len(rest)))]
-        ev = {
-            "kind": str(rng.choice(["instant", "change"])),
-            # obstacles away from the zones, so the step trace stays the robots' doing
-            "obstacle_rows": [[x, y, float(rng.choice([0.0, 1.0]))]],
-        }
-        if rng.random() < 0.5:
-            ev["time_s"] = float(rng.integers(0, 6))
-        else:
-            ev["stage"] = int(rng.integers(1, 3))
-            ev["cells"] = int(rng.integers(0, 4))
-        events.append(ev)
+        events.append(random_obstacle_event(rng, x, y))
     return scenario_from_dict(
         {
             "name": f"ltl-{seed}",

@@ -7,7 +7,9 @@ with weak zone cells whose step observations never break the stage's guard."""
 
 from __future__ import annotations
 
-from itertools import permutations, product
+import sys
+from itertools import product
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +25,9 @@ from rmpp.ltl import check_trace, parse_ltl, plan_ltl_mission
 from rmpp.ltl.guard import StayGuard
 from rmpp.scenario import scenario_from_dict
 from rmpp.supervisor import decide_async, decide_sync, find_schedule
+
+sys.path.insert(0, str(Path(__file__).parent))
+from supervisor_oracles import brute_safe  # noqa: E402
 
 # ----------------------------------------------------------------------------- oracles
 
@@ -48,24 +53,6 @@ def realisations(cells, moving):
         for r, ch in zip(movers, choice):
             out += {0: [cells[r]], 1: [moving[r]], 2: [cells[r], moving[r]]}[ch]
         yield out
-
-
-def brute_safe(paths, index):
-    """Section 6's definition: an order in which each robot runs its whole remaining
-    path while the others stand (done ones on their final cells)."""
-    n = len(paths)
-    for order in permutations(range(n)):
-        stand = {r: paths[r][index[r]] for r in range(n)}
-        ok = True
-        for r in order:
-            others = {c for j, c in stand.items() if j != r}
-            if any(c in others for c in paths[r][index[r] + 1 :]):
-                ok = False
-                break
-            stand[r] = paths[r][-1]
-        if ok:
-            return True
-    return False
 
 
 def brute_schedule_exists(paths, guard_cells, transit):

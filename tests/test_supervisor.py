@@ -4,7 +4,8 @@ exhaustive reference, unsafe starts, and the thesis 5.2 situation (a robot must 
 
 from __future__ import annotations
 
-from itertools import permutations
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,9 @@ from rmpp.supervisor import (
     repair_paths,
     validate_paths,
 )
+
+sys.path.insert(0, str(Path(__file__).parent))
+from supervisor_oracles import brute_safe  # noqa: E402
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -42,24 +46,6 @@ def random_instance(seed, w, h, n, p_block=0.0):
             return None
         paths.append(p)
     return paths
-
-
-def brute_safe(paths, index):
-    """The definition of section 6, literally: some order in which each robot runs its
-    whole remaining path while the others stand (done ones on their final cells)."""
-    n = len(paths)
-    for order in permutations(range(n)):
-        stand = {r: paths[r][index[r]] for r in range(n)}
-        ok = True
-        for r in order:
-            others = {c for j, c in stand.items() if j != r}
-            if any(c in others for c in paths[r][index[r] + 1 :]):
-                ok = False
-                break
-            stand[r] = paths[r][-1]
-        if ok:
-            return True
-    return False
 
 
 def check_round(paths, index, decision):
