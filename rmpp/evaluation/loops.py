@@ -47,7 +47,6 @@ __all__ = [
     "nominal_run",
     "open_loop",
     "closed_loop",
-    "push_update",
     "SensingRuntime",
     "PlanMemo",
 ]
@@ -255,11 +254,6 @@ def open_loop(nominal: NominalRun, world: TrueWorld) -> RunRow:
 # ----------------------------------------------------------------------------- closed loop
 
 
-def push_update(rt: MissionRuntime, update, now_s: float, *, kind: str, label: str = "") -> str:
-    """Give ``update`` to the runtime (``MissionRuntime.update``) as ``kind``; returns it."""
-    return rt.update(update, now_s, label=label, kind=kind)
-
-
 class PlanMemo:
     """Plans of knowledge states already met, shared by the worlds of one evaluation.
 
@@ -331,7 +325,7 @@ class SensingRuntime(MissionRuntime):
             self.known = before.apply(found.update)
             goal = self.stages[self.stage].goal if self.stage < len(self.stages) else None
             kind = classify(found, before, self.known, self.remaining_paths(), goal)
-            kind = push_update(self, found.update, now_s, kind=kind, label=found.label)
+            kind = self.update(found.update, now_s, label=found.label, kind=kind)
             if kind == "instant":
                 self.instant_updates += 1
             else:

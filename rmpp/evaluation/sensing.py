@@ -98,6 +98,11 @@ def classify(
 ) -> str:
     """``"instant"`` when the discovery invalidates the installed plan, else ``"change"``.
 
+    Stricter than :meth:`rmpp.runtime.MissionRuntime.classify` on purpose: a sensed
+    fact is ground truth, so any drop of the plan's success probability replans at
+    once (the runtime's ``update_threshold`` is for noisy observed updates); the
+    kind is then given to :meth:`MissionRuntime.update`.
+
     Parameters
     ----------
     remaining_paths:
