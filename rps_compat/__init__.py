@@ -15,9 +15,10 @@ v1 or v2 from the call), :mod:`~rps_compat.robotarium_abc` (``RobotariumABC``,
 ``utilities.sensors`` (v2), ``patch_creation.gternal_patch`` (v2), and
 ``examples`` (scripts written like user scripts).
 
-Reproducibility: every random draw (initial poses, charger slots, the
-initialization drive's waypoints, sensor noise, random graphs) comes from one
-generator; ``rps_compat.seed(k)`` or ``RPS_COMPAT_SEED=k`` fixes it.
+Reproducibility: the charger slots are drawn with Python's ``random.sample``
+(as on the server), every other random draw (initial poses, the initialization
+drive's waypoints, sensor noise, random graphs) from one numpy generator;
+``rps_compat.seed(k)`` or ``RPS_COMPAT_SEED=k`` fixes both.
 
 Each module's docstring lists where it differs from the original (only
 defects no working script can rely on, plus the barrier QP failure line in

@@ -34,17 +34,22 @@ nothing decides); :func:`generation` adds rule 6.
 Randomness
 ----------
 The originals draw from numpy's and Python's global generators (v2's staging
-slots use ``random.sample``, which seeding numpy does not fix). Here every
-random draw of ``rps_compat`` (initial conditions, staging slots, waypoints of
-the initialization drive, sensor noise, random graphs) comes from one
-:class:`numpy.random.Generator`, :func:`rng`. It is seeded by :func:`seed`, else
-by the environment variable ``RPS_COMPAT_SEED`` (an integer) when first used,
-else from OS entropy. ``seed(k)`` followed by the same script gives the same run.
+slots use ``random.sample``, which seeding numpy does not fix). Here the v2
+staging slots are drawn as on the server, with ``random.sample`` on Python's
+global ``random`` state (:func:`python_random`), and every other random draw of
+``rps_compat`` (initial conditions, waypoints of the initialization drive, sensor
+noise, random graphs) comes from one :class:`numpy.random.Generator`,
+:func:`rng`. :func:`seed` seeds both (``random.seed(k)`` and the generator);
+else the environment variable ``RPS_COMPAT_SEED`` (an integer) seeds both when
+either is first used; else the generator comes from OS entropy and ``random``
+keeps its own state (which a script's ``random.seed`` fixes, as on the server).
+``seed(k)`` followed by the same script gives the same run.
 """
 
 from __future__ import annotations
 
 import os
+import random
 import sys
 import types
 import warnings
@@ -153,34 +158,57 @@ def _note_constructor_generation(gen: Generation) -> None:
 
 
 def seed(value: int | None) -> None:
-    """Restart the ``rps_compat`` random stream from ``value`` (``None``: OS entropy).
+    """Restart ``rps_compat``'s random streams from ``value`` (``None``: OS entropy).
+
+    Seeds the PCG64 generator behind :func:`rng` and Python's global ``random``
+    state, which the v2 staging slots are drawn from (``random.sample``, as on
+    the server).
 
     Parameters
     ----------
     value : int or None
-        Seed of the PCG64 stream behind :func:`rng`.
+        The seed.
     """
     global _rng
     if value is not None and not isinstance(value, (int, np.integer)):
         raise TypeError(f"seed must be an int or None, got {value!r}")
     _rng = np.random.default_rng(value)
+    random.seed(None if value is None else int(value))
+
+
+def _env_seed() -> int | None:
+    env = os.environ.get("RPS_COMPAT_SEED", "").strip()
+    if not env:
+        return None
+    try:
+        return int(env)
+    except ValueError:
+        raise ValueError(f"RPS_COMPAT_SEED must be an integer, got {env!r}") from None
 
 
 def rng() -> np.random.Generator:
-    """The generator behind every random draw of ``rps_compat``.
+    """The generator behind every random draw of ``rps_compat`` but the staging slots.
 
-    Created on first use from ``RPS_COMPAT_SEED`` when that is set, else from
-    OS entropy; :func:`seed` replaces it.
+    Created on first use from ``RPS_COMPAT_SEED`` when that is set (which then
+    also seeds Python's ``random``, see :func:`python_random`), else from OS
+    entropy; :func:`seed` replaces it.
     """
     global _rng
     if _rng is None:
-        env = os.environ.get("RPS_COMPAT_SEED", "").strip()
-        if env:
-            try:
-                value: int | None = int(env)
-            except ValueError:
-                raise ValueError(f"RPS_COMPAT_SEED must be an integer, got {env!r}") from None
-        else:
-            value = None
+        value = _env_seed()
         _rng = np.random.default_rng(value)
+        if value is not None:
+            random.seed(value)
     return _rng
+
+
+def python_random() -> types.ModuleType:
+    """Python's global ``random`` state, which the v2 staging slots are drawn from.
+
+    The server calls ``random.sample`` on the global state, so a script's own
+    ``random.seed`` fixes its charger slots; here ``RPS_COMPAT_SEED`` (applied on
+    the first draw of either stream) and :func:`seed` fix them too.  Returns the
+    ``random`` module (its functions share that state).
+    """
+    rng()  # applies RPS_COMPAT_SEED to both streams on first use
+    return random

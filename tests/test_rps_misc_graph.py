@@ -116,6 +116,56 @@ def test_generate_initial_poses_are_charger_slots():
         m.generate_initial_poses(23)
 
 
+def _server_slots(width, height):
+    """The server's charger list (robotarium_api.md B2), written out independently."""
+    out = []
+    for k in range(11):
+        x = -width / 2 + k * width / 10
+        out.append((x, -height / 2, np.pi / 2))
+        out.append((x, height / 2, -np.pi / 2))
+    return out
+
+
+@given(st.integers(0, 22), st.integers(0, 2**32 - 1))
+def test_charger_slots_are_python_random_sample(n, k):
+    """The slots are ``random.sample`` of the server's list on Python's global state:
+    the same ``random`` state gives the server's draw; numpy's state does not matter."""
+    import random
+
+    random.seed(k)
+    np.random.seed(k % 1000)
+    p = m.generate_initial_poses(n, width=3.09, height=1.89)
+    expected = random.Random(k).sample(_server_slots(3.09, 1.89), n)
+    assert p.shape == (3, n)
+    np.testing.assert_allclose(p.T.reshape(n, 3), np.array(expected).reshape(n, 3), atol=1e-12)
+    # reseeding numpy (global or rps_compat's generator) leaves the draw alone
+    random.seed(k)
+    api.rng().random(7)
+    np.random.seed(12345)
+    np.testing.assert_array_equal(m.generate_initial_poses(n, width=3.09, height=1.89), p)
+
+
+def test_rps_compat_seed_and_env_fix_the_charger_slots(monkeypatch):
+    import random
+
+    rps_compat.seed(31)
+    a = m.generate_initial_poses(10, width=3.09, height=1.89)
+    random.seed(999)  # the script's own use of random in between
+    rps_compat.seed(31)
+    np.testing.assert_array_equal(m.generate_initial_poses(10, width=3.09, height=1.89), a)
+    expected = random.Random(31).sample(_server_slots(3.09, 1.89), 10)
+    np.testing.assert_allclose(a.T, np.array(expected), atol=1e-12)
+    # RPS_COMPAT_SEED seeds the random state on the first draw of either stream
+    monkeypatch.setenv("RPS_COMPAT_SEED", "31")
+    monkeypatch.setattr(api, "_rng", None)
+    random.seed(5)
+    np.testing.assert_array_equal(m.generate_initial_poses(10, width=3.09, height=1.89), a)
+    monkeypatch.setattr(api, "_rng", None)
+    random.seed(5)
+    api.rng()  # first use through the numpy stream: the random state is seeded too
+    np.testing.assert_array_equal(m.generate_initial_poses(10, width=3.09, height=1.89), a)
+
+
 @given(st.integers(1, 12), st.integers(0, 10_000))
 def test_generate_random_poses(n, seed):
     rps_compat.seed(seed)

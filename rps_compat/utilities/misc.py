@@ -15,7 +15,8 @@ Differences from the originals:
   an undefined name); here it works as documented: the ``np.nonzero`` tuple of
   robots within ``position_error`` of their point.
 - Random draws use :func:`rps_compat.api.rng` (seedable), not numpy's global
-  state (v1) or Python's ``random.sample`` (v2 staging slots). The draw budgets
+  state (v1). The v2 staging slots use Python's ``random.sample`` on the global
+  ``random`` state, as the server does (``rps_compat.seed`` seeds it too). The draw budgets
   and the exceptions on failure are the originals' (v1: 200 candidate draws,
   RuntimeError; v2: 10 000 draws, AssertionError).
 """
@@ -28,7 +29,7 @@ from collections.abc import Callable
 import numpy as np
 
 from rps_compat import _star
-from rps_compat.api import rng
+from rps_compat.api import python_random, rng
 
 _NUMBER = (int, float)
 
@@ -237,7 +238,11 @@ def generate_initial_poses(N: int, width: float = 3.0, height: float = 1.0) -> n
     """v2: ``N`` of the 22 charger slots, drawn without replacement.
 
     11 x positions evenly spaced on [-w/2, w/2], rows at y = -h/2 (heading +π/2)
-    and y = +h/2 (heading -π/2), so every robot faces into the arena.
+    and y = +h/2 (heading -π/2), so every robot faces into the arena.  As on the
+    server, the slots are drawn with Python's ``random.sample`` from the list
+    ordered x first, bottom row before top row at each x: the same ``random``
+    state gives the same slots.  ``rps_compat.seed(k)`` / ``RPS_COMPAT_SEED=k``
+    seed that state too (:func:`rps_compat.api.python_random`).
 
     Raises
     ------
@@ -245,17 +250,15 @@ def generate_initial_poses(N: int, width: float = 3.0, height: float = 1.0) -> n
         ``N > 22`` or ``N < 0`` ("Sample larger than population or is negative").
     """
     xs = np.linspace(-width / 2, width / 2, 11)
-    slots = np.vstack(
-        (
-            np.concatenate((xs, xs)),
-            np.concatenate((np.full(11, -height / 2), np.full(11, height / 2))),
-            np.concatenate((np.full(11, np.pi / 2), np.full(11, -np.pi / 2))),
-        )
-    )
-    if not 0 <= N <= slots.shape[1]:
+    slots = [
+        [float(x), y, np.pi / 2 if y < 0 else -np.pi / 2]
+        for x in xs
+        for y in (-height / 2, height / 2)
+    ]
+    if not 0 <= N <= len(slots):
         raise ValueError("Sample larger than population or is negative")
-    idx = rng().choice(slots.shape[1], size=N, replace=False)
-    return slots[:, idx]
+    drawn = python_random().sample(slots, N)
+    return np.array(drawn, dtype=float).reshape(N, 3).T
 
 
 def _check_random_args(fn: str, N, spacing, width, height) -> None:
