@@ -131,6 +131,10 @@ class Plan:
     move_budget:
         The move budget that region was built for; ``None`` when it holds
         every cell a plan can use (no restriction was needed or possible).
+    model_nodes, model_arcs:
+        When the MILP contracted corridors (:mod:`rmpp.milp.corridors`): the
+        places it kept rows for and its move columns (arcs); ``None`` when
+        it was built over the RMPN's transitions themselves.
     goal:
         The goal formula.
     milp:
@@ -155,6 +159,8 @@ class Plan:
     model_places: int = 0
     model_transitions: int = 0
     move_budget: int | None = None
+    model_nodes: int | None = None
+    model_arcs: int | None = None
 
     @property
     def ok(self) -> bool:
@@ -322,7 +328,9 @@ def _budget_needed(model, res: MilpResult, params: PlannerParams) -> int | None:
     return max(int(np.floor(res.objective - lower + slack)), 0)
 
 
-def _solve_in_region(env, starts, goal, cnf, params, backend, avoid_cells, pinned_cells, restrict):
+def _solve_in_region(
+    env, starts, goal, cnf, params, backend, avoid_cells, pinned_cells, restrict, corridors
+):
     """Build and solve the MILP over the smallest region that gives the exact plan.
 
     The region (:func:`rmpp.reachability.budget_region`) holds every cell an
@@ -337,8 +345,11 @@ def _solve_in_region(env, starts, goal, cnf, params, backend, avoid_cells, pinne
     (infeasible) quadruples ``M`` until the region is complete (holds every
     cell a plan can use), where infeasibility is final.
 
-    Returns ``(net, result, reused_structure, region)`` (``region`` is None
-    when ``restrict`` is False); build and solve times add up every round.
+    Each round's model contracts corridors as ``corridors`` says
+    (:mod:`rmpp.milp.corridors`; the optimum is the same).
+
+    Returns ``(net, model, result, reused_structure, region)`` (``region`` is
+    None when ``restrict`` is False); build and solve times add up every round.
     Each model's size is checked before it is built (:mod:`rmpp.model_size`).
     """
     import time
@@ -396,6 +407,7 @@ def _solve_in_region(env, starts, goal, cnf, params, backend, avoid_cells, pinne
             pinned_cells=pinned_cells,
             zone_names=env.zone_names,
             structure=cached,
+            corridors=corridors,
         )
         reused = cached is not None and model.structure is cached
         if not reused:
@@ -406,13 +418,13 @@ def _solve_in_region(env, starts, goal, cnf, params, backend, avoid_cells, pinne
         solve_s += res.solve_time_s
         res.build_time_s, res.solve_time_s = build_s, solve_s
         if region is None or region.complete or res.status in ("time_limit", "error"):
-            return net, res, reused, region
+            return net, model, res, reused, region
         if res.ok:
             need = _budget_needed(model, res, params)
             if params.congestion == "lexicographic" and (res.b or 1) > 1:
                 need = None
             if need is not None and need <= budget:
-                return net, res, reused, region
+                return net, model, res, reused, region
             budget = full_budget if need is None else need
         else:
             budget = min(max(budget * 4, 1), full_budget)
@@ -428,6 +440,7 @@ def plan(
     pinned_cells: Collection[Cell] = (),
     backend: str = "auto",
     restrict: bool = True,
+    corridors: bool | None = None,
 ) -> Plan:
     """Plan robot paths whose final cells satisfy ``goal`` with the highest probability.
 
@@ -454,6 +467,11 @@ def plan(
         Build the MILP over the move-budget region only (:func:`_solve_in_region`;
         the plan is the same).  ``False`` builds it over every cell, the
         reference the tests compare against.
+    corridors:
+        Contract one-cell corridors into arcs (:mod:`rmpp.milp.corridors`;
+        the plan's cost is the same): ``None`` (default) when that shrinks
+        the model enough to pay, ``True`` whenever a corridor exists,
+        ``False`` never (the reference the tests compare against).
 
     Returns
     -------
@@ -482,13 +500,16 @@ def plan(
     f = goal_formula(goal, env)
     name = resolve_backend(params.backend if backend == "auto" else backend)
 
-    net, res, reused, region = _solve_in_region(
-        env, starts, f, to_cnf(f), params, name, avoid_cells, pinned_cells, restrict
+    net, model, res, reused, region = _solve_in_region(
+        env, starts, f, to_cnf(f), params, name, avoid_cells, pinned_cells, restrict, corridors
     )
+    st = model.structure
     sized = {
         "model_places": net.n_places,
         "model_transitions": net.n_transitions,
         "move_budget": None if region is None or region.complete else region.budget,
+        "model_nodes": None if st is None or st.expand is None else int(st.touched.size),
+        "model_arcs": None if st is None or st.expand is None else int(st.kept.size),
     }
     if not res.ok:
         zp = zone_probabilities(env, starts)

@@ -46,6 +46,12 @@ Formulation (what is built, and why it is smaller than the textbook one):
   entry (same optimum, much tighter relaxations).
 * ``J_sigma + J_obs`` is the per-transition cost
   ``1 + lambda_obs * (-w_obs[dst])``; ``J_col = lambda_b * b``.
+* Corridor contraction (``corridors=``, :mod:`rmpp.milp.corridors`, the
+  planner's default when it pays): the ``sigma`` columns are arcs along
+  one-cell corridors between the places a plan can start or end on and the
+  junctions; an arc costs the sum of its transitions, each corridor's
+  interior gets one congestion row, and ``MilpModel.expand`` maps the
+  arcs back to transitions.  Same optimum (the argument is in that module).
 
 Weights: ``w = max(log(1 - P), weight_floor)``, i.e. ``P`` clipped to
 ``1 - exp(weight_floor)`` (default floor ``log(1e-9)``).
@@ -65,6 +71,7 @@ from scipy.sparse.csgraph import breadth_first_order
 
 from rmpp.boolean import CNF
 from rmpp.environment import Cell, zone_letter
+from rmpp.milp.corridors import Contraction, contract, end_places, interior_places
 from rmpp.milp.objective import Term, objective_bound, objective_terms
 from rmpp.petri import RMPN
 
@@ -102,7 +109,7 @@ class MilpModel:
     col_lo: np.ndarray
     col_hi: np.ndarray
     integrality: np.ndarray  # 1 integer, 0 continuous
-    kept: np.ndarray  # RMPN transition index of each sigma column
+    kept: np.ndarray  # RMPN transition index of each sigma column (an arc's first one)
     b_col: int
     x_cols: dict[str, int]  # zone letter / aux name -> column
     n_robots: int
@@ -126,6 +133,8 @@ class MilpModel:
     # one column fixing per combination of prime implicants (rmpp.milp.solve solves one
     # MILP per entry and keeps the best); empty: the MILP chooses the implicant itself
     implicant_splits: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    # a contracted model (rmpp.milp.corridors): (T, n_sigma), RMPN firing vector of the arcs
+    expand: sp.csr_matrix | None = field(default=None, repr=False)
 
     @property
     def n_cols(self) -> int:
@@ -392,6 +401,14 @@ class ModelStructure:
     rows: np.ndarray  # COO triplets of the marking + congestion rows;
     cols: np.ndarray  # column -1 stands for the b column
     vals: np.ndarray
+    # corridor contraction (rmpp.milp.corridors): the sigma columns are arcs
+    interior: np.ndarray | None = None  # (P,) bool corridor interiors, None = not contracted
+    expand: sp.csr_matrix | None = None  # (T, n_sigma): RMPN firing vector of the arcs
+    n_corridors: int = 0  # congestion rows of corridor interiors, after the entered places
+
+    @property
+    def n_congestion(self) -> int:
+        return int(self.entered.size) + self.n_corridors
 
 
 def _places_of(net: RMPN, cells: Collection[Cell]) -> np.ndarray:
@@ -440,10 +457,34 @@ def _reach(net: RMPN, allowed: np.ndarray, pinned: np.ndarray) -> np.ndarray:
     return _reachable(net.n_places, net.t_src[allowed], net.t_dst[allowed], movable)
 
 
-def _structure(net: RMPN, key: tuple, allowed: np.ndarray, reach: np.ndarray) -> ModelStructure:
-    n_p = net.n_places
+def _corridor_interior(net: RMPN, cnf: CNF, allowed, reach, pinned, force: bool):
+    """The corridor interiors of this model (:mod:`rmpp.milp.corridors`), or None."""
     kept = np.flatnonzero(allowed & reach[net.t_src])
     src, dst = net.t_src[kept], net.t_dst[kept]
+    n_p = net.n_places
+    zidx = {zone_letter(k): k for k in range(net.zone_prob.shape[1])}
+    cols = [zidx[z] for z in cnf.zones]
+    relevant = np.zeros(n_p, dtype=bool)
+    if cols:
+        relevant = np.any(net.zone_prob[:, cols] > 0.0, axis=1)
+    robots = net.m0 > 0
+    limits = {"min_shrink": 0.0, "min_transitions": 0} if force else {}
+    # the cheap test first: without the N_R band, are there corridors enough?
+    if interior_places(n_p, src, dst, relevant | robots, **limits) is None:
+        return None
+    forced = end_places(n_p, src, dst, relevant, robots, robots & ~pinned)
+    return interior_places(n_p, src, dst, forced, **limits)
+
+
+def _structure(
+    net: RMPN, key: tuple, allowed: np.ndarray, reach: np.ndarray, arcs: Contraction | None = None
+) -> ModelStructure:
+    n_p = net.n_places
+    if arcs is None:
+        kept = np.flatnonzero(allowed & reach[net.t_src])
+        src, dst = net.t_src[kept], net.t_dst[kept]
+    else:  # the columns are the arcs of the contracted graph
+        kept, src, dst = arcs.first, arcs.src, arcs.dst
     n_s = kept.size
     touched = np.unique(np.concatenate([src, dst]))
     row_of = np.full(n_p, -1, dtype=np.int64)
@@ -456,6 +497,18 @@ def _structure(net: RMPN, key: tuple, allowed: np.ndarray, reach: np.ndarray) ->
     entered = np.unique(dst)
     crow = np.full(n_p, -1, dtype=np.int64)
     crow[entered] = touched.size + np.arange(entered.size)
+    rows = [row_of[dst], row_of[src], crow[dst], crow[entered]]
+    ccols = [cols, cols, cols, np.full(entered.size, -1)]
+    vals = [np.ones(n_s), -np.ones(n_s), np.ones(n_s), -np.ones(entered.size)]
+    n_corr = 0
+    if arcs is not None:
+        # a corridor's interior cells are entered once per use of either of its arcs
+        inner = np.flatnonzero(arcs.chain >= 0)
+        n_corr = arcs.n_chains
+        base = touched.size + entered.size
+        rows += [base + arcs.chain[inner], base + np.arange(n_corr)]
+        ccols += [inner, np.full(n_corr, -1)]
+        vals += [np.ones(inner.size), -np.ones(n_corr)]
     out = ModelStructure(
         key=key,
         reach=reach,
@@ -466,12 +519,17 @@ def _structure(net: RMPN, key: tuple, allowed: np.ndarray, reach: np.ndarray) ->
         row_of=row_of,
         Cs=Cs,
         entered=entered,
-        rows=np.concatenate([row_of[dst], row_of[src], crow[dst], crow[entered]]),
-        cols=np.concatenate([cols, cols, cols, np.full(entered.size, -1)]),
-        vals=np.concatenate([np.ones(n_s), -np.ones(n_s), np.ones(n_s), -np.ones(entered.size)]),
+        rows=np.concatenate(rows),
+        cols=np.concatenate(ccols),
+        vals=np.concatenate(vals),
+        interior=None if arcs is None else arcs.interior,
+        expand=None if arcs is None else arcs.expand,
+        n_corridors=n_corr,
     )
     for arr in (*(v for v in out.__dict__.values() if isinstance(v, np.ndarray)), Cs.data):
         arr.flags.writeable = False
+    if out.expand is not None:
+        out.expand.data.flags.writeable = False
     return out
 
 
@@ -484,6 +542,7 @@ def build_model(
     pinned_cells: Collection[Cell] = (),
     zone_names: Sequence[str] = (),
     structure: ModelStructure | None = None,
+    corridors: bool | None = False,
 ) -> MilpModel:
     """Build the MILP for goal ``cnf`` on ``net`` (robots at ``net.m0``).
 
@@ -505,6 +564,13 @@ def build_model(
     structure:
         The ``structure`` of an earlier model (a replan after a probability
         change); reused when its key matches, ignored otherwise.
+    corridors:
+        Corridor contraction (:mod:`rmpp.milp.corridors`, same optimum):
+        ``False`` never, ``True`` whenever some corridor can be contracted,
+        ``None`` when it shrinks the model enough to pay
+        (:func:`rmpp.milp.corridors.interior_places`).  A contracted
+        model's ``sigma`` columns are arcs, ``expand`` maps them to the
+        RMPN's transitions.
 
     Returns
     -------
@@ -525,9 +591,22 @@ def build_model(
     key = structure_key(net, no_enter, pinned)
     allowed = _allowed(net, no_enter, pinned)
     reach = _reach(net, allowed, pinned)
+    inner = None
+    if corridors is not False and params.lambda_obs >= 0:  # every move must cost > 0
+        inner = _corridor_interior(net, cnf, allowed, reach, pinned, force=corridors is True)
     st = structure
-    if st is None or st.key != key or not np.array_equal(st.reach, reach):
-        st = _structure(net, key, allowed, reach)
+    if (
+        st is None
+        or st.key != key
+        or not np.array_equal(st.reach, reach)
+        or (st.interior is None) != (inner is None)
+        or (inner is not None and not np.array_equal(st.interior, inner))
+    ):
+        arcs = None
+        if inner is not None:
+            kept_t = np.flatnonzero(allowed & reach[net.t_src])
+            arcs = contract(net.n_places, net.t_src, net.t_dst, kept_t, inner)
+        st = _structure(net, key, allowed, reach, arcs)
     kept, src, dst = st.kept, st.src, st.dst
     n_s = kept.size
     # places a robot can end in: reachable ones and every robot's own place
@@ -583,7 +662,10 @@ def build_model(
             )
 
     # ---- columns
-    cost_sigma = 1.0 + params.lambda_obs * (-w_obs[dst])
+    if st.expand is None:
+        cost_sigma = 1.0 + params.lambda_obs * (-w_obs[dst])
+    else:  # an arc costs its moves and every cell it enters
+        cost_sigma = st.expand.T @ (1.0 + params.lambda_obs * (-w_obs[net.t_dst]))
     b_col = n_s
     x_cols: dict[str, int] = {}
     nxt = n_s + 1
@@ -648,7 +730,7 @@ def build_model(
     hi: list[np.ndarray] = []
     n_row = 0
 
-    touched, row_of, Cs, entered = st.touched, st.row_of, st.Cs, st.entered
+    touched, row_of, Cs = st.touched, st.row_of, st.Cs
     # marking: in - out in [-m0, 1 - m0]; congestion: in - b <= 0 (structure only)
     ri.append(st.rows)
     ci.append(np.where(st.cols < 0, b_col, st.cols))
@@ -656,9 +738,9 @@ def build_model(
     m0t = net.m0[touched].astype(float)
     lo.append(-m0t)
     hi.append(1.0 - m0t)
-    lo.append(np.full(entered.size, -np.inf))
-    hi.append(np.zeros(entered.size))
-    n_row += touched.size + entered.size
+    lo.append(np.full(st.n_congestion, -np.inf))
+    hi.append(np.zeros(st.n_congestion))
+    n_row += touched.size + st.n_congestion
 
     def add_row(cidx, vals, rlo, rhi):
         nonlocal n_row
@@ -800,6 +882,7 @@ def build_model(
         b_fixed=None if getattr(params, "b", None) is None else int(params.b),
         zone_places={z: np.flatnonzero(W[:, zidx[z]] < 0) for z in letters},
         implicant_splits=splits,
+        expand=st.expand,
     )
     model.build_time_s = time.perf_counter() - t0
     return model

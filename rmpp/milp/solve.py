@@ -412,8 +412,11 @@ def solve_model(
             res.reason = "the solver failed"
         return res
     sig = np.rint(z[: model.kept.size]).astype(np.int64)
-    sigma = np.zeros(net.n_transitions, dtype=np.int64)
-    sigma[model.kept] = sig
+    if model.expand is None:
+        sigma = np.zeros(net.n_transitions, dtype=np.int64)
+        sigma[model.kept] = sig
+    else:  # arcs of a contracted model: every transition along them
+        sigma = np.asarray(model.expand @ sig, dtype=np.int64)
     res.sigma = sigma
     res.m = net.fire(sigma)
     res.b = int(round(z[model.b_col]))

@@ -1,0 +1,297 @@
+"""Corridor contraction: the contracted MILP has the optimum of the plain one, plans stay valid.
+
+Oracle: the same planner with contraction off (``corridors=False``) on small
+corridor-rich maps; the plans are checked as cell paths (adjacent moves, no
+entry above ``tau_obs``, one robot per final cell, no cell entered more than
+the reported ``b`` times) and their success probability against a direct sum
+over truth assignments.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, note, settings
+from hypothesis import strategies as st
+
+from rmpp.boolean import parse_boolean, to_cnf
+from rmpp.environment import Environment
+from rmpp.logic import evaluate
+from rmpp.milp import build_model, solve_model
+from rmpp.milp.corridors import end_places
+from rmpp.movingai import read_map
+from rmpp.petri import build_rmpn
+from rmpp.planner import clear_model_cache, plan
+from rmpp.scenario import PlannerParams
+
+sys.path.insert(0, str(Path(__file__).parent))
+from planner_oracles import check_paths  # noqa: E402
+
+GOALS = [
+    "b",
+    "!b",
+    "b & c",
+    "b & !c",
+    "b & c & !d",
+    "b | c",
+    "b | c | d",
+    "(b | c) & !d",
+    "(b | c) & (c | d)",
+    "(b & !c) | (d & c)",
+    "(b & !c) | (c & !b)",
+    "(b <-> c) & d",
+    "!(b & c)",
+    "!b & !c",
+]
+
+MAPS = Path("/work/shared/maps")
+
+
+def direct_probability(env: Environment, goal: str, cells) -> float:
+    """``P(goal | cells)``: every truth assignment of the zones, weighted (section 4)."""
+    f = parse_boolean(goal)
+    letters = env.zone_letters
+    p = []
+    for k in range(len(letters)):
+        q = 1.0
+        for x, y in set(cells):
+            q *= 1.0 - float(env.zone_prob[y, x, k])
+        p.append(1.0 - q)
+    total = 0.0
+    for bits in itertools.product((0, 1), repeat=len(letters)):
+        if evaluate(f, {z for z, v in zip(letters, bits) if v}):
+            total += math.prod(pk if v else 1.0 - pk for pk, v in zip(p, bits))
+    return total
+
+
+def check_plan(env, starts, p, params, goal):
+    check_paths(env, starts, p.paths, params.tau_obs)
+    entered: dict = {}
+    for path in p.paths:
+        for c in path[1:]:
+            entered[c] = entered.get(c, 0) + 1
+    assert max(entered.values(), default=0) <= p.b
+    if params.b is not None:
+        assert p.b == params.b
+    assert math.isclose(
+        p.success_probability, direct_probability(env, goal, p.final_cells), abs_tol=1e-12
+    )
+
+
+@st.composite
+def corridor_maps(draw):
+    """Shelf rows with one-cell aisles and a few cross aisles, zones and robots on top."""
+    w = draw(st.integers(4, 12))
+    h = draw(st.integers(3, 9))
+    blocked = np.zeros((h, w), dtype=bool)
+    blocked[1::2, :] = True
+    cross = draw(st.lists(st.integers(0, w - 1), min_size=1, max_size=3))
+    blocked[:, cross] = False
+    flips = draw(st.lists(st.tuples(st.integers(0, w - 1), st.integers(0, h - 1)), max_size=4))
+    for x, y in flips:
+        blocked[y, x] = not blocked[y, x]
+    obst = np.where(blocked, 1.0, 0.0)
+    free = [(x, y) for y in range(h) for x in range(w) if not blocked[y, x]]
+    if len(free) < 2:
+        obst[0, :] = 0.0
+        free = [(x, 0) for x in range(w)]
+    for c in draw(st.lists(st.sampled_from(free), max_size=3)):
+        obst[c[1], c[0]] = draw(st.sampled_from([0.2, 0.4, 0.7]))  # uncertain, maybe > tau_obs
+    zp = np.zeros((h, w, 3))
+    for k in range(3):
+        for x, y in draw(st.lists(st.sampled_from(free), min_size=1, max_size=4)):
+            zp[y, x, k] = draw(st.sampled_from([0.3, 0.6, 0.9, 1.0]))
+    n = draw(st.integers(1, min(4, len(free))))
+    starts = draw(st.lists(st.sampled_from(free), min_size=n, max_size=n, unique=True))
+    goal = draw(st.sampled_from(GOALS))
+    params = PlannerParams(
+        tau=draw(st.sampled_from([0.3, 0.5, 0.7])),
+        lambda_obs=draw(st.sampled_from([0.0, 1.0, 5.0])),
+        lambda_p=draw(st.sampled_from([1.0, 10.0, 100.0])),
+        b=draw(st.sampled_from([None, None, 2])),
+        congestion=draw(st.sampled_from(["lexicographic", "weighted"])),
+    )
+    return Environment(w, h, zp, obst), starts, goal, params
+
+
+def same_optimum(env, starts, goal, params, restrict=True, backend="highs"):
+    """Plan with and without contraction; same status, ``b`` and objective; both valid."""
+    clear_model_cache()
+    cut = plan(env, starts, goal, params, backend=backend, restrict=restrict, corridors=True)
+    clear_model_cache()
+    full = plan(env, starts, goal, params, backend=backend, restrict=restrict, corridors=False)
+    assert full.model_arcs is None
+    assert cut.status == full.status, (cut.reason, full.reason)
+    if full.ok:
+        assert cut.b == full.b
+        assert math.isclose(cut.objective, full.objective, rel_tol=1e-7, abs_tol=1e-7)
+        check_plan(env, starts, cut, params, goal)
+        check_plan(env, starts, full, params, goal)
+    return cut, full
+
+
+@settings(max_examples=120, deadline=None)
+@given(corridor_maps(), st.booleans())
+def test_contracted_model_has_the_plain_optimum(case, restrict):
+    env, starts, goal, params = case
+    cut, full = same_optimum(env, starts, goal, params, restrict=restrict)
+    note(f"contracted: {cut.model_arcs} arcs for {full.model_transitions} transitions")
+
+
+def _seeded_cases(n: int, seed: int = 7):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        w, h = int(rng.integers(6, 14)), int(rng.integers(5, 10))
+        blocked = np.zeros((h, w), dtype=bool)
+        blocked[1::2, :] = True
+        blocked[:, rng.choice(w, size=2, replace=False)] = False
+        free = np.argwhere(~blocked)
+        zp = np.zeros((h, w, 3))
+        for k in range(3):
+            for i in rng.choice(len(free), size=3, replace=False):
+                zp[free[i, 0], free[i, 1], k] = rng.choice([0.3, 0.6, 0.9])
+        idx = rng.choice(len(free), size=int(rng.integers(1, 5)), replace=False)
+        starts = [(int(free[i, 1]), int(free[i, 0])) for i in idx]
+        yield Environment(w, h, zp, np.where(blocked, 1.0, 0.0)), starts, str(rng.choice(GOALS))
+
+
+def test_most_oracle_cases_really_contract():
+    """The oracle is not vacuous: on shelf maps the model is contracted, and smaller."""
+    contracted = 0
+    for env, starts, goal in _seeded_cases(20):
+        cut, full = same_optimum(env, starts, goal, PlannerParams(), restrict=False)
+        if cut.model_arcs is not None:
+            contracted += 1
+            assert cut.model_arcs < full.model_transitions
+    assert contracted >= 15
+
+
+def test_scipy_backend_solves_the_same_contracted_model():
+    for env, starts, goal in _seeded_cases(6, seed=3):
+        clear_model_cache()
+        hi = plan(env, starts, goal, backend="highs", restrict=False, corridors=True)
+        clear_model_cache()
+        sc = plan(env, starts, goal, backend="scipy", restrict=False, corridors=True)
+        assert (hi.status, hi.model_arcs, hi.b) == (sc.status, sc.model_arcs, sc.b)
+        if hi.ok:
+            assert math.isclose(hi.objective, sc.objective, rel_tol=1e-7, abs_tol=1e-7)
+            check_plan(env, starts, sc, PlannerParams(), goal)
+
+
+def corridor(n: int, zone_cells, starts):
+    """A 1 x n corridor; zone b on ``zone_cells`` with probability 0.9."""
+    zp = np.zeros((1, n, 1))
+    for x in zone_cells:
+        zp[0, x, 0] = 0.9
+    return Environment(n, 1, zp, np.zeros((1, n))), [(x, 0) for x in starts]
+
+
+def test_robots_leaving_a_zone_may_end_past_each_other():
+    """Point 3 of the exactness argument: ends up to N_R moves beyond R (robots' cells free)."""
+    env, starts = corridor(12, [0, 1], [0, 1, 2])
+    cut, full = same_optimum(env, starts, "!b", PlannerParams(), restrict=False)
+    assert cut.ok and cut.model_arcs is not None
+    assert sorted(cut.final_cells) == [(2, 0), (3, 0), (4, 0)]
+    # the band: R = {0, 1}; robot 2's cell costs 0; 3 and 4 are within N_R = 2
+    net = build_rmpn(env, starts)
+    t = np.arange(net.n_transitions)
+    ends = end_places(
+        net.n_places,
+        net.t_src[t],
+        net.t_dst[t],
+        net.zone_prob[:, 0] > 0,
+        net.m0 > 0,
+        net.m0 > 0,
+    )
+    assert sorted(net.cell(p)[0] for p in np.flatnonzero(ends)) == [0, 1, 2, 3, 4]
+
+
+def test_contracted_columns_expand_to_whole_corridors():
+    env, starts = corridor(10, [8], [0])
+    net = build_rmpn(env, starts)
+    cnf = to_cnf(parse_boolean("b"))
+    m = build_model(net, cnf, PlannerParams(), corridors=True)
+    assert m.expand is not None
+    # nodes: the robot (0), the zone (8) and the dead end (9); arcs 0 <-> 8, 8 <-> 9
+    assert sorted(m.structure.touched.tolist()) == [0, 8, 9]
+    lengths = np.asarray(m.expand.sum(axis=0)).ravel()
+    assert sorted(lengths.tolist()) == [1, 1, 8, 8]
+    res = solve_model(m, net, backend="highs")
+    assert res.ok and res.sigma.sum() == 8 and res.m[8] == 1
+    # 7 interior cells lose their marking and congestion rows; the corridor gets one
+    assert m.structure.n_corridors == 1
+    assert m.n_rows == build_model(net, cnf, PlannerParams(), corridors=False).n_rows - 13
+
+
+def test_a_blocked_cell_cuts_a_corridor():
+    """A cell above tau_obs is never entered: no arc passes through it."""
+    env, starts = corridor(9, [8], [0])
+    env.obstacle_prob[0, 4] = 0.9
+    clear_model_cache()
+    p = plan(env, starts, "b", corridors=True, restrict=False)
+    assert p.status == "infeasible"
+    env.obstacle_prob[0, 4] = 0.3  # uncertain, allowed: the arc pays its obstacle weight
+    cut, full = same_optimum(env, starts, "b", PlannerParams(), restrict=False)
+    assert cut.ok and cut.paths[0] == [(x, 0) for x in range(9)]
+    env.obstacle_prob[0, 4] = 0.0
+    free = plan(env, starts, "b", corridors=True, restrict=False)
+    # lambda_obs = 1: entering the uncertain cell costs -log(1 - 0.3) more
+    assert math.isclose(cut.objective - free.objective, -math.log(0.7), rel_tol=1e-9)
+
+
+def test_negative_lambda_obs_is_never_contracted():
+    env, starts = corridor(10, [8], [0])
+    cut = plan(env, starts, "b", PlannerParams(lambda_obs=-0.1), restrict=False, corridors=True)
+    assert cut.model_arcs is None
+
+
+def test_replans_reuse_a_contracted_structure_only_with_the_same_nodes():
+    env, starts = corridor(30, [20], [0, 5])
+    clear_model_cache()
+    p1 = plan(env, starts, "b", corridors=True, restrict=False)
+    env2 = env.copy()
+    env2.zone_prob = env.zone_prob * 0.9  # same support: same nodes
+    p2 = plan(env2, starts, "b", corridors=True, restrict=False)
+    assert p1.model_arcs is not None and p2.reused_structure
+    p3 = plan(env2, [(1, 0), (5, 0)], "b", corridors=True, restrict=False)  # a robot moved
+    assert not p3.reused_structure
+    clear_model_cache()
+    cold = plan(env2, [(1, 0), (5, 0)], "b", corridors=True, restrict=False)
+    assert (p3.paths, p3.objective) == (cold.paths, cold.objective)
+
+
+@pytest.mark.parametrize("name", ["room-32-32-4", "random-32-32-20"])
+def test_shipped_maps(name):
+    path = MAPS / f"{name}.map"
+    if not path.exists():
+        pytest.skip(f"{path} not here")
+    blocked = read_map(path)
+    h, w = blocked.shape
+    rng = np.random.default_rng(11)
+    free = np.argwhere(~blocked)
+    zp = np.zeros((h, w, 3))
+    for k in range(3):
+        for i in rng.choice(len(free), size=6, replace=False):
+            zp[free[i, 0], free[i, 1], k] = rng.choice([0.4, 0.7, 0.95])
+    env = Environment(w, h, zp, np.where(blocked, 1.0, 0.0))
+    for goal in ("b & c & !d", "(b | c) & !d", "(b & !c) | (d & c)"):
+        idx = rng.choice(len(free), size=6, replace=False)
+        starts = [(int(free[i, 1]), int(free[i, 0])) for i in idx]
+        same_optimum(env, starts, goal, PlannerParams())
+
+
+def test_two_robots_through_one_corridor_enter_its_cells_twice():
+    """Two robots along one corridor need b = 2 (its end node and interior cells, entered twice)."""
+    zp = np.zeros((1, 8, 2))
+    zp[0, 7, 0] = zp[0, 6, 1] = 0.9
+    env = Environment(8, 1, zp, np.zeros((1, 8)))
+    starts = [(0, 0), (1, 0)]
+    cut, full = same_optimum(env, starts, "b & c", PlannerParams(), restrict=False)
+    assert cut.model_arcs is not None and cut.ok and cut.b == full.b == 2
+    fixed, _ = same_optimum(env, starts, "b & c", PlannerParams(b=1), restrict=False)
+    assert fixed.status == "infeasible"
