@@ -30,7 +30,8 @@ from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 ROOT = Path(__file__).resolve().parents[1]
-MAPS = Path("/work/shared/maps")  # the team's shared benchmark maps
+# the benchmark maps shipped with the tests; RMPP_MAPS=DIR reads them from elsewhere
+MAPS = Path(os.environ.get("RMPP_MAPS") or ROOT / "tests" / "data" / "maps")
 sys.path.insert(0, str(ROOT))
 
 

@@ -27,6 +27,7 @@ Usage: ``python bench/bench_planner.py [--scipy] [--maps DIR] [--repeat N] [--ca
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -42,6 +43,8 @@ from rmpp.probability import success_probability
 from rmpp.scenario import PlannerParams
 from rmpp.seeding import make_rng
 
+#: The maps shipped with the tests; ``--maps DIR`` or ``RMPP_MAPS=DIR`` reads others.
+MAPS = os.environ.get("RMPP_MAPS") or str(Path(__file__).resolve().parents[1] / "tests/data/maps")
 GOAL = "b & c & d & !e"
 
 
@@ -190,7 +193,7 @@ def lp_warm_start(net, net2, cnf, params) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--maps", default="/work/shared/maps")
+    ap.add_argument("--maps", default=MAPS, help=f"folder of the .map files (default {MAPS})")
     ap.add_argument("--scipy", action="store_true", help="also time the scipy backend")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)

@@ -21,8 +21,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-MAPS = Path("/work/shared/maps")  # the benchmark maps, where the team's shared folder is
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+from benchmark_maps import map_path  # noqa: E402
+
 # 12 x 9 with walls and a detached pocket (the generator must keep out of it)
 SMALL_MAP = ROOT / "tests" / "data" / "gen-small.map"
 
@@ -200,11 +202,10 @@ def test_rmpp_generate_writes_a_scenario_rmpp_plan_runs(tmp_path, capsys):
     assert load_scenario(tmp_path / "p.toml").mission.formula == "b & !c"
 
 
-@pytest.mark.skipif(not MAPS.exists(), reason="shared maps not present")
 @pytest.mark.parametrize("name", ["room-32-32-4", "random-32-32-20", "den312d"])
 def test_benchmark_maps(name):
     spec = GeneratorSpec(
-        map=str(MAPS / f"{name}.map"),
+        map=str(map_path(name)),
         zones=4,
         cells_per_zone=4,
         uncertain_obstacles=20,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,8 @@ from rmpp.environment import Environment
 from rmpp.movingai import read_map
 from rmpp.petri import build_rmpn
 
-MAPS = Path("/work/shared/maps")
+sys.path.insert(0, str(Path(__file__).parent))
+from benchmark_maps import map_path  # noqa: E402
 
 
 def _env(obst):
@@ -64,12 +66,19 @@ def test_labels_from_zone_probabilities():
     assert net.zone_prob[net.place((0, 1))].tolist() == [0.0, 0.7]
 
 
-@pytest.mark.skipif(not MAPS.exists(), reason="shared maps not present")
 @pytest.mark.parametrize(
     "name, places, trans",
     [("room-32-32-4", 682, 1928), ("random-32-32-20", 819, 2540), ("den312d", 2445, 8782)],
 )
 def test_benchmark_counts(name, places, trans):
-    blocked = read_map(MAPS / f"{name}.map")
+    blocked = read_map(map_path(name))
     net = build_rmpn(_env(blocked.astype(float)))
     assert (net.n_places, net.n_transitions) == (places, trans)
+
+
+def test_a_missing_benchmark_map_skips_and_says_where_it_looked(tmp_path, monkeypatch):
+    monkeypatch.setenv("RMPP_MAPS", str(tmp_path))  # a folder without the maps
+    with pytest.raises(pytest.skip.Exception, match=f"RMPP_MAPS={tmp_path}"):
+        map_path("room-32-32-4")
+    monkeypatch.delenv("RMPP_MAPS")
+    assert map_path("room-32-32-4").is_file()  # the copy shipped in tests/data/maps

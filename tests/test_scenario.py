@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,8 @@ from rmpp.scenario import (
 )
 
 DATA = Path(__file__).parent / "data"
-MAPS = Path("/work/shared/maps")
+sys.path.insert(0, str(Path(__file__).parent))
+from benchmark_maps import map_path  # noqa: E402
 
 
 def base() -> dict:
@@ -140,9 +142,8 @@ def test_movingai_map(tmp_path):
     assert s.environment.obstacle_prob.tolist() == [[0, 0, 1], [0.2, 1, 0]]
 
 
-@pytest.mark.skipif(not MAPS.exists(), reason="shared maps not present")
 def test_benchmark_map_loads():
-    blocked = parse_map((MAPS / "room-32-32-4.map").read_text())
+    blocked = parse_map(map_path("room-32-32-4").read_text())
     assert blocked.shape == (32, 32) and int((~blocked).sum()) == 682
 
 

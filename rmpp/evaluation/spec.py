@@ -13,7 +13,7 @@ Format (``docs/evaluation.md``)::
 
     [[generators]]                   # ... and/or generated scenarios (rmpp generate's keys;
     name = "room"                    #     the seed is the sweep's seed)
-    map = "/work/shared/maps/room-32-32-4.map"
+    map = "../tests/data/maps/room-32-32-4.map"
     zones = 3
     goal = "all"
 
