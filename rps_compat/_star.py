@@ -5,7 +5,9 @@ every public top-level name of the module: its own functions *and* the names it
 imports itself (``np``, ``plt``, ``math``, ...). Scripts rely on that (``np``
 after ``from rps.utilities.misc import *`` with no numpy import of their own).
 The tables below are ``robotarium_api.md`` A1/B1 (public names) and its appendix
-"what a star import brings" (top-level imports), per module and generation.
+"what a star import brings" (top-level imports), per module and generation; they
+are the single source of these facts (:func:`server_names` gives the packager the
+names a script may import from each server module).
 
 Each ``rps_compat`` module answers ``__all__`` through a module ``__getattr__``
 (:func:`module_getattr`): the names of the generation the *importing* script
@@ -124,6 +126,14 @@ PUBLIC: dict[str, dict[str, tuple[str, ...]]] = {
     },
 }
 
+#: Names a script may import by name that no star import brings: a private helper
+#: one official example uses, and the module rps_compat does not mirror
+#: (``barrier_certificates2`` needs quadprog; robotarium_api.md A1).
+NAMED_ONLY: dict[str, dict[str, tuple[str, ...]]] = {
+    "utilities.barrier_certificates": {"v1": (), "v2": ("_solve_qp",)},
+    "utilities.barrier_certificates2": {"v1": ("create_robust_barriers",), "v2": ()},
+}
+
 _ABC_V1 = ("time", "math", "ABC", "abstractmethod", "np", "plt", "patches", "misc")
 
 #: Names the official modules import at top level (the appendix of robotarium_api.md).
@@ -229,6 +239,24 @@ def star_names(module_name: str, gen: str | None) -> list[str]:
         for table in (PUBLIC, IMPORTED):
             names.update(dict.fromkeys(table.get(key, {}).get(g, ())))
     return list(names)
+
+
+def server_names(gen: str, *, imported: bool = True) -> dict[str, frozenset[str]]:
+    """What ``from rps.<module> import NAME`` finds on the server under ``gen``.
+
+    Keyed by the full module name (``"rps.utilities.misc"``); modules the
+    generation lacks are left out.  ``imported=False``: the module's own names
+    (public ones and :data:`NAMED_ONLY`), without what it imports itself.  This
+    is the one table the packager (``submission.rewrite``) checks scripts against.
+    """
+    out: dict[str, frozenset[str]] = {}
+    tables = (PUBLIC, NAMED_ONLY, IMPORTED) if imported else (PUBLIC, NAMED_ONLY)
+    for key in dict.fromkeys([*PUBLIC, *NAMED_ONLY]):
+        names = frozenset(n for t in tables for n in t.get(key, {}).get(gen, ()))
+        own = any(t.get(key, {}).get(gen) for t in (PUBLIC, NAMED_ONLY))
+        if own:  # a module with no name of its own does not exist in this generation
+            out[f"rps.{key}"] = names
+    return out
 
 
 def exclusive_names() -> dict[str, frozenset[str]]:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from rmpp.errors import BundleError
+from rps_compat._star import server_names
 
 Api = Literal["v1", "v2"]
 
@@ -51,125 +52,14 @@ RPS_MODULES: dict[str, frozenset[str]] = {
     ),
 }
 
-_TRANSFORMATIONS = {
-    "v1": {
-        "create_si_to_uni_dynamics",
-        "create_si_to_uni_dynamics_with_backwards_motion",
-        "create_si_to_uni_mapping",
-        "create_uni_to_si_dynamics",
-    },
-    "v2": {
-        "create_si_to_uni_dynamics",
-        "create_si_to_uni_dynamics_with_backwards_motion",
-        "create_si_to_uni_mapping",
-        "create_uni_to_si_mapping",
-    },
-}
-#: Public names of the server's ``rps`` modules per generation (robotarium_api.md A1, B1),
-#: including what a module star-imports from another.
-RPS_NAMES: dict[str, dict[str, frozenset[str]]] = {
-    "v1": {
-        "rps.robotarium": frozenset({"Robotarium", "RobotariumABC"}),
-        "rps.robotarium_abc": frozenset({"RobotariumABC"}),
-        "rps.utilities.transformations": frozenset(_TRANSFORMATIONS["v1"]),
-        "rps.utilities.barrier_certificates": frozenset(
-            _TRANSFORMATIONS["v1"]
-            | {
-                "create_single_integrator_barrier_certificate",
-                "create_single_integrator_barrier_certificate_with_boundary",
-                "create_single_integrator_barrier_certificate2",
-                "create_unicycle_barrier_certificate",
-                "create_unicycle_barrier_certificate_with_boundary",
-                "create_unicycle_barrier_certificate2",
-                "create_unicycle_differential_drive_barrier_certificate",
-                "create_unicycle_differential_drive_barrier_certificate_with_boundary",
-            }
-        ),
-        "rps.utilities.barrier_certificates2": frozenset({"create_robust_barriers"}),
-        "rps.utilities.controllers": frozenset(
-            {
-                "create_si_position_controller",
-                "create_clf_unicycle_position_controller",
-                "create_clf_unicycle_pose_controller",
-                "create_hybrid_unicycle_pose_controller",
-            }
-        ),
-        "rps.utilities.misc": frozenset(
-            {
-                "generate_initial_conditions",
-                "at_pose",
-                "at_position",
-                "determine_marker_size",
-                "determine_font_size",
-            }
-        ),
-        "rps.utilities.graph": frozenset(
-            {
-                "cycle_GL",
-                "lineGL",
-                "completeGL",
-                "random_connectedGL",
-                "randomGL",
-                "topological_neighbors",
-                "delta_disk_neighbors",
-            }
-        ),
-    },
-    "v2": {
-        "rps.robotarium": frozenset({"Robotarium"}),
-        "rps.robotarium_abc": frozenset({"ARobotarium"}),
-        "rps.utilities.transformations": frozenset(_TRANSFORMATIONS["v2"]),
-        "rps.utilities.barrier_certificates": frozenset(
-            {
-                "create_si_barrier_certificate",
-                "create_si_barrier_certificate_with_boundary",
-                "create_uni_barrier_certificate",
-                "create_uni_barrier_certificate_with_boundary",
-                "_solve_qp",
-            }
-        ),
-        "rps.utilities.controllers": frozenset(
-            _TRANSFORMATIONS["v2"]
-            | {
-                "create_si_position_controller",
-                "create_uni_position_controller",
-                "create_pose_controller_clf",
-                "create_pose_controller_hybrid",
-                "create_pose_parking_controller_clf",
-                "create_pose_parking_controller_hybrid",
-            }
-        ),
-        "rps.utilities.misc": frozenset(
-            {
-                "determine_font_size",
-                "generate_initial_poses",
-                "generate_random_poses",
-                "generate_random_positions",
-                "create_at_pose",
-                "create_at_position",
-                "rotation_matrix",
-                "unique_filename",
-            }
-        ),
-        "rps.utilities.graph": frozenset(
-            {
-                "completeGL",
-                "cycleGL",
-                "lineGL",
-                "random_connectedGL",
-                "randomGL",
-                "delta_disk_neighbors",
-                "topological_neighbors",
-            }
-        ),
-        "rps.utilities.sensors": frozenset(
-            {"simulate_distance_sensors", "simulate_distance_sensors_without_robots"}
-        ),
-        "rps.patch_creation.gternal_patch": frozenset(
-            {"GTERNALPatchData", "gternal_patch", "GTERNALRobotPatch"}
-        ),
-    },
-}
+#: Names ``from rps.X import NAME`` finds on the server, per generation and module: its
+#: own public names and what it imports itself (robotarium_api.md A1, B1 and the
+#: appendix).  One table, rps_compat's (:func:`rps_compat._star.server_names`): the
+#: simulator serves exactly what the packager lets a script import.  Packaging-time only:
+#: nothing of rps_compat goes into a bundle (the server brings its own rps).
+RPS_NAMES: dict[str, dict[str, frozenset[str]]] = {g: server_names(g) for g in ("v1", "v2")}
+#: The same without the imported names: what an error message lists as the module's own.
+_OWN_NAMES = {g: server_names(g, imported=False) for g in ("v1", "v2")}
 #: Modules the rps modules import under a short name, reachable through ``from rps.x import``.
 _INCIDENTAL = frozenset({"np", "plt", "math", "time", "random", "matplotlib", "patches"})
 
@@ -281,7 +171,7 @@ def _rps_compat_edits(source: str, tree: ast.Module, *, api: Api, display: str) 
             hint = f" (it is the {other} name)" if name in RPS_NAMES[other].get(mapped, ()) else ""
             raise BundleError(
                 f"{display}, line {node.lineno}: the Robotarium's {api} {mapped} has no "
-                f"{name!r}{hint}; it has " + ", ".join(sorted(known))
+                f"{name!r}{hint}; it has " + ", ".join(sorted(_OWN_NAMES[api][mapped]))
             )
 
     def edit_at(lineno: int, byte_col: int) -> None:

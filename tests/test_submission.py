@@ -655,3 +655,36 @@ def test_rps_name_table_exists_in_the_simulator():
             sim = importlib.import_module("rps_compat" + mod[3:])
             missing = {n for n in names if not hasattr(sim, n)}
             assert not missing, (gen, mod, missing)
+
+
+def test_the_packagers_name_table_is_rps_compats():
+    """One source: what a script may import is what rps_compat's tables say the server has."""
+    from rps_compat import _star
+    from submission.rewrite import RPS_MODULES, RPS_NAMES
+
+    for gen in ("v1", "v2"):
+        assert set(RPS_NAMES[gen]) <= RPS_MODULES[gen]
+        for key, per in _star.PUBLIC.items():
+            mod = f"rps.{key}"
+            if not per[gen]:
+                assert mod not in RPS_NAMES[gen]  # no such module in this generation
+                continue
+            # a star import's names (own and imported) can all be imported by name
+            assert set(_star.star_names(mod, gen)) <= RPS_NAMES[gen][mod], (gen, mod)
+            assert set(per[gen]) <= RPS_NAMES[gen][mod]
+    # a fact only the appendix of robotarium_api.md holds: v2's barrier module imports
+    # the transformation maps, so a script may import them from there
+    src = "from rps_compat.utilities.barrier_certificates import create_uni_to_si_mapping\n"
+    rewrite_rps_compat(src, _tree(src), api="v2", display="x.py")
+    with pytest.raises(BundleError, match="has no 'create_uni_to_si_mapping' .it is the v2 name"):
+        rewrite_rps_compat(src, _tree(src), api="v1", display="x.py")
+
+
+def test_a_refusal_lists_the_modules_own_names_not_its_imports():
+    src = "from rps_compat.utilities.misc import typo_name\n"
+    with pytest.raises(BundleError) as err:
+        rewrite_rps_compat(src, _tree(src), api="v2", display="x.py")
+    listed = str(err.value).split("; it has ")[1].split(", ")
+    from rps_compat._star import PUBLIC
+
+    assert listed == sorted(PUBLIC["utilities.misc"]["v2"])
