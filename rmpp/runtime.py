@@ -136,6 +136,7 @@ if TYPE_CHECKING:  # the runtime only reads a scenario's fields
     from rmpp.scenario import Scenario
 
 __all__ = [
+    "FORCED_KIND_REASON",
     "EventRecord",
     "MissionRuntime",
     "MissionTrace",
@@ -214,6 +215,10 @@ class ReplanRecord:
     seq: int = 0
 
 
+#: ``EventRecord.effect_reason`` of an update given its kind (``update(..., kind=...)``).
+FORCED_KIND_REASON = "kind given by the caller (not classified)"
+
+
 @dataclass
 class EventRecord:
     """What became of one scenario event."""
@@ -232,7 +237,8 @@ class EventRecord:
     applied_seq: int | None = None
     source: str = "scenario"  # "scenario" (scripted) or "runtime" (MissionRuntime.update)
     # what the update's effect says when it fired (MissionRuntime.classify): the
-    # kind an observed update without a kind gets, and why; scripted events keep theirs
+    # kind an observed update without a kind gets, and why; scripted events keep theirs.
+    # An update given its kind is not classified: (None, FORCED_KIND_REASON).
     effect_kind: str | None = None
     effect_reason: str | None = None
 
@@ -540,7 +546,9 @@ class MissionRuntime:
         label:
             Free text for the logs.
         kind:
-            ``"instant"`` or ``"change"`` to force the kind; None to classify.
+            ``"instant"`` or ``"change"`` to force the kind (then it is not
+            classified: the record's ``effect_kind`` is None and its
+            ``effect_reason`` is :data:`FORCED_KIND_REASON`); None to classify.
 
         Returns
         -------
@@ -551,7 +559,9 @@ class MissionRuntime:
             raise RuntimeError("MissionRuntime.start() has not been called")
         if kind is not None and kind not in ("instant", "change"):
             raise ValueError(f"kind must be 'instant', 'change' or None, got {kind!r}")
-        effect, why = self.classify(update)
+        # A given kind is taken as is: classifying it too would cost two P(success)
+        # evaluations per stage for a figure nobody uses (the caller has decided).
+        effect, why = self.classify(update) if kind is None else (None, FORCED_KIND_REASON)
         taken = kind or effect
         pos = len(self.events)
         t = self.mission_time(now_s)
@@ -815,7 +825,9 @@ class MissionRuntime:
         the CHANGEs buffered before it (older information), then itself.
         """
         rec = self.trace.events[f.position]
-        if rec.effect_kind is None:  # what its effect says, against what is known before it
+        # a scripted event: what its effect says, against what is known before it
+        # (observed updates were classified, or given their kind, by update())
+        if rec.source == "scenario" and rec.effect_kind is None:
             rec.effect_kind, rec.effect_reason = self.classify(f.event.update)
         rec.fired_time_s = f.time_s
         rec.fired_step = self.step

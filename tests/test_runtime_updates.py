@@ -14,7 +14,7 @@ from test_executor import check_events, check_trace_invariants, free_cell_reacha
 from rmpp.environment import EnvironmentUpdate
 from rmpp.errors import ScenarioError
 from rmpp.executor import run_mission
-from rmpp.runtime import MissionRuntime
+from rmpp.runtime import FORCED_KIND_REASON, MissionRuntime
 from rmpp.scenario import scenario_from_dict
 
 
@@ -261,12 +261,14 @@ def test_obstacle_on_remaining_path_is_instant_and_routed_around():
     drive(rt, 1.0)
     assert rt.success and rt.cells == [(5, 0)]
     assert all((3, 0) not in s.cells for s in rt.trace.steps)
-    # a forced kind wins over the effect, which is still recorded
+    # a forced kind wins over the effect, which is not classified at all
     rt = MissionRuntime(corridor2(), mode="sync")
     rt.start(0.0)
     wall = EnvironmentUpdate(obstacle_rows=((3, 0, 1.0),))
+    assert rt.classify(wall)[0] == "instant"
     assert rt.update(wall, 0.0, kind="change") == "change"
-    assert rt.trace.events[0].effect_kind == "instant" and rt.replan_due is None
+    assert rt.trace.events[0].effect_kind is None and rt.replan_due is None
+    assert rt.trace.events[0].effect_reason == FORCED_KIND_REASON
     drive(rt)
     assert rt.success and rt.trace.replans[-1].events_applied == [0]
     # after the end: recorded, never applied
@@ -339,6 +341,68 @@ def test_classification_matches_the_rule(updates, threshold, mode):
     # observed updates join the books: applied once each, in the order observed
     assert sorted(rt.trace.applied_order) == sorted(set(rt.trace.applied_order))
     assert rt.trace.applied_order == sorted(rt.trace.applied_order)
+
+
+def _feed(rt, updates, kinds=None):
+    """Give ``updates`` to a started runtime, one move apart; the kinds it took."""
+    taken, t = [], 0.0
+    for i, (x, y, what, p) in enumerate(updates):
+        if rt.done:
+            break
+        u = (
+            EnvironmentUpdate(zone_rows=((x, y, 0, p),))
+            if what == "zone"
+            else EnvironmentUpdate(obstacle_rows=((x, y, p),))
+        )
+        taken.append(rt.update(u, t, label=f"u{i}", kind=None if kinds is None else kinds[i]))
+        if rt.mode == "sync":
+            d = rt.decide_round(t)
+            if d is not None:
+                t += 1.0
+                rt.complete_round(d, t)
+        else:
+            for r, c in rt.poll(t).items():
+                t += 1.0
+                rt.arrived(r, c, t)
+    drive(rt, t)
+    return taken
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 5),
+            st.integers(0, 1),
+            st.sampled_from(["zone", "obstacle"]),
+            st.sampled_from([0.0, 0.2, 0.6, 0.9, 1.0]),
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+    st.sampled_from(["sync", "async"]),
+)
+def test_a_forced_kind_is_not_classified_and_changes_nothing_else(updates, mode):
+    """Forcing the kinds a classified run took gives the same run, classifier unused."""
+    ref = MissionRuntime(corridor2(), mode=mode)
+    ref.start(0.0)
+    kinds = _feed(ref, updates)
+    rt = MissionRuntime(corridor2(), mode=mode)
+    rt.start(0.0)
+
+    def no_classify(update):
+        raise AssertionError("a forced kind was classified")
+
+    rt.classify = no_classify
+    assert _feed(rt, updates, kinds) == kinds
+    a, b = ref.trace.to_dict(), rt.trace.to_dict()
+    for e in b["events"]:
+        assert (e["effect_kind"], e["effect_reason"]) == (None, FORCED_KIND_REASON)
+    for e in a["events"] + b["events"]:
+        del e["effect_kind"], e["effect_reason"]
+    for r in a["replans"] + b["replans"]:  # the planner's wall-clock times
+        del r["solve_time_s"], r["build_time_s"]
+    assert a == b
 
 
 def test_executor_observer_closed_loop():
