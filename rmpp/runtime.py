@@ -106,6 +106,15 @@ it is not, or the stage cannot be planned along it, ``plan_ltl_mission`` searche
 again from the automaton state the stage starts in.  The observation of a set of
 cells is the set of zones ``k`` with ``1 - prod(1 - P[i, k]) >= tau`` (the
 activation rule of section 3, :func:`rmpp.ltl.observe`).
+
+Extension points
+----------------
+A subclass may override two public methods, and nothing private:
+:meth:`MissionRuntime.on_step` (called as each step is recorded, before the
+runtime settles: a sensing layer observes there and calls :meth:`update`) and
+:meth:`MissionRuntime.plan_goal` (the planner call for one Boolean stage goal:
+a layer may memoise it).  The evaluation layer's closed loop
+(:class:`rmpp.evaluation.loops.SensingRuntime`) uses both.
 """
 
 from __future__ import annotations
@@ -719,6 +728,38 @@ class MissionRuntime:
         self._record_step(now_s, granted=granted, waits=[])
         self.tick(now_s)
 
+    # ---------------------------------------------------------- extension points
+
+    def on_step(self, now_s: float) -> None:
+        """Called as each step is recorded; does nothing here (an extension point).
+
+        A step is recorded at the start, after every synchronous round and after
+        every asynchronous arrival, with the robots' cells of that moment; this
+        runs first, before the step record is written and before the runtime
+        settles (replans, stage ends), so an update given to :meth:`update` here
+        is used by the decision that follows.  ``now_s``: the caller's clock, s.
+        """
+
+    def plan_goal(self, goal: Formula, avoid: set[Cell], pinned: set[Cell]):
+        """Plan one Boolean stage goal from the current cells (an extension point).
+
+        :func:`rmpp.planner.plan` over the runtime's environment, parameters and
+        backend, with cells no robot may enter (``avoid``) and cells whose robot
+        stays (``pinned``).  A subclass may wrap it (e.g. memoise plans of
+        knowledge states met before) as long as it returns what ``plan`` would.
+        """
+        from rmpp.planner import plan
+
+        return plan(
+            self.env,
+            list(self.cells),
+            goal,
+            self.params,
+            avoid_cells=sorted(avoid),
+            pinned_cells=sorted(pinned),
+            backend=self.backend,
+        )
+
     # ------------------------------------------------------------------ internals
 
     def _require_mode(self, mode: Mode) -> None:
@@ -777,6 +818,7 @@ class MissionRuntime:
         return observe(self.env, held, self.params.tau)
 
     def _record_step(self, now_s: float, granted: list[int], waits: list[Wait]) -> None:
+        self.on_step(now_s)
         self.trace.steps.append(
             StepRecord(
                 step=self.step,
@@ -1131,7 +1173,7 @@ class MissionRuntime:
             # pin all robots of the cycle but one and plan once more
             keep = set(safety.cycle[1:])
             pinned2 = pinned | {self.cells[r] for r in keep}
-            result2 = self._plan(spec.goal, avoid, pinned2)
+            result2 = self.plan_goal(spec.goal, avoid, pinned2)
             if result2.ok:
                 rest2, safety2 = repair_paths(self._checked_paths(result2))
                 if safety2.safe:
@@ -1171,7 +1213,7 @@ class MissionRuntime:
         remaining stages.
         """
         if self.scenario.mission.kind == "boolean":
-            return self._plan(self.stages[self.stage].goal, set(), set()), set(), set()
+            return self.plan_goal(self.stages[self.stage].goal, set(), set()), set(), set()
         from rmpp.errors import InfeasibleMission
         from rmpp.ltl import feasible_stages, plan_stage
 
@@ -1250,19 +1292,6 @@ class MissionRuntime:
         self.stages = self.stages[: self.stage] + [
             StageSpec(st.goal, st.stay, "", st.from_state, st.to_state) for st in rest
         ]
-
-    def _plan(self, goal: Formula, avoid: set[Cell], pinned: set[Cell]):
-        from rmpp.planner import plan
-
-        return plan(
-            self.env,
-            list(self.cells),
-            goal,
-            self.params,
-            avoid_cells=sorted(avoid),
-            pinned_cells=sorted(pinned),
-            backend=self.backend,
-        )
 
     def _checked_paths(self, result) -> list[list[Cell]]:
         paths = [[tuple(c) for c in p] for p in result.paths]

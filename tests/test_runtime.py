@@ -212,3 +212,40 @@ def test_event_queue_books():
         q.hold(q.fire(1.5, 1, 2)[0])
     assert [f.position for f in q.take_buffer()] == [0, 2] and q.buffered == ()
     assert q.unfired(1, 2, 3.0) == [(3, "mission ended in stage 1, before stage 2")]
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_extension_points_see_every_step_and_every_plan(mode):
+    """on_step runs once per recorded step, before it is written; plan_goal plans."""
+    from test_runtime_updates import drive
+
+    seen, plans = [], []
+
+    class Watching(MissionRuntime):
+        def on_step(self, now_s):
+            seen.append((len(self.trace.steps), list(self.cells)))
+
+        def plan_goal(self, goal, avoid, pinned):
+            plans.append(str(goal))
+            return super().plan_goal(goal, avoid, pinned)
+
+    rt = Watching(crossing(replan_every_cells=1), mode=mode)
+    rt.start(0.0)
+    drive(rt)
+    assert rt.success
+    # one call per step, each before its record, with the cells the record holds
+    assert [k for k, _ in seen] == list(range(len(rt.trace.steps)))
+    assert [c for _, c in seen] == [s.cells for s in rt.trace.steps]
+    assert plans == ["b & c"] * len(rt.trace.replans) and len(plans) > 1
+    # the plain runtime makes the same run
+    ref = MissionRuntime(crossing(replan_every_cells=1), mode=mode)
+    ref.start(0.0)
+    drive(ref)
+    assert [s.cells for s in ref.trace.steps] == [s.cells for s in rt.trace.steps]
+
+
+def test_the_sensing_runtime_overrides_only_public_extension_points():
+    from rmpp.evaluation.loops import SensingRuntime
+
+    own = {n for n, v in vars(SensingRuntime).items() if callable(v)} - {"__init__"}
+    assert own == {"on_step", "plan_goal"}

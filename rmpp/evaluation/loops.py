@@ -298,10 +298,11 @@ class PlanMemo:
 class SensingRuntime(MissionRuntime):
     """A :class:`MissionRuntime` whose robots sense ``world`` at every recorded step.
 
-    Sensing happens as the step is recorded, before the runtime settles (replans,
-    stage ends), so what a robot learns on arriving is used by the decision that
-    follows, e.g. a robot that reaches its final cell and finds it outside the zone
-    makes the mission replan instead of ending.
+    Sensing happens as the step is recorded (:meth:`MissionRuntime.on_step`),
+    before the runtime settles (replans, stage ends), so what a robot learns on
+    arriving is used by the decision that follows, e.g. a robot that reaches its
+    final cell and finds it outside the zone makes the mission replan instead of
+    ending.
     """
 
     def __init__(self, scenario, world: TrueWorld, *, plans: PlanMemo | None = None, **kw):
@@ -312,12 +313,14 @@ class SensingRuntime(MissionRuntime):
         self.change_updates = 0
         self.plans = plans
 
-    def _plan(self, goal, avoid, pinned):
+    def plan_goal(self, goal, avoid, pinned):
+        """The plan, from :attr:`plans` when this knowledge state was met before."""
         if self.plans is None:
-            return super()._plan(goal, avoid, pinned)
-        return self.plans.get(self, goal, avoid, pinned, super()._plan)
+            return super().plan_goal(goal, avoid, pinned)
+        return self.plans.get(self, goal, avoid, pinned, super().plan_goal)
 
-    def _record_step(self, now_s, granted, waits) -> None:  # noqa: D401 - hook
+    def on_step(self, now_s) -> None:
+        """Sense from the cells held now; give what is new to :meth:`update`."""
         held = list(self.cells)
         found = sense(self.world, self.known, held)
         if found is not None:
@@ -330,7 +333,6 @@ class SensingRuntime(MissionRuntime):
                 self.instant_updates += 1
             else:
                 self.change_updates += 1
-        super()._record_step(now_s, granted, waits)
 
 
 def closed_loop(
