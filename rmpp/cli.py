@@ -14,6 +14,10 @@
     with the independent trace checker; the last line says whether it holds and
     the kind of run (strict, positioned; method.md section 7), and the exit
     status is 0 exactly when it holds (the runtime's verdict is the same check).
+    ``--json`` prints one object instead: ``scenario``, ``holds``, ``run_kind``
+    (``"strict"``, ``"positioned"`` or ``"failed"``, as the text's last line and
+    ``rmpp run`` say), ``reason`` (the runtime's) and ``replans`` (every plan:
+    the fields of :class:`rmpp.runtime.ReplanRecord`).
 ``rmpp bundle ...``
     The Robotarium upload packager (:mod:`submission`); ``rmpp bundle --help``.
 ``rmpp evaluate | sweep | generate ...``
@@ -207,7 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = sub.add_parser("plan", help="plan only: print paths and probabilities")
     plan.add_argument("scenario", help="scenario file (.toml or .json)")
-    plan.add_argument("--json", action="store_true", help="print the plans as JSON")
+    plan.add_argument(
+        "--json",
+        action="store_true",
+        help="print the verdict, the run kind and the plans as one JSON object",
+    )
 
     sub.add_parser(
         "bundle", help="package an experiment for the Robotarium (rmpp bundle -h)", add_help=False
@@ -409,7 +417,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.json:
         from rmpp.datalog import round_floats
 
-        raw = json.dumps([dataclasses.asdict(r) for r in trace.replans], default=str)
+        out = {
+            "scenario": scenario.name,
+            "holds": holds,
+            "run_kind": kind,  # the plan text line's "(strict run)", "run"'s report
+            "reason": trace.reason,
+            "replans": [dataclasses.asdict(r) for r in trace.replans],
+        }
+        raw = json.dumps(out, default=str)
         print(json.dumps(round_floats(json.loads(raw)), indent=2))
         return 0 if holds else 1
     print(

@@ -59,12 +59,19 @@ def expected_kind(sc, trace):
     return "failed"
 
 
-def plan_exit_status(data) -> int:
+def plan_exit_status(data, *extra: str) -> int:
     with tempfile.TemporaryDirectory() as d:
         path = os.path.join(d, "scenario.json")
         with open(path, "w") as fh:
             json.dump(data, fh)
-        return main(["plan", path])
+        return main(["plan", path, *extra])
+
+
+def plan_json(data, capsys) -> tuple[int, dict]:
+    """``rmpp plan --json``: exit status and the object it printed."""
+    capsys.readouterr()
+    status = plan_exit_status(data, "--json")
+    return status, json.loads(capsys.readouterr().out)
 
 
 def agree(sc, trace):
@@ -133,9 +140,14 @@ def test_issue_cases_one_verdict(formula, robots, rows, kind, capsys):
     assert plan_exit_status(data) == 0
     out = capsys.readouterr().out
     assert f"mission holds ({kind} run)" in out
+    # --json says the same kind, and the verdict with it
+    status, got = plan_json(data, capsys)
+    assert status == 0 and got["run_kind"] == kind and got["holds"] is True
+    assert got["reason"] == f"mission complete ({kind} run)" and got["scenario"] == formula
+    assert [r["reason"] for r in got["replans"]][0] == "start"
 
 
-def test_a_positioned_run_where_strict_was_possible_fails():
+def test_a_positioned_run_where_strict_was_possible_fails(capsys):
     """If the runtime let the stage-1 moves break a guard the start satisfied, the
     run is only positioned, and that is a failure for all three."""
     sc, data = issue_case("!c U b", [[1, 0]], [[2, 0, "c", 0.9], [4, 0, "b", 0.9]], w=5, h=1)
@@ -146,6 +158,9 @@ def test_a_positioned_run_where_strict_was_possible_fails():
     checks, _ = verify_trace(sc, trace)
     assert checks["kind"] == "failed"
     assert plan_exit_status(data) == 1
+    status, got = plan_json(data, capsys)
+    assert status == 1 and got["run_kind"] == "failed" and got["holds"] is False
+    assert got["reason"] == trace.reason
     # the checker's side alone: a positioned run fails where strict was required
     from types import SimpleNamespace
 
