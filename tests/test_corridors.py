@@ -30,6 +30,7 @@ from rmpp.planner import clear_model_cache, plan
 from rmpp.scenario import PlannerParams
 
 sys.path.insert(0, str(Path(__file__).parent))
+from benchmark_maps import map_path  # noqa: E402
 from planner_oracles import check_paths  # noqa: E402
 
 GOALS = [
@@ -48,8 +49,6 @@ GOALS = [
     "!(b & c)",
     "!b & !c",
 ]
-
-MAPS = Path("/work/shared/maps")
 
 
 def direct_probability(env: Environment, goal: str, cells) -> float:
@@ -267,10 +266,7 @@ def test_replans_reuse_a_contracted_structure_only_with_the_same_nodes():
 
 @pytest.mark.parametrize("name", ["room-32-32-4", "random-32-32-20"])
 def test_shipped_maps(name):
-    path = MAPS / f"{name}.map"
-    if not path.exists():
-        pytest.skip(f"{path} not here")
-    blocked = read_map(path)
+    blocked = read_map(map_path(name))
     h, w = blocked.shape
     rng = np.random.default_rng(11)
     free = np.argwhere(~blocked)
