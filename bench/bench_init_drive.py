@@ -5,9 +5,12 @@ slots to the script's initial conditions, with no iteration cap; a start the
 drive cannot finish hangs the experiment before it begins.  This bench runs
 ``rps_compat``'s *faithful* drive (``RPS_COMPAT_FAITHFUL_INIT=1``: no local
 fix-ups; a stall the server would loop on raises) for many charger draws per
-experiment and prints the success count, the deadlock escapes per draw (the
-drive's random waypoints: each one risks parking a robot for good) and the
-longest successful drive.
+experiment, with the experiments' real start procedure: the staged start
+(:mod:`rmpp.staged_start`, the class the experiment scripts construct) by
+default, the plain ``Robotarium`` with ``--plain`` (the start before issue 11).
+It prints the success count, the deadlock escapes per draw (the drive's random
+waypoints: each one risks parking a robot for good), the waves (``initialize``
+calls) and the longest successful drive in steps.
 
 Draw ``k`` is ``rps_compat.seed(k)`` (charger slots, pre-drawn and deadlock
 waypoints), so a failing draw ``k`` is reproduced by ``RPS_COMPAT_SEED=k``.  Each
@@ -15,7 +18,7 @@ worker process re-seeds before every draw (the drive keeps no state between
 constructions), two processes share the draws.
 
     MPLBACKEND=Agg .venv/bin/python bench/bench_init_drive.py [--draws 500] [--only NAME]
-        [--candidates]
+        [--plain] [--candidates]
 
 ``--candidates`` also measures the alternative starts tried for large_mission
 (staging layouts spread over the arena, docs/submission.md), with the same draws.
@@ -69,20 +72,23 @@ class _CountingApi:
         return getattr(self._m, name)
 
 
-def _draw(job: tuple[np.ndarray, int]) -> tuple[bool, int, int, str]:
-    """(reached, drive steps, deadlock escapes, failure line) of one charger draw."""
+def _draw(job: tuple[np.ndarray, int, bool]) -> tuple[bool, int, int, str, int]:
+    """(reached, drive steps, deadlock escapes, failure line, waves) of one charger draw."""
     import rps_compat
     import rps_compat.api as api
     import rps_compat.robotarium as robotarium
+    from rmpp.staged_start import staged_start_class
 
     if not isinstance(robotarium.api, _CountingApi):
         robotarium.api = _CountingApi(api)
-    ic, seed = job
+    rps_compat.set_generation("v2")
+    ic, seed, plain = job
+    cls = robotarium.Robotarium if plain else staged_start_class(robotarium.Robotarium)
     rps_compat.seed(seed)
     _escapes[0] = 0
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            r = robotarium.Robotarium(
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            r = cls(
                 number_of_robots=ic.shape[1],
                 show_figure=False,
                 sim_in_real_time=False,
@@ -90,8 +96,10 @@ def _draw(job: tuple[np.ndarray, int]) -> tuple[bool, int, int, str]:
             )
     except RuntimeError as exc:
         # each escape draws x, y (scalar bounds) and a heading (-pi, pi): 3 uniforms
-        return False, -1, _escapes[0] // 3, str(exc).splitlines()[0][:100]
-    return True, int(r._iteration), _escapes[0] // 3, ""
+        return False, -1, _escapes[0] // 3, str(exc).splitlines()[0][:100], -1
+    info = getattr(r, "staged_start", None)
+    waves = 1 if info is None or not info.staged else info.plan.n_waves
+    return True, int(r._iteration), _escapes[0] // 3, "", waves
 
 
 def experiment_starts() -> dict[str, np.ndarray]:
@@ -120,11 +128,14 @@ def candidate_starts() -> dict[str, np.ndarray]:
     }
 
 
-def measure(ic: np.ndarray, seeds: range, pool: Pool) -> dict:
+def measure(ic: np.ndarray, seeds: range, pool: Pool, plain: bool = False) -> dict:
     t0 = time.perf_counter()
-    res = pool.map(_draw, [(ic, s) for s in seeds], chunksize=8)
+    res = pool.map(_draw, [(ic, s, plain) for s in seeds], chunksize=4)
     steps = [r[1] for r in res if r[0]]
+    waves = [r[4] for r in res if r[0]]
     return {
+        "max_waves": max(waves) if waves else None,
+        "mean_waves": float(np.mean(waves)) if waves else None,
         "reached": sum(r[0] for r in res),
         "draws": len(res),
         "escapes": sum(r[2] for r in res),
@@ -141,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--first-seed", type=int, default=0, help="seed of the first draw (default 0)")
     p.add_argument("--only", action="append", default=None, help="experiment name (repeatable)")
     p.add_argument("--candidates", action="store_true", help="also the staging layouts tried")
+    p.add_argument(
+        "--plain", action="store_true", help="the plain Robotarium start (before issue 11)"
+    )
     p.add_argument("--processes", type=int, default=2)
     args = p.parse_args(argv)
     seeds = range(args.first_seed, args.first_seed + args.draws)
@@ -152,22 +166,24 @@ def main(argv: list[str] | None = None) -> int:
         starts = {k: v for k, v in starts.items() if k in args.only}
     if args.candidates:
         starts.update(candidate_starts())
+    start = "plain Robotarium" if args.plain else "staged start (rmpp.staged_start)"
     print(
-        f"faithful v2 initialization drive, charger draws rps_compat.seed({seeds.start}.."
-        f"{seeds.stop - 1}), {args.processes} processes"
+        f"faithful v2 initialization drive, {start}, charger draws rps_compat.seed("
+        f"{seeds.start}..{seeds.stop - 1}), {args.processes} processes"
     )
     print(
-        f"{'start':<34}{'robots':>7}{'reached':>14}{'escapes/draw':>14}"
+        f"{'start':<34}{'robots':>7}{'reached':>14}{'escapes/draw':>14}{'waves':>11}"
         f"{'max steps':>11}{'wall s':>8}  failing seeds"
     )
     with Pool(args.processes) as pool:
         for name, ic in starts.items():
-            m = measure(ic, seeds, pool)
+            m = measure(ic, seeds, pool, plain=args.plain)
             failed = m["failed_seeds"]
             shown = ", ".join(map(str, failed[:8])) + (" ..." if len(failed) > 8 else "")
+            waves = "-" if m["max_waves"] is None else f"{m['mean_waves']:.1f}/{m['max_waves']}"
             print(
                 f"{name:<34}{ic.shape[1]:>7}{m['reached']:>8}/{m['draws']:<5}"
-                f"{m['escapes'] / m['draws']:>14.2f}{m['max_steps'] or '-':>11}"
+                f"{m['escapes'] / m['draws']:>14.2f}{waves:>11}{m['max_steps'] or '-':>11}"
                 f"{m['wall_s']:>8.0f}  {shown or '-'}",
                 flush=True,
             )

@@ -63,6 +63,10 @@ and here:
     (robots off their poses and every robot's command zero for
     :attr:`RobotariumV2.INITIALIZATION_STALL_STEPS` steps: nothing can move
     any more) it raises RuntimeError "initialization drive stalled" instead.
+- A subclass of ``Robotarium`` (a script's own, as on the server) gets the
+  generation the call would give ``Robotarium``; the object's class is the
+  subclass on top of that generation's class, so its overrides apply and
+  ``super()`` reaches the simulator's methods.
 - v2 ``initial_conditions`` of the wrong shape raise AssertionError naming it
   (the original failed later with an indexing error).
 - ``sim_in_real_time=True`` sleeps until 0.033 s have passed since the previous
@@ -161,21 +165,17 @@ class Robotarium:
     """Simulated Robotarium; the call decides v1 or v2 (see the module docstring)."""
 
     def __new__(cls, *args, **kwargs):
-        if cls is not Robotarium:  # a concrete subclass chosen explicitly
+        if issubclass(cls, (RobotariumV1, RobotariumV2)):  # a concrete class chosen explicitly
             return super().__new__(cls)
-        v2_keys = V2_ONLY_KEYWORDS.intersection(kwargs)
-        if args:
-            if v2_keys:
-                raise TypeError(
-                    "Robotarium(): positional arguments are the v1 API, but "
-                    f"{sorted(v2_keys)} are v2-only keywords (v2 takes keywords only)."
-                )
-            gen = "v1"  # v2 is keyword-only: no setting could make this call work there
-        elif v2_keys:
-            gen = "v2"  # v1 rejects these keywords
-        else:
-            # Decided here, before any effect of either constructor (see rps_compat.api).
-            gen = api.generation()
+        if cls is not Robotarium:
+            # A script's subclass of Robotarium (as it would subclass rps.robotarium.Robotarium
+            # on the server): the generation is chosen as for Robotarium itself, and the
+            # object is of the subclass mixed with that generation's class, so its
+            # overrides (e.g. initialize) apply and super() reaches the simulator's.
+            gen = _generation_of_call(args, kwargs)
+            api._note_constructor_generation(gen)
+            return super().__new__(_mixed(cls, gen))
+        gen = _generation_of_call(args, kwargs)
         api._note_constructor_generation(gen)
         return super().__new__(RobotariumV1 if gen == "v1" else RobotariumV2)
 
@@ -201,6 +201,38 @@ class Robotarium:
             if hint:
                 raise AttributeError(hint)
         raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
+
+
+def _generation_of_call(args: tuple, kwargs: dict) -> str:
+    """The generation a ``Robotarium(...)`` call gets (module docstring), before any effect."""
+    v2_keys = V2_ONLY_KEYWORDS.intersection(kwargs)
+    if args:
+        if v2_keys:
+            raise TypeError(
+                "Robotarium(): positional arguments are the v1 API, but "
+                f"{sorted(v2_keys)} are v2-only keywords (v2 takes keywords only)."
+            )
+        return "v1"  # v2 is keyword-only: no setting could make this call work there
+    if v2_keys:
+        return "v2"  # v1 rejects these keywords
+    # Decided here, before any effect of either constructor (see rps_compat.api).
+    return api.generation()
+
+
+_MIXED: dict[tuple[type, str], type] = {}
+
+
+def _mixed(cls: type, gen: str) -> type:
+    """``cls`` (a subclass of :class:`Robotarium`) on top of generation ``gen``'s class."""
+    key = (cls, gen)
+    if key not in _MIXED:
+        concrete = RobotariumV1 if gen == "v1" else RobotariumV2
+        _MIXED[key] = type(
+            cls.__name__,
+            (cls, concrete),
+            {"__module__": cls.__module__, "__qualname__": cls.__qualname__},
+        )
+    return _MIXED[key]
 
 
 # ---------------------------------------------------------------------------
