@@ -244,7 +244,10 @@ def _make_robotarium(scenario, api: str, *, show: bool, realtime: bool, skip_ini
     )
     # Naming a v2-only keyword makes the simulator a v2 one whatever the default.
     kwargs["skip_initialization"] = bool(skip_init)
-    return robotarium.Robotarium(**kwargs)
+    # The experiments' own start: the drive in waves no robot is blocked in.
+    from rmpp.staged_start import staged_start_class
+
+    return staged_start_class(robotarium.Robotarium)(**kwargs)
 
 
 class _RobotariumFailed(Exception):

@@ -10,8 +10,10 @@ the same in every script lives here, once:
   the output names: every file is ``<out>/<name><suffix>``, with ``out`` by
   default the working directory in a bundle (where the Robotarium collects data
   files) and ``out/<name>/`` when the script runs from the repository checkout;
-* :meth:`Experiment.robotarium_kwargs` and :meth:`Experiment.view`: the
-  ``Robotarium(...)`` keywords and the mission figure (with the video when asked);
+* :meth:`Experiment.robotarium_class`, :meth:`Experiment.robotarium_kwargs` and
+  :meth:`Experiment.view`: the ``Robotarium`` with the staged start from the
+  chargers (:mod:`rmpp.staged_start`), its keywords and the mission figure (with
+  the video when asked);
 * :meth:`Experiment.save` (missions) and :meth:`Experiment.save_tracking`
   (thesis 5.4 / 5.5) write the figure, the data and the JSON summary, print a
   one-line result and the ``rmpp mission verdict:`` line (docs/submission.md).
@@ -21,7 +23,8 @@ A typical script::
     scenario = load_scenario("scenario.toml", relative_to=__file__)
     experiment = start_experiment("thesis_5_2", scenario)
 
-    r = robotarium.Robotarium(**experiment.robotarium_kwargs())
+    Robotarium = experiment.robotarium_class(robotarium.Robotarium)
+    r = Robotarium(**experiment.robotarium_kwargs())
     view = experiment.view(r)
     result = run_mission(r, scenario, view=view)
 
@@ -200,6 +203,17 @@ class Experiment:
             )
             print(_verdict_line(False))
             raise SystemExit(1) from None
+
+    def robotarium_class(self, base: type) -> type:
+        """``base`` (the script's ``Robotarium``) with the staged start from the chargers.
+
+        v2: the initialization drive runs in waves no robot can be blocked in
+        (:mod:`rmpp.staged_start`), so it reaches the start in every charger draw;
+        v1 (no drive) and ``--skip-init`` are unchanged.
+        """
+        from rmpp.staged_start import staged_start_class
+
+        return staged_start_class(base)
 
     def robotarium_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the script's ``Robotarium(...)`` call."""

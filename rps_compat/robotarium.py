@@ -425,6 +425,8 @@ class RobotariumV2(Robotarium, ARobotarium):
         self.initialization_interventions = 0
         self.initialization_intervention_counts = dict.fromkeys(INTERVENTION_KINDS, 0)
         self.initialization_faithful = False
+        #: Deadlock escape waypoints the drive drew, over every call (not in the original).
+        self.initialization_escapes = 0
 
         if skip_initialization:
             self._poses = initial_conditions.copy()
@@ -559,9 +561,10 @@ class RobotariumV2(Robotarium, ARobotarium):
         on_waypoint = np.zeros(n, dtype=bool)
         faithful = faithful_initialization()
         frozen = 0  # consecutive steps with robots off their poses and no command at all
-        counts = dict.fromkeys(INTERVENTION_KINDS, 0)
+        # Counted over every call: a script's subclass may run the drive several times.
+        counts = self.initialization_intervention_counts
+        before = sum(counts.values())
         self.initialization_faithful = faithful
-        self.initialization_intervention_counts = counts
 
         x = self.get_poses()
         self.step()
@@ -623,6 +626,7 @@ class RobotariumV2(Robotarium, ARobotarium):
                 )
                 on_waypoint[i] = True
                 timers[i] = 0
+                self.initialization_escapes += 1
             if stuck.size:
                 goals = np.where(on_waypoint, waypoints, targets)
                 dxu, _ = controller(x, goals, flags)
@@ -638,7 +642,7 @@ class RobotariumV2(Robotarium, ARobotarium):
         self._checked_poses_already = False
         self._velocities[:] = 0.0
         print("At initial conditions... Starting Experiment")
-        if self.initialization_interventions:
+        if self.initialization_interventions > before:
             print(_interventions_warning(counts))
         if label is not None:
             label.remove()

@@ -114,13 +114,17 @@ os.environ["RPS_COMPAT_REAL_TIME"] = "0"  # rps_compat's public switch: no 0.033
 
 
 def _stop_after_the_drive(module):
-    drive = module.RobotariumV2.initialize
-    def initialize_then_stop(self, initial_conditions):
-        drive(self, initial_conditions)
+    # Stop when the constructor returns, not when initialize() does: a script's
+    # subclass may call the drive several times (rmpp.staged_start, one per wave).
+    construct = module.RobotariumV2.__init__
+    def construct_then_stop(self, *args, **kwargs):
+        construct(self, *args, **kwargs)
+        if kwargs.get("skip_initialization"):
+            return
         print(f"{INIT_REACHED} after {self._iteration} steps", flush=True)
         sys.stderr.flush()
         os._exit(0)
-    module.RobotariumV2.initialize = initialize_then_stop
+    module.RobotariumV2.__init__ = construct_then_stop
 
 
 class StopAfterDrive(importlib.abc.MetaPathFinder):

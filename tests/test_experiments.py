@@ -61,7 +61,9 @@ def test_every_experiment_folder_is_a_script_with_its_scenario():
         # Readable as a submission: the script itself creates the Robotarium, runs the
         # mission (or the tracking laps) and ends with the end-of-script report; the
         # shared plumbing (options, file names, saving) is rmpp.experiment's.
-        assert "r = robotarium.Robotarium(" in text
+        # the Robotarium with the staged start from the chargers (rmpp.staged_start)
+        assert "Robotarium = experiment.robotarium_class(robotarium.Robotarium)" in text
+        assert "r = Robotarium(**experiment.robotarium_kwargs())" in text
         assert "run_mission(" in text or "follow_path(" in text
         assert text.rstrip().endswith("r.debug()")
         assert "start_experiment(NAME, scenario)" in text

@@ -29,7 +29,8 @@ experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, .
 first = dataclasses.replace(scenario, mission=Mission("boolean", GOALS[0]))
 mission = experiment.prepare(first)
 
-r = robotarium.Robotarium(**experiment.robotarium_kwargs())
+Robotarium = experiment.robotarium_class(robotarium.Robotarium)  # staged start
+r = Robotarium(**experiment.robotarium_kwargs())
 session = RobotariumSession(r)
 view = experiment.view(r)
 results = []

@@ -25,7 +25,8 @@ experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, .
 arena = arena_of(scenario)
 loop = rectangle_loop(arena, scenario.robots[0])  # 4 corners, centred on the grid
 
-r = robotarium.Robotarium(**experiment.robotarium_kwargs())
+Robotarium = experiment.robotarium_class(robotarium.Robotarium)  # staged start
+r = Robotarium(**experiment.robotarium_kwargs())
 session = RobotariumSession(r)
 runs = [
     follow_path(

@@ -22,7 +22,8 @@ experiment = start_experiment(NAME, scenario)  # local options (--out, --fast, .
 
 mission = experiment.prepare()  # planned at t = 0: an infeasible mission exits 1 here, unmoved
 
-r = robotarium.Robotarium(**experiment.robotarium_kwargs())
+Robotarium = experiment.robotarium_class(robotarium.Robotarium)  # staged start
+r = Robotarium(**experiment.robotarium_kwargs())
 view = experiment.view(r)
 result = run_mission(r, scenario, view=view, prepared=mission)
 
