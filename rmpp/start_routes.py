@@ -18,13 +18,23 @@ single-integrator radius r = 0.25 m at points 0.05 m ahead of each robot, gain
 that inequality with the drive's speeds (at most 0.16 m/s for a driving robot,
 0.2 m/s for the points of a robot turning in place):
 
-* :data:`PASS_CLEARANCE` (0.42 m): a robot driving past a standing one, along the
-  part of its segment where it is getting closer (a robot that only moves away,
-  such as one leaving a charger next to another, never triggers the barrier);
-* :data:`TURN_CLEARANCE` (0.50 m): a robot turning in place (the drive's hybrid
-  controller turns at the end of a segment) from every other robot;
-* :data:`MOVER_CLEARANCE` (0.50 m): between the segments of two robots moving in
-  the same wave (any timing: relative speed up to 0.32 m/s).
+* :data:`PASS_CLEARANCE` (0.40 m, the worst case): a robot driving past a standing
+  one, along the part of its segment where it is getting closer (a robot that only
+  moves away, such as one leaving a charger next to another, never triggers the
+  barrier);
+* :data:`TURN_CLEARANCE` (0.45 m; the worst case is 0.50 m): a robot turning in
+  place (the drive's hybrid controller turns at the end of a segment) from every
+  other robot;
+* :data:`MOVER_CLEARANCE` (0.45 m; the worst case for a straight pass at the
+  largest relative speed, 0.32 m/s, is 0.44 m): between the segments of two robots
+  moving in the same wave, whatever their timing.
+
+Below a worst case the barrier can bind for a moment in the worst alignment; it
+then slows a robot or nudges one by millimetres, never for the 150 steps that
+trigger an escape (``bench/bench_init_drive.py`` counts them: none).  The two
+smaller clearances are what lets ten robots' starts 0.465 m apart be planned in
+about ten waves.  When no plan keeps them, :func:`plan_start` tries
+:data:`CLEARANCE_SCALES` (0.9, then 0.8 of each) before giving up.
 
 A segment ends with the heading of the next segment (the robot turns there, in
 place) and the last segment ends with the start heading; when the last segment
@@ -36,8 +46,13 @@ points (spacing :data:`LATTICE_SPACING`) plus each robot's own points (straight
 ahead of its charger, its start pose, points behind the start pose along the
 start heading), by a breadth-first search over waves in which any lattice point
 in clear sight is one wave away.  Robots planned earlier are moving obstacles;
-robots not yet planned stand on their chargers.  Several priority orders are
-tried and the plan with the fewest waves is kept.
+robots not yet planned stand on their chargers.  A robot goes when no robot still
+on its charger is in its way; when every remaining robot is blocked (a cycle), one
+drives to a holding point by a side wall first and on to its start pose after the
+others.  Then moves are pulled into earlier waves while every wave stays clear.
+Up to six priority orders are tried (the first two plans found are compared) and
+the plan with the fewest waves is kept; the search is deterministic, so a charger
+draw always gives the same plan.
 """
 
 from __future__ import annotations
