@@ -19,14 +19,20 @@ Zones: 4 discs of radius 3 cells at random free cells, probabilities uniform in
 [0.3, 0.95]; 5 % of free cells get an obstacle probability uniform in [0, 0.6];
 robots on distinct random free cells; all seeded.
 
-Columns: ``places``/``trans`` are those of the model actually solved (after the
-reachability restriction, :mod:`rmpp.reachability`), ``plan`` the wall time of
-``rmpp.planner.plan`` (build + solve + decomposition), ``build``/``solve`` the
-planner's own figures, ``rss`` the peak resident memory of the process and
-``env`` its resident memory before ``plan`` was called (the environment
-arrays themselves).
+Columns: ``places``/``trans`` are those of the RMPN the final model was built
+over (after the reachability restriction, :mod:`rmpp.reachability`),
+``arcs`` its move columns when corridors were contracted
+(:mod:`rmpp.milp.corridors`, ``-`` otherwise), ``plan`` the wall time of
+``rmpp.planner.plan`` (build + solve + decomposition), ``cpu`` its process CPU
+time (the fair figure on a shared machine), ``build``/``solve`` the planner's
+own figures, ``rss`` the peak resident memory of the process and ``env`` its
+resident memory before ``plan`` was called (the environment arrays
+themselves).  ``--before DIR`` runs every case also with the ``rmpp`` package
+found in ``DIR`` (another revision: ``git archive REV rmpp | tar -x -C DIR``),
+right after the current one, so both see the same load.
 
-Usage: ``python bench/bench_planner_scale.py [--cases open-512:1000,...] [--goals ...]``
+Usage: ``python bench/bench_planner_scale.py [--cases open-512:1000,...] [--goals ...]
+[--before DIR]``
 """
 
 from __future__ import annotations
@@ -100,7 +106,7 @@ def one(case: str, goal: str, seed: int) -> dict:
     pick = rng.choice(free_flat.size, size=int(n), replace=False)
     starts = [(int(f % env.width), int(f // env.width)) for f in free_flat[pick]]
     rss_env = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         p = plan(env, starts, goal)
         wall = time.perf_counter() - t0
@@ -108,6 +114,7 @@ def one(case: str, goal: str, seed: int) -> dict:
             "status": p.status,
             "places": getattr(p, "model_places", -1),
             "trans": getattr(p, "model_transitions", -1),
+            "arcs": getattr(p, "model_arcs", None),
             "build": p.build_time_s,
             "solve": p.solve_time_s,
             "moves": p.n_moves,
@@ -122,18 +129,25 @@ def one(case: str, goal: str, seed: int) -> dict:
         goal=goal,
         cells=int(free_flat.size),
         plan=wall,
+        cpu=time.process_time() - c0,
         rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         env_mb=rss_env,
     )
     return out
 
 
-def run_child(case: str, goal: str, seed: int, mem_gb: float, timeout: float) -> dict:
+def run_child(
+    case: str, goal: str, seed: int, mem_gb: float, timeout: float, src: str | None = None
+) -> dict:
+    """One case in a subprocess; ``src``: the directory whose ``rmpp`` it imports."""
+    import os
+
     cmd = [sys.executable, __file__, "--one", case, "--goal", goal, "--seed", str(seed)]
     cmd += ["--mem-gb", str(mem_gb)]
+    env = None if src is None else {**os.environ, "PYTHONPATH": src, "MPLBACKEND": "Agg"}
     t0 = time.perf_counter()
     try:
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
     except subprocess.TimeoutExpired:
         return {
             "case": case,
@@ -153,19 +167,26 @@ def run_child(case: str, goal: str, seed: int, mem_gb: float, timeout: float) ->
     return json.loads(lines[-1])
 
 
-def show(r: dict) -> None:
+def show(r: dict, label: str = "") -> None:
     extra = ""
+    if "cpu" in r:
+        extra = f"cpu={r['cpu']:7.2f}s "
     if "rss_mb" in r:
-        extra = f"rss={r['rss_mb']:7.0f}MB env={r['env_mb']:6.0f}MB "
+        extra += f"rss={r['rss_mb']:7.0f}MB env={r['env_mb']:6.0f}MB "
     if "build" in r:
+        arcs = r.get("arcs")
         extra += (
-            f"places={r['places']:7d} trans={r['trans']:8d} build={r['build']:6.2f}s "
+            f"places={r['places']:7d} trans={r['trans']:8d} "
+            f"arcs={'-' if arcs is None else arcs:>7} build={r['build']:6.2f}s "
             f"solve={r['solve']:6.2f}s moves={r['moves']:4d} P={r['P']:.3f} "
         )
     status = r["status"]
     if status not in ("optimal", "feasible"):
         status += f": {r.get('reason', '')[:160]}"
-    print(f"{r['case']:16s} {r['goal']:22s} plan={r['plan']:7.2f}s {extra}{status}", flush=True)
+    print(
+        f"{label}{r['case']:16s} {r['goal']:22s} plan={r['plan']:7.2f}s {extra}{status}",
+        flush=True,
+    )
 
 
 def main() -> None:
@@ -175,6 +196,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mem-gb", type=float, default=8.0, help="address-space cap per case")
     ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock cap per case, s")
+    ap.add_argument(
+        "--before",
+        metavar="DIR",
+        help="also run every case with the rmpp package in DIR (an older revision)",
+    )
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--goal", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -185,11 +211,26 @@ def main() -> None:
         return
     goals = tuple(g for g in args.goals.split(";") if g.strip())
     for case in args.cases.split(","):
-        rows = [run_child(case, g, args.seed, args.mem_gb, args.timeout) for g in goals]
-        for r in rows:
-            show(r)
-        worst = max(rows, key=lambda r: r["plan"])
-        print(f"{case:16s} worst goal: {worst['goal']!r} plan={worst['plan']:.2f}s\n", flush=True)
+        runs: dict[str, list] = {"now": [], "before": []}
+        for g in goals:
+            runs["now"].append(run_child(case, g, args.seed, args.mem_gb, args.timeout))
+            show(runs["now"][-1], "now    " if args.before else "")
+            if args.before:
+                runs["before"].append(
+                    run_child(case, g, args.seed, args.mem_gb, args.timeout, args.before)
+                )
+                show(runs["before"][-1], "before ")
+        for label, rows in runs.items():
+            if not rows:
+                continue
+            worst = max(rows, key=lambda r: r["plan"])
+            cpu = max(r.get("cpu", float("nan")) for r in rows)
+            rss = max(r.get("rss_mb", float("nan")) for r in rows)
+            print(
+                f"{case:16s} {label}: worst goal {worst['goal']!r} plan={worst['plan']:.2f}s; "
+                f"worst cpu={cpu:.2f}s; peak rss={rss:.0f}MB\n",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -86,12 +86,17 @@ __all__ = [
 ]
 
 #: Contract only when it removes at least this share of the kept transitions.
-#: Measured (``bench/bench_planner_large.py``): the warehouse maps lose 80-95 %,
-#: random open maps 10-30 %, where the walk costs more than the solve saves.
-MIN_SHRINK = 0.5
+#: Measured (``bench/bench_planner_large.py``, the same plans with
+#: ``corridors=False`` and ``True``): the warehouse maps lose 75-90 % of their
+#: move columns and solve 5-12 times faster; random open maps with 20 % blocked
+#: cells lose 10-14 % and still solve 5-30 % faster; on obstacle-free open maps
+#: (2-4 %) it makes no difference either way.  Below the threshold the model
+#: keeps the RMPN's transitions, and with them structure reuse when robots move
+#: (a contracted structure depends on the robots' cells).
+MIN_SHRINK = 0.1
 #: ... and only models with at least this many kept transitions (below it the
 #: solve takes milliseconds either way).
-MIN_TRANSITIONS = 2000
+MIN_TRANSITIONS = 500
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -189,8 +194,8 @@ def interior_places(
     dst: np.ndarray,
     forced: np.ndarray,
     *,
-    min_shrink: float = MIN_SHRINK,
-    min_transitions: int = MIN_TRANSITIONS,
+    min_shrink: float | None = None,
+    min_transitions: int | None = None,
 ) -> np.ndarray | None:
     """``(P,)`` bool: the places that become corridor interiors, or ``None`` (no contraction).
 
@@ -198,8 +203,11 @@ def interior_places(
     destination), ``forced`` the places that must stay nodes
     (:func:`end_places`).  ``None`` unless there are at least
     ``min_transitions`` kept transitions and contraction removes at least
-    ``min_shrink`` of them (``0, 0``: whenever some corridor exists).
+    ``min_shrink`` of them (``0, 0``: whenever some corridor exists;
+    ``None``: :data:`MIN_TRANSITIONS`, :data:`MIN_SHRINK`).
     """
+    min_shrink = MIN_SHRINK if min_shrink is None else min_shrink
+    min_transitions = MIN_TRANSITIONS if min_transitions is None else min_transitions
     if src.size < max(min_transitions, 1):
         return None
     inner = _interior(n_places, src, dst, forced)
