@@ -36,6 +36,10 @@ the region is a superset of what the argument needs.  A region whose
 searches all ran out before ``M`` (``complete``) holds every cell any
 optimal plan can use, whatever the budget.
 
+Inside the region the MILP may contract one-cell corridors
+(:mod:`rmpp.milp.corridors`), by the same kind of argument: points 1 and 2,
+and that a path ending outside ``R`` ends within ``N_R`` moves of it.
+
 Everything is vectorised over frontier arrays: the work is proportional to
 the cells reached, not to the grid (a 5000 x 5000 map with 10 robots costs
 what their neighbourhood costs), and the loop runs in Python between numpy

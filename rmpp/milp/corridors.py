@@ -159,8 +159,8 @@ def end_places(
         return out
     from scipy.sparse.csgraph import dijkstra
 
-    # csgraph keeps explicit zeros as edges; a tiny weight instead of 0 keeps
-    # the matrix free of cancellations (any count below N_R + 1/2 is within)
+    # the free moves weigh 1e-9, not 0: an explicit zero of a sparse matrix is an
+    # edge for csgraph but easily dropped on the way (any sum below N_R + 1/4 is within)
     w = np.where(robots[dst], 1e-9, 1.0)
     g = sp.csr_matrix((w, (src, dst)), shape=(n_places, n_places))
     d = dijkstra(g, directed=True, indices=np.flatnonzero(relevant), min_only=True, limit=n_r + 0.5)
