@@ -121,20 +121,28 @@ def move_distances(
     dist[front] = 0
     d = 0
     while front.size and d < limit:
-        x = front % width
-        nb = np.concatenate(
-            [
-                front[x > 0] - 1,
-                front[x < width - 1] + 1,
-                front[front >= width] - width,
-                front[front < n - width] + width,
-            ]
-        )
-        nb = nb[passable[nb] & (dist[nb] == UNREACHED)]
-        front = np.unique(nb)
         d += 1
-        dist[front] = d
+        new = []
+        for nb in _shifts(front, width, n):
+            nb = nb[passable[nb] & (dist[nb] == UNREACHED)]
+            dist[nb] = d  # before the next direction: each cell joins the front once
+            new.append(nb)
+        front = np.concatenate(new)
     return dist, front.size == 0
+
+
+def _shifts(front: np.ndarray, width: int, n: int):
+    """The front's neighbours, one array per direction (each free of repeats).
+
+    A shift is one-to-one, so each array repeats no cell; marking each
+    direction's new cells before the next one is read keeps the new front
+    free of repeats without sorting (``np.unique`` was half the search time).
+    """
+    x = front % width
+    yield front[x > 0] - 1
+    yield front[x < width - 1] + 1
+    yield front[front >= width] - width
+    yield front[front < n - width] + width
 
 
 @dataclass(frozen=True)
@@ -277,17 +285,11 @@ def zone_reach_distance(
             last = d
             if hit == wanted:
                 break
-        x = front % w
-        nb = np.concatenate(
-            [
-                front[x > 0] - 1,
-                front[x < w - 1] + 1,
-                front[front >= w] - w,
-                front[front < n - w] + w,
-            ]
-        )
-        nb = nb[passable[nb] & ~seen[nb]]
-        front = np.unique(nb)
-        seen[front] = True
+        new = []
+        for nb in _shifts(front, w, n):
+            nb = nb[passable[nb] & ~seen[nb]]
+            seen[nb] = True
+            new.append(nb)
+        front = np.concatenate(new)
         d += 1
     return last

@@ -142,6 +142,38 @@ def test_contracted_model_has_the_plain_optimum(case, restrict):
     note(f"contracted: {cut.model_arcs} arcs for {full.model_transitions} transitions")
 
 
+@settings(max_examples=60, deadline=None)
+@given(corridor_maps(), st.data())
+def test_avoided_and_pinned_cells_cut_corridors(case, data):
+    """One-way cells (a robot may leave an avoided cell, nobody enters) and pinned robots."""
+    env, starts, goal, params = case
+    free = [(x, y) for y in range(env.height) for x in range(env.width)]
+    free = [c for c in free if env.obstacle_prob[c[1], c[0]] < 1.0]
+    avoid = data.draw(st.lists(st.sampled_from(free), max_size=3, unique=True))
+    pinned = data.draw(st.lists(st.sampled_from(starts), max_size=1, unique=True))
+    runs = []
+    for corridors in (True, False):
+        clear_model_cache()
+        p = plan(
+            env,
+            starts,
+            goal,
+            params,
+            avoid_cells=avoid,
+            pinned_cells=pinned,
+            backend="highs",
+            corridors=corridors,
+        )
+        runs.append(p)
+        if p.ok:
+            check_paths(env, starts, p.paths, params.tau_obs, avoid=avoid, pinned=pinned)
+    cut, full = runs
+    assert cut.status == full.status
+    if full.ok:
+        assert cut.b == full.b
+        assert math.isclose(cut.objective, full.objective, rel_tol=1e-7, abs_tol=1e-7)
+
+
 def _seeded_cases(n: int, seed: int = 7):
     rng = np.random.default_rng(seed)
     for _ in range(n):

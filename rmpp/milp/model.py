@@ -385,7 +385,11 @@ class ModelStructure:
     ``structure`` to :func:`build_model`, which checks the key and ``reach``
     and then rebuilds only the rows that depend on probabilities and robot
     cells; the result is the same model, array for array, as a build from
-    scratch.
+    scratch.  A contracted structure (``interior`` set, :mod:`rmpp.milp.corridors`)
+    also depends on its corridor cells, which follow the robots' cells and
+    the goal zones' cells: :func:`build_model` compares them too, so it is
+    reused after a probability change that keeps every zone's support, not
+    after robots moved.
     The arrays are read-only (one structure serves many models).
     """
 
