@@ -284,3 +284,104 @@ def test_bad_robot_input_raises():
         plan(env, [(0, 0), (0, 0)], "true")
     with pytest.raises(FormulaError, match="not defined"):
         plan(env, [(0, 0)], "c")
+
+
+# -- pinned robots in the planner's messages (they cannot move) ------------------------
+
+
+def test_messages_count_pinned_robots_apart_from_free_ones():
+    # b at the far right, d at the far left bottom, c under robot 0 (kept in place)
+    zp = np.zeros((3, 5, 3))
+    zp[0, 0, 1] = 0.9  # c
+    zp[0, 4, 0] = 0.9  # b
+    zp[2, 0, 2] = 0.9  # d
+    env = Environment(5, 3, zp, np.zeros((3, 5)))
+    got = plan(env, [(0, 0), (1, 0)], "b & d", PlannerParams(), pinned_cells=[(0, 0)])
+    assert got.status == "infeasible"
+    assert got.reason == (
+        "goal needs 2 free robot(s) in distinct zones (b, d) besides the pinned ones, "
+        "scenario has 2 robot(s) (1 pinned in place, 1 free)"
+    )
+    # the same two robots, nobody pinned: feasible
+    assert plan(env, [(0, 0), (1, 0)], "b & d", PlannerParams()).ok
+    # a pinned robot standing in a zone the goal needs counts for it
+    assert plan(env, [(0, 0), (1, 0)], "b & c", PlannerParams(), pinned_cells=[(0, 0)]).ok
+    # one zone needing both robots (two cells of 0.4: 1 - 0.6**2 = 0.64 >= 0.5)
+    weak = np.zeros((3, 5, 3))
+    weak[0, 0, 1] = 0.9
+    weak[0, 3:5, 0] = 0.4
+    env = Environment(5, 3, weak, np.zeros((3, 5)))
+    assert plan(env, [(0, 0), (1, 0)], "b", PlannerParams()).ok
+    got = plan(env, [(0, 0), (1, 0)], "b", PlannerParams(), pinned_cells=[(0, 0)])
+    assert got.reason == (
+        "zone b needs 2 free robot(s) besides the pinned ones, "
+        "scenario has 2 robot(s) (1 pinned in place, 1 free)"
+    )
+    # a zone no number of robots activates: the count names the pinned one too
+    weak[0, 3, 0] = 0.0
+    env = Environment(5, 3, weak, np.zeros((3, 5)))
+    got = plan(env, [(0, 0), (1, 0)], "b", PlannerParams(), pinned_cells=[(0, 0)])
+    assert got.reason == (
+        "zone b cannot reach probability tau = 0.5 with 2 robot(s) (1 pinned in place, 1 free) "
+        "in the cells they can reach"
+    )
+
+
+def _active_with(env, cells, tau):
+    """Zones (0-based) active with robots on ``cells``: 1 - prod(1 - P) >= tau."""
+    q = np.ones(env.zone_prob.shape[2])
+    for x, y in cells:
+        q *= 1.0 - env.zone_prob[y, x, :]
+    return {k for k in range(len(q)) if 1.0 - q[k] >= tau - 1e-12}
+
+
+def _reachable(env, start, blocked, tau_obs):
+    seen, todo = {start}, [start]
+    while todo:
+        c = todo.pop()
+        for n in env.neighbours(c):
+            x, y = n
+            if n not in seen and n not in blocked and env.obstacle_prob[y, x] <= tau_obs:
+                seen.add(n)
+                todo.append(n)
+    return seen
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_the_free_robot_precheck_never_refuses_a_placement_that_exists(data):
+    """Brute force: when the planner says free robots are too few, no placement of the
+    free robots on distinct cells they can reach activates every goal zone."""
+    w, h = data.draw(st.integers(3, 5)), data.draw(st.integers(1, 3))
+    cells = [(x, y) for y in range(h) for x in range(w)]
+    order = data.draw(st.permutations(cells))
+    zp = np.zeros((h, w, 3))
+    for i, (x, y) in enumerate(order[:6]):  # three zones of two cells, disjoint
+        zp[y, x, i % 3] = data.draw(st.sampled_from([0.0, 0.4, 0.6, 0.9]))
+    n = data.draw(st.integers(2, min(4, len(cells))))
+    starts = data.draw(st.lists(st.sampled_from(cells), min_size=n, max_size=n, unique=True))
+    pinned = data.draw(st.lists(st.sampled_from(starts), min_size=1, max_size=n - 1, unique=True))
+    goal = data.draw(st.sampled_from(["b & c", "b & c & d", "b & d", "c"]))
+    obst = np.array(
+        data.draw(st.lists(st.sampled_from([0.0] * 4 + [1.0]), min_size=w * h, max_size=w * h))
+    )
+    obst = obst.reshape(h, w)
+    for x, y in starts:
+        obst[y, x] = 0.0
+    env = Environment(w, h, zp, obst)
+    params = PlannerParams(tau=data.draw(st.sampled_from([0.3, 0.5])))
+    got = plan(env, starts, goal, params, pinned_cells=pinned)
+    wanted = {"bcd".index(z) for z in goal if z.isalpha()}
+    free = [s for s in starts if s not in pinned]
+    options = [sorted(_reachable(env, s, set(pinned), params.tau_obs)) for s in free]
+
+    def exists(i, used):
+        if i == len(free):
+            return wanted <= _active_with(env, list(pinned) + list(used), params.tau)
+        return any(exists(i + 1, used + [c]) for c in options[i] if c not in used)
+
+    if "free robot(s)" in got.reason:
+        assert got.status == "infeasible"
+        assert not exists(0, []), (got.reason, starts, pinned)
+    if got.ok:
+        assert exists(0, [])  # the oracle is not too strict either

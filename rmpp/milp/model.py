@@ -130,6 +130,7 @@ class MilpModel:
     jp_tangent_nats: float = 0.0  # E: ... and under-states it by <= lambda_p * E
     b_fixed: int | None = None  # planner.b: the congestion bound is fixed, not minimised
     zone_places: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # P > 0 cells
+    n_pinned: int = 0  # robots on pinned cells (they cannot move), of n_robots
     # one column fixing per combination of prime implicants (rmpp.milp.solve solves one
     # MILP per entry and keeps the best); empty: the MILP chooses the implicant itself
     implicant_splits: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
@@ -364,6 +365,30 @@ def _reachable(n_places: int, src: np.ndarray, dst: np.ndarray, starts: np.ndarr
     return mask[:n_places]
 
 
+def _robot_count(n_r: int, n_pin: int) -> str:
+    """``"3 robot(s)"``, or with pinned ones ``"3 robot(s) (1 pinned in place, 2 free)"``."""
+    return f"{n_r} robot(s)" + (f" ({n_pin} pinned in place, {n_r - n_pin} free)" if n_pin else "")
+
+
+def _free_robots_needed(W, m0, pinned, final_ok, req, zidx, tau_p) -> int:
+    """Free robots the zones ``req`` (pairwise disjoint supports) need besides the pinned.
+
+    A pinned robot keeps its cell, so it adds its weight to its zone and nothing
+    else; each free robot ends on one cell (not a pinned one), of one zone at most.
+    """
+    here = pinned & (m0 > 0)
+    usable = final_ok & ~pinned
+    total = 0
+    for z in req:
+        wk = W[:, zidx[z]]
+        left = tau_p - float(wk[here].sum())  # w <= 0: what the free robots must add
+        if left >= 0.0:
+            continue
+        k = _min_robots(wk[usable], left, int(usable.sum()))
+        total += k if k is not None else int(usable.sum()) + 1
+    return total
+
+
 def _min_robots(wk: np.ndarray, tau_p: float, n_r: int) -> int | None:
     """Fewest distinct cells whose weights sum to <= tau_P (None if > n_r)."""
     neg = np.sort(wk[wk < 0])[: max(n_r, 0)]
@@ -588,6 +613,9 @@ def build_model(
     notes: list[str] = []
 
     no_enter, pinned = _forbidden(net, params, avoid_cells, pinned_cells)
+    # robots on pinned cells cannot move: messages count them apart from the free ones
+    n_pin = int(net.m0[pinned].sum())
+    robots_txt = _robot_count(n_r, n_pin)
     key = structure_key(net, no_enter, pinned)
     allowed = _allowed(net, no_enter, pinned)
     reach = _reach(net, allowed, pinned)
@@ -643,7 +671,7 @@ def build_model(
                 if k_need is None:
                     precheck = (
                         f"zone {names[z]} cannot reach probability tau = {params.tau:g} with "
-                        f"{n_r} robot(s) in the cells they can reach"
+                        f"{robots_txt} in the cells they can reach"
                     )
                 else:
                     need[z] = k_need
@@ -658,8 +686,19 @@ def build_model(
         if disjoint and total > n_r:
             precheck = (
                 f"goal needs {total} robots in distinct zones "
-                f"({', '.join(names[z] for z in req)}), scenario has {n_r}"
+                f"({', '.join(names[z] for z in req)}), scenario has {robots_txt}"
             )
+        elif disjoint and n_pin:
+            # pinned robots stay where they are: the free ones must make up the rest
+            free_need = _free_robots_needed(W, net.m0, pinned, final_ok, req, zidx, tau_p)
+            if free_need > n_r - n_pin:
+                where = (
+                    f"zone {names[req[0]]} needs {free_need} free robot(s)"
+                    if len(req) == 1
+                    else f"goal needs {free_need} free robot(s) in distinct zones "
+                    f"({', '.join(names[z] for z in req)})"
+                )
+                precheck = f"{where} besides the pinned ones, scenario has {robots_txt}"
 
     # ---- columns
     if st.expand is None:
@@ -865,6 +904,7 @@ def build_model(
         b_col=b_col,
         x_cols=x_cols,
         n_robots=n_r,
+        n_pinned=n_pin,
         b_max=b_max,
         lambda_b=params.lambda_b,
         congestion=params.congestion,

@@ -8,7 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from rmpp.errors import PlanningError
-from rmpp.milp.model import MilpModel
+from rmpp.milp.model import MilpModel, _robot_count
 from rmpp.milp.result import MilpResult
 from rmpp.petri import RMPN
 
@@ -402,7 +402,8 @@ def solve_model(
             )
         elif status == "infeasible":
             res.reason = (
-                f"no final placement of the {model.n_robots} robot(s) that they can reach "
+                f"no final placement of the {_robot_count(model.n_robots, model.n_pinned)} "
+                "that they can reach "
                 "(avoiding cells above tau_obs and forbidden cells) satisfies the goal "
                 "with the activation threshold tau"
             )
