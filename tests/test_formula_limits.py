@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import itertools
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -19,6 +23,10 @@ from rmpp.ltl.ast import And, Atom, Finally, Globally, Next, Not, Or, Release, U
 from rmpp.ltl.ast import to_str as ltl_str
 from rmpp.ltl.trace import check_trace
 from rmpp.scenario import scenario_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+#: An experiment to bundle the hostile scenarios with (``rmpp bundle --scenario``).
+EXPERIMENT = ROOT / "experiments" / "thesis_5_1"
 
 
 def _scenario(kind: str, formula: str) -> dict:
@@ -158,16 +166,58 @@ def _write(tmp_path, kind: str, formula: str):
         ("ltl", "b W c", "weak until 'W' is not supported"),
     ],
 )
-@pytest.mark.parametrize("command", ["plan", "run"])
+@pytest.mark.parametrize("command", ["plan", "run", "bundle"])
 def test_the_cli_reports_hostile_formulas_in_a_few_lines(
     tmp_path, capsys, kind, formula, words, command
 ):
+    """``rmpp plan``, ``run`` and ``bundle`` refuse it: status 2, one message line naming
+    the file, the field and the limit (then at most the formula's window and a caret)."""
     path = _write(tmp_path, kind, formula)
-    extra = ["--out", str(tmp_path / "o"), "--no-video"] if command == "run" else []
-    assert main([command, str(path), *extra]) == 2
-    err = capsys.readouterr().err
-    assert words in err and "Traceback" not in err and "RecursionError" not in err
-    assert len(err.splitlines()) < 10
+    args = [command, str(path)]
+    if command == "run":
+        args += ["--out", str(tmp_path / "o"), "--no-video"]
+    elif command == "bundle":
+        args = [command, str(EXPERIMENT), "--scenario", str(path), "--no-verify"]
+        args += ["-o", str(tmp_path / "b")]
+    assert main(args) == 2
+    captured = capsys.readouterr()
+    err = captured.err
+    assert "Traceback" not in err + captured.out and "RecursionError" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) <= 3, err
+    assert words in lines[0] and "hostile.toml" in lines[0] and "mission.formula" in lines[0]
+    if len(lines) > 1:  # the window of the formula where it goes wrong, and a caret
+        assert lines[-1].strip() == "^"
+    if command == "bundle":
+        assert lines[0].startswith("bundle refused: cannot embed the scenario: ")
+        assert not (tmp_path / "b").exists()  # nothing written
+
+
+def test_bundle_refuses_a_hostile_formula_from_the_shell(tmp_path):
+    """The real command line: exit status 2 and no traceback (not only ``main``)."""
+    path = _write(tmp_path, "boolean", DEEP_BOOLEAN)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    cmd = [sys.executable, "-m", "rmpp", "bundle", str(EXPERIMENT), "--scenario", str(path)]
+    proc = subprocess.run(
+        [*cmd, "--no-verify", "-o", str(tmp_path / "b")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and "parentheses nested more than 64 deep" in proc.stderr
+
+
+def test_bundle_takes_a_1500_term_conjunction(tmp_path, capsys):
+    """Within the limits: a long flat chain is embedded like any formula."""
+    folder = tmp_path / "s"
+    folder.mkdir()
+    path = _write(folder, "boolean", LONG_AND).rename(folder / "scenario.toml")
+    out = tmp_path / "b"
+    args = ["bundle", str(EXPERIMENT), "--scenario", str(path), "--no-verify", "-o", str(out)]
+    assert main(args) == 0, capsys.readouterr().err
+    assert LONG_AND in (out / "main.py").read_text()
 
 
 @pytest.mark.parametrize("kind", ["boolean", "ltl"])
