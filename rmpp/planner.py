@@ -356,6 +356,8 @@ def _solve_in_region(
 
     t0 = time.perf_counter()
     zone_ids = sorted(ord(z) - ord("b") for z in cnf.zones)
+    # zones a unit clause fixes inactive matter only where robots stand (reachability.py)
+    off = [ord(z) - ord("b") for z, v in cnf.unit_values().items() if v is False and z in cnf.zones]
     full_budget = 2 * env.width * env.height + 2  # past every distance: complete
     budget = _FIRST_BUDGET
     if restrict:  # robots far from a zone the goal may need active: that many moves
@@ -384,6 +386,7 @@ def _solve_in_region(
                 tau_obs=params.tau_obs,
                 avoid_cells=avoid_cells,
                 pinned_cells=pinned_cells,
+                inactive=off,
             )
             mask = region.mask
         cells = env.obstacle_prob.reshape(-1) < 1.0

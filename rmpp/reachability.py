@@ -8,20 +8,36 @@ the answer on the whole grid.
 Why a region is enough (the argument the planner relies on)
 -----------------------------------------------------------
 Write ``R`` for the *relevant* cells: those with a positive probability of
-belonging to a zone the goal mentions.  The MILP (``method.md`` section 3)
-depends on the final marking ``m`` only through the goal zones' weights
-``w_k . m`` (zero outside ``R``) and the bounds ``0 <= m <= 1``; every move
-costs at least 1 (``1 + lambda_obs * (-w_obs) >= 1``) and the congestion
-``b`` and ``J_obs`` only grow with moves.
+belonging to a zone the goal mentions, except that a zone the goal fixes
+inactive (a unit clause ``!k`` of its CNF, as in ``b & !k``) contributes only
+the cells of it where a robot that may move stands.  The MILP (``method.md``
+section 3) depends on the final marking ``m`` only through the goal zones'
+weights ``w_k . m`` (zero outside the zones) and the bounds ``0 <= m <= 1``;
+every move costs at least 1 (``1 + lambda_obs * (-w_obs) >= 1``) and the
+congestion ``b`` and ``J_obs`` only grow with moves.
 
 1. *Paths touch R.*  Decompose an optimal firing vector into token paths
    (from a cell that loses a robot to one that gains one) and cycles.  A
    cycle can be removed (same marking, fewer moves), so there is none.  A
-   path whose two ends are both outside ``R`` can be removed too: the
-   marking changes only on two cells of weight 0 (the start keeps its
-   robot, the end stays empty; both within ``0..1``), so the activation
-   rows, ``J_P`` and feasibility are unchanged, and cost and congestion
-   drop.  So every path of an optimal plan starts or ends in ``R``.
+   path whose two ends are both outside ``R`` can be removed too.  Its start
+   held a robot, so (outside ``R``) it has weight 0 in every goal zone; its
+   end has weight 0 in every zone but the ones fixed inactive.  Removing the
+   path keeps a robot on the start and leaves the end empty (both within
+   ``0..1``), which changes nothing for the other zones and only *lowers*
+   the robots on a zone fixed inactive: its rows (``w_k . m >= tau_P +
+   margin``, at most ``k - 1`` robots on a set of weak cells, strong cells
+   empty) stay satisfied, and its ``J_P`` piece ``-w_k . m`` (the zone
+   appears in no other piece once fixed) can only drop.  Cost and congestion
+   drop too, so every path of an optimal plan starts or ends in ``R``.
+
+   Why only zones fixed *inactive*, not every zone the goal has only
+   negated (``b | !c``): such a zone keeps its indicator ``x_c``, tied to
+   the activation both ways (``x_c = 1`` iff ``w_c . m <= tau_P``, ``x_c =
+   0`` iff ``w_c . m >= tau_P + margin``).  Removing a robot from a cell of
+   an active ``c`` may leave ``w_c . m`` strictly between the two, a marking
+   the MILP accepts with neither value, so the removal argument fails there
+   (and such a plan may use an empty cell of ``c``, however unlikely); those
+   zones keep all their cells in ``R``.
 2. *Paths are short.*  If some feasible plan costs ``C`` and the terms other
    than moves are at least ``L``, an optimal plan makes at most
    ``M = floor(C - L)`` moves in all, so each path has at most ``M`` moves.
@@ -168,6 +184,7 @@ def budget_region(
     tau_obs: float,
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
+    inactive: Collection[int] = (),
 ) -> Region:
     """The cells an optimal plan making at most ``budget`` moves can use.
 
@@ -183,6 +200,10 @@ def budget_region(
         Largest total number of moves (see the module docstring).
     tau_obs, avoid_cells, pinned_cells:
         As for :func:`rmpp.planner.plan`.
+    inactive:
+        The zones of ``zones`` the goal fixes inactive (unit clauses ``!k``):
+        their cells are relevant only where a robot that may move stands (see
+        the module docstring).
 
     Returns
     -------
@@ -196,10 +217,15 @@ def budget_region(
     start_flat = _flat(env, starts)
     movable = np.setdiff1d(start_flat, pinned)
     zp = env.zone_prob.reshape(w * h, -1)
-    cols = sorted(int(k) for k in zones)
+    off = sorted({int(k) for k in inactive} & {int(k) for k in zones})
+    cols = sorted({int(k) for k in zones} - set(off))
     relevant = np.zeros(w * h, dtype=bool)
     if cols:
         relevant = np.any(zp[:, cols] > 0.0, axis=1)
+    if off:  # a zone fixed inactive: only the robots on it have somewhere to go
+        here = np.zeros(w * h, dtype=bool)
+        here[movable] = True
+        relevant |= here & np.any(zp[:, off] > 0.0, axis=1)
     # robots' cells are stepping stones too (a robot may leave a cell nobody may enter)
     step = passable.copy()
     step[movable] = True

@@ -194,3 +194,94 @@ def test_the_cli_refuses_an_oversize_model_in_one_line(tmp_path, capsys, monkeyp
     assert "too large" in err and " cells and " in err and "MB of memory" in err
     assert "400 x 300 grid" in err and "RMPP_MODEL_MEMORY_MB" in err
     assert "Traceback" not in err
+
+
+# -- zones the goal fixes inactive: relevant only where robots stand ----------------
+
+OFF_GOALS = ["b & !c", "!c", "(b | d) & !c", "b & !c & !d", "!b & !c", "c & !b"]
+
+
+@st.composite
+def forbidden_instances(draw):
+    """Small grids where the negated zones cover much of the map, robots often on them."""
+    w, h = draw(st.integers(3, 8)), draw(st.integers(1, 5))
+    n_cells = w * h
+    dense = st.sampled_from([0.0, 0.1, 0.3, 0.6, 0.9])
+    sparse = st.sampled_from([0.0] * 6 + [0.4, 0.7, 0.95])
+    zp = np.zeros((h, w, 3))
+    for k in range(3):
+        zp[:, :, k] = np.reshape(
+            draw(
+                st.lists(draw(st.sampled_from([dense, sparse])), min_size=n_cells, max_size=n_cells)
+            ),
+            (h, w),
+        )
+    obst = np.reshape(
+        draw(st.lists(st.sampled_from([0.0] * 6 + [0.3, 1.0]), min_size=n_cells, max_size=n_cells)),
+        (h, w),
+    )
+    cells = [(x, y) for y in range(h) for x in range(w)]
+    n = draw(st.integers(1, min(4, n_cells)))
+    starts = draw(st.lists(st.sampled_from(cells), min_size=n, max_size=n, unique=True))
+    for x, y in starts:
+        obst[y, x] = min(obst[y, x], 0.3)
+    params = PlannerParams(
+        tau=draw(st.sampled_from([0.3, 0.5, 0.7])),
+        lambda_p=draw(st.sampled_from([1.0, 10.0, 100.0])),
+        lambda_obs=draw(st.sampled_from([0.0, 1.0])),
+        congestion=draw(st.sampled_from(["lexicographic", "weighted"])),
+    )
+    pinned = draw(st.lists(st.sampled_from(starts), max_size=1))
+    return Environment(w, h, zp, obst), starts, draw(st.sampled_from(OFF_GOALS)), params, pinned
+
+
+@settings(max_examples=40, deadline=None)
+@given(forbidden_instances(), st.sampled_from([0, 1, 2]))
+def test_zones_fixed_inactive_do_not_change_the_optimum(case, first_budget):
+    """The tighter R (cells of a zone fixed inactive only under robots) keeps the
+    unrestricted model's status, objective and congestion."""
+    env, starts, goal, params, pinned = case
+    saved = planner._FIRST_BUDGET
+    planner._FIRST_BUDGET = first_budget
+    try:
+        clear_model_cache()
+        cut = plan(env, starts, goal, params, pinned_cells=pinned)
+        clear_model_cache()
+        full = plan(env, starts, goal, params, pinned_cells=pinned, restrict=False)
+    finally:
+        planner._FIRST_BUDGET = saved
+    assert cut.status == full.status, (cut.reason, full.reason)
+    if full.ok:
+        assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
+        assert cut.b == full.b
+        check_paths(env, starts, cut.paths, params.tau_obs, pinned=pinned)
+
+
+def test_an_empty_forbidden_zone_attracts_nobody():
+    """c (fixed inactive) everywhere but the robots' row: R is b's cells and the
+    robots on c, so the region is the strip between the robots and b."""
+    w, h = 40, 9
+    zp = np.zeros((h, w, 2))
+    zp[:, :, 1] = 0.2  # c, weak, on every cell ...
+    zp[0, :, 1] = 0.0  # ... but the robots' row
+    zp[0, 30, 0] = 0.9  # b on that row
+    env = Environment(w, h, zp, np.zeros((h, w)))
+    starts = [(0, 0), (1, 0)]
+    tight = budget_region(env, starts, [0, 1], 40, tau_obs=0.5, inactive=[1])
+    loose = budget_region(env, starts, [0, 1], 40, tau_obs=0.5)
+    # with c relevant every cell within 40 moves of a robot is in; without, only the
+    # cells on a path of at most 40 moves from a robot to b
+    d_s = {(x, y): min(abs(x - sx) + y for sx, _ in starts) for y in range(h) for x in range(w)}
+    want = {c for c, d in d_s.items() if d + abs(c[0] - 30) + c[1] <= 40}
+    got = {(i % w, i // w) for i in np.flatnonzero(tight.mask)}
+    assert got == want | set(starts)
+    assert loose.n_cells == sum(d <= 40 for d in d_s.values()) > tight.n_cells
+    # a robot standing on c may have to leave it: its cell is relevant
+    zp[0, 0, 1] = 0.9
+    on_c = budget_region(env, starts, [0, 1], 3, tau_obs=0.5, inactive=[1])
+    assert on_c.mask[1] and on_c.mask[2] and on_c.mask[w]  # its neighbours are in reach
+    p = plan(env, starts, "b & !c")
+    assert p.ok and p.final_cells[0] != (0, 0)  # robot 0 leaves c
+    full = plan(env, starts, "b & !c", restrict=False)
+    assert p.objective == pytest.approx(full.objective, rel=1e-9)
+    assert p.model_places < full.model_places
