@@ -68,6 +68,13 @@ def direct_probability(env: Environment, goal: str, cells) -> float:
     return total
 
 
+def same_cost(a: float, b: float) -> bool:
+    """Equal optima up to the solver's tolerance: both solves stop at ``mip_gap = 1e-6``
+    (relative), so two optimal plans may differ by that much (measured: 1.1e-6 with
+    ``lambda_p = 100``, where the plain model's plan was the dearer one)."""
+    return math.isclose(a, b, rel_tol=1e-5, abs_tol=1e-6)
+
+
 def check_plan(env, starts, p, params, goal):
     check_paths(env, starts, p.paths, params.tau_obs)
     entered: dict = {}
@@ -128,7 +135,7 @@ def same_optimum(env, starts, goal, params, restrict=True, backend="highs"):
     assert cut.status == full.status, (cut.reason, full.reason)
     if full.ok:
         assert cut.b == full.b
-        assert math.isclose(cut.objective, full.objective, rel_tol=1e-7, abs_tol=1e-7)
+        assert same_cost(cut.objective, full.objective)
         check_plan(env, starts, cut, params, goal)
         check_plan(env, starts, full, params, goal)
     return cut, full
@@ -171,7 +178,7 @@ def test_avoided_and_pinned_cells_cut_corridors(case, data):
     assert cut.status == full.status
     if full.ok:
         assert cut.b == full.b
-        assert math.isclose(cut.objective, full.objective, rel_tol=1e-7, abs_tol=1e-7)
+        assert same_cost(cut.objective, full.objective)
 
 
 def _seeded_cases(n: int, seed: int = 7):
@@ -210,7 +217,7 @@ def test_scipy_backend_solves_the_same_contracted_model():
         sc = plan(env, starts, goal, backend="scipy", restrict=False, corridors=True)
         assert (hi.status, hi.model_arcs, hi.b) == (sc.status, sc.model_arcs, sc.b)
         if hi.ok:
-            assert math.isclose(hi.objective, sc.objective, rel_tol=1e-7, abs_tol=1e-7)
+            assert same_cost(hi.objective, sc.objective)
             check_plan(env, starts, sc, PlannerParams(), goal)
 
 
