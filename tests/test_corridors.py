@@ -330,3 +330,57 @@ def test_two_robots_through_one_corridor_enter_its_cells_twice():
     assert cut.model_arcs is not None and cut.ok and cut.b == full.b == 2
     fixed, _ = same_optimum(env, starts, "b & c", PlannerParams(b=1), restrict=False)
     assert fixed.status == "infeasible"
+
+
+def test_path_reduced_costs_take_the_cheapest_of_parallel_arcs():
+    """Two corridors between the same two nodes: the path bound uses the cheaper one."""
+    from rmpp.milp.solve import _path_reduced_costs
+
+    # a ring of cells around a 3 x 1 block: robot at (0, 1), zone cell at (4, 1);
+    # the upper and the lower half of the ring are two arcs (0,1) -> (4,1)
+    blocked = np.ones((3, 5), dtype=bool)
+    blocked[0, :] = blocked[2, :] = False
+    blocked[1, 0] = blocked[1, 4] = False
+    zp = np.zeros((3, 5, 1))
+    zp[1, 4, 0] = 0.9
+    env = Environment(5, 3, zp, np.where(blocked, 1.0, 0.0))
+    net = build_rmpn(env, [(0, 1)])
+    m = build_model(net, to_cnf(parse_boolean("b")), PlannerParams(), corridors=True)
+    st_ = m.structure
+    out = [a for a in range(st_.kept.size) if net.cell(st_.src[a]) == (0, 1)]
+    assert len(out) == 2 and len({int(st_.dst[a]) for a in out}) == 1  # parallel
+    dj = np.zeros(m.n_cols)
+    fixable = np.zeros(m.n_cols, dtype=bool)
+    fixable[: st_.kept.size] = True
+    dj[out[0]], dj[out[1]] = 5.0, 1.0
+    back = [a for a in range(st_.kept.size) if net.cell(st_.src[a]) == (4, 1)]
+    pd = _path_reduced_costs(m, fixable, dj)
+    # reaching (4, 1) costs the cheaper arc (1), not the sum of both (6)
+    assert np.allclose(pd[back], 1.0 + dj[back])
+    assert pd[out[0]] == 5.0 and pd[out[1]] == 1.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(corridor_maps(), st.sampled_from([10.0, 100.0]))
+def test_path_reduced_costs_bound_every_arc_of_an_optimum(case, lambda_p):
+    """On contracted models too, firing an arc costs at least z_LP + its path reduced cost."""
+    from dataclasses import replace
+
+    from rmpp.milp import highs_backend
+    from rmpp.milp.solve import _path_reduced_costs
+
+    env, starts, goal, params = case
+    net = build_rmpn(env, starts)
+    p = replace(params, lambda_p=lambda_p, b=None)
+    model = build_model(net, to_cnf(parse_boolean(goal)), p, corridors=True)
+    if model.precheck or model.kept.size == 0:
+        return
+    plain = model.with_b(1, 1, p.lambda_b)
+    st_lp, z_lp, obj_lp, dj, _ = highs_backend.solve_lp(plain, 30)
+    st_ip, z, obj, _, _ = highs_backend.solve_raw(plain, 30, 1e-9)
+    if st_lp != "optimal" or st_ip != "optimal":
+        return
+    fixable = plain.integrality.astype(bool) & (z_lp <= 1e-9) & (plain.col_lo == 0.0)
+    pd = _path_reduced_costs(plain, fixable, dj)
+    fired = fixable & (np.rint(z) >= 1)
+    assert np.all(obj >= obj_lp + pd[fired] - 1e-6 * max(1.0, abs(obj)))

@@ -118,8 +118,14 @@ def _path_reduced_costs(model: MilpModel, fixable: np.ndarray, dj: np.ndarray) -
     n_s = st.kept.size
     w = np.where(fixable[:n_s], np.maximum(dj[:n_s], 0.0), 0.0)
     n_p = st.reach.size
-    # explicit zero weights are edges for csgraph (one transition per ordered pair)
-    g = sp.csr_matrix((w, (st.src, st.dst)), shape=(n_p, n_p))
+    # explicit zero weights are edges for csgraph.  A contracted model may have
+    # parallel arcs (two corridors between the same nodes), which csr_matrix
+    # would add up: keep the cheapest of each ordered pair.
+    order = np.lexsort((w, st.dst, st.src))
+    s_o, d_o = st.src[order], st.dst[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = (s_o[1:] != s_o[:-1]) | (d_o[1:] != d_o[:-1])
+    g = sp.csr_matrix((w[order][first], (s_o[first], d_o[first])), shape=(n_p, n_p))
     dist = dijkstra(g, directed=True, indices=model.start_places, min_only=True)
     out[:n_s] = np.where(fixable[:n_s], dist[st.src] + w, dj[:n_s])
     return out
