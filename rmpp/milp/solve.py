@@ -346,7 +346,10 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
         st, _, lb, _, _ = _module(backend).solve_lp(free, left())
         b = b_min + 1
         while st == "optimal" and b <= model.b_max and lb + model.lambda_b * b < at(best_b)[2]:
-            if at(b)[2] < at(best_b)[2]:
+            # a larger b only for a real saving: with lambda_b = 0 an equal plan comes
+            # back at every b, a rounding error cheaper or dearer (same model, other columns)
+            best = at(best_b)[2]
+            if at(b)[2] < best - 1e-9 * max(1.0, abs(best)):
                 best_b = b
             b += 1
         note += f"; weighted cost: b = {best_b}"
