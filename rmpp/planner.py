@@ -359,6 +359,13 @@ def _solve_in_region(
     # zones a unit clause fixes inactive matter only where robots stand (reachability.py)
     off = [ord(z) - ord("b") for z, v in cnf.unit_values().items() if v is False and z in cnf.zones]
     full_budget = 2 * env.width * env.height + 2  # past every distance: complete
+    # zones with a positive probability on some cell of the whole-grid RMPN: a region's
+    # model then says a zone outside it is out of reach, as the whole grid's does
+    placed = env.obstacle_prob.reshape(-1) < 1.0
+    for x, y in list(starts) + list(pinned_cells):
+        if env.in_grid((x, y)):
+            placed[y * env.width + x] = True
+    zones_present = np.any(env.zone_prob.reshape(env.width * env.height, -1)[placed] > 0, axis=0)
     budget = _FIRST_BUDGET
     if restrict:  # robots far from a zone the goal may need active: that many moves
         polarity = zone_polarity(goal)
@@ -411,6 +418,7 @@ def _solve_in_region(
             zone_names=env.zone_names,
             structure=cached,
             corridors=corridors,
+            zones_present=zones_present,
         )
         reused = cached is not None and model.structure is cached
         if not reused:

@@ -384,3 +384,187 @@ def test_path_reduced_costs_bound_every_arc_of_an_optimum(case, lambda_p):
     pd = _path_reduced_costs(plain, fixable, dj)
     fired = fixable & (np.rint(z) >= 1)
     assert np.all(obj >= obj_lp + pd[fired] - 1e-6 * max(1.0, abs(obj)))
+
+
+def test_weighted_congestion_keeps_the_smallest_b_on_a_tie():
+    """lambda_b = 0: the same plan comes back at b = 1 and b = 2, a rounding error apart;
+    the contracted and the plain model must both keep b = 1 (they reported 1 and 2)."""
+    obst = np.zeros((4, 5))
+    obst[0, 0] = obst[3, 4] = 1.0
+    zp = np.zeros((4, 5, 3))
+    zp[2, 1, 0] = 0.2
+    zp[0, 3, 1] = 0.4
+    zp[1, 2, 1] = zp[1, 2, 2] = 0.2
+    zp[0, 4, 2] = 0.4
+    zp[3, 3, 2] = 1.0
+    env = Environment(5, 4, zp, obst)
+    params = PlannerParams(lambda_obs=0.0, lambda_b=0.0, congestion="weighted")
+    for corridors in (True, False):
+        clear_model_cache()
+        p = plan(
+            env,
+            [(2, 3), (2, 0)],
+            "!b & (b | c)",
+            params,
+            avoid_cells=[(1, 1)],
+            corridors=corridors,
+            restrict=False,
+        )
+        assert p.ok and p.b == 1, (corridors, p.reason)
+
+
+def _brute_cases(n: int, seed: int):
+    """Tiny grids (at most 7 x 3, a shelf row with gaps) for the brute-force oracle."""
+    rng = np.random.default_rng(seed)
+    goals = [
+        "b",
+        "!b",
+        "b & c",
+        "b & !c",
+        "b | c",
+        "(b | c) & !d",
+        "!b & !c",
+        "b | !c",
+        "b <-> c",
+        "true",
+        "false",
+        "!b & (b | c)",
+    ]
+    for _ in range(n):
+        w, h = int(rng.integers(4, 8)), int(rng.choice([1, 3, 3]))
+        blocked = np.zeros((h, w), dtype=bool)
+        if h == 3:
+            blocked[1, :] = True
+            blocked[1, rng.choice(w, size=int(rng.integers(1, 3)), replace=False)] = False
+        if rng.random() < 0.5:
+            blocked[rng.integers(h), rng.integers(w)] ^= True
+        free = [(x, y) for y in range(h) for x in range(w) if not blocked[y, x]]
+        if len(free) < 2:
+            blocked[:] = False
+            free = [(x, y) for y in range(h) for x in range(w)]
+        obst = np.where(blocked, 1.0, 0.0)
+        for i in rng.choice(len(free), size=int(rng.integers(0, 2)), replace=False):
+            obst[free[i][1], free[i][0]] = rng.choice([0.2, 0.7])  # 0.7: above tau_obs
+        zp = np.zeros((h, w, 3))
+        for k in range(3):
+            for i in rng.choice(
+                len(free), size=min(len(free), int(rng.integers(1, 3))), replace=False
+            ):
+                zp[free[i][1], free[i][0], k] = rng.choice([0.3, 0.6, 0.9, 1.0])
+        k = int(rng.integers(1, min(3, len(free)) + 1))
+        starts = [free[i] for i in rng.choice(len(free), size=k, replace=False)]
+        params = PlannerParams(
+            tau=float(rng.choice([0.3, 0.5, 0.7])),
+            lambda_obs=float(rng.choice([0.0, 1.0])),
+            lambda_p=float(rng.choice([1.0, 10.0])),
+            lambda_b=0.0,
+            congestion="weighted",
+        )
+        yield Environment(w, h, zp, obst), starts, str(rng.choice(goals)), params
+
+
+def test_contracted_region_plans_match_a_brute_force():
+    """Every final placement enumerated (objective_oracle): moves of the cheapest
+    assignment plus lambda_p times the J_P pieces.  With congestion weighted and
+    lambda_b = 0 the bound b never binds (simple paths enter a cell at most once per
+    robot), so the planner with contraction and region must reach the same minimum,
+    and be infeasible exactly when no placement is allowed."""
+    from objective_oracle import evaluate_markings
+
+    feasible = contracted = 0
+    for env, starts, goal, params in _brute_cases(60, seed=5):
+        cand = evaluate_markings(env, starts, parse_boolean(goal), params)
+        clear_model_cache()
+        p = plan(env, starts, goal, params, corridors=True)
+        if not cand:
+            assert not p.ok, (goal, starts, p.objective)
+            continue
+        feasible += 1
+        contracted += p.model_arcs is not None
+        assert p.ok, (goal, starts, p.reason)
+        best = min(c[2] for c in cand)
+        assert math.isclose(p.objective, best, rel_tol=1e-6, abs_tol=1e-5), (goal, starts)
+    print(f"{feasible} feasible, {contracted} contracted")
+    assert feasible >= 30 and contracted >= 15
+
+
+def _corridor_mission(seed: int, mode: str):
+    """A mission on a shelf map with zone and obstacle events (robots may start in zones)."""
+    from mission_gen import SHAPES
+
+    from rmpp.scenario import scenario_from_dict
+
+    rng = np.random.default_rng(seed)
+    w, h = int(rng.integers(6, 11)), int(rng.choice([3, 5]))
+    blocked = np.zeros((h, w), dtype=bool)
+    blocked[1::2, :] = True
+    blocked[:, rng.choice(w, size=int(rng.integers(1, 3)), replace=False)] = False
+    free = [(x, y) for y in range(h) for x in range(w) if not blocked[y, x]]
+    order = [free[i] for i in rng.permutation(len(free))]
+    n = int(rng.integers(1, 4))
+    rows = [
+        [x, y, z, float(rng.choice([0.9, 1.0, 0.3, 0.4, 0.6]))]
+        for k, z in enumerate("bcd")
+        for x, y in order[n // 2 :][2 * k : 2 * k + 2]
+    ]
+    events = []
+    for _ in range(int(rng.integers(1, 4))):
+        x, y = order[int(rng.integers(n, len(order)))]
+        if rng.random() < 0.5:
+            ev = {"obstacle_rows": [[x, y, float(rng.choice([0.0, 0.3, 0.7, 1.0]))]]}
+        else:
+            z = str(rng.choice(list("bcd")))
+            ev = {"zone_rows": [[x, y, z, float(rng.choice([0.0, 0.5, 0.9, 1.0]))]]}
+        ev["kind"] = str(rng.choice(["instant", "change"]))
+        ev["time_s"] = float(rng.integers(0, 8))
+        events.append(ev)
+    boolean = rng.random() < 0.3
+    ltl = [f for f in SHAPES if "e" not in f]  # zones b, c, d only
+    formula = str(rng.choice(["b & !c", "(b | c) & !d", "!b & c"] if boolean else ltl))
+    data = {
+        "name": f"corridor-mission-{seed}",
+        "seed": seed,
+        "robots": [list(c) for c in order[:n]],
+        "grid": {
+            "width": w,
+            "height": h,
+            "obstacle_rows": [[x, y, 1.0] for y in range(h) for x in range(w) if blocked[y, x]],
+        },
+        "zones": {"names": list("bcd"), "rows": rows},
+        "mission": {"kind": "boolean" if boolean else "ltl", "formula": formula},
+        "planner": {"time_limit_s": 10.0, "lambda_obs": float(rng.choice([0.0, 1.0]))},
+        "execution": {"supervisor": mode, "replan_every_cells": 2, "max_time_s": 300.0},
+        "events": events,
+    }
+    return scenario_from_dict(data)
+
+
+def test_mission_plans_agree_with_the_unreduced_planner(monkeypatch):
+    """Through the runtime (LTL stages with avoided and pinned cells, replans after
+    events and after robots moved, the structure cache warm): every plan the mission
+    asks for, made with contraction forced and the region, has the status, reason,
+    objective and b of the plain whole-grid model on the same input."""
+    import rmpp.planner as planner
+    from rmpp.executor import run_mission
+
+    orig = planner.plan
+    seen = []
+
+    def both(env, starts, goal, params=None, **kw):
+        kw = {k: v for k, v in kw.items() if k not in ("corridors", "restrict")}
+        got = orig(env, starts, goal, params, corridors=True, restrict=True, **kw)
+        ref = orig(env, starts, goal, params, corridors=False, restrict=False, **kw)
+        seen.append(got.model_arcs is not None)
+        assert got.status == ref.status, (goal, starts, kw, got.reason, ref.reason)
+        if ref.ok:
+            assert got.b == ref.b and same_cost(got.objective, ref.objective), (goal, starts, kw)
+        else:
+            assert got.reason == ref.reason
+        return got
+
+    monkeypatch.setattr(planner, "plan", both)
+    clear_model_cache()
+    for seed in range(12):
+        for mode in ("sync", "async"):
+            run_mission(_corridor_mission(seed, mode), durations="random")
+    assert len(seen) >= 40 and sum(seen) >= 30

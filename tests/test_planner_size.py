@@ -95,6 +95,8 @@ def test_the_region_never_changes_the_optimum(case, first_budget):
         assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
         assert cut.b == full.b
         check_paths(env, starts, cut.paths, params.tau_obs, avoid=avoid, pinned=pinned)
+    else:
+        assert cut.reason == full.reason
     assert cut.model_places <= full.model_places
 
 
@@ -255,6 +257,38 @@ def test_zones_fixed_inactive_do_not_change_the_optimum(case, first_budget):
         assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
         assert cut.b == full.b
         check_paths(env, starts, cut.paths, params.tau_obs, pinned=pinned)
+    else:
+        assert cut.reason == full.reason
+
+
+@pytest.mark.parametrize(
+    "goal, b_cells, c_cells, want",
+    [
+        # b only beyond a wall: out of reach, not absent (the region held no cell of it)
+        ("b", [(4, 0)], [], "zone b cannot reach probability tau = 0.5 with 1 robot(s)"),
+        ("b & c", [], [(1, 0)], "zone b has zero probability everywhere"),
+        # b and c overlap only beyond the wall: a robot cannot serve both
+        ("b & c", [(1, 0), (5, 0)], [(2, 0), (5, 0)], "goal needs 2 robots in distinct zones"),
+    ],
+)
+def test_region_infeasible_reasons_are_the_whole_grids(goal, b_cells, c_cells, want):
+    """A region's model sees part of the zones: its pre-check reasons must still be the
+    whole grid's (they said 'zero probability everywhere' of a zone outside the region,
+    and counted an overlap of zones nobody can reach)."""
+    zp = np.zeros((1, 6, 2))
+    for k, cells in enumerate((b_cells, c_cells)):
+        for x, y in cells:
+            zp[y, x, k] = 0.9
+    obst = np.zeros((1, 6))
+    obst[0, 3] = 1.0
+    env = Environment(6, 1, zp, obst)
+    reasons = set()
+    for restrict in (True, False):
+        clear_model_cache()
+        p = plan(env, [(0, 0)], goal, restrict=restrict)
+        assert p.status == "infeasible"
+        reasons.add(p.reason)
+    assert len(reasons) == 1 and want in reasons.pop()
 
 
 def test_an_empty_forbidden_zone_attracts_nobody():

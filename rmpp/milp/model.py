@@ -572,6 +572,7 @@ def build_model(
     zone_names: Sequence[str] = (),
     structure: ModelStructure | None = None,
     corridors: bool | None = False,
+    zones_present: Sequence[bool] | None = None,
 ) -> MilpModel:
     """Build the MILP for goal ``cnf`` on ``net`` (robots at ``net.m0``).
 
@@ -600,6 +601,12 @@ def build_model(
         (:func:`rmpp.milp.corridors.interior_places`).  A contracted
         model's ``sigma`` columns are arcs, ``expand`` maps them to the
         RMPN's transitions.
+    zones_present:
+        ``(Nz,)`` whether each zone has a positive probability on some cell
+        of the whole grid that gets a place; the planner passes it when
+        ``net`` covers a region only, so that a zone outside the region is
+        said to be out of reach, not absent (the reason of the whole-grid
+        model).  ``None``: decided on ``net``'s places.
 
     Returns
     -------
@@ -668,7 +675,12 @@ def build_model(
         wk = W[final_ok, zidx[z]]
         L[z] = float(np.sort(wk)[:n_r].sum()) if n_r else 0.0
         if units.get(z) is True and precheck is None:
-            if not np.any(net.zone_prob[:, zidx[z]] > 0):
+            anywhere = (
+                np.any(net.zone_prob[:, zidx[z]] > 0)
+                if zones_present is None
+                else bool(zones_present[zidx[z]])
+            )
+            if not anywhere:
                 precheck = f"zone {names[z]} has zero probability everywhere"
             else:
                 k_need = _min_robots(wk, tau_p, n_r)
@@ -680,9 +692,11 @@ def build_model(
                 else:
                     need[z] = k_need
     if precheck is None and need:
-        # zones needed active whose supports are pairwise disjoint need separate robots
+        # zones needed active whose supports are pairwise disjoint need separate robots;
+        # only the cells a robot can end on count, so that a region holding every
+        # such cell gives the whole grid's answer (an overlap nobody reaches is none)
         req = sorted(need)
-        supports = {z: set(np.flatnonzero(net.zone_prob[:, zidx[z]] > 0)) for z in req}
+        supports = {z: set(np.flatnonzero((net.zone_prob[:, zidx[z]] > 0) & final_ok)) for z in req}
         disjoint = all(
             not (supports[a] & supports[b]) for i, a in enumerate(req) for b in req[i + 1 :]
         )
