@@ -463,7 +463,7 @@ def _brute_cases(n: int, seed: int):
         yield Environment(w, h, zp, obst), starts, str(rng.choice(goals)), params
 
 
-def test_contracted_region_plans_match_a_brute_force():
+def test_contracted_region_plans_match_a_brute_force(monkeypatch):
     """Every final placement enumerated (objective_oracle): moves of the cheapest
     assignment plus lambda_p times the J_P pieces.  With congestion weighted and
     lambda_b = 0 the bound b never binds (simple paths enter a cell at most once per
@@ -471,8 +471,12 @@ def test_contracted_region_plans_match_a_brute_force():
     and be infeasible exactly when no placement is allowed."""
     from objective_oracle import evaluate_markings
 
+    import rmpp.planner as planner
+
     feasible = contracted = 0
-    for env, starts, goal, params in _brute_cases(60, seed=5):
+    for i, (env, starts, goal, params) in enumerate(_brute_cases(60, seed=5)):
+        # first budgets below the distances: regions that must grow (or prove enough)
+        monkeypatch.setattr(planner, "_FIRST_BUDGET", i % 4)
         cand = evaluate_markings(env, starts, parse_boolean(goal), params)
         clear_model_cache()
         p = plan(env, starts, goal, params, corridors=True)
@@ -563,6 +567,7 @@ def test_mission_plans_agree_with_the_unreduced_planner(monkeypatch):
         return got
 
     monkeypatch.setattr(planner, "plan", both)
+    monkeypatch.setattr(planner, "_FIRST_BUDGET", 1)  # small regions, grown in rounds
     clear_model_cache()
     for seed in range(12):
         for mode in ("sync", "async"):
