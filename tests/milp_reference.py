@@ -8,7 +8,11 @@ variable with the state equation as equality rows, every transition is a
 variable (obstacles, avoided and pinned cells are constraints
 ``eta^T sigma = 0``), the big-M constants are the loose
 ``N_r * weight_floor`` ones, and no weight is clipped.  Its optimum must
-equal the fast model's.
+equal the fast model's, except where a zone's probability is exactly ``tau``
+(``P = tau`` counts as active; the activation margin of 1e-6 is within the
+solver's tolerances against these big-M constants, and the reference then
+may keep such a zone inactive: measured in 9 of 600 cases where a cell had
+``P = tau``, never elsewhere).  Compare away from that threshold.
 """
 
 from __future__ import annotations
