@@ -36,6 +36,17 @@ GOALS = [
 ]
 
 
+def _assert_same_plan(cut, full, env, starts, tau_obs, **cells) -> None:
+    """The region's plan is the whole grid's: status, objective, b, valid paths, reason."""
+    assert cut.status == full.status, (cut.reason, full.reason)
+    if full.ok:
+        assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
+        assert cut.b == full.b
+        check_paths(env, starts, cut.paths, tau_obs, **cells)
+    else:
+        assert cut.reason == full.reason
+
+
 @st.composite
 def spread_instances(draw):
     """Grids up to 9 x 5 with zones in patches and robots anywhere."""
@@ -90,13 +101,7 @@ def test_the_region_never_changes_the_optimum(case, first_budget):
         )
     finally:
         planner._FIRST_BUDGET = saved
-    assert cut.status == full.status, (cut.reason, full.reason)
-    if full.ok:
-        assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
-        assert cut.b == full.b
-        check_paths(env, starts, cut.paths, params.tau_obs, avoid=avoid, pinned=pinned)
-    else:
-        assert cut.reason == full.reason
+    _assert_same_plan(cut, full, env, starts, params.tau_obs, avoid=avoid, pinned=pinned)
     assert cut.model_places <= full.model_places
 
 
@@ -252,13 +257,7 @@ def test_zones_fixed_inactive_do_not_change_the_optimum(case, first_budget):
         full = plan(env, starts, goal, params, pinned_cells=pinned, restrict=False)
     finally:
         planner._FIRST_BUDGET = saved
-    assert cut.status == full.status, (cut.reason, full.reason)
-    if full.ok:
-        assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
-        assert cut.b == full.b
-        check_paths(env, starts, cut.paths, params.tau_obs, pinned=pinned)
-    else:
-        assert cut.reason == full.reason
+    _assert_same_plan(cut, full, env, starts, params.tau_obs, pinned=pinned)
 
 
 @pytest.mark.parametrize(
