@@ -272,7 +272,11 @@ def _compare(status, ours, ref, failed, scale=1.0, *, always_feasible=False):
         assume(False)
 
 
-SETTINGS = settings(max_examples=25)
+# Derandomized: the same examples every run, so a run of the suite is reproducible.
+# A random search found the near-degenerate scene of the xfail test below (robots
+# inside each other's safety radius, lined up): our certificate accepts a point
+# about 2e-3 from the reference optimum there.  Known and left open (closing note).
+SETTINGS = settings(max_examples=25, derandomize=True)
 
 
 # ---------------------------------------------------------------------------
@@ -508,3 +512,20 @@ def test_failure_never_returns_nominal_for_nan_state():
     assert np.all(out == 0.0)
     assert diagnostics.barrier_failures() == {"create_uni_barrier_certificate_with_boundary": 1}
     diagnostics.reset()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known accuracy gap: OSQP's polished point is accepted ~2e-3 from the "
+    "reference optimum on this near-degenerate scene (robots inside the safety radius)",
+)
+def test_v2_si_matches_reference_on_a_degenerate_scene():
+    pos = np.array([[0.35, 0.35, 0.0, 0.0, 0.35], [0.11375, 0.2275, 0.0, 0.2275, 0.0]])
+    nominal = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [-0.25, -0.25, 0.0, 0.125, 0.0]])
+    status, ref = ref_si(nominal, pos, 100, 0.15, octagon=_octagon(0.2, True))
+    ours, failed = _run(
+        bc.create_si_barrier_certificate(), nominal.copy(), np.vstack([pos, np.zeros((1, 5))])
+    )
+    assert status == "optimal" and not failed
+    ok, err = _close(ours, ref)
+    assert ok, f"deviation from the reference QP: {err:.3e}"

@@ -84,8 +84,22 @@ def _osqp_settings(eps: float = EPS) -> dict[str, object]:
 
 def _solve(solver: object) -> object:
     if _OSQP_MAJOR is not None and _OSQP_MAJOR >= 1:
-        return solver.solve(raise_error=False)  # type: ignore[attr-defined]
-    return solver.solve()  # type: ignore[attr-defined]
+        res = solver.solve(raise_error=False)  # type: ignore[attr-defined]
+    else:
+        res = solver.solve()  # type: ignore[attr-defined]
+    raise_if_interrupted(str(res.info.status))
+    return res
+
+
+def raise_if_interrupted(status: str) -> None:
+    """Ctrl-C during a solve: raise KeyboardInterrupt, as Python would have.
+
+    OSQP installs its own SIGINT handler while it iterates: the signal never
+    reaches Python, and the solve returns with status ``interrupted``.  Taken as
+    a failed certificate, that would swallow the user's Ctrl-C.
+    """
+    if "interrupt" in status.lower():
+        raise KeyboardInterrupt(f"OSQP solve {status}")
 
 
 # OSQP status strings that may still carry a usable point; it is then accepted
@@ -359,6 +373,7 @@ class PairQP:
         if self._low is not None:
             self._low.solve()
             status = str(self._low.info.status)
+            raise_if_interrupted(status)
             sol = self._low.solution
             return status, np.array(sol.x, dtype=float), np.array(sol.y, dtype=float)
         res = _solve(self._solver)

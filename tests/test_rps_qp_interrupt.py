@@ -1,0 +1,53 @@
+"""Ctrl-C during an OSQP solve reaches the user as KeyboardInterrupt.
+
+OSQP catches SIGINT itself while it iterates and returns with status
+``interrupted``; the barrier certificates must not take that for a failed
+certificate and carry on (a run would ignore the user's Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import numpy as np
+import osqp
+import pytest
+import scipy.sparse as sp
+
+from rps_compat.utilities import _qp
+
+
+def _slow_problem() -> osqp.OSQP:
+    """A QP that takes OSQP far longer than the signal's delay (tolerance 1e-12)."""
+    n = 3000
+    rng = np.random.default_rng(0)
+    p = sp.random(n, n, density=0.01, random_state=1)
+    p = (p @ p.T + sp.identity(n)).tocsc()
+    a = sp.random(n, n, density=0.01, random_state=2).tocsc()
+    solver = osqp.OSQP()
+    solver.setup(
+        p, rng.normal(size=n), a, -np.ones(n), np.ones(n),
+        verbose=False, max_iter=10**7, eps_abs=1e-12, eps_rel=1e-12,
+    )  # fmt: skip
+    return solver
+
+
+def test_a_sigint_during_a_solve_raises_keyboard_interrupt():
+    solver = _slow_problem()
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _qp._solve(solver)
+    finally:
+        timer.cancel()
+
+
+def test_other_statuses_pass():
+    usable = ("solved", "solved inaccurate", "primal infeasible", "maximum iterations reached")
+    for status in usable:
+        _qp.raise_if_interrupted(status)
+    with pytest.raises(KeyboardInterrupt):
+        _qp.raise_if_interrupted("interrupted")
