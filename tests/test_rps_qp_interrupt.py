@@ -1,8 +1,9 @@
 """Ctrl-C during an OSQP solve reaches the user as KeyboardInterrupt.
 
-OSQP catches SIGINT itself while it iterates and returns with status
-``interrupted``; the barrier certificates must not take that for a failed
-certificate and carry on (a run would ignore the user's Ctrl-C).
+OSQP catches SIGINT itself while it solves (it ends the iterations with status
+``interrupted``, or loses the signal during polishing); the barrier
+certificates hold SIGINT back for the solve, so Python raises KeyboardInterrupt
+when it returns (a run must never ignore the user's Ctrl-C).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from rps_compat.utilities import _qp
 
 
 def _slow_problem() -> osqp.OSQP:
-    """A QP that takes OSQP far longer than the signal's delay (tolerance 1e-12)."""
+    """A QP that takes OSQP longer than the signal's delay (about 1 s: 100 iterations)."""
     n = 3000
     rng = np.random.default_rng(0)
     p = sp.random(n, n, density=0.01, random_state=1)
@@ -29,14 +30,14 @@ def _slow_problem() -> osqp.OSQP:
     solver = osqp.OSQP()
     solver.setup(
         p, rng.normal(size=n), a, -np.ones(n), np.ones(n),
-        verbose=False, max_iter=10**7, eps_abs=1e-12, eps_rel=1e-12,
+        verbose=False, max_iter=100, eps_abs=1e-12, eps_rel=1e-12,
     )  # fmt: skip
     return solver
 
 
 def test_a_sigint_during_a_solve_raises_keyboard_interrupt():
     solver = _slow_problem()
-    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):

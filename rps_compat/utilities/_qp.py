@@ -38,6 +38,7 @@ safe command and a counted warning.
 
 from __future__ import annotations
 
+import signal
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,20 +85,37 @@ def _osqp_settings(eps: float = EPS) -> dict[str, object]:
 
 def _solve(solver: object) -> object:
     if _OSQP_MAJOR is not None and _OSQP_MAJOR >= 1:
-        res = solver.solve(raise_error=False)  # type: ignore[attr-defined]
+        res = sigint_held(lambda: solver.solve(raise_error=False))  # type: ignore[attr-defined]
     else:
-        res = solver.solve()  # type: ignore[attr-defined]
+        res = sigint_held(solver.solve)  # type: ignore[attr-defined]
     raise_if_interrupted(str(res.info.status))
     return res
 
 
-def raise_if_interrupted(status: str) -> None:
-    """Ctrl-C during a solve: raise KeyboardInterrupt, as Python would have.
+_CAN_HOLD_SIGINT = hasattr(signal, "pthread_sigmask")
 
-    OSQP installs its own SIGINT handler while it iterates: the signal never
-    reaches Python, and the solve returns with status ``interrupted``.  Taken as
-    a failed certificate, that would swallow the user's Ctrl-C.
+
+def sigint_held(solve):
+    """``solve()`` with SIGINT held back until it returns, then delivered to Python.
+
+    OSQP installs its own SIGINT handler while it solves: a Ctrl-C then never
+    reaches Python.  Inside the iterations it ends the solve with status
+    ``interrupted`` (which a certificate would take for a failure and carry on);
+    during polishing it is lost altogether.  Blocking the signal for the solve
+    (two system calls, a few microseconds) leaves it pending, and Python raises
+    KeyboardInterrupt as soon as it is unblocked.
     """
+    if not _CAN_HOLD_SIGINT:
+        return solve()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        return solve()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def raise_if_interrupted(status: str) -> None:
+    """A solve OSQP ended on Ctrl-C: raise KeyboardInterrupt, as Python would have."""
     if "interrupt" in status.lower():
         raise KeyboardInterrupt(f"OSQP solve {status}")
 
@@ -371,7 +389,7 @@ class PairQP:
 
     def _run(self) -> tuple[str, np.ndarray | None, np.ndarray | None]:
         if self._low is not None:
-            self._low.solve()
+            sigint_held(self._low.solve)
             status = str(self._low.info.status)
             raise_if_interrupted(status)
             sol = self._low.solution
