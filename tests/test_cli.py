@@ -211,7 +211,13 @@ def test_version(capsys):
 
 def test_ctrl_c_exits_130_with_one_line_and_leaves_no_empty_folder(tmp_path):
     out = tmp_path / "never"
-    proc = _cli("run", str(CROSSING), "--out", str(out), "--skip-init", "--realtime", "--no-video")
+    # A suite started in the background (`make test &`) has SIGINT ignored, and a child
+    # inherits that (Python then installs no KeyboardInterrupt handler): restore the
+    # default, as in a terminal.
+    proc = _cli(
+        "run", str(CROSSING), "--out", str(out), "--skip-init", "--realtime", "--no-video",
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
     first = proc.stdout.readline()  # the run has started (and created its folder)
     assert first.startswith("rmpp run:"), first
     time.sleep(1.0)
