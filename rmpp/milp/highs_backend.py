@@ -115,9 +115,14 @@ def solve_lp(model: MilpModel, time_limit_s: float):
     h = _highs(model, time_limit_s, integer=False)
     # presolve costs more than it saves on these flow LPs (measured: 2-3x slower)
     h.setOptionValue("presolve", "off")
+    return _run_lp(h, t0)
+
+
+def _run_lp(h, t0: float):
+    """Run an LP instance; ``(status, z, objective, reduced_costs, seconds since t0)``."""
     h.run()
     info = h.getInfo()
-    has_sol = info.primal_solution_status == 2
+    has_sol = info.primal_solution_status == 2  # kSolutionStatusFeasible
     sol = h.getSolution()
     z = np.asarray(sol.col_value) if has_sol else None
     dj = np.asarray(sol.col_dual) if has_sol and info.dual_solution_status == 2 else None
@@ -153,11 +158,4 @@ class LpSession:
             np.where(np.isinf(col_hi), inf, col_hi),
         )
         h.setOptionValue("time_limit", float(time_limit_s))
-        h.run()
-        info = h.getInfo()
-        has_sol = info.primal_solution_status == 2
-        sol = h.getSolution()
-        z = np.asarray(sol.col_value) if has_sol else None
-        dj = np.asarray(sol.col_dual) if has_sol and info.dual_solution_status == 2 else None
-        obj = float(info.objective_function_value) if has_sol else float("nan")
-        return _status(h, has_sol), z, obj, dj, time.perf_counter() - t0
+        return _run_lp(h, t0)
