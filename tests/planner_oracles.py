@@ -77,32 +77,35 @@ def brute_force_feasible(
 GOALS = ["b", "c", "b & c", "b & !c", "!b & !c", "b | c", "b <-> c", "!(b & c)", "b -> c"]
 
 
-@st.composite
-def instances(draw):
-    w = draw(st.integers(2, 4))
-    h = draw(st.integers(1, 3))
+def draw_grid(draw, w: int, h: int, obstacles, zones, n_zones: int, max_robots: int):
+    """``(obstacle map, zone map, robot cells)`` of a random ``w x h`` grid.
+
+    ``obstacles`` / ``zones``: the values a cell's obstacle / zone probability is
+    drawn from; robots stand on distinct cells below obstacle probability 1 (one
+    cell is cleared when there is none).
+    """
     obst = np.array(
-        draw(
-            st.lists(
-                st.sampled_from([0.0, 0.0, 0.0, 0.3, 0.7, 1.0]), min_size=w * h, max_size=w * h
-            )
-        )
+        draw(st.lists(st.sampled_from(obstacles), min_size=w * h, max_size=w * h))
     ).reshape(h, w)
-    zp = np.array(
-        draw(
-            st.lists(
-                st.sampled_from([0.0, 0.0, 0.0, 0.4, 0.8, 1.0]),
-                min_size=2 * w * h,
-                max_size=2 * w * h,
-            )
-        )
-    ).reshape(h, w, 2)
+    size = n_zones * w * h
+    zp = np.array(draw(st.lists(st.sampled_from(zones), min_size=size, max_size=size)))
+    zp = zp.reshape(h, w, n_zones)
     free = [(x, y) for y in range(h) for x in range(w) if obst[y, x] < 1.0]
     if not free:
         obst[0, 0] = 0.0
         free = [(0, 0)]
-    n = draw(st.integers(1, min(3, len(free))))
+    n = draw(st.integers(1, min(max_robots, len(free))))
     starts = draw(st.lists(st.sampled_from(free), min_size=n, max_size=n, unique=True))
+    return obst, zp, starts
+
+
+@st.composite
+def instances(draw):
+    w = draw(st.integers(2, 4))
+    h = draw(st.integers(1, 3))
+    obst, zp, starts = draw_grid(
+        draw, w, h, [0.0, 0.0, 0.0, 0.3, 0.7, 1.0], [0.0, 0.0, 0.0, 0.4, 0.8, 1.0], 2, 3
+    )
     goal = draw(st.sampled_from(GOALS))
     tau = draw(st.sampled_from([0.3, 0.5, 0.7]))
     return Environment(w, h, zp, obst), starts, goal, PlannerParams(tau=tau)

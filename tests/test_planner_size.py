@@ -20,7 +20,7 @@ from rmpp.reachability import UNREACHED, budget_region, move_distances
 from rmpp.scenario import PlannerParams
 
 sys.path.insert(0, str(Path(__file__).parent))
-from planner_oracles import check_paths  # noqa: E402
+from planner_oracles import check_paths, draw_grid  # noqa: E402
 
 GOALS = [
     "b",
@@ -52,24 +52,9 @@ def spread_instances(draw):
     """Grids up to 9 x 5 with zones in patches and robots anywhere."""
     w = draw(st.integers(3, 9))
     h = draw(st.integers(1, 5))
-    obst = np.array(
-        draw(st.lists(st.sampled_from([0.0] * 6 + [0.3, 0.7, 1.0]), min_size=w * h, max_size=w * h))
-    ).reshape(h, w)
-    zp = np.array(
-        draw(
-            st.lists(
-                st.sampled_from([0.0] * 8 + [0.3, 0.6, 0.9, 1.0]),
-                min_size=3 * w * h,
-                max_size=3 * w * h,
-            )
-        )
-    ).reshape(h, w, 3)
-    free = [(x, y) for y in range(h) for x in range(w) if obst[y, x] < 1.0]
-    if not free:
-        obst[0, 0] = 0.0
-        free = [(0, 0)]
-    n = draw(st.integers(1, min(4, len(free))))
-    starts = draw(st.lists(st.sampled_from(free), min_size=n, max_size=n, unique=True))
+    obst, zp, starts = draw_grid(
+        draw, w, h, [0.0] * 6 + [0.3, 0.7, 1.0], [0.0] * 8 + [0.3, 0.6, 0.9, 1.0], 3, 4
+    )
     params = PlannerParams(
         tau=draw(st.sampled_from([0.3, 0.5, 0.7])),
         lambda_p=draw(st.sampled_from([1.0, 10.0, 100.0])),
