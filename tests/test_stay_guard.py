@@ -343,6 +343,22 @@ def test_no_schedule_keeps_the_guard_is_reported():
     assert not trace.success and "no schedule" in trace.reason
 
 
+def _run_random_ltl(name, robots, w, h, rows, formula, mode, seed):
+    """``(scenario, trace)`` of an LTL mission on a ``w x h`` grid, random durations."""
+    sc = scenario_from_dict(
+        {
+            "name": name,
+            "robots": [list(c) for c in robots],
+            "grid": {"width": w, "height": h},
+            "zones": {"rows": rows},
+            "mission": {"kind": "ltl", "formula": formula},
+            "planner": {"time_limit_s": 10.0},
+            "execution": {"supervisor": mode, "max_time_s": 300.0},
+        }
+    )
+    return sc, run_mission(sc, durations="random", seed=seed % 1000)
+
+
 SHAPES = ["!d U (b & c)", "!d U b", "G(!d) & F(b & c)", "(!b U c) & F b", "G(c) & F b", "!c U b"]
 
 
@@ -366,18 +382,7 @@ def test_random_missions_never_break_the_stage_guard(seed, formula, mode):
             x, y = pool[i % len(pool)]
             i += 1
             rows.append([x, y, z, float(rng.choice([0.3, 0.3, 0.6, 0.9]))])
-    sc = scenario_from_dict(
-        {
-            "name": f"guard-{seed}",
-            "robots": [list(c) for c in robots],
-            "grid": {"width": w, "height": h},
-            "zones": {"rows": rows},
-            "mission": {"kind": "ltl", "formula": formula},
-            "planner": {"time_limit_s": 10.0},
-            "execution": {"supervisor": mode, "max_time_s": 300.0},
-        }
-    )
-    trace = run_mission(sc, durations="random", seed=seed % 1000)
+    sc, trace = _run_random_ltl(f"guard-{seed}", robots, w, h, rows, formula, mode, seed)
     assert trace.done
     if not trace.success:
         assert "infeasible" in trace.reason or "no schedule" in trace.reason, trace.reason
@@ -430,18 +435,7 @@ def test_crossing_missions_keep_the_guard_jointly(seed, formula, mode):
         for x in range(1, w - 1):
             if x != col and rng.random() < 0.3:
                 rows.append([x, y, "d", float(rng.choice([0.2, 0.3]))])
-    sc = scenario_from_dict(
-        {
-            "name": f"crossing-{seed}",
-            "robots": robots,
-            "grid": {"width": w, "height": h},
-            "zones": {"rows": rows},
-            "mission": {"kind": "ltl", "formula": formula},
-            "planner": {"time_limit_s": 10.0},
-            "execution": {"supervisor": mode, "max_time_s": 300.0},
-        }
-    )
-    trace = run_mission(sc, durations="random", seed=seed % 1000)
+    sc, trace = _run_random_ltl(f"crossing-{seed}", robots, w, h, rows, formula, mode, seed)
     assert trace.done
     if trace.success:
         assert "strict" in trace.reason
