@@ -21,16 +21,23 @@ from rps_compat.utilities import _qp
 
 
 def _slow_problem() -> osqp.OSQP:
-    """A QP that takes OSQP longer than the signal's delay (about 1 s: 100 iterations)."""
-    n = 3000
+    """A QP that keeps OSQP iterating long after the signal's delay (0.1 s).
+
+    Every variable must be both >= 1 and <= -1; with infeasibility detection off
+    OSQP iterates until ``max_iter`` (several seconds), and the set-up is cheap.
+    """
+    n = 400
     rng = np.random.default_rng(0)
     p = sp.random(n, n, density=0.01, random_state=1)
     p = (p @ p.T + sp.identity(n)).tocsc()
-    a = sp.random(n, n, density=0.01, random_state=2).tocsc()
+    a = sp.vstack([sp.identity(n), sp.identity(n)]).tocsc()
+    lower = np.r_[np.ones(n), np.full(n, -np.inf)]
+    upper = np.r_[np.full(n, np.inf), -np.ones(n)]
     solver = osqp.OSQP()
     solver.setup(
-        p, rng.normal(size=n), a, -np.ones(n), np.ones(n),
-        verbose=False, max_iter=100, eps_abs=1e-12, eps_rel=1e-12,
+        p, rng.normal(size=n), a, lower, upper,
+        verbose=False, max_iter=20_000, eps_abs=1e-12, eps_rel=1e-12,
+        eps_prim_inf=1e-300, eps_dual_inf=1e-300, polishing=False,
     )  # fmt: skip
     return solver
 
