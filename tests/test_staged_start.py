@@ -135,7 +135,9 @@ def _construct(cls, ic, seed):
     return r, out.getvalue()
 
 
-@pytest.mark.parametrize("draw", [20, 38])  # draws the plain drive does not survive
+# A draw the plain drive does not survive (the oracle test below); the staged start is
+# driven from 500 draws by bench/bench_init_drive.py (draw 38 is another such draw).
+@pytest.mark.parametrize("draw", [20])
 def test_large_mission_staged_start_reaches_the_start_faithfully(draw, monkeypatch):
     monkeypatch.setenv("RPS_COMPAT_FAITHFUL_INIT", "1")
     ic = initial_conditions(load_scenario(ROOT / "experiments/large_mission/scenario.toml"))

@@ -71,10 +71,12 @@ def test_every_experiment_bundles_and_verifies(name, tmp_path, monkeypatch):
     # Every experiment records a verdict (the tracking runs of 5.4 / 5.5 too), so the
     # verification requires a satisfied one whatever the packager guesses.
     assert records_verdict(ast.parse(exp.read_text()), exp.read_text())
-    # two extra charger draws (the default is more; each costs a process and a drive)
-    res = package(exp, out_dir=tmp_path, require_verdict=True, init_draws=2)
+    # Extra charger draws only for the crowded 10-robot start (each costs a process and a
+    # drive); every experiment's start is driven from 500 draws by bench/bench_init_drive.py.
+    draws = 2 if name == "large_mission" else 0
+    res = package(exp, out_dir=tmp_path, require_verdict=True, init_draws=draws)
     assert res.verification.satisfied is True
-    assert [d.reached for d in res.verification.init_draws] == [True, True]
+    assert [d.reached for d in res.verification.init_draws] == [True] * draws
     assert "rmpp mission verdict: satisfied" in res.verification.stdout
     manifest = _check_written_bundle(res, tmp_path, exp.with_name("scenario.toml"))
     # The run's data come back as files in the working directory.
@@ -159,7 +161,7 @@ def test_a_failing_mission_is_refused(tmp_path):
     bad.write_text(src.replace("goals[:, 0] = arena.cell_center(goal_cell)", "pass"))
     (tmp_path / "scenario.toml").write_text((DATA / "tiny" / "scenario.toml").read_text())
     with pytest.raises(BundleError, match="mission was not satisfied"):
-        package(bad, out_dir=tmp_path / "out")
+        package(bad, out_dir=tmp_path / "out", init_draws=0)  # the verdict, not the drive
     assert not (tmp_path / "out").exists()
 
 
@@ -183,7 +185,7 @@ def test_a_tracking_run_that_misses_its_lap_is_refused(tmp_path):
         (ROOT / "experiments" / "thesis_5_5" / "scenario.toml").read_text()
     )
     with pytest.raises(BundleError, match="lap_completed"):
-        package(bad, out_dir=tmp_path / "out")
+        package(bad, out_dir=tmp_path / "out", init_draws=0)  # the verdict, not the drive
     assert not (tmp_path / "out").exists()
 
 
