@@ -330,6 +330,13 @@ def _clause_key(clause: Iterable[Literal]) -> tuple[Literal, ...] | None:
     return tuple(sorted(s))
 
 
+def _negated_name(g: Not) -> str:
+    """Zone under a negation of an NNF, where ``Not`` sits only directly above ``Var``."""
+    if not isinstance(g.arg, Var):
+        raise TypeError(f"not in negation normal form: {g!r}")
+    return g.arg.name
+
+
 def _distribute(f: Formula, limit: int) -> list[tuple[Literal, ...]] | None:
     """CNF of an NNF by distribution, or None once it exceeds ``limit`` clauses."""
     if isinstance(f, Const):
@@ -337,7 +344,7 @@ def _distribute(f: Formula, limit: int) -> list[tuple[Literal, ...]] | None:
     if isinstance(f, Var):
         return [((f.name, True),)]
     if isinstance(f, Not):
-        return [((f.arg.name, False),)]
+        return [((_negated_name(f), False),)]
     if isinstance(f, And):
         out: list[tuple[Literal, ...]] = []
         for a in f.args:
@@ -348,6 +355,8 @@ def _distribute(f: Formula, limit: int) -> list[tuple[Literal, ...]] | None:
             if len(out) > limit:
                 return None
         return out
+    if not isinstance(f, Or):
+        raise TypeError(f"not a propositional formula: {f!r}")
     # Or: cross product of the operands' clause sets
     acc: list[tuple[Literal, ...]] = [()]
     for a in f.args:
@@ -376,9 +385,12 @@ def _tseitin(f: Formula) -> tuple[list[tuple[Literal, ...]], list[str]]:
         if isinstance(g, Var):
             return (g.name, True)
         if isinstance(g, Not):
-            return (g.arg.name, False)
+            return (_negated_name(g), False)
         if id(g) in seen:
             return seen[id(g)]
+        # constants are folded away by and_/or_, so only the operators remain
+        if not isinstance(g, (And, Or)):
+            raise TypeError(f"not a propositional formula in NNF: {g!r}")
         name = f"_t{len(aux)}"
         seen[id(g)] = (name, True)
         aux.append(name)
@@ -439,6 +451,8 @@ def _vars(f: Formula) -> set[str]:
         return set()
     if isinstance(f, Not):
         return _vars(f.arg)
+    if not isinstance(f, (And, Or)):
+        raise TypeError(f"not a propositional formula: {f!r}")
     return set().union(*(_vars(a) for a in f.args))
 
 
@@ -455,7 +469,8 @@ def zone_polarity(f: Formula) -> dict[str, str]:
         if isinstance(g, Var):
             out[g.name] = "pos" if out.get(g.name, "pos") == "pos" else "both"
         elif isinstance(g, Not):
-            out[g.arg.name] = "neg" if out.get(g.arg.name, "neg") == "neg" else "both"
+            name = _negated_name(g)
+            out[name] = "neg" if out.get(name, "neg") == "neg" else "both"
         elif isinstance(g, (And, Or)):
             for a in g.args:
                 walk(a)

@@ -85,7 +85,7 @@ def not_(a: Formula) -> Formula:
     return Not(a)
 
 
-def _flatten(kind: type, args: Iterable[Formula]) -> list[Formula]:
+def _flatten(kind: type[And] | type[Or], args: Iterable[Formula]) -> list[Formula]:
     out: list[Formula] = []
     seen: set[Formula] = set()
     for a in args:
