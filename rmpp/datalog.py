@@ -155,8 +155,12 @@ class RunLog:
         stem.parent.mkdir(parents=True, exist_ok=True)
         arrays = self.arrays()
         npz = stem.with_name(stem.name + ".npz")
+        # Object arrays would need pickles, which load_run (np.load with
+        # allow_pickle=False) refuses; naming the keyword also keeps the arrays
+        # below from ever standing for it.
         np.savez_compressed(
             npz,
+            allow_pickle=False,
             **arrays,
             events=np.array(json.dumps(self.events)),
             summary=np.array(json.dumps(_jsonable(self.summary))),

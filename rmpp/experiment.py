@@ -46,8 +46,9 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -55,6 +56,9 @@ from rmpp.datalog import save_summary
 from rmpp.mission_result import MissionResult, save_result
 from rmpp.mission_view import MissionView, make_view
 from rmpp.robotarium_setup import report_counts, robotarium_kwargs
+
+if TYPE_CHECKING:
+    from rmpp.tracking import RobotariumLike
 
 __all__ = [
     "Experiment",
@@ -232,7 +236,7 @@ class Experiment:
 
     # -- the run ------------------------------------------------------------------------
 
-    def run(self, robotarium: object, mission=None, view: MissionView | None = None):
+    def run(self, robotarium: RobotariumLike, mission=None, view: MissionView | None = None):
         """Run the mission on ``robotarium`` (``run_mission(..., prepared=mission)``).
 
         A discovery mission (``scenario.world`` set) gets the virtual sensing of
@@ -279,7 +283,7 @@ class Experiment:
             The written files by kind (``"png"``, ``"npz"``, ``"summary"``, ...).
         """
         single = isinstance(results, MissionResult)
-        runs = [results] if single else list(results)
+        runs = [results] if isinstance(results, MissionResult) else list(results)
         if not runs:
             raise ValueError(f"{self.name}: no mission result to save")
         files: dict[str, Path] = {}
@@ -292,9 +296,7 @@ class Experiment:
                 f"{self.name}{goal}: satisfied={result.satisfied} stages={stages} "
                 f"waits={s.get('waits')} makespan={result.makespan_s:.1f} s"
             )
-            written = _guarded(
-                self.name, f"save {stem}", lambda r=result, st=stem: self._save_one(r, st), {}
-            )
+            written = _guarded(self.name, f"save {stem}", partial(self._save_one, result, stem), {})
             files.update(written if single else {f"{key}_{k + 1}": p for key, p in written.items()})
         if not single:
             summary = {
@@ -374,6 +376,7 @@ class Experiment:
             npz = self.path(".npz")
             np.savez(
                 npz,
+                allow_pickle=False,  # numbers only; and no array can stand for the keyword
                 **{varied: np.array(values)},
                 **{f"t_{k}": run.t for k, run in enumerate(runs)},
                 **{f"error_{k}": run.error for k, run in enumerate(runs)},

@@ -88,10 +88,9 @@ def report_counts(robotarium: object) -> dict[str, int]:
 
 def end_of_script_report(robotarium: object) -> None:
     """Print the end-of-script report: v2 ``debug()``, v1 ``call_at_scripts_end()``."""
-    if api_generation(robotarium) == "v1":
-        robotarium.call_at_scripts_end()
-    else:
-        robotarium.debug()
+    # Which of the two an object has is known only at run time (api_generation).
+    report = "call_at_scripts_end" if api_generation(robotarium) == "v1" else "debug"
+    getattr(robotarium, report)()
 
 
 def next_scenario(scenario, session: RobotariumSession, **changes: Any):

@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -44,7 +45,25 @@ __all__ = [
     "wheel_speeds",
     "limit_wheel_speeds",
     "RobotariumSession",
+    "RobotariumLike",
 ]
+
+
+class RobotariumLike(Protocol):
+    """What :class:`RobotariumSession` needs of a ``Robotarium``, either API generation.
+
+    The simulator's ``rps_compat.robotarium.Robotarium`` (v1 and v2) and the
+    testbed's ``rps.robotarium.Robotarium`` both offer it.
+    """
+
+    @property
+    def number_of_robots(self) -> int: ...
+
+    def get_poses(self) -> np.ndarray: ...
+
+    def set_velocities(self, ids: np.ndarray, velocities: np.ndarray) -> None: ...
+
+    def step(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -357,7 +376,7 @@ class RobotariumSession:
     the new poses.
     """
 
-    def __init__(self, robotarium: object) -> None:
+    def __init__(self, robotarium: RobotariumLike) -> None:
         self.robotarium = robotarium
         self.n = int(robotarium.number_of_robots)
         self.ids = np.arange(self.n)
