@@ -311,11 +311,11 @@ def zone_reach_distance(
             last = d
             if hit == wanted:
                 break
-        new = []
+        parts = []
         for nb in _shifts(front, w, n):
             nb = nb[passable[nb] & ~seen[nb]]
             seen[nb] = True
-            new.append(nb)
-        front = np.concatenate(new)
+            parts.append(nb)
+        front = np.concatenate(parts)
         d += 1
     return last

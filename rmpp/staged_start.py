@@ -81,7 +81,7 @@ def staged_start_class(base: type) -> type:
         ``r.staged_start`` (:class:`StagedStartInfo`) tells what the start did.
     """
 
-    class StagedStartRobotarium(base):  # type: ignore[misc, valid-type]
+    class StagedStartRobotarium(base):
         __doc__ = f"{base.__name__} with the staged initialization drive (rmpp.staged_start)."
 
         def initialize(self, initial_conditions):  # noqa: D401 - the server's method name

@@ -478,7 +478,7 @@ def _orders(staging: np.ndarray, targets: np.ndarray, tries: int) -> list[list[t
     first order breaks ties by that rule, the others at random (a fixed stream: the
     same draw gives the same plan).
     """
-    n = targets.shape[1]
+    n = int(targets.shape[1])
     blocks = _blocks(staging, targets)
     key = targets[0] * np.cos(targets[2]) + targets[1] * np.sin(targets[2])
     g = np.random.default_rng(20261218)

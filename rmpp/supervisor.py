@@ -970,11 +970,12 @@ def _decide(
     held = {paths[j][index[j]] for j in range(len(paths))}
     held |= {paths[j][index[j] + 1] for j in moving}
     tgt = paths[r][index[r] + 1] if r in asked else None
-    ok = tgt is not None and tgt not in held
-    if ok and transit and moving:
+    grant: dict[int, Cell] = {} if tgt is None or tgt in held else {r: tgt}
+    if grant and transit and moving:
         cells = [p[k] for p, k in zip(paths, index)]
-        ok = bool(admissible(cells, {**{j: paths[j][index[j] + 1] for j in moving}, r: tgt}))
-    granted = (r,) if ok else ()
+        if not admissible(cells, {**{j: paths[j][index[j] + 1] for j in moving}, **grant}):
+            grant = {}
+    granted = tuple(grant)
     waits = tuple(
         Wait(k, paths[k][index[k] + 1], None, "guard")
         if k in d.targets
@@ -982,7 +983,7 @@ def _decide(
         for k in sorted(asked)
         if k not in granted
     )
-    return Decision(granted, {r: tgt} if ok else {}, waits, safe=True)
+    return Decision(granted, grant, waits, safe=True)
 
 
 def _round_valid(

@@ -65,7 +65,7 @@ class TrueWorld:
         xs = [c[0] for c in cells]
         ys = [c[1] for c in cells]
         hit = self.zone[ys, xs, :].any(axis=0)
-        return frozenset(letters[k] for k in np.flatnonzero(hit))
+        return frozenset(letters[k] for k in np.flatnonzero(hit).tolist())
 
 
 def world_seed(seed: int, index: int) -> int:
