@@ -62,6 +62,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import operator
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 
@@ -305,7 +306,8 @@ def _jp_rows(add_row, terms, W, zidx, L, Cs, src, dst, m0, tau, s_cols, t_cols, 
     for term in terms:
         if term.kind == "clause":
             # log P(clause fails) = sum of the zones' weights: one combined weight vector
-            wk = sum(W[:, zidx[z]] for z in term.zones)
+            # (a clause has at least one zone)
+            wk = functools.reduce(operator.add, (W[:, zidx[z]] for z in term.zones))
             sc = s_cols["|".join(term.zones)]
             for (f_j, g_j, u_j), (ci_, cv_, c0_) in zip(
                 t_act, _tangent_rows(wk, src, dst, m0, t_act, _touching(Cs, wk))
@@ -515,12 +517,18 @@ def _corridor_interior(net: RMPN, cnf: CNF, allowed, reach, pinned, force: bool)
     if cols:
         relevant = np.any(net.zone_prob[:, cols] > 0.0, axis=1)
     robots = net.m0 > 0
-    limits = {"min_shrink": 0.0, "min_transitions": 0} if force else {}
+    # None: the corridor module's own limits
+    min_shrink, min_transitions = (0.0, 0) if force else (None, None)
     # the cheap test first: without the N_R band, are there corridors enough?
-    if interior_places(n_p, src, dst, relevant | robots, **limits) is None:
+    cheap = interior_places(
+        n_p, src, dst, relevant | robots, min_shrink=min_shrink, min_transitions=min_transitions
+    )
+    if cheap is None:
         return None
     forced = end_places(n_p, src, dst, relevant, robots, robots & ~pinned)
-    return interior_places(n_p, src, dst, forced, **limits)
+    return interior_places(
+        n_p, src, dst, forced, min_shrink=min_shrink, min_transitions=min_transitions
+    )
 
 
 def _structure(
@@ -1017,10 +1025,10 @@ def _zone_rows(rows, z, net, params, st, zw, pre, cols, final_ok, n_r, tau_p, no
     if np.any(sizes >= ks):
         rows_k = np.asarray(Cs.T @ masks.astype(float))  # (n_sigma, 5): sum of C rows
         m0_k = net.m0.astype(float) @ masks
-        for i, k in enumerate(ks):
-            if sizes[i] >= k:
+        for i, k_cells in enumerate(ks):
+            if sizes[i] >= k_cells:
                 nzr = np.flatnonzero(rows_k[:, i])
-                cliques.append((int(k), int(sizes[i]), nzr, rows_k[nzr, i], float(m0_k[i])))
+                cliques.append((int(k_cells), int(sizes[i]), nzr, rows_k[nzr, i], float(m0_k[i])))
     u = pre.units.get(z)
     if u is True:
         rows.add(nzcc, acv, -np.inf, tau_p - c0c)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from types import ModuleType
 
 import numpy as np
 import scipy.sparse as sp
@@ -60,12 +61,15 @@ def resolve_backend(backend: str) -> str:
     return backend
 
 
-def _module(backend: str):
+def _module(backend: str) -> ModuleType:
+    """The backend module (imported here: highspy is optional)."""
     if backend == "highs":
-        from rmpp.milp import highs_backend as mod
-    else:
-        from rmpp.milp import scipy_backend as mod
-    return mod
+        from rmpp.milp import highs_backend
+
+        return highs_backend
+    from rmpp.milp import scipy_backend
+
+    return scipy_backend
 
 
 def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
