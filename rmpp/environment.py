@@ -16,12 +16,23 @@ These are plain data; validation happens where data enters
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
 Cell = tuple[int, int]
+
+
+def as_cell(c: Iterable[int]) -> Cell:
+    """``c`` (a cell as a tuple, list or array of two ints) as a :data:`Cell` tuple.
+
+    Raises ``ValueError`` when ``c`` does not hold exactly two values.
+    """
+    x, y = c
+    return (x, y)
+
 
 OBSTACLE_LETTER = "a"
 

@@ -78,8 +78,10 @@ def route_out(
             c = q.popleft()
             if c != start and c not in taken:
                 path = [c]
-                while prev[path[-1]] is not None:
-                    path.append(prev[path[-1]])  # type: ignore[arg-type]
+                back = prev[c]
+                while back is not None:
+                    path.append(back)
+                    back = prev[back]
                 return path[::-1]
             for d in env.neighbours(c):
                 if d in prev or _blocked(env, d, tau_obs) or d in reserved:

@@ -43,11 +43,12 @@ import sys
 import time
 import traceback
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rmpp.datalog import RunLog
-from rmpp.environment import Cell
+from rmpp.environment import Cell, as_cell
 from rmpp.failure_detection import FailureDetector
 from rmpp.failures import RobotFailure
 from rmpp.metrics import distance_to_polyline
@@ -68,6 +69,9 @@ from rmpp.tracking import (
 )
 from rmpp.trajectory import Trajectory, build_trajectory
 
+if TYPE_CHECKING:
+    from rmpp.runtime import Mode
+
 __all__ = ["run_mission", "prepare_mission", "PreparedMission", "applied_events"]
 
 
@@ -87,12 +91,22 @@ class PreparedMission:
         Wall time of the first plan, seconds (the first replan latency).
     """
 
-    def __init__(self, scenario, runtime, mode: str, plan_s: float):
+    def __init__(self, scenario, runtime, mode: Mode, plan_s: float):
         self.scenario = scenario
         self.runtime = runtime
         self.mode = mode
         self.plan_s = plan_s
         self.used = False
+
+
+def _mission_mode(mode: str | None, scenario) -> Mode:
+    """The caller's ``mode``, otherwise the scenario's ``execution.supervisor``."""
+    chosen = mode or scenario.execution.supervisor
+    if chosen == "async":
+        return "async"
+    if chosen == "sync":
+        return "sync"
+    raise ValueError(f"mode is 'async' or 'sync', got {chosen!r}")
 
 
 def prepare_mission(scenario, *, mode: str | None = None, backend: str | None = None):
@@ -111,16 +125,14 @@ def prepare_mission(scenario, *, mode: str | None = None, backend: str | None = 
     from rmpp.errors import InfeasibleMission
     from rmpp.runtime import MissionRuntime
 
-    mode = mode or scenario.execution.supervisor
-    if mode not in ("async", "sync"):
-        raise ValueError(f"mode is 'async' or 'sync', got {mode!r}")
-    rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
+    chosen = _mission_mode(mode, scenario)
+    rt = MissionRuntime(scenario, mode=chosen, allow_follow=False, backend=backend)
     t = time.perf_counter()
     rt.start(0.0)
     plan_s = time.perf_counter() - t
     if rt.done and not rt.success:
         raise InfeasibleMission(rt.trace.reason)
-    return PreparedMission(scenario, rt, mode, plan_s)
+    return PreparedMission(scenario, rt, chosen, plan_s)
 
 
 def applied_events(trace) -> list[tuple[float, str]]:
@@ -258,7 +270,7 @@ class _Driver:
             raise RuntimeError(f"grant of {cell} to robot {r} does not match its path {path}")
         points = np.asarray(self.trajs[r].moves[k], dtype=float).reshape(2, -1)
         self.tracker.set_waypoints(r, points)
-        self.active[r] = tuple(cell)
+        self.active[r] = as_cell(cell)
         self.move_curve[r] = self.trajs[r].move_polyline(k, 0.01)
         self.detector.granted(r, points[:, -1], self.now, points.shape[1])
         self.log.event(self.now, "grant", robot=r, cell=cell)
@@ -469,15 +481,13 @@ def run_mission(
         if prepared.used:
             raise ValueError("a prepared mission runs once")
         prepared.used = True
-        mode, rt = prepared.mode, prepared.runtime
+        chosen, rt = prepared.mode, prepared.runtime
     else:
         # The caller's choice wins; otherwise the scenario's ``execution.supervisor``.
-        mode = mode or scenario.execution.supervisor
-        if mode not in ("async", "sync"):
-            raise ValueError(f"mode is 'async' or 'sync', got {mode!r}")
+        chosen = _mission_mode(mode, scenario)
         from rmpp.runtime import MissionRuntime
 
-        rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
+        rt = MissionRuntime(scenario, mode=chosen, allow_follow=False, backend=backend)
     tracker = WaypointTracker(session.n, tools, params, hold=session.poses[:2])
     log = log or RunLog(session.n)
     problems: list[str] = []  # for MissionResult.warnings
@@ -506,7 +516,7 @@ def run_mission(
             driver.sync_plan()
         driver.observe()
         if not rt.done:
-            (driver.run_async if mode == "async" else driver.run_sync)(max_steps)
+            (driver.run_async if chosen == "async" else driver.run_sync)(max_steps)
         # One zero command so the robots stand still when the mission is over.
         session.step(np.zeros((2, session.n)))
         driver.status()
@@ -563,6 +573,6 @@ def run_mission(
             "longest_off_cell_s": round(driver.detector.longest_off_cell_s, 3),
         },
     )
-    result.summary = mission_summary(scenario, result, session.robotarium, params, mode)
+    result.summary = mission_summary(scenario, result, session.robotarium, params, chosen)
     log.summary = result.summary
     return result

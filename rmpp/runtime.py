@@ -132,7 +132,14 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Literal
 
 from rmpp import evacuation
-from rmpp.environment import Cell, Environment, EnvironmentEvent, EnvironmentUpdate
+from rmpp.environment import (
+    Cell,
+    Environment,
+    EnvironmentEvent,
+    EnvironmentUpdate,
+    EventKind,
+    as_cell,
+)
 from rmpp.events import EventQueue
 from rmpp.failures import NO_REJOIN, FailureRecord, RobotFailure
 from rmpp.logic import Formula, evaluate
@@ -148,7 +155,15 @@ from rmpp.mission_trace import (
     WaitRecord,
 )
 from rmpp.stage_planning import StagePlanner
-from rmpp.supervisor import Decision, Wait, check_safety, decide_async, decide_sync, repair_paths
+from rmpp.supervisor import (
+    Decision,
+    Wait,
+    WaitReason,
+    check_safety,
+    decide_async,
+    decide_sync,
+    repair_paths,
+)
 from rmpp.update_buffer import UpdateBuffer
 
 if TYPE_CHECKING:  # the runtime only reads a scenario's fields
@@ -167,6 +182,17 @@ __all__ = [
 ]
 
 Mode = Literal["sync", "async"]
+
+
+def _forced_kind(kind: str | None) -> EventKind | None:
+    """The ``kind`` given to :meth:`MissionRuntime.update`, checked."""
+    if kind is None:
+        return None
+    if kind == "instant":
+        return "instant"
+    if kind == "change":
+        return "change"
+    raise ValueError(f"kind must be 'instant', 'change' or None, got {kind!r}")
 
 
 # --------------------------------------------------------------------------- runtime
@@ -231,7 +257,7 @@ class MissionRuntime:
         self.backend = backend or scenario.planner.backend
         self.env: Environment = scenario.environment.copy()
         self.n = len(scenario.robots)
-        self.cells: list[Cell] = [tuple(c) for c in scenario.robots]
+        self.cells: list[Cell] = [as_cell(c) for c in scenario.robots]
         self.paths: list[list[Cell]] = [[c] for c in self.cells]
         self.index: list[int] = [0] * self.n
         self.moving: dict[int, Cell] = {}
@@ -264,7 +290,7 @@ class MissionRuntime:
         self.step = 0
         self.done = False
         self.success = False
-        self._last_wait: dict[int, tuple[int | None, str]] = {}
+        self._last_wait: dict[int, tuple[int | None, WaitReason]] = {}
         self._pending_granted: list[int] = []  # async grants since the last step
         self._evac_reason = ""
         self._seq = 0
@@ -284,11 +310,12 @@ class MissionRuntime:
     @property
     def waiting(self) -> dict[int, Wait]:
         """Robots currently waiting for a grant (for the figure's red cells)."""
-        return {
-            r: Wait(r, self._next_cell(r), b, reason)  # type: ignore[arg-type]
-            for r, (b, reason) in self._last_wait.items()
-            if self._next_cell(r) is not None
-        }
+        out: dict[int, Wait] = {}
+        for r, (b, reason) in self._last_wait.items():
+            cell = self._next_cell(r)
+            if cell is not None:
+                out[r] = Wait(r, cell, b, reason)
+        return out
 
     @property
     def active(self) -> list[int]:
@@ -415,19 +442,24 @@ class MissionRuntime:
         """
         if self.t0 is None:
             raise RuntimeError("MissionRuntime.start() has not been called")
-        if kind is not None and kind not in ("instant", "change"):
-            raise ValueError(f"kind must be 'instant', 'change' or None, got {kind!r}")
+        forced = _forced_kind(kind)
         if isinstance(update, RobotFailure):
-            if kind == "change":
+            if forced == "change":
                 raise ValueError("a robot failure is an INSTANT CHANGE, not a CHANGE")
             return self._robot_failed(update, now_s, label)
         # A given kind is taken as is: classifying it too would cost two P(success)
         # evaluations per stage for a figure nobody uses (the caller has decided).
-        effect, why = self.effect_of(update) if kind is None else (None, FORCED_KIND_REASON)
-        taken = kind or effect
+        effect: EventKind | None
+        taken: EventKind
+        if forced is None:
+            effect, why = self.effect_of(update)
+            taken = effect
+        else:
+            effect, why = None, FORCED_KIND_REASON
+            taken = forced
         pos = len(self.events)
         t = self.mission_time(now_s)
-        ev = EnvironmentEvent(kind=taken, update=update, time_s=t, label=label, index=pos)  # type: ignore[arg-type]
+        ev = EnvironmentEvent(kind=taken, update=update, time_s=t, label=label, index=pos)
         self.events.append(ev)
         rec = EventRecord(pos, label, taken, source="runtime")
         rec.effect_kind, rec.effect_reason = effect, why
@@ -516,7 +548,7 @@ class MissionRuntime:
             f"the mission: {reason}"
         )
 
-    def effect_of(self, update: EnvironmentUpdate) -> tuple[str, str]:
+    def effect_of(self, update: EnvironmentUpdate) -> tuple[EventKind, str]:
         """The kind :meth:`update` takes ``update`` as without a kind given, and why.
 
         Judged against the newest knowledge (the environment with the buffered
@@ -652,7 +684,7 @@ class MissionRuntime:
     def arrived(self, robot: int, cell: Cell, now_s: float) -> None:
         """Robot ``robot`` has reached the target cell it was granted."""
         self._require_mode("async")
-        cell = tuple(cell)
+        cell = as_cell(cell)
         if robot in self.failed:
             raise ValueError(f"robot {robot} has failed and left the mission ({NO_REJOIN})")
         if self.moving.get(robot) != cell:

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rmpp.arena import Arena
-from rmpp.environment import Cell
+from rmpp.environment import Cell, as_cell
 
 __all__ = ["Segment", "CellCurve", "Trajectory", "cell_curve", "build_trajectory"]
 
@@ -143,9 +143,9 @@ def _piece(arena: Arena, prev: Cell | None, cell: Cell, nxt: Cell | None, turn_r
             raise ValueError(f"cells {a} and {b} are not 4-adjacent")
         return d
 
-    if prev is None and nxt is None:
-        return [], False
     if prev is None:
+        if nxt is None:
+            return [], False
         d_out = direction(cell, nxt)
         return [_line(c, c + d_out * half)], False
     d_in = direction(prev, cell)
@@ -315,4 +315,4 @@ def build_trajectory(
         moves.append(curve.points_at(s0 + (s1 - s0) * np.arange(1, ppc + 1) / ppc))
         spans.append((float(s0), float(s1)))
         ci += 1
-    return Trajectory([tuple(c) for c in path], curve, moves, ppc, spans)
+    return Trajectory([as_cell(c) for c in path], curve, moves, ppc, spans)

@@ -8,6 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from rmpp.arena import Arena
+from rmpp.environment import as_cell
 from rmpp.trajectory import build_trajectory, cell_curve
 
 ARENA = Arena(8, 5, secure_area=0.05)
@@ -137,6 +138,23 @@ def test_path_of_length_one_is_a_point():
     assert traj.curve.length == 0.0
     assert np.allclose(traj.points[:, 0], ARENA.cell_center((2, 3)))
     assert np.allclose(traj.goal, ARENA.cell_center((2, 3)))
+
+
+def test_cells_given_as_lists_or_an_array_become_the_same_tuples():
+    cells = [(0, 2), (1, 2), (1, 3)]
+    want = build_trajectory(ARENA, cells, 4)
+    for given_as in ([list(c) for c in cells], np.array(cells)):
+        traj = build_trajectory(ARENA, given_as, 4)
+        assert traj.path == cells
+        assert all(type(c) is tuple for c in traj.path)
+        assert np.array_equal(traj.points, want.points)
+
+
+def test_as_cell_needs_exactly_two_values():
+    assert as_cell([3, 4]) == (3, 4)
+    for bad in ([3], (3, 4, 5)):
+        with pytest.raises(ValueError):
+            as_cell(bad)
 
 
 @pytest.mark.parametrize(
