@@ -577,12 +577,15 @@ def _check_formula(mission: Mission, zones: _Zones, ctx: _Ctx) -> None:
     """Parse the mission formula with the parser that will run it (Boolean or LTL)."""
     names = {n: lt for n, lt in zip(zones.names, zones.letters)}
     names.update({lt: lt for lt in zones.letters})
-    if mission.kind == "boolean":
-        from rmpp.boolean import parse_boolean as parse
-    else:
-        from rmpp.ltl import parse_ltl as parse  # one LTL grammar: the planner's
     try:
-        parse(mission.formula, names)
+        if mission.kind == "boolean":
+            from rmpp.boolean import parse_boolean
+
+            parse_boolean(mission.formula, names)
+        else:
+            from rmpp.ltl import parse_ltl  # one LTL grammar: the planner's
+
+            parse_ltl(mission.formula, names)
     except FormulaError as exc:
         text = mission.formula
         shown = text if len(text) <= 120 else f"{text[:60]}... ({len(text):,} characters)"
@@ -819,8 +822,17 @@ def scenario_from_dict(
     for k in ("width", "height"):
         if k not in g and blocked is None:
             raise ctx.err(f"missing grid.{k} (or grid.map)", f"grid.{k}")
-    w = ctx.integer(g["width"], "grid.width") if "width" in g else blocked.shape[1]
-    h = ctx.integer(g["height"], "grid.height") if "height" in g else blocked.shape[0]
+    # without a map both sizes are there (checked just above)
+    w = (
+        ctx.integer(g["width"], "grid.width")
+        if "width" in g or blocked is None
+        else blocked.shape[1]
+    )
+    h = (
+        ctx.integer(g["height"], "grid.height")
+        if "height" in g or blocked is None
+        else blocked.shape[0]
+    )
     if w < 1 or h < 1:
         raise ctx.err("grid dimensions must be >= 1", "grid", [w, h])
     if blocked is not None and blocked.shape != (h, w):
@@ -992,14 +1004,18 @@ def scenario_to_dict(s: Scenario) -> dict:
         "execution": _params_out(s.execution),
     }
     events = []
-    for e in s.events:
+    for i, e in enumerate(s.events):
         u = e.update
         t: dict[str, Any] = {"kind": e.kind}
         if e.time_s is not None:
             t["time_s"] = float(e.time_s)
-        else:
+        elif e.stage is not None and e.cells is not None:
             t["stage"] = int(e.stage)
             t["cells"] = int(e.cells)
+        else:
+            raise ValueError(
+                f"scenario {s.name!r}: events[{i}] has neither time_s nor both stage and cells"
+            )
         if e.label:
             t["label"] = e.label
         if u.replace_zones:

@@ -33,6 +33,7 @@ from rmpp.mission_trace import StageSpec
 from rmpp.supervisor import repair_paths, validate_paths
 
 if TYPE_CHECKING:
+    from rmpp.ltl import Stage
     from rmpp.runtime import MissionRuntime
 
 __all__ = ["NoPlan", "SafePaths", "StagePlanner"]
@@ -88,7 +89,7 @@ class StagePlanner:
 
     def __init__(self, rt: MissionRuntime):
         self.rt = rt
-        self.ltl_stages: list[Any] = []  # rmpp.ltl.Stage per entry of rt.stages
+        self.ltl_stages: list[Stage] = []  # one per entry of rt.stages
         self.ltl_env: Environment | None = None  # the env ltl_stages were checked in
         self.finals: dict[int, list[Cell]] = {}  # stage index -> planned final cells
 
@@ -127,6 +128,7 @@ class StagePlanner:
         from rmpp.ltl import feasible_stages, plan_stage
 
         if self.ltl_stages:
+            rest: list[Stage] | None  # None: the path is no longer feasible
             rest = self.ltl_stages[rt.stage :]
             if self.ltl_env is not rt.env:  # an event changed it: re-check the path
                 rest = feasible_stages(

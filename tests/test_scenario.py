@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import sys
@@ -125,6 +126,16 @@ def test_dense_events_round_trip():
     _same(s, scenario_from_dict(json.loads(json.dumps(scenario_to_dict(s)))))
     env2 = s.environment.apply(u)
     assert env2.zone_prob[:, :, 0].sum() == 0.0  # dense replaces every zone
+
+
+def test_an_event_without_a_trigger_is_named_when_written_out():
+    d = base()
+    d["events"] = [{"kind": "change", "time_s": 1.0, "obstacles": [[0, 0, 1], [0, 0, 0]]}]
+    s = scenario_from_dict(d)
+    # built in code rather than loaded: neither a time nor a stage and cell count
+    s.events = [dataclasses.replace(s.events[0], time_s=None)]
+    with pytest.raises(ValueError, match=r"events\[0\] has neither time_s nor"):
+        scenario_to_dict(s)
 
 
 def test_toml_and_json_same_schema(tmp_path):
