@@ -50,11 +50,16 @@ import shutil
 import subprocess
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rmpp.arena import Arena
-from rmpp.environment import Cell, Environment, zone_letter
+from rmpp.environment import Cell, Environment, as_cell, zone_letter
+
+if TYPE_CHECKING:  # matplotlib and Pillow are imported where a figure or a video is made
+    from matplotlib.collections import EllipseCollection, LineCollection
+    from PIL.Image import Image
 
 __all__ = [
     "ZONE_COLOURS",
@@ -127,7 +132,7 @@ def robot_colours(n: int) -> list[tuple[float, float, float, float]]:
     import matplotlib.pyplot as plt
 
     cmap = plt.get_cmap("tab10" if n <= 10 else "tab20")
-    return [tuple(cmap(i % cmap.N)) for i in range(n)]
+    return [cmap(i % cmap.N) for i in range(n)]  # an int gives one RGBA tuple
 
 
 def robotarium_axes(robotarium: object):
@@ -288,7 +293,7 @@ class MissionFigure:
         self.last_event = _GlyphText(ax, (gx0, max(gy0 - 0.015, -0.99)), _FONT, va="top")
         #: ``(time_s, label)`` of every applied event, in order (the panel's event log).
         self.events: list[tuple[float, str]] = []
-        self._robots = None
+        self._robots: tuple[EllipseCollection, LineCollection] | None = None
         self._panel = None
         self._clock = ""
         #: A line above the probability scale saying what the shading stands for
@@ -326,7 +331,8 @@ class MissionFigure:
         colours[zone, :3] = self._zone_rgb[layer[zone]]
         colours[zone, 3] = ZONE_ALPHA * p[zone]
         self.environment_patches.set_verts(list(verts))
-        self.environment_patches.set_facecolor(colours)
+        # an N x 4 RGBA array is a list of colours to matplotlib; its stubs lack arrays
+        self.environment_patches.set_facecolor(colours)  # type: ignore[arg-type]
         self.environment_index = [(int(k), (int(x), int(y))) for k, x, y in zip(layer, xs, ys)]
         # Each zone's letter on its most probable cell (the lowest, leftmost of ties), in
         # the cell's top-left corner: a robot standing in the zone covers the centre.
@@ -362,7 +368,7 @@ class MissionFigure:
 
     def update_waiting(self, waiting: dict[int, Cell]) -> None:
         """Mark the cells of the robots in ``waiting`` (robot -> cell) red."""
-        waiting = {int(i): tuple(c) for i, c in waiting.items()}
+        waiting = {int(i): as_cell(c) for i, c in waiting.items()}
         if waiting == self._waiting:
             return
         self._waiting = waiting
@@ -373,10 +379,10 @@ class MissionFigure:
 
     def update_failed(self, failed: dict[int, tuple[float, Sequence[float]]]) -> None:
         """Cross out the robots that failed: robot -> (mission time s, its (x, y) m)."""
-        failed = {int(r): (float(t), (float(xy[0]), float(xy[1]))) for r, (t, xy) in failed.items()}
-        if failed == self.failed:
+        shown = {int(r): (float(t), (float(xy[0]), float(xy[1]))) for r, (t, xy) in failed.items()}
+        if shown == self.failed:
             return
-        self.failed = failed
+        self.failed = shown
         xy = np.array([p for _, p in failed.values()], dtype=float).reshape(-1, 2)
         self.failed_markers.set_offsets(xy)
         self.redraws["failed"] += 1
@@ -435,13 +441,13 @@ class MissionFigure:
                 linewidths=0.8,
                 zorder=2,
             )
-            ticks = LineCollection(np.stack([xy, tips], axis=1), colors="k", zorder=2.1)
+            ticks = LineCollection(list(np.stack([xy, tips], axis=1)), colors="k", zorder=2.1)
             self.ax.add_collection(discs)
             self.ax.add_collection(ticks)
             self._robots = (discs, ticks)
         else:
             self._robots[0].set_offsets(xy)
-            self._robots[1].set_segments(np.stack([xy, tips], axis=1))
+            self._robots[1].set_segments(list(np.stack([xy, tips], axis=1)))
 
     # -- the legend panel and export ---------------------------------------------------
 
@@ -796,9 +802,9 @@ class Recorder:
         stem = Path(path_stem)
         self.path = stem.with_name(stem.name + (".mp4" if use_mp4 else ".gif"))
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._pipe = None
+        self._pipe: subprocess.Popen[bytes] | None = None
         self._gif: list = []
-        self._palette = None
+        self._palette: Image | None = None
         self._durations: list[int] = []
 
     @property
@@ -830,7 +836,7 @@ class Recorder:
             self.figure.set_clock(f"t = {time_s:5.1f} s   ({self.pace()})")
         rgb = self.figure.frame_rgb(self.dpi)
         if self._ffmpeg is not None:
-            self._write_mp4(rgb)
+            self._write_mp4(self._ffmpeg, rgb)
         else:
             from PIL import Image
 
@@ -850,23 +856,25 @@ class Recorder:
     def _duration_ms(self) -> int:
         return max(20, int(round(1000 * self.frame_interval_s / self.speed)))
 
-    def _write_mp4(self, rgb: np.ndarray) -> None:
+    def _write_mp4(self, ffmpeg: str, rgb: np.ndarray) -> None:
         h, w = rgb.shape[:2]
         if self._pipe is None:
             fps = 1.0 / (self.frame_interval_s / self.speed)
             self._size = (w - w % 2, h - h % 2)  # yuv420p needs even sizes
             cmd = [
-                self._ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+                ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
                 "-s", f"{self._size[0]}x{self._size[1]}", "-r", f"{fps:.6f}", "-i", "-",
                 "-pix_fmt", "yuv420p", "-vcodec", "libx264", str(self.path),
             ]  # fmt: skip
             self._pipe = subprocess.Popen(cmd, stdin=subprocess.PIPE)
         sw, sh = self._size
+        assert self._pipe.stdin is not None  # opened with stdin=PIPE
         self._pipe.stdin.write(np.ascontiguousarray(rgb[:sh, :sw]).tobytes())
 
     def finish(self) -> Path:
         """Write the file and return its path."""
         if self._pipe is not None:
+            assert self._pipe.stdin is not None  # opened with stdin=PIPE
             self._pipe.stdin.close()
             if self._pipe.wait() != 0:
                 raise RuntimeError(f"ffmpeg failed writing {self.path}")
