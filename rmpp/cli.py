@@ -46,6 +46,7 @@ import time
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import NoReturn
 
 from rmpp import __version__
 from rmpp.errors import RmppError
@@ -167,7 +168,7 @@ def _positive(text: str) -> int:
 class _Parser(argparse.ArgumentParser):
     """argparse with the project's convention for bad options: one line, status 2."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {message} ({self.prog} -h for help)\n")
 
 

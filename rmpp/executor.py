@@ -207,7 +207,10 @@ class _Stops:
 
     def give_up(self) -> None:
         """End a run that waits for an unnoticed stopped robot: at the time limit."""
-        self.rt.abort(self.rt.t0 + self.rt.exec.max_time_s, self.unnoticed())
+        t0 = self.rt.t0
+        if t0 is None:
+            raise RuntimeError("MissionRuntime.start() has not been called")
+        self.rt.abort(t0 + self.rt.exec.max_time_s, self.unnoticed())
 
     def unnoticed(self) -> str:
         """The time-limit reason of a run that waits for a stopped robot forever."""

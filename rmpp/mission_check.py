@@ -30,9 +30,13 @@ stage ended with).
 
 from __future__ import annotations
 
-__all__ = ["RUN_KINDS", "check_mission", "judge", "run_kind", "verify_trace"]
+__all__ = ["RUN_KINDS", "MissionChecks", "check_mission", "judge", "run_kind", "verify_trace"]
 
 RUN_KINDS = ("strict", "positioned", "failed")
+
+#: What :func:`verify_trace` returns: each check's verdict (None: not applicable),
+#: and under ``"kind"`` the kind of run, one of :data:`RUN_KINDS`.
+MissionChecks = dict[str, bool | str | None]
 
 
 def _zone_map(env) -> dict[str, str]:
@@ -136,7 +140,7 @@ def judge(scenario, trace) -> tuple[str, dict[str, bool | None], str]:
     return kind, checks, why
 
 
-def verify_trace(scenario, trace) -> tuple[dict[str, bool | None], str | None]:
+def verify_trace(scenario, trace) -> tuple[MissionChecks, str | None]:
     """:func:`check_mission` of any executed trace, never raising: a failed check fails.
 
     Used after a Robotarium run and by ``rmpp plan`` (cell-level traces).
@@ -156,7 +160,7 @@ def verify_trace(scenario, trace) -> tuple[dict[str, bool | None], str | None]:
             {"stage_trace": False, "kind": "failed"},
             f"mission check failed: {type(exc).__name__}: {exc}",
         )
-    out: dict = dict(checks)
+    out: MissionChecks = dict(checks)
     out["strict_required"] = getattr(trace, "strict_required", None)
     out["kind"] = kind if trace.success else "failed"
     return out, None

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from rmpp.datalog import RunLog, save_summary
+from rmpp.mission_check import MissionChecks
 from rmpp.robotarium_setup import report_counts
 from rmpp.tracking import TrackingParams, api_generation
 
@@ -49,7 +50,7 @@ class MissionResult:
     success: bool
     satisfied: bool
     reason: str
-    checks: dict[str, bool | None]
+    checks: MissionChecks
     makespan_s: float
     wall_s: float
     steps: int
