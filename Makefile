@@ -32,8 +32,10 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(PY) -m mypy
 
+# One worker per core (pytest-xdist); worksteal keeps both busy to the end, since
+# a few end-to-end tests take far longer than the rest.
 test: $(STAMP) system-deps lint
-	MPLBACKEND=Agg $(PY) -m pytest
+	MPLBACKEND=Agg $(PY) -m pytest -n auto --dist worksteal
 
 # The API reference from the docstrings (Sphinx + numpydoc, the docs extra).
 docs: $(STAMP)
