@@ -42,6 +42,7 @@ it from its own command line.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -99,7 +100,8 @@ def script_options(
     bundle, ``out/<name>/`` from the checkout), ``--fast`` (``sim_in_real_time=False``),
     ``--skip-init`` (v2: skip the initialization drive; the server never does),
     ``--video`` (write an animated gif / mp4 of the figure; off by default because
-    capturing frames costs control-loop time on the testbed).  ``--help`` prints
+    capturing frames costs control-loop time on the testbed), ``--trajectory
+    arcs|spline`` (overrides the scenario's ``execution.trajectory``).  ``--help`` prints
     them and exits 0; an unknown option is an error (exit status 2), like any
     command line: a typo such as ``--fats`` must not run a real-time simulation.
     With no arguments (the server) the defaults apply.
@@ -124,6 +126,13 @@ def script_options(
         help="v2: skip the initialization drive from the chargers (the Robotarium never does)",
     )
     p.add_argument("--video", action="store_true", help="also write a video of the figure")
+    p.add_argument(
+        "--trajectory",
+        choices=("arcs", "spline"),
+        default=None,
+        help="curves the robots drive: 'arcs' (lines and arcs) or 'spline' (curvature-"
+        "continuous B-spline); default: the scenario's execution.trajectory",
+    )
     args = p.parse_args(argv)
     if args.out is None:
         args.out = default_out(name)
@@ -424,9 +433,13 @@ def start_experiment(name: str, scenario, argv: Sequence[str] | None = None) -> 
     argv:
         The options; default ``sys.argv[1:]`` (see
         :func:`script_options`: ``--help`` exits, an unknown one is an error,
-        and on the Robotarium none is given).
+        and on the Robotarium none is given).  ``--trajectory`` sets
+        ``scenario.execution.trajectory`` on the ``scenario`` given (in place).
     """
     options = script_options(argv, name=name)
+    if options.trajectory is not None:
+        # In place, so the script's own ``scenario`` (which it passes on) sees it too.
+        scenario.execution = dataclasses.replace(scenario.execution, trajectory=options.trajectory)
     return Experiment(
         name=name,
         scenario=scenario,

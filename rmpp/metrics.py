@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from rmpp.arena import Arena
+from rmpp.curve_tracking import make_tracker
 from rmpp.environment import Cell
 from rmpp.tracking import (
     RobotariumSession,
@@ -238,6 +239,7 @@ def follow_path(
     max_steps: int = 20000,
     tools=None,
     on_step=None,
+    trajectory: str = "arcs",
 ) -> TrackingRun:
     """Drive robot 0 of ``session``'s Robotarium along ``path``; record error and speed.
 
@@ -248,23 +250,32 @@ def follow_path(
     is reached, or after ``max_steps`` control steps of any phase (then
     ``completed`` is False and the verdict fails).  Other robots (if any) hold
     still.  ``on_step(poses)`` is called after every step (e.g. to log or draw).
+    ``trajectory``: ``"arcs"`` (lines and arcs, waypoint tracking) or ``"spline"``
+    (the B-spline of :mod:`rmpp.spline`, followed by
+    :class:`~rmpp.curve_tracking.CurveTracker`).
     """
     tools = tools or platform_tools(session.robotarium, params)
-    traj = build_trajectory(arena, path, points_per_cell)
+    traj = build_trajectory(arena, path, points_per_cell, kind=trajectory)
     n = session.n
     poses = session.poses
     dt = tools.time_step
     ts: list[float] = []
     ps: list[np.ndarray] = []
+    moves: list[int] = []  # spline: the moves still to give, one at each arrival
 
     def drive(tracker: WaypointTracker, record: bool) -> bool:
         """Step until robot 0 holds its last waypoint; False on the step limit."""
         nonlocal poses
         tol = tracker.params.tolerance
         for _ in range(max_steps):
+            tracker.advance(poses)
+            if tracker.idle(0) and record and moves:
+                # The next move is given at arrival, in the same step (as a mission does).
+                tracker.follow(0, traj, moves.pop(0))
+                tracker.advance(poses)
             if tracker.idle(0) and np.hypot(*(poses[:2, 0] - tracker.hold_points[:, 0])) < tol:
                 return True
-            poses = session.step(tracker.step(poses))
+            poses = session.step(tracker.commands(poses))
             if on_step is not None:
                 on_step(poses)
             if record:
@@ -301,8 +312,15 @@ def follow_path(
     if completed and np.hypot(*first) > 0:
         completed = face(float(np.arctan2(first[1], first[0])))
     if completed:
-        tracker = WaypointTracker(n, tools, params, hold=np.array(poses[:2], dtype=float))
-        tracker.set_waypoints(0, traj.points[:, 1:])
+        tracker = make_tracker(trajectory, n, tools, params, hold=np.array(poses[:2], dtype=float))
+        if trajectory == "spline":
+            # Move by move, as the mission grants them (each stops at its end unless the
+            # next one is already given: here it always is, at arrival).
+            moves[:] = range(len(traj.moves))
+            if moves:
+                tracker.follow(0, traj, moves.pop(0))
+        else:
+            tracker.set_waypoints(0, traj.points[:, 1:])
         # The start pose is sample 0: the tracker may pop the first waypoint from it.
         ts.append(0.0)
         ps.append(np.array(poses[:2, 0]))

@@ -148,6 +148,12 @@ class ExecutionParams:
     off_cell_margin:
         How far outside its cells counts, as a fraction of the cell's smaller side,
         in ``(0, 2]``.  Default 0.5.
+    trajectory:
+        What the robots drive through their cells on the Robotarium: ``"arcs"``
+        (lines and arcs, waypoint tracking: thesis 4.1-4.5) or ``"spline"`` (a
+        curvature-continuous cubic B-spline verified inside the cells each move
+        holds, followed at the speed its curvature allows: :mod:`rmpp.spline`,
+        :mod:`rmpp.curve_tracking`).  Default ``"arcs"``.
     """
 
     secure_area: float = 0.1
@@ -165,3 +171,4 @@ class ExecutionParams:
     stall_time_s: float | None = 6.0
     off_cell_time_s: float | None = 5.0
     off_cell_margin: float = 0.5
+    trajectory: Literal["arcs", "spline"] = "arcs"

@@ -7,7 +7,9 @@ turns its decisions into robot motion (method.md section 8):
 * every plan's cell paths become smooth curves (:mod:`rmpp.trajectory`);
 * a robot granted its next cell gets that move's waypoints
   (:class:`rmpp.tracking.WaypointTracker`: the platform's position controller,
-  ``si_to_uni`` dynamics, barrier certificates, wheel-speed limits);
+  ``si_to_uni`` dynamics, barrier certificates, wheel-speed limits); with
+  ``execution.trajectory = "spline"`` it follows that move's B-spline instead
+  (:class:`rmpp.curve_tracking.CurveTracker`, same barrier and limits);
 * a robot that reaches the move's last waypoint has *arrived*: the runtime is told
   and may grant it the next cell at once; robots without a grant hold position;
 * grants follow the scenario's ``execution.supervisor`` unless the caller picks a
@@ -46,6 +48,7 @@ import warnings
 
 import numpy as np
 
+from rmpp.curve_tracking import make_tracker
 from rmpp.datalog import RunLog
 from rmpp.environment import Cell
 from rmpp.failure_detection import FailureDetector
@@ -63,7 +66,6 @@ from rmpp.robotarium_setup import (
 from rmpp.tracking import (
     RobotariumSession,
     TrackingParams,
-    WaypointTracker,
     platform_tools,
 )
 from rmpp.trajectory import Trajectory, build_trajectory
@@ -196,7 +198,8 @@ class _Driver:
         self._paths_id = rt.paths
         new = rt.trace.replans[self.n_replans :]
         self.n_replans = len(rt.trace.replans)
-        self.trajs = [build_trajectory(self.arena, p, self.ppc) for p in rt.paths]
+        kind = self.scenario.execution.trajectory
+        self.trajs = [build_trajectory(self.arena, p, self.ppc, kind=kind) for p in rt.paths]
         for rec in new:
             self.log.event(
                 self.now,
@@ -257,7 +260,7 @@ class _Driver:
         if k + 1 >= len(path) or tuple(path[k + 1]) != tuple(cell):
             raise RuntimeError(f"grant of {cell} to robot {r} does not match its path {path}")
         points = np.asarray(self.trajs[r].moves[k], dtype=float).reshape(2, -1)
-        self.tracker.set_waypoints(r, points)
+        self.tracker.follow(r, self.trajs[r], k)
         self.active[r] = tuple(cell)
         self.move_curve[r] = self.trajs[r].move_polyline(k, 0.01)
         self.detector.granted(r, points[:, -1], self.now, points.shape[1])
@@ -478,7 +481,9 @@ def run_mission(
         from rmpp.runtime import MissionRuntime
 
         rt = MissionRuntime(scenario, mode=mode, allow_follow=False, backend=backend)
-    tracker = WaypointTracker(session.n, tools, params, hold=session.poses[:2])
+    tracker = make_tracker(
+        scenario.execution.trajectory, session.n, tools, params, hold=session.poses[:2]
+    )
     log = log or RunLog(session.n)
     problems: list[str] = []  # for MissionResult.warnings
     clearance = grid_clearance_problem(arena, params.tolerance, tools.barrier_separation)

@@ -571,6 +571,12 @@ def _check_execution(e: ExecutionParams, ctx: _Ctx) -> None:
         raise ctx.err(
             "is a fraction of a cell in (0, 2]", "execution.off_cell_margin", e.off_cell_margin
         )
+    if e.trajectory not in ("arcs", "spline"):
+        raise ctx.err(
+            "trajectory is 'arcs' (lines and arcs) or 'spline' (curvature-continuous B-spline)",
+            "execution.trajectory",
+            e.trajectory,
+        )
 
 
 def _check_formula(mission: Mission, zones: _Zones, ctx: _Ctx) -> None:

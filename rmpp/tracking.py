@@ -320,11 +320,16 @@ class WaypointTracker:
                 self.reached_count[i] += 1
             self.targets[:, i] = q[0] if q else self.hold_points[:, i]
 
-    def commands(self, poses: np.ndarray) -> np.ndarray:
-        """Unicycle commands (``2 x n``: m/s, rad/s) for ``poses`` (``3 x n``).
+    def follow(self, i: int, trajectory, k: int) -> None:
+        """Send robot ``i`` on move ``k`` of ``trajectory`` (:class:`rmpp.trajectory.Trajectory`).
 
-        Call :meth:`advance` first (or use :meth:`step`).
+        The waypoint tracker queues the move's waypoints; a subclass may also use
+        the curve between them (:class:`rmpp.curve_tracking.CurveTracker`).
         """
+        self.set_waypoints(i, np.asarray(trajectory.moves[k], dtype=float).reshape(2, -1))
+
+    def nominal_commands(self, poses: np.ndarray) -> np.ndarray:
+        """Unicycle commands (``2 x n``) before the barrier and the wheel-speed limit."""
         tools = self.tools
         xi = np.array(poses[:2, :], dtype=float)
         dxi = tools.position_controller(xi, self.targets.copy())
@@ -332,8 +337,19 @@ class WaypointTracker:
         err = np.hypot(*(self.targets - xi))
         holding = np.array([not q for q in self._queues]) & (err < self.params.tolerance)
         dxi[:, holding | self.frozen] = 0.0
-        dxu = tools.si_to_uni(dxi, np.array(poses, dtype=float))
-        dxu = tools.barrier(dxu, np.array(poses, dtype=float))
+        return np.asarray(tools.si_to_uni(dxi, np.array(poses, dtype=float)), dtype=float)
+
+    def commands(self, poses: np.ndarray) -> np.ndarray:
+        """Unicycle commands (``2 x n``: m/s, rad/s) for ``poses`` (``3 x n``).
+
+        Call :meth:`advance` first (or use :meth:`step`).
+        """
+        return self.certify(self.nominal_commands(poses), poses)
+
+    def certify(self, dxu: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """The barrier certificate, then the uniform wheel-speed scaling, on ``dxu``."""
+        tools = self.tools
+        dxu = tools.barrier(np.asarray(dxu, dtype=float), np.array(poses, dtype=float))
         dxu = np.nan_to_num(np.asarray(dxu, dtype=float))
         dxu[:, self.frozen] = 0.0  # the barrier may not move a robot that failed
         return limit_wheel_speeds(

@@ -20,6 +20,9 @@ of the path (``path[k] -> path[k+1]``) is the curve between checkpoints ``k`` an
 ``path[k+1]``.  A path may repeat a cell (the robot waits there): that move has a
 single point, the checkpoint it already stands on.  A path of length 1 is a single
 point.
+
+``build_trajectory(..., kind="spline")`` uses the curvature-continuous B-spline of
+:mod:`rmpp.spline` instead, with the same checkpoints, moves and sampling.
 """
 
 from __future__ import annotations
@@ -31,8 +34,16 @@ import numpy as np
 
 from rmpp.arena import Arena
 from rmpp.environment import Cell
+from rmpp.spline import DEFAULT_MARGIN, SplineCurve, spline_curve
 
-__all__ = ["Segment", "CellCurve", "Trajectory", "cell_curve", "build_trajectory"]
+__all__ = [
+    "Segment",
+    "CellCurve",
+    "Trajectory",
+    "TRAJECTORY_KINDS",
+    "cell_curve",
+    "build_trajectory",
+]
 
 
 @dataclass(frozen=True)
@@ -253,13 +264,17 @@ class Trajectory:
         Waypoints per cell moved.
     move_spans:
         ``(s0, s1)``: the arc lengths (metres) where move ``k`` starts and ends.
+    kind:
+        ``"arcs"`` (lines and arcs, :func:`cell_curve`) or ``"spline"``
+        (the curvature-continuous B-spline of :mod:`rmpp.spline`).
     """
 
     path: list[Cell]
-    curve: CellCurve
+    curve: CellCurve | SplineCurve
     moves: list[np.ndarray]
     points_per_cell: int
     move_spans: list[tuple[float, float]] = field(default_factory=list)
+    kind: str = "arcs"
 
     def move_polyline(self, k: int, spacing: float = 0.005) -> np.ndarray:
         """The curve of move ``k`` as a dense ``2 x m`` polyline (metres)."""
@@ -282,8 +297,18 @@ class Trajectory:
         return self.curve.points_at([self.curve.length])[:, 0]
 
 
+#: The kinds of curve a cell path can become (``execution.trajectory``).
+TRAJECTORY_KINDS = ("arcs", "spline")
+
+
 def build_trajectory(
-    arena: Arena, path: Sequence[Cell], points_per_cell: int = 6, *, turn_radius: float = 1.0
+    arena: Arena,
+    path: Sequence[Cell],
+    points_per_cell: int = 6,
+    *,
+    turn_radius: float = 1.0,
+    kind: str = "arcs",
+    spline_margin: float = DEFAULT_MARGIN,
 ) -> Trajectory:
     """Curve and waypoints of ``path`` with ``points_per_cell`` points per cell moved.
 
@@ -296,12 +321,23 @@ def build_trajectory(
     points_per_cell:
         Waypoints per move (>= 1), equally spaced in arc length.
     turn_radius:
-        See :func:`cell_curve`.
+        See :func:`cell_curve` (lines and arcs only).
+    kind:
+        ``"arcs"`` or ``"spline"`` (:data:`TRAJECTORY_KINDS`).
+    spline_margin:
+        Clearance of a spline to the border of each move's two cells, fraction of
+        the smaller cell side (:func:`rmpp.spline.spline_curve`).
     """
+    if kind not in TRAJECTORY_KINDS:
+        raise ValueError(f"trajectory kind must be one of {TRAJECTORY_KINDS}, got {kind!r}")
     if int(points_per_cell) != points_per_cell or points_per_cell < 1:
         raise ValueError(f"points_per_cell must be a positive integer, got {points_per_cell!r}")
     ppc = int(points_per_cell)
-    curve = cell_curve(arena, path, turn_radius=turn_radius)
+    curve: CellCurve | SplineCurve
+    if kind == "spline":
+        curve = spline_curve(arena, path, margin=spline_margin)
+    else:
+        curve = cell_curve(arena, path, turn_radius=turn_radius)
     moves: list[np.ndarray] = []
     spans: list[tuple[float, float]] = []
     ci = 0  # index into curve.cells of the current cell
@@ -315,4 +351,4 @@ def build_trajectory(
         moves.append(curve.points_at(s0 + (s1 - s0) * np.arange(1, ppc + 1) / ppc))
         spans.append((float(s0), float(s1)))
         ci += 1
-    return Trajectory([tuple(c) for c in path], curve, moves, ppc, spans)
+    return Trajectory([tuple(c) for c in path], curve, moves, ppc, spans, kind)

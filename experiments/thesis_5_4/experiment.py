@@ -35,6 +35,7 @@ runs = [
         loop,
         points_per_cell=scenario.execution.points_per_cell,
         params=tracking_params(scenario, tolerance=tol),
+        trajectory=scenario.execution.trajectory,
         label=f"E_limit = {tol * 100:.0f} cm",
     )
     for tol in TOLERANCES_M

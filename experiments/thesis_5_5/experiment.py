@@ -35,6 +35,7 @@ runs = [
         loop,
         points_per_cell=ppc,
         params=tracking_params(scenario),
+        trajectory=scenario.execution.trajectory,
         label=f"{ppc} points per cell",
     )
     for ppc in POINTS_PER_CELL

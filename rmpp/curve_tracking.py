@@ -1,0 +1,245 @@
+"""Following the curve itself, at the speed its curvature allows.
+
+:class:`CurveTracker` is a :class:`~rmpp.tracking.WaypointTracker` whose robots,
+while on a granted move, track the continuous curve between the move's two
+checkpoints instead of steering from waypoint to waypoint:
+
+* the robot's progress is its closest point on the move's curve (searched near
+  the previous one, so a curve that passes close to itself is not confused);
+* the speed is the move's :func:`~rmpp.speed_profile.speed_profile` at that
+  point (curvature, turn-rate and wheel-speed limits, braking to a stop at the
+  move's end, where the robot may have to wait for its next grant), ramped up at
+  ``accel`` m/s^2;
+* the turn rate is the curve's own ``v * kappa`` plus a correction of the lateral
+  and heading errors (a kinematic path-following law:
+  ``omega = v kappa - k_y v e_y - k_theta e_theta``);
+* a robot facing more than ``turn_in_place`` rad away from the curve (at a
+  start, or where the path doubles back) first turns on the spot.
+
+Arrival keeps the waypoint semantics of the cell level: the move is done when its
+last waypoint (the next cell's checkpoint) is reached within ``E_limit``; the
+intermediate waypoints are passed (popped once the progress is beyond them, or
+when reached within ``E_limit``).  In the last centimetre of a move, and for a robot
+holding still, the platform's position controller takes over, as in the waypoint
+tracker.  Every command then goes through the same barrier certificate and
+wheel-speed scaling, so the safety of the pipeline is unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rmpp.speed_profile import SpeedLimits, speed_profile
+from rmpp.tracking import PlatformTools, TrackingParams, WaypointTracker
+
+__all__ = ["CurveGains", "CurveTracker", "profile_limits", "make_tracker"]
+
+_TABLE_SPACING_M = 0.005  # resolution of a move's reference table
+_END_ZONE_M = 0.01  # the position controller finishes the last centimetre
+_SEARCH_BACK, _SEARCH_AHEAD = 8, 40  # progress search window, in table samples
+
+
+@dataclass(frozen=True)
+class CurveGains:
+    """Gains and rates of the path-following law.
+
+    Attributes
+    ----------
+    k_lateral:
+        Gain of the lateral error, 1/m^2 (``omega`` term ``-k_y v e_y``).
+    k_heading:
+        Gain of the heading error, 1/s.
+    accel:
+        Rate at which the speed command may rise, m/s^2.
+    turn_in_place:
+        Heading error above which the robot stops and turns on the spot, rad.
+    turn_gain:
+        Gain of that turn, 1/s.
+    speed_share:
+        Share of the top linear speed (the wheel limit the tracker may use) the
+        profile plans with on straight stretches, in (0, 1].
+    wheel_share:
+        Share of the wheel-speed limit the profile plans with on curves (the rest
+        is left to the corrections), in (0, 1].
+    """
+
+    k_lateral: float = 80.0
+    k_heading: float = 4.0
+    accel: float = 0.8
+    turn_in_place: float = 1.0
+    turn_gain: float = 3.0
+    speed_share: float = 0.97
+    wheel_share: float = 0.95
+
+
+def profile_limits(tools: PlatformTools, params: TrackingParams, gains: CurveGains) -> SpeedLimits:
+    """The speed-profile limits of the platform ``tools`` under the tracker's ``params``."""
+    wheel = params.wheel_margin * tools.max_wheel_velocity * tools.wheel_radius
+    return SpeedLimits(
+        v_max=gains.speed_share * wheel,
+        omega_max=params.angular_velocity_limit,
+        wheel_speed=gains.wheel_share * wheel,
+        base_length=tools.base_length,
+    )
+
+
+@dataclass
+class _Reference:
+    s: np.ndarray  # arc length of each sample, m (M,)
+    p: np.ndarray  # points, m (2, M)
+    heading: np.ndarray  # rad (M,)
+    curvature: np.ndarray  # 1/m (M,)
+    speed: np.ndarray  # planned speed, m/s (M,)
+    waypoint_s: list[float]  # arc length of each queued waypoint
+    idx: int = 0
+
+
+class CurveTracker(WaypointTracker):
+    """Waypoint queues plus continuous curve following on granted moves.
+
+    Parameters
+    ----------
+    n, tools, params, hold:
+        As for :class:`~rmpp.tracking.WaypointTracker`.
+    gains:
+        The path-following law's gains.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        tools: PlatformTools,
+        params: TrackingParams | None = None,
+        hold: np.ndarray | None = None,
+        gains: CurveGains | None = None,
+    ) -> None:
+        super().__init__(n, tools, params, hold)
+        self.gains = gains or CurveGains()
+        self.limits = profile_limits(tools, self.params, self.gains)
+        self._refs: list[_Reference | None] = [None] * self.n
+        self._v = np.zeros(self.n)  # last speed command, for the ramp
+
+    def follow(self, i: int, trajectory, k: int) -> None:
+        """Queue move ``k``'s waypoints and track its curve (see the module doc)."""
+        super().follow(i, trajectory, k)
+        s0, s1 = trajectory.move_spans[k]
+        curve = trajectory.curve
+        if s1 - s0 < 1e-9 or not hasattr(curve, "curvature_at"):
+            self._refs[i] = None  # a wait (or a curve without curvature): waypoints only
+            return
+        m = max(2, int(np.ceil((s1 - s0) / _TABLE_SPACING_M)) + 1)
+        s = np.linspace(s0, s1, m)
+        kappa = curve.curvature_at(s)
+        ppc = int(np.asarray(trajectory.moves[k]).reshape(2, -1).shape[1])
+        wp_s = [float(s0 + (s1 - s0) * j / ppc) for j in range(1, ppc + 1)]
+        self._refs[i] = _Reference(
+            s=s,
+            p=curve.points_at(s),
+            heading=curve.heading_at(s),
+            curvature=kappa,
+            # The next grant may not come (and a doubling back stops there): plan a stop.
+            speed=speed_profile(s, kappa, self.limits, v_end=0.0),
+            waypoint_s=wp_s,
+        )
+
+    def set_waypoints(self, i: int, points: np.ndarray) -> None:
+        self._refs[i] = None  # a plain waypoint move: no curve (follow() sets one after)
+        super().set_waypoints(i, points)
+
+    def clear(self, i: int, hold: np.ndarray | None = None) -> None:
+        self._refs[i] = None
+        super().clear(i, hold)
+
+    def freeze(self, i: int) -> None:
+        self._refs[i] = None
+        self._v[i] = 0.0
+        super().freeze(i)
+
+    def progress(self, i: int) -> float | None:
+        """Arc length (m) of robot ``i``'s closest point on its move, None without one."""
+        ref = self._refs[i]
+        return None if ref is None else float(ref.s[ref.idx])
+
+    # -- control ------------------------------------------------------------------------
+
+    def _update_progress(self, i: int, p: np.ndarray) -> None:
+        ref = self._refs[i]
+        if ref is None:
+            return
+        lo = max(0, ref.idx - _SEARCH_BACK)
+        hi = min(ref.s.size, ref.idx + _SEARCH_AHEAD + 1)
+        d = np.hypot(ref.p[0, lo:hi] - p[0], ref.p[1, lo:hi] - p[1])
+        ref.idx = lo + int(np.argmin(d))
+
+    def advance(self, poses: np.ndarray) -> None:
+        """Pop the waypoints reached (within ``E_limit``) or passed, update the targets."""
+        tol = self.params.tolerance
+        for i in range(self.n):
+            q = self._queues[i]
+            p = poses[:2, i]
+            self._update_progress(i, p)
+            ref = self._refs[i]
+            while q:
+                reached = np.hypot(*(q[0] - p)) < tol
+                # An intermediate waypoint the robot has gone past on the curve.
+                passed = (
+                    ref is not None
+                    and len(q) > 1
+                    and len(ref.waypoint_s) >= len(q)
+                    and ref.waypoint_s[-len(q)] <= ref.s[ref.idx]
+                )
+                if not (reached or passed):
+                    break
+                self.hold_points[:, i] = q.popleft()
+                self.reached_count[i] += 1
+            if not q:
+                self._refs[i] = None
+            self.targets[:, i] = q[0] if q else self.hold_points[:, i]
+
+    def nominal_commands(self, poses: np.ndarray) -> np.ndarray:
+        """Path following on granted moves, the waypoint pipeline elsewhere."""
+        dxu = super().nominal_commands(poses)
+        g = self.gains
+        dt = self.tools.time_step
+        for i in range(self.n):
+            ref = self._refs[i]
+            if ref is None or self.frozen[i] or not self._queues[i]:
+                self._v[i] = min(abs(float(dxu[0, i])), self._v[i] + g.accel * dt)
+                continue
+            j = ref.idx
+            if ref.s[-1] - ref.s[j] < _END_ZONE_M:
+                self._v[i] = abs(float(dxu[0, i]))
+                continue  # the position controller finishes the move
+            x, y, th = (float(v) for v in poses[:3, i])
+            ex, ey = x - ref.p[0, j], y - ref.p[1, j]
+            hr = float(ref.heading[j])
+            e_lat = -np.sin(hr) * ex + np.cos(hr) * ey
+            e_head = float(np.angle(np.exp(1j * (th - hr))))
+            if abs(e_head) > g.turn_in_place:
+                v = 0.0
+                w = -g.turn_gain * e_head
+            else:
+                v = min(float(ref.speed[j]), self._v[i] + g.accel * dt)
+                w = v * float(ref.curvature[j]) - g.k_lateral * v * e_lat - g.k_heading * e_head
+            lim = 2.0 * self.params.angular_velocity_limit
+            dxu[0, i] = v
+            dxu[1, i] = float(np.clip(w, -lim, lim))
+            self._v[i] = v
+        return dxu
+
+
+def make_tracker(
+    kind: str,
+    n: int,
+    tools: PlatformTools,
+    params: TrackingParams | None = None,
+    hold: np.ndarray | None = None,
+) -> WaypointTracker:
+    """The tracker of trajectory ``kind``: waypoints for ``"arcs"``, curves for ``"spline"``."""
+    if kind == "spline":
+        return CurveTracker(n, tools, params, hold)
+    if kind == "arcs":
+        return WaypointTracker(n, tools, params, hold)
+    raise ValueError(f"trajectory kind must be 'arcs' or 'spline', got {kind!r}")
