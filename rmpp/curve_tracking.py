@@ -38,6 +38,7 @@ __all__ = ["CurveGains", "CurveTracker", "profile_limits", "make_tracker"]
 
 _TABLE_SPACING_M = 0.005  # resolution of a move's reference table
 _END_ZONE_M = 0.01  # the position controller finishes the last centimetre
+_BACK_M = 0.1  # how far a move's reference table reaches back before the move, m
 _SEARCH_BACK, _SEARCH_AHEAD = 8, 40  # progress search window, in table samples
 
 
@@ -70,7 +71,7 @@ class CurveGains:
     accel: float = 0.8
     turn_in_place: float = 1.0
     turn_gain: float = 3.0
-    speed_share: float = 0.97
+    speed_share: float = 1.0
     wheel_share: float = 0.95
 
 
@@ -93,7 +94,7 @@ class _Reference:
     curvature: np.ndarray  # 1/m (M,)
     speed: np.ndarray  # planned speed, m/s (M,)
     waypoint_s: list[float]  # arc length of each queued waypoint
-    idx: int = 0
+    idx: int = -1  # progress sample; -1: not yet located (search the whole table)
 
 
 class CurveTracker(WaypointTracker):
@@ -129,8 +130,14 @@ class CurveTracker(WaypointTracker):
         if s1 - s0 < 1e-9 or not hasattr(curve, "curvature_at"):
             self._refs[i] = None  # a wait (or a curve without curvature): waypoints only
             return
-        m = max(2, int(np.ceil((s1 - s0) / _TABLE_SPACING_M)) + 1)
-        s = np.linspace(s0, s1, m)
+        # The table reaches back along the curve: a robot granted this move on arriving
+        # within E_limit of its start still projects onto the curve it is driving
+        # (not where the path doubles back there: the curve would overlap itself).
+        h = curve.heading_at([s0 - 1e-3, s0 + 1e-3])
+        smooth_start = s0 > 1e-3 and np.cos(h[1] - h[0]) > 0
+        back = max(0.0, s0 - _BACK_M) if smooth_start else s0
+        m = max(2, int(np.ceil((s1 - back) / _TABLE_SPACING_M)) + 1)
+        s = np.linspace(back, s1, m)
         kappa = curve.curvature_at(s)
         ppc = int(np.asarray(trajectory.moves[k]).reshape(2, -1).shape[1])
         wp_s = [float(s0 + (s1 - s0) * j / ppc) for j in range(1, ppc + 1)]
@@ -168,8 +175,11 @@ class CurveTracker(WaypointTracker):
         ref = self._refs[i]
         if ref is None:
             return
-        lo = max(0, ref.idx - _SEARCH_BACK)
-        hi = min(ref.s.size, ref.idx + _SEARCH_AHEAD + 1)
+        if ref.idx < 0:
+            lo, hi = 0, ref.s.size
+        else:
+            lo = max(0, ref.idx - _SEARCH_BACK)
+            hi = min(ref.s.size, ref.idx + _SEARCH_AHEAD + 1)
         d = np.hypot(ref.p[0, lo:hi] - p[0], ref.p[1, lo:hi] - p[1])
         ref.idx = lo + int(np.argmin(d))
 
@@ -223,7 +233,8 @@ class CurveTracker(WaypointTracker):
             else:
                 v = min(float(ref.speed[j]), self._v[i] + g.accel * dt)
                 w = v * float(ref.curvature[j]) - g.k_lateral * v * e_lat - g.k_heading * e_head
-            lim = 2.0 * self.params.angular_velocity_limit
+            # The same turn-rate limit as the waypoint tracker's si_to_uni map.
+            lim = self.params.angular_velocity_limit
             dxu[0, i] = v
             dxu[1, i] = float(np.clip(w, -lim, lim))
             self._v[i] = v

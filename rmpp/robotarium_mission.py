@@ -199,7 +199,16 @@ class _Driver:
         new = rt.trace.replans[self.n_replans :]
         self.n_replans = len(rt.trace.replans)
         kind = self.scenario.execution.trajectory
-        self.trajs = [build_trajectory(self.arena, p, self.ppc, kind=kind) for p in rt.paths]
+        # Replans happen with nobody moving: a spline starts where its robot stands
+        # (its hold point), not at the cell centre it may be up to half a cell from.
+        starts = [
+            None if kind != "spline" or r in self.active else self.tracker.hold_points[:, r]
+            for r in range(len(rt.paths))
+        ]
+        self.trajs = [
+            build_trajectory(self.arena, p, self.ppc, kind=kind, start=starts[r])
+            for r, p in enumerate(rt.paths)
+        ]
         for rec in new:
             self.log.event(
                 self.now,

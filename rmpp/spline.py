@@ -195,7 +195,12 @@ class SplineCurve:
 
 
 def _control_points(
-    arena: Arena, cells: list[Cell], tight: set[int], pull: float, straight: set[int]
+    arena: Arena,
+    cells: list[Cell],
+    tight: set[int],
+    pull: float,
+    straight: set[int],
+    start: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list]:
     """Control points and, per cell, the index of its own control point.
 
@@ -206,6 +211,8 @@ def _control_points(
     as an extra control point, which pulls the curve onto the centre line there.
     """
     centres = arena.cell_centers(cells)  # 2 x n
+    if start is not None:
+        centres[:, 0] = start  # the curve starts where the robot stands
     half = np.asarray(arena.cell_size, dtype=float) / 2.0
     pts: list[np.ndarray] = [centres[:, 0], centres[:, 0]]
     own: list[int] = []
@@ -263,6 +270,7 @@ def spline_curve(
     *,
     margin: float = DEFAULT_MARGIN,
     pull: float = DEFAULT_PULL,
+    start: Sequence[float] | np.ndarray | None = None,
 ) -> SplineCurve:
     """The verified cubic B-spline of ``path`` on ``arena``.
 
@@ -279,6 +287,11 @@ def spline_curve(
         How far a turn cell's control point moves towards the inner corner, as a
         fraction of the way there, in ``[0, 1)``; 0 puts every control point on
         a centre.  Undone cell by cell where the margin would not hold.
+    start:
+        Where the curve starts (metres), instead of the first cell's centre: where
+        a robot stands when it is given a new plan (e.g. the checkpoint of a turn
+        it reached).  Ignored when it is not in the first cell or the curve from it
+        cannot keep the margin.
 
     Raises
     ------
@@ -301,10 +314,24 @@ def spline_curve(
         if abs(a[0] - b[0]) + abs(a[1] - b[1]) != 1:
             raise ValueError(f"cells {a} and {b} are not 4-adjacent")
     margin_m = margin * float(min(arena.cell_size))
+    if start is not None:
+        p0 = np.asarray(start, dtype=float).reshape(2)
+        if np.all(np.isfinite(p0)) and arena.cell_of(p0) == cells[0]:
+            try:
+                return _verified(arena, cells, margin_m, pull, p0)
+            except ValueError:
+                pass  # from the centre instead
+    return _verified(arena, cells, margin_m, pull, None)
+
+
+def _verified(
+    arena: Arena, cells: list[Cell], margin_m: float, pull: float, start: np.ndarray | None
+) -> SplineCurve:
+    """The first curve of the fallback sequence whose every move keeps ``margin_m``."""
     tight: set[int] = set()
     straight: set[int] = set()  # turn cells whose corner is not widened
     for _ in range(2 * len(cells) + 2):
-        control, own = _control_points(arena, cells, tight, pull, straight)
+        control, own = _control_points(arena, cells, tight, pull, straight, start)
         knots = np.array([max(0.0, float(i) - 1.0) for i in own])
         knots[0] = 0.0
         knots[-1] = float(control.shape[1] - 3)
@@ -314,7 +341,7 @@ def spline_curve(
             knots,
             _turns(cells),
             margin_m,
-            origin=arena.cell_center(cells[0]),
+            origin=control[:, 0].copy(),
         )
         bad = _violations(arena, curve, margin_m)
         if not bad:
@@ -327,6 +354,4 @@ def spline_curve(
         if grown == tight:
             break
         tight = grown
-    raise ValueError(
-        f"no B-spline through {cells} keeps a margin of {margin} cell inside the held cells"
-    )
+    raise ValueError(f"no B-spline through {cells} keeps {margin_m:.4f} m inside the held cells")

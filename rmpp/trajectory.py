@@ -309,6 +309,7 @@ def build_trajectory(
     turn_radius: float = 1.0,
     kind: str = "arcs",
     spline_margin: float = DEFAULT_MARGIN,
+    start: Sequence[float] | np.ndarray | None = None,
 ) -> Trajectory:
     """Curve and waypoints of ``path`` with ``points_per_cell`` points per cell moved.
 
@@ -327,6 +328,9 @@ def build_trajectory(
     spline_margin:
         Clearance of a spline to the border of each move's two cells, fraction of
         the smaller cell side (:func:`rmpp.spline.spline_curve`).
+    start:
+        Spline only: where the robot stands in the first cell (metres); the curve
+        starts there instead of at the centre (see :func:`rmpp.spline.spline_curve`).
     """
     if kind not in TRAJECTORY_KINDS:
         raise ValueError(f"trajectory kind must be one of {TRAJECTORY_KINDS}, got {kind!r}")
@@ -335,7 +339,7 @@ def build_trajectory(
     ppc = int(points_per_cell)
     curve: CellCurve | SplineCurve
     if kind == "spline":
-        curve = spline_curve(arena, path, margin=spline_margin)
+        curve = spline_curve(arena, path, margin=spline_margin, start=start)
     else:
         curve = cell_curve(arena, path, turn_radius=turn_radius)
     moves: list[np.ndarray] = []

@@ -121,6 +121,27 @@ def test_spline_turns_wider_than_the_arcs_and_is_shorter():
     assert len(spline.moves) == len(arcs.moves) and spline.kind == "spline"
 
 
+@settings(max_examples=80, deadline=None)
+@given(walks(), st.floats(-0.45, 0.45), st.floats(-0.45, 0.45))
+def test_a_curve_from_where_the_robot_stands_keeps_the_guarantee(path, fx, fy):
+    """After a replan the spline starts at the robot's spot in its cell, or at the centre."""
+    cx, cy = ARENA.cell_center(path[0])
+    w, h = ARENA.cell_size
+    spot = np.array([cx + fx * w, cy + fy * h])
+    curve = spline_curve(ARENA, path, start=spot)
+    first = curve.points_at([0.0])[:, 0]
+    assert np.allclose(first, spot) or np.allclose(first, (cx, cy))
+    m = DEFAULT_MARGIN * min(ARENA.cell_size)
+    for k in range(len(curve.cells) - 1):
+        s = np.linspace(curve.checkpoints[k], curve.checkpoints[k + 1], 400)
+        p = curve.points_at(s)
+        x0, x1, y0, y1 = _held_box(ARENA, curve.cells[k], curve.cells[k + 1])
+        # The first move may begin at the spot itself, wherever it is in the first cell.
+        ok = (p[0] >= x0 + m - 1e-9) & (p[0] <= x1 - m + 1e-9)
+        ok &= (p[1] >= y0 + m - 1e-9) & (p[1] <= y1 - m + 1e-9)
+        assert ok.all(), (k, curve.cells, spot)
+
+
 def test_bad_inputs_are_refused():
     with pytest.raises(ValueError, match="4-adjacent"):
         spline_curve(ARENA, [(0, 0), (1, 1)])
@@ -151,7 +172,8 @@ def test_speed_profile_respects_wheel_turn_and_braking_limits(kappa, v_end, dece
     # Braking: from each sample the robot can slow to the next one at decel.
     assert np.all(v[:-1] ** 2 <= v[1:] ** 2 + 2 * decel * 0.01 + 1e-12)
     # Not needlessly slow: the first sample is at its pointwise limit or braking-bound.
-    lim0 = min(0.19, 1.5 / abs(k[0]) if k[0] else math.inf, 0.18 / (1 + 0.11 * abs(k[0]) / 2))
+    turn0 = 1.5 / abs(k[0]) if abs(k[0]) > 1e-12 else math.inf
+    lim0 = min(0.19, turn0, 0.18 / (1 + 0.11 * abs(k[0]) / 2))
     assert v[0] == pytest.approx(min(lim0, math.sqrt(v[1] ** 2 + 2 * decel * 0.01)))
 
 
