@@ -39,6 +39,10 @@ __all__ = ["CurveGains", "CurveTracker", "profile_limits", "make_tracker"]
 _TABLE_SPACING_M = 0.005  # resolution of a move's reference table
 _END_ZONE_M = 0.01  # the position controller finishes the last centimetre
 _BACK_M = 0.1  # how far a move's reference table reaches back before the move, m
+#: The v2 unicycle barrier with boundary bounds the certified point's velocity by an
+#: octagon whose faces are 0.2 m/s * cos(pi / 8) from the origin: faster commands are
+#: cut by the barrier, so the profile stays 2 % inside it (v1 has no such bound).
+_BARRIER_SPEED_MPS = 0.98 * 0.2 * float(np.cos(np.pi / 8))
 _SEARCH_BACK, _SEARCH_AHEAD = 8, 40  # progress search window, in table samples
 
 
@@ -60,7 +64,8 @@ class CurveGains:
         Gain of that turn, 1/s.
     speed_share:
         Share of the top linear speed (the wheel limit the tracker may use) the
-        profile plans with on straight stretches, in (0, 1].
+        profile plans with on straight stretches, in (0, 1]; never above what
+        the v2 barrier lets through (0.98 * 0.2 cos(pi / 8) = 0.181 m/s).
     wheel_share:
         Share of the wheel-speed limit the profile plans with on curves (the rest
         is left to the corrections), in (0, 1].
@@ -72,14 +77,15 @@ class CurveGains:
     turn_in_place: float = 1.0
     turn_gain: float = 3.0
     speed_share: float = 1.0
-    wheel_share: float = 0.95
+    wheel_share: float = 1.0
 
 
 def profile_limits(tools: PlatformTools, params: TrackingParams, gains: CurveGains) -> SpeedLimits:
     """The speed-profile limits of the platform ``tools`` under the tracker's ``params``."""
     wheel = params.wheel_margin * tools.max_wheel_velocity * tools.wheel_radius
+    cap = _BARRIER_SPEED_MPS if tools.generation == "v2" else np.inf  # v1: no speed bound
     return SpeedLimits(
-        v_max=gains.speed_share * wheel,
+        v_max=min(gains.speed_share * wheel, cap),
         omega_max=params.angular_velocity_limit,
         wheel_speed=gains.wheel_share * wheel,
         base_length=tools.base_length,
