@@ -17,8 +17,11 @@ figure):
   boundary / actuator) and the verdict.
 
 Ratios spline / arcs are printed per row; the load average is printed at the start
-and the end.  Run: ``python bench/bench_trajectories.py [--quick]`` (``--quick``:
-5.4 at 4 cm, 5.5 at 4 points per cell, and 5.2 / 5.3 only).
+and the end.  5.1's goals each start from the scenario's start cells (the experiment
+chains them).  Run: ``python bench/bench_trajectories.py [--quick] [--control]``
+(``--quick``: 5.4 at 4 cm, 5.5 at 4 points per cell, and 5.2 / 5.3 only;
+``--control``: a third row per case, lines and arcs with the waypoint tracker's
+speed cap raised to the spline's top speed, ``arcs181``).
 """
 
 from __future__ import annotations
@@ -33,7 +36,12 @@ import numpy as np
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 ROOT = Path(__file__).resolve().parents[1]
-KINDS = ("arcs", "spline")
+KINDS = ["arcs", "spline"]
+#: ``--control``: also lines and arcs with the waypoint tracker's speed cap raised to
+#: the spline's top speed (0.181 m/s on v2), to tell the gain of the faster cap from
+#: the gain of the curve.
+CONTROL = "arcs181"
+CONTROL_SPEED_MPS = 0.181
 MISSIONS = ["thesis_5_2", "thesis_5_3", "thesis_5_6", "discovery", "large_mission"]
 GOALS_5_1 = ("b & c", "b & !c", "!b & c", "b | c", "!b & !c")
 
@@ -73,9 +81,12 @@ class _Counter:
 def _with_kind(scenario, kind):
     import dataclasses
 
-    return dataclasses.replace(
-        scenario, execution=dataclasses.replace(scenario.execution, trajectory=kind)
-    )
+    ex = scenario.execution
+    if kind == CONTROL:
+        ex = dataclasses.replace(ex, trajectory="arcs", velocity_limit_mps=CONTROL_SPEED_MPS)
+    else:
+        ex = dataclasses.replace(ex, trajectory=kind)
+    return dataclasses.replace(scenario, execution=ex)
 
 
 def lap(name: str, value, kind: str) -> dict:
@@ -85,7 +96,7 @@ def lap(name: str, value, kind: str) -> dict:
     from rmpp.scenario import load_scenario
     from rmpp.tracking import RobotariumSession, platform_tools
 
-    scenario = load_scenario(ROOT / "experiments" / name / "scenario.toml")
+    scenario = _with_kind(load_scenario(ROOT / "experiments" / name / "scenario.toml"), kind)
     arena = arena_of(scenario)
     loop = rectangle_loop(arena, scenario.robots[0])
     r = _robotarium(scenario)
@@ -104,7 +115,7 @@ def lap(name: str, value, kind: str) -> dict:
         points_per_cell=ppc,
         params=params,
         tools=tools,
-        trajectory=kind,
+        trajectory=scenario.execution.trajectory,
         on_step=lambda poses: headings.append(float(poses[2, 0])),
     )
     # Angular velocity measured from the headings of the recorded lap (the last steps).
@@ -193,6 +204,9 @@ def _print_pair(label: str, rows: dict) -> None:
             f"{'ok' if row['ok'] else 'FAILED'}"
         )
     print(f"{'':22s} spline/arcs time {ratio:.3f} ({(1 - ratio) * 100:+.1f} % shorter)")
+    if CONTROL in rows and rows[CONTROL]["time"] > 0:
+        c = s["time"] / rows[CONTROL]["time"]
+        print(f"{'':22s} spline/{CONTROL} time {c:.3f} ({(1 - c) * 100:+.1f} % shorter)")
 
 
 def main() -> int:
@@ -200,6 +214,8 @@ def main() -> int:
 
     warnings.simplefilter("ignore")  # rps_compat's generation notices are not figures
     quick = "--quick" in sys.argv[1:]
+    if "--control" in sys.argv[1:]:
+        KINDS.append(CONTROL)
     print(f"python {sys.version.split()[0]}, v2 API, sim_in_real_time=False, no figure")
     print(f"start: {_load()}")
     header = (
