@@ -243,3 +243,19 @@ def test_scenario_refuses_an_unknown_trajectory(tmp_path):
         load_scenario(f)
     f.write_text(text.replace("[execution]", '[execution]\ntrajectory = "spline"'))
     assert load_scenario(f).execution.trajectory == "spline"
+
+
+def test_experiment_scripts_select_the_trajectory(tmp_path):
+    from rmpp.experiment import start_experiment
+    from rmpp.scenario import load_scenario
+
+    scenario = load_scenario("experiments/thesis_5_4/scenario.toml")
+    assert scenario.execution.trajectory == "arcs"
+    start_experiment("t", scenario, ["--out", str(tmp_path), "--trajectory", "spline"])
+    assert scenario.execution.trajectory == "spline"  # the script's own scenario sees it
+    kept = load_scenario("experiments/thesis_5_4/scenario.toml")
+    start_experiment("t", kept, ["--out", str(tmp_path)])
+    assert kept.execution.trajectory == "arcs"
+    with pytest.raises(SystemExit) as exc:
+        start_experiment("t", kept, ["--trajectory", "bezier"])
+    assert exc.value.code == 2
