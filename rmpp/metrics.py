@@ -267,15 +267,18 @@ def follow_path(
         """Step until robot 0 holds its last waypoint; False on the step limit."""
         nonlocal poses
         tol = tracker.params.tolerance
+        by_move = record and trajectory == "spline"
         for _ in range(max_steps):
-            tracker.advance(poses)
-            if tracker.idle(0) and record and moves:
-                # The next move is given at arrival, in the same step (as a mission does).
-                tracker.follow(0, traj, moves.pop(0))
+            if by_move:
                 tracker.advance(poses)
-            if tracker.idle(0) and np.hypot(*(poses[:2, 0] - tracker.hold_points[:, 0])) < tol:
+                if tracker.idle(0) and moves:
+                    # The next move is given at arrival, in the same step (as a mission does).
+                    tracker.follow(0, traj, moves.pop(0))
+                    tracker.advance(poses)
+            near = np.hypot(*(poses[:2, 0] - tracker.hold_points[:, 0])) < tol
+            if tracker.idle(0) and near:
                 return True
-            poses = session.step(tracker.commands(poses))
+            poses = session.step(tracker.commands(poses) if by_move else tracker.step(poses))
             if on_step is not None:
                 on_step(poses)
             if record:
