@@ -38,6 +38,7 @@ __all__ = ["CurveGains", "CurveTracker", "profile_limits", "make_tracker"]
 
 _TABLE_SPACING_M = 0.005  # resolution of a move's reference table
 _END_ZONE_M = 0.01  # the position controller finishes the last centimetre
+_PUSHED_ZONE_M = 0.1  # how close to a move's end a pushed robot hands over, m
 _BACK_M = 0.1  # how far a move's reference table reaches back before the move, m
 #: The v2 unicycle barrier with boundary bounds the certified point's velocity by an
 #: octagon whose faces are 0.2 m/s * cos(pi / 8) from the origin: faster commands are
@@ -225,13 +226,18 @@ class CurveTracker(WaypointTracker):
                 self._v[i] = min(abs(float(dxu[0, i])), self._v[i] + g.accel * dt)
                 continue
             j = ref.idx
-            if ref.s[-1] - ref.s[j] < _END_ZONE_M:
-                self._v[i] = abs(float(dxu[0, i]))
-                continue  # the position controller finishes the move
             x, y, th = (float(v) for v in poses[:3, i])
             ex, ey = x - ref.p[0, j], y - ref.p[1, j]
             hr = float(ref.heading[j])
             e_lat = -np.sin(hr) * ex + np.cos(hr) * ey
+            left = ref.s[-1] - ref.s[j]
+            # The position controller finishes the move: in its last centimetre, and
+            # earlier when the robot has been pushed off the curve (by the barrier)
+            # too far to reach the end within E_limit by following the curve.
+            pushed = left < _PUSHED_ZONE_M and abs(e_lat) > 0.5 * self.params.tolerance
+            if left < _END_ZONE_M or pushed:
+                self._v[i] = abs(float(dxu[0, i]))
+                continue
             e_head = float(np.angle(np.exp(1j * (th - hr))))
             if abs(e_head) > g.turn_in_place:
                 v = 0.0
