@@ -7,10 +7,13 @@ runs, runs where robot 0 reached its goal, runs stuck (no end within ``--max-ste
 control steps), with the steps of each run. ``--solver cvxopt`` puts a cvxopt solve at
 the official settings (reltol = feastol = 1e-2, 50 iterations, the answer only when
 the status is "optimal") in place of ``_solve_qp``, to tell the solver's part from the
-simulator's.
+simulator's. ``--sensors reference`` reads the distance sensors through the scalar
+model written from the official facts (``tests/sensor_reference.py``: sequential draws
+from a ``numpy.random.RandomState`` seeded with the run's seed), to tell the reading
+model's part from the rest.
 
 Usage: ``python bench/bench_sensor_avoidance.py [--seeds 0 30] [--max-steps 6000]
-[--solver rps_compat|cvxopt] [--jobs 2]``
+[--solver rps_compat|cvxopt] [--sensors rps_compat|reference] [--jobs 2]``
 """
 
 from __future__ import annotations
@@ -29,15 +32,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from cvxopt_reference import official_solve_qp  # noqa: E402
 from sensor_avoidance import run_avoidance  # noqa: E402
+from sensor_reference import reference_readings  # noqa: E402
 
 
-def _one(job: tuple[int, int, str]):
-    seed, max_steps, solver = job
+def _one(job: tuple[int, int, str, str]):
+    seed, max_steps, solver, sensors = job
     warnings.simplefilter("ignore")  # the per-step QP-failure warnings are counted instead
     t0 = time.process_time()
-    run = run_avoidance(
-        seed, max_steps=max_steps, solve_qp=official_solve_qp if solver == "cvxopt" else None
-    )
+    qp = official_solve_qp if solver == "cvxopt" else None
+    if sensors == "reference":
+        with reference_readings(seed):
+            run = run_avoidance(seed, max_steps=max_steps, solve_qp=qp)
+    else:
+        run = run_avoidance(seed, max_steps=max_steps, solve_qp=qp)
     return run, time.process_time() - t0
 
 
@@ -46,11 +53,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs=2, default=[0, 30], metavar=("FIRST", "COUNT"))
     ap.add_argument("--max-steps", type=int, default=6000)
     ap.add_argument("--solver", choices=["rps_compat", "cvxopt"], default="rps_compat")
+    ap.add_argument("--sensors", choices=["rps_compat", "reference"], default="rps_compat")
     ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args()
     first, count = args.seeds
-    jobs = [(s, args.max_steps, args.solver) for s in range(first, first + count)]
-    print(f"solver: {args.solver}; seeds {first}..{first + count - 1}; max {args.max_steps} steps")
+    jobs = [(s, args.max_steps, args.solver, args.sensors) for s in range(first, first + count)]
+    print(
+        f"solver: {args.solver}; sensors: {args.sensors}; seeds {first}..{first + count - 1}; "
+        f"max {args.max_steps} steps"
+    )
     print(f"load average at start: {os.getloadavg()[0]:.2f}", flush=True)
     print(
         f"{'seed':>5} {'reached':>7} {'steps':>6} {'x':>7} {'y':>7} {'θ':>7} "
@@ -72,8 +83,8 @@ def main() -> None:
     print("| simulator | runs | robot 0 reaches the goal | stuck (loop never ends) |")
     print("|---|---|---|---|")
     print(
-        f"| rps_compat, {args.solver} QP | {len(results)} | {len(reached)} | "
-        f"{len(results) - len(reached)} |"
+        f"| rps_compat, {args.solver} QP, {args.sensors} readings | {len(results)} | "
+        f"{len(reached)} | {len(results) - len(reached)} |"
     )
     if reached:
         steps = [r.steps for r in reached]
