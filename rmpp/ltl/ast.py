@@ -9,7 +9,8 @@ letters in lower case (``"b"``, ``"c"``, ...).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import Field, dataclass, field, fields
+from typing import Any, ClassVar
 
 
 class LTL:
@@ -20,15 +21,21 @@ class LTL:
     """
 
     __slots__ = ()
+    # Declarations only (no class attributes are created): every concrete node
+    # is a frozen dataclass that carries the cached hash ``_h``.
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
+    _h: int
 
     def __post_init__(self) -> None:
         parts = tuple(getattr(self, f.name) for f in fields(self) if f.name != "_h")
         object.__setattr__(self, "_h", hash((type(self).__name__,) + parts))
 
-    def _cached_hash(self) -> int:
+    def __hash__(self) -> int:
+        # the cached hash; the dataclass decorator replaces this on every
+        # node class, so the loop after the classes puts it back
         return self._h
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[type[LTL], tuple[Any, ...]]:
         # Rebuild through the constructor: string hashes differ between
         # processes, so a pickled or copied node must recompute its hash.
         return (type(self), tuple(getattr(self, f.name) for f in fields(self) if f.name != "_h"))
@@ -127,7 +134,7 @@ BINARY = (And, Or, Implies, Iff, Until, Release)
 
 for _cls in (Const, Atom, *UNARY, *BINARY):
     # the frozen dataclass decorator installs a recomputing __hash__ on each class
-    _cls.__hash__ = LTL._cached_hash  # type: ignore[method-assign]
+    _cls.__hash__ = LTL.__hash__  # type: ignore[method-assign]
 
 TRUE = Const(True)
 FALSE = Const(False)
@@ -162,7 +169,7 @@ _SYMBOL = {
 }
 
 
-def chain(node: type, parts: list[LTL]) -> LTL:
+def chain(node: type[Binary], parts: list[LTL]) -> LTL:
     """``parts[0] node parts[1] node ...`` as a balanced tree of ``node`` (``And``/``Or``).
 
     Depth ``ceil(log2(n))`` instead of ``n - 1``: a long conjunction stays
@@ -178,7 +185,7 @@ def chain(node: type, parts: list[LTL]) -> LTL:
     return node(chain(node, parts[:mid]), chain(node, parts[mid:]))
 
 
-def operands(f: LTL, node: type) -> list[LTL]:
+def operands(f: LTL, node: type[Binary]) -> list[LTL]:
     """The operands of the ``node`` chain at the top of ``f``, left to right (no recursion)."""
     out: list[LTL] = []
     stack = [f]

@@ -30,6 +30,7 @@ from rmpp.ltl.ast import (
     LTL,
     And,
     Atom,
+    Binary,
     Const,
     Finally,
     Globally,
@@ -39,6 +40,7 @@ from rmpp.ltl.ast import (
     Not,
     Or,
     Release,
+    Unary,
     Until,
 )
 
@@ -56,10 +58,10 @@ def to_prefix(f: LTL, props: dict[str, str]) -> str:
     if isinstance(f, Atom):
         return props[f.name]
     unary = {Not: "!", Next: "X", Finally: "F", Globally: "G"}
-    if type(f) in unary:
+    if isinstance(f, Unary) and type(f) in unary:
         return f"{unary[type(f)]} {to_prefix(f.arg, props)}"
     binary = {And: "&", Or: "|", Implies: "i", Iff: "e", Until: "U", Release: "V"}
-    if type(f) in binary:
+    if isinstance(f, Binary) and type(f) in binary:
         return f"{binary[type(f)]} {to_prefix(f.left, props)} {to_prefix(f.right, props)}"
     raise TypeError(f"not an LTL formula: {f!r}")
 

@@ -13,12 +13,15 @@ atoms), ``And``, ``Or``, ``Next``, ``Finally``, ``Globally``, ``Until`` and
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from rmpp.ltl.ast import (
     FALSE,
     LTL,
     TRUE,
     And,
     Atom,
+    Binary,
     Const,
     Finally,
     Globally,
@@ -55,12 +58,12 @@ def _neg_literal(f: LTL) -> LTL | None:
     return None
 
 
-def _operands(f: LTL, node: type) -> list[LTL]:
+def _operands(f: LTL, node: type[Binary]) -> list[LTL]:
     """The operands of a chain of ``node`` (And or Or), left to right."""
     return operands(f, node)
 
 
-def _mk_chain(a: LTL, b: LTL, node: type, unit: Const, zero: Const, merges, again) -> LTL:
+def _mk_chain(a: LTL, b: LTL, node: type[Binary], unit: Const, zero: Const, merges, again) -> LTL:
     """``a node b`` flattened and simplified: the common body of mk_and and mk_or.
 
     ``unit`` is the operator's neutral constant and ``zero`` its absorbing one
@@ -112,7 +115,9 @@ def mk_next(a: LTL) -> LTL:
     return a if isinstance(a, Const) else Next(a)
 
 
-def _mk_modal(a: LTL, node: type, dual: type, weak: type, again) -> LTL:
+def _mk_modal(
+    a: LTL, node: type[Unary], dual: type[Unary], weak: type[Binary], again: Callable[[LTL], LTL]
+) -> LTL:
     """``node(a)`` simplified: the common body of mk_finally and mk_globally.
 
     For ``F`` (``node``; ``dual`` is ``G``, ``weak`` is ``U``): ``F F x = F x``,
@@ -141,7 +146,7 @@ def mk_globally(a: LTL) -> LTL:
     return _mk_modal(a, Globally, Finally, Release, mk_globally)
 
 
-def _mk_fixpoint(a: LTL, b: LTL, node: type, unit: Const, zero: Const, modal, again) -> LTL:
+def _mk_fixpoint(a: LTL, b: LTL, node: type[Binary], unit: Const, zero: Const, modal, again) -> LTL:
     """``a node b`` simplified: the common body of mk_until and mk_release.
 
     For ``U`` (``unit`` is ``TRUE``, ``zero`` ``FALSE``, ``modal`` mk_finally): ``x U c = c`` for
@@ -212,7 +217,8 @@ def _nnf_node(f: LTL, negate: bool, memo: dict) -> LTL:
         build = _BUILD[type(f)][negate]
         if isinstance(f, Unary):
             return build(rec(f.arg, negate))
-        return build(rec(f.left, negate), rec(f.right, negate))
+        if isinstance(f, Binary):
+            return build(rec(f.left, negate), rec(f.right, negate))
     if isinstance(f, Implies):
         if negate:
             return mk_and(rec(f.left), rec(f.right, True))

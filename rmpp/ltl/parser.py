@@ -119,6 +119,8 @@ class _Parser:
             m = _TOKEN.match(text, pos)
             if m is None:
                 break
+            # every match goes through exactly one of the three groups
+            assert m.lastindex is not None
             col = m.start(m.lastindex) + 1
             if m.group(1):
                 out.append(("op", _SPELLING.get(m.group(1), m.group(1)), col))

@@ -169,16 +169,19 @@ class GuardFeasibility:
     def _why_not(self, cube: Cube) -> str | None:
         pos = sorted(z for z, v in cube if v)
         neg = sorted(z for z, v in cube if not v and z in self.col)
+        alone: list[int] = []  # robots each zone of pos needs by itself
         for z in pos:
             if z not in self.col:
                 return f"zone {z!r} is not defined in this scenario"
-            if self._robots_needed[z] is None:
+            needed = self._robots_needed[z]
+            if needed is None:
                 if not np.any(self.P[:, self.col[z]] > 0):
                     return f"zone {z!r} has zero probability in every usable cell"
                 return (
                     f"zone {z!r} cannot reach the activation threshold {self.tau:g} "
                     f"even with all {self.n_robots} robots on its best cells"
                 )
+            alone.append(needed)
         if not pos:
             return None
         negcols = [self.col[z] for z in neg]
@@ -200,7 +203,7 @@ class GuardFeasibility:
                 f"{' & '.join(pos)} cannot be active at once even with a robot on every "
                 f"usable cell{where}"
             )
-        need = max([cover] + [self._robots_needed[z] for z in pos])
+        need = max([cover, *alone])
         if need > self.n_robots:
             zones = " & ".join(pos)
             return f"{zones} at once needs at least {need} robots, the scenario has {self.n_robots}"
@@ -282,7 +285,8 @@ def _search_graph(aut: BuchiAutomaton, feas: GuardFeasibility, start: int):
     for e in aut.edges.values():
         good = tuple(c for c in e.cubes if feas.feasible(c))
         if not good:
-            dropped.extend(feas.why_not(c) for c in e.cubes)
+            # no cube is feasible, so each has a reason
+            dropped.extend(r for c in e.cubes if (r := feas.why_not(c)) is not None)
         else:
             g.add_edge(e.source, e.target, weight=1, cubes=good)
         loop = aut.self_loop(e.target)

@@ -58,6 +58,7 @@ import dataclasses
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -82,7 +83,26 @@ __all__ = [
     "unenforceable_stages",
 ]
 
-Planner = Callable[..., object]
+
+class PlanLike(Protocol):
+    """What the stage layer reads from a planner's result.
+
+    :class:`rmpp.planner.Plan` has these; a planner double in the tests may
+    return anything else that has them (``success_probability`` is optional
+    and read with a default).
+    """
+
+    @property
+    def ok(self) -> bool: ...
+
+    @property
+    def status(self) -> str: ...
+
+    @property
+    def paths(self) -> Sequence[Sequence[Cell]]: ...
+
+
+Planner = Callable[..., PlanLike]
 
 
 @dataclass
@@ -108,7 +128,7 @@ class StagePlan:
     """
 
     stage: Stage
-    plan: object
+    plan: PlanLike
     start_cells: list[Cell]
     final_cells: list[Cell]
     observation: frozenset[str]
@@ -227,7 +247,7 @@ def _keepers(env: Environment, k: int, cells: Sequence[Cell], tau: float) -> set
     """
     z = env.zone_letters[k]
     on = sorted(
-        {tuple(c) for c in cells if env.zone_prob[c[1], c[0], k] > 0},
+        {(c[0], c[1]) for c in cells if env.zone_prob[c[1], c[0], k] > 0},
         key=lambda c: (-float(env.zone_prob[c[1], c[0], k]), c),
     )
     for i in range(1, len(on) + 1):

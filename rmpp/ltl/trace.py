@@ -24,6 +24,7 @@ from rmpp.ltl.ast import (
     LTL,
     And,
     Atom,
+    Binary,
     Const,
     Finally,
     Globally,
@@ -69,7 +70,7 @@ def evaluate_positions(formula: LTL, trace: Sequence[Collection[str]]) -> list[b
             out = [f.name in o for o in letters]
         elif isinstance(f, Not):
             out = [not v for v in ev(f.arg)]
-        elif type(f) in _PROPOSITIONAL:
+        elif isinstance(f, Binary) and type(f) in _PROPOSITIONAL:
             op = _PROPOSITIONAL[type(f)]
             out = [op(x, y) for x, y in zip(ev(f.left), ev(f.right))]
         elif isinstance(f, Next):

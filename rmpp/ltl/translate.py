@@ -139,11 +139,14 @@ class _Vwaa:
         hit = self._delta.get(f)
         if hit is not None:
             return hit
+        out: list[tuple[Cube, frozenset]]
         if isinstance(f, Const):
             out = [(_EMPTY, frozenset())] if f.value else []
         elif isinstance(f, Atom):
             out = [(frozenset(((f.name, True),)), frozenset())]
         elif isinstance(f, Not):
+            if not isinstance(f.arg, Atom):  # to_nnf negates atoms only
+                raise TypeError(f"not an NNF formula: {f!r}")
             out = [(frozenset(((f.arg.name, False),)), frozenset())]
         elif isinstance(f, And):
             out = _product2(self.delta(f.left), self.delta(f.right))
@@ -244,7 +247,9 @@ def _too_large(what: str, n: int, limit: int) -> FormulaError:
     )
 
 
-def _product2(a: list[tuple[Cube, frozenset]], b: list[tuple[Cube, frozenset]]):
+def _product2(
+    a: list[tuple[Cube, frozenset]], b: list[tuple[Cube, frozenset]]
+) -> list[tuple[Cube, frozenset]]:
     if len(a) * len(b) > MAX_PRODUCT:
         raise _too_large("a product of", len(a) * len(b), MAX_PRODUCT)
     out = []
@@ -415,8 +420,8 @@ def _degeneralise(inits, trans, k, enter_top: bool = True, reverse: bool = False
         if not internal or len(frozenset().union(*internal)) < k:
             need[ci] = None
         else:
-            req = tuple(i for i in range(k) if not all(i in a for a in internal))
-            need[ci] = req[::-1] if reverse else req
+            counted = tuple(i for i in range(k) if not all(i in a for a in internal))
+            need[ci] = counted[::-1] if reverse else counted
 
     ids: dict[tuple, int] = {}
     labels: dict[int, object] = {}
@@ -579,6 +584,7 @@ def _translate_nnf(nnf: LTL) -> tuple:
         key = (cand[0], sum(len(c) for c in cand[3].values()))
         if best is None or key < best[0]:
             best = (key, cand)
+    assert best is not None  # variants is never empty
     return best[1]
 
 
