@@ -16,6 +16,7 @@ from rmpp.evaluation.faults import FAULT_LOOPS, FaultModel, draw_stops, fault_lo
 from rmpp.evaluation.loops import PlanMemo, RunRow, closed_loop, nominal_run, open_loop
 from rmpp.evaluation.stats import Interval, binomial_interval
 from rmpp.evaluation.worlds import sample_world
+from rmpp.runtime import Mode
 
 __all__ = [
     "Evaluation",
@@ -62,7 +63,7 @@ def evaluate_scenario(
     *,
     seed: int | None = None,
     loops: Sequence[str] = LOOPS,
-    mode: str | None = None,
+    mode: Mode | None = None,
     first_world: int = 0,
     faults: FaultModel | None = None,
 ) -> Evaluation:

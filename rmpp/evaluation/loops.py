@@ -47,7 +47,7 @@ from rmpp.belief import look
 from rmpp.environment import Cell
 from rmpp.evaluation.sensing import discovery_kind
 from rmpp.evaluation.worlds import TrueWorld
-from rmpp.runtime import MissionRuntime, MissionTrace
+from rmpp.runtime import MissionRuntime, MissionTrace, Mode
 from rmpp.seeding import make_rng
 from rmpp.sensor_model import PERFECT, SensorModel
 
@@ -196,7 +196,7 @@ def _quiet(scenario):
     return dataclasses.replace(scenario, events=[], execution=ex)
 
 
-def nominal_run(scenario, *, mode: str | None = None) -> NominalRun:
+def nominal_run(scenario, *, mode: Mode | None = None) -> NominalRun:
     """Plan and execute the mission once on the scenario's probabilities."""
     from rmpp.executor import run_cells
 
@@ -402,7 +402,7 @@ def closed_loop(
     world: TrueWorld,
     nominal: NominalRun,
     *,
-    mode: str | None = None,
+    mode: Mode | None = None,
     plans: PlanMemo | None = None,
     sensor: SensorModel | None = None,
     faults: Sequence = (),

@@ -130,7 +130,14 @@ def plot_calibration(rows: Iterable, path, bins: int = 10, loop: str = "open") -
     ok = np.array([bool(_get(r, "success")) for r in sel])
     edges = np.linspace(0.0, 1.0, bins + 1)
     which = np.clip(np.searchsorted(edges, pred, side="right") - 1, 0, bins - 1)
-    out = {"bin": [], "predicted": [], "observed": [], "low": [], "high": [], "n": []}
+    out: dict[str, list[float]] = {
+        "bin": [],
+        "predicted": [],
+        "observed": [],
+        "low": [],
+        "high": [],
+        "n": [],
+    }
     for b in range(bins):
         m = which == b
         if not m.any():
@@ -512,7 +519,8 @@ def reliability_table(rows: Iterable, *, imperfect_only: bool = True) -> dict:
     """
     import json
 
-    n = k = m = None
+    # pooled (n, k, sum of posteriors) per bin; None until a row counts
+    pooled: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     for r in rows:
         text = _get(r, "posterior_counts")
         if _get(r, "loop") != "closed" or not text or _get(r, "outcome") == "error":
@@ -521,10 +529,14 @@ def reliability_table(rows: Iterable, *, imperfect_only: bool = True) -> dict:
         if imperfect_only and (d is None or (float(d) == 1.0 and float(f or 0.0) == 0.0)):
             continue
         cn, ck, cm = (np.asarray(v, dtype=float) for v in json.loads(text))
-        n, k, m = (cn, ck, cm) if n is None else (n + cn, k + ck, m + cm)
+        if pooled is None:
+            pooled = (cn, ck, cm)
+        else:
+            pooled = (pooled[0] + cn, pooled[1] + ck, pooled[2] + cm)
     out: dict = {"n": [], "k": [], "mean_posterior": [], "rate": [], "low": [], "high": []}
-    if n is None:
+    if pooled is None:
         return out
+    n, k, m = pooled
     for nj, kj, mj in zip(n, k, m):
         iv = binomial_interval(int(kj), int(nj))
         out["n"].append(int(nj))

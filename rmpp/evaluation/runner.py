@@ -24,11 +24,15 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rmpp.errors import ClusterError
 from rmpp.evaluation.spec import SweepSpec, Task
 from rmpp.evaluation.store import ResultStore
 from rmpp.evaluation.tasks import error_rows, run_task
+
+if TYPE_CHECKING:
+    from rmpp.evaluation.stats import Interval
 
 __all__ = [
     "SweepResult",
@@ -175,7 +179,7 @@ class SweepResult:
         return lines
 
 
-def calibration_by_task(rows: list[dict], level: float = 0.95) -> list[tuple[str, object, bool]]:
+def calibration_by_task(rows: list[dict], level: float = 0.95) -> list[tuple[str, Interval, bool]]:
     """Per task (configuration x seed), open loop: (task id, observed interval, whether the
     prediction lies inside it).  The prediction is the same for every world of a task."""
     from collections import defaultdict

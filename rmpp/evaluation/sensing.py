@@ -66,7 +66,8 @@ def sense(world: TrueWorld, known: Environment, cells: Sequence[Cell]) -> Discov
     seen_obs: set[Cell] = set()
     seen_zone: set[Cell] = set()
     for c in cells:
-        for d in [tuple(c), *known.neighbours(tuple(c))]:
+        here: Cell = (c[0], c[1])
+        for d in [here, *known.neighbours(here)]:
             if d in seen_obs:
                 continue
             seen_obs.add(d)

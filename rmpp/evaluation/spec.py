@@ -129,13 +129,15 @@ class SweepSpec:
         return out
 
     def _task(self, kind: str, src: dict, point: dict, seed: int) -> Task:
+        worlds = self.worlds if kind == "mission" else 0
+        loops = list(self.loops) if kind == "mission" else []
         ident = {
             "kind": kind,
             "source": src,
             "params": point,
             "seed": seed,
-            "worlds": self.worlds if kind == "mission" else 0,
-            "loops": list(self.loops) if kind == "mission" else [],
+            "worlds": worlds,
+            "loops": loops,
         }
         digest = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
         if "path" in src:
@@ -152,8 +154,8 @@ class SweepSpec:
             source=src,
             params=dict(point),
             seed=int(seed),
-            worlds=ident["worlds"],
-            loops=tuple(ident["loops"]),
+            worlds=worlds,
+            loops=tuple(loops),
             label=label,
         )
 

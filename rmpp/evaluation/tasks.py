@@ -223,7 +223,7 @@ def _mission_rows(task: Task) -> list[dict]:
     plans = PlanMemo()
     faults = FaultModel(fail_prob=float(task.params.get("fail_prob", 0.0)))
     horizon = nominal.trace.makespan_s or 0.0
-    rows = []
+    rows: list[dict] = []
     for i in range(task.worlds):
         world = sample_world(scenario.environment, task.seed, i, known_free=scenario.robots)
         for loop in task.loops:
