@@ -26,8 +26,9 @@ import sys
 # is still the uploaded file; sys.argv[0] could be the runner and show wrong lines.
 _rmpp_bundle_file = globals().get("__file__") or "main.py"
 #: (first bundle line, last bundle line, original file) of every embedded part.
-_rmpp_bundle_spans = []
-_rmpp_bundle_sources = {}
+_rmpp_bundle_spans: list[tuple[int, int, str]] = []
+#: module name -> (original file, is a package, first bundle line, source text)
+_rmpp_bundle_sources: dict[str, tuple[str, bool, int, str]] = {}
 
 
 def _rmpp_bundle_where(lineno):

@@ -210,9 +210,11 @@ def check_file_reads(
                 and node.func.value.id in ("json", "pickle", "tomllib", "tomli", "yaml", "marshal")
             ):
                 continue  # these read an already-open file object: open() is checked
+            # Path(...).read_text() reads its receiver; a plain function of that
+            # name (read_text("m.map")) is taken to read its first argument
             target = (
                 node.func.value
-                if name in ("read_text", "read_bytes")
+                if name in ("read_text", "read_bytes") and isinstance(node.func, ast.Attribute)
                 else _first_arg(node, "fname")
             )
         else:

@@ -305,8 +305,8 @@ def build_graph(
             graph.edges.setdefault(owner, set()).add(target)
             todo.append((target, owner, rec))
 
-    for rec in script_imports:
-        want(script_name, rec)
+    for imp in script_imports:
+        want(script_name, imp)
     while todo:
         name, owner, rec = todo.pop()
         parts = name.split(".")

@@ -139,10 +139,7 @@ def import_names(distribution: str) -> tuple[str, ...]:
 
 
 #: ``{distribution: version}`` of the server's libraries.
-SERVER_DISTRIBUTIONS: dict[str, str] = dict(
-    req.split("==", 1)
-    for req in SERVER_REQUIREMENTS  # type: ignore[misc]
-)
+SERVER_DISTRIBUTIONS: dict[str, str] = dict(req.split("==", 1) for req in SERVER_REQUIREMENTS)
 
 #: Top-level import name -> distribution it comes from.
 SERVER_IMPORTS: dict[str, str] = {

@@ -155,15 +155,17 @@ def package(
         scenario = exp_path.parent / "scenario.toml"
     scen_path = Path(scenario) if scenario is not None else None
     scen_data = scen_sha = None
+    scen_name: str | None = None  # the scenario file's name, when there is one
     n_robots: int | None = None
     notes: list[str] = []
     if scen_path is not None:
+        scen_name = scen_path.name
         if not scen_path.is_file():
             raise BundleError(f"scenario file not found: {scen_path}")
         scen_sha = hashlib.sha256(scen_path.read_bytes()).hexdigest()
         scen_data, n_robots = _load_scenario(scen_path, notes)
         checks.check_robots(n_robots, _display(scen_path))
-    embedded = {scen_path.name} if scen_path is not None else set()
+    embedded = {scen_name} if scen_name is not None else set()
 
     root = default_root() if root is None else Path(root)
     graph = build_graph(tree, root=root, script_name=display)
@@ -184,7 +186,7 @@ def package(
     register = scen_data is not None and "rmpp.scenario" in graph.modules
     if scen_data is not None and not register:
         notes.append(
-            f"the experiment does not import rmpp.scenario; {scen_path.name} is "
+            f"the experiment does not import rmpp.scenario; {scen_name} is "
             "used for the robot count only"
         )
     built: BundleText = assemble(
@@ -194,7 +196,7 @@ def package(
         modules=list(graph.modules.values()),
         module_sources=module_sources,
         api=api,
-        scenario_name=scen_path.name if register else None,
+        scenario_name=scen_name if register else None,
         scenario_data=scen_data if register else None,
         scenario_sha=scen_sha,
         header_notes=notes,

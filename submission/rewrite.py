@@ -173,8 +173,8 @@ def _rps_compat_edits(source: str, tree: ast.Module, *, api: Api, display: str) 
                 "the server only has " + ", ".join(sorted(RPS_MODULES[api]))
             )
 
-    def check_names(node: ast.ImportFrom) -> None:
-        mapped = "rps" + node.module[len("rps_compat") :]
+    def check_names(node: ast.ImportFrom, module: str) -> None:
+        mapped = "rps" + module[len("rps_compat") :]
         known = RPS_NAMES[api].get(mapped)
         if known is None:
             return
@@ -211,7 +211,7 @@ def _rps_compat_edits(source: str, tree: ast.Module, *, api: Api, display: str) 
             and (node.module == "rps_compat" or node.module.startswith("rps_compat."))
         ):
             target(node.module, node.lineno)
-            check_names(node)
+            check_names(node, node.module)
             if node.module == "rps_compat":
                 for alias in node.names:
                     if alias.name == "faults":
@@ -284,6 +284,8 @@ def _generation_edits(source: str, tree: ast.Module, *, api: Api, display: str) 
             and (node.value.id in robots and node.attr in renames)
         ):
             # The attribute name is the last len(attr) characters of the node.
+            # ast.parse sets the end positions on every expression node.
+            assert node.end_lineno is not None and node.end_col_offset is not None
             end = _char_col(lines, node.end_lineno, node.end_col_offset)
             edits.append(_Edit(node.end_lineno, end - len(node.attr), end, renames[node.attr]))
         elif isinstance(node, ast.Call):

@@ -386,6 +386,10 @@ def test_scenario_read_must_be_embedded(tmp_path):
         ("json.load(fh)", True),
         ("np.load('table.npy')", False),
         ("Path('m.map').read_text()", False),
+        ("Path('scenario.toml').read_text()", True),
+        # a plain function of that name (it used to crash the check)
+        ("read_text('m.map')", False),
+        ("read_bytes('scenario.toml')", True),
         ("open(name)", False),
         ("load_scenario('scenario.toml')", True),
     ],
