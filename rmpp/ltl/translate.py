@@ -64,6 +64,12 @@ _Trans = tuple[Cube, frozenset, bool]
 # A partial GBA transition: (guard cube, target VWAA states, discharged eventualities)
 _GTrans = tuple[Cube, frozenset, frozenset]
 
+# A GBA: {state (a set of VWAA states): its transitions}
+_Gba = dict[frozenset, list[_GTrans]]
+# A state-based Buchi automaton being finished: n_states, initial, accepting,
+# {(src, dst): set of cubes}, {state: label (text, or (GBA state, level))}
+_Ba = tuple[int, int, set[int], dict[tuple[int, int], set], dict[int, object]]
+
 _EMPTY: Cube = frozenset()
 
 
@@ -324,7 +330,7 @@ def _build_gba(nnf: LTL):
     return inits, trans, k
 
 
-def _merge_gba(inits, trans):
+def _merge_gba(inits: list[frozenset], trans: _Gba) -> tuple[list[frozenset], _Gba]:
     """Merge GBA states with identical outgoing transitions (to a fixpoint)."""
     rep = {s: s for s in trans}
     while True:
@@ -511,7 +517,13 @@ def _simplify_cubes(cubes: frozenset) -> frozenset:
     return frozenset(cur)
 
 
-def _simplify_ba(n, initial, accepting, edges, labels):
+def _simplify_ba(
+    n: int,
+    initial: int,
+    accepting: set[int],
+    edges: dict[tuple[int, int], set],
+    labels: dict[int, object],
+) -> _Ba:
     """Remove useless states and merge bisimilar ones; returns the same tuple."""
     succ: dict[int, set[int]] = {q: set() for q in range(n)}
     for s, t in edges:
@@ -536,7 +548,8 @@ def _simplify_ba(n, initial, accepting, edges, labels):
     out_of: dict[int, list[tuple[int, set]]] = {q: [] for q in alive}
     for (s, t), c in edges.items():
         out_of[s].append((t, c))
-    block = {q: (q in accepting) for q in alive}
+    # block ids: accepting or not (bools) to start, refined into ints
+    block: dict[int, int] = {q: (q in accepting) for q in alive}
     while True:
         sig = {}
         for q in alive:
@@ -559,7 +572,7 @@ def _simplify_ba(n, initial, accepting, edges, labels):
     for (s, t), c in edges.items():
         new_edges.setdefault((num[block[s]], num[block[t]]), set()).update(c)
     new_acc = {num[block[q]] for q in alive if q in accepting}
-    new_labels = {}
+    new_labels: dict[int, object] = {}
     for q in order:
         new_labels.setdefault(num[block[q]], labels.get(q, ""))
     return len(num), 0, new_acc, new_edges, new_labels
