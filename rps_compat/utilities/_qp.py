@@ -39,7 +39,9 @@ safe command and a counted warning.
 from __future__ import annotations
 
 import signal
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -65,37 +67,94 @@ _OSQP_MAJOR: int | None = None
 _INF = 1e30  # OSQP's infinity (OSQP_INFTY); the Python wrapper clips to it too
 
 
-def _osqp_settings(eps: float = EPS) -> dict[str, object]:
-    global _OSQP_MAJOR
-    import osqp
+# The parts of OSQP's Python interface used here (osqp ships no annotations).
+# The Python wrapper (``osqp.OSQP``) has them in every version; its extension
+# object (``OSQP()._solver``, osqp >= 1) is driven directly on the hot path.
 
+
+class _OsqpInfo(Protocol):
+    status: str
+
+
+class _OsqpSolution(Protocol):
+    """A solution: ``x`` and ``y`` are None (osqp < 1) when there is none."""
+
+    x: np.ndarray | None
+    y: np.ndarray | None
+
+
+class _OsqpResults(_OsqpSolution, Protocol):
+    info: _OsqpInfo
+
+
+class _OsqpSolver(Protocol):
+    """``osqp.OSQP`` after ``setup``."""
+
+    def solve(self, raise_error: bool = ...) -> _OsqpResults: ...
+
+    def update(self, **data: np.ndarray) -> None: ...
+
+    def update_settings(self, **settings: float) -> None: ...
+
+
+class _OsqpExtension(Protocol):
+    """The compiled solver inside ``osqp.OSQP`` (osqp >= 1)."""
+
+    info: _OsqpInfo
+    solution: _OsqpSolution
+
+    def solve(self) -> object: ...
+
+    def update_data_vec(self, *, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> object: ...
+
+    def update_data_mat(
+        self,
+        *,
+        P_x: np.ndarray | None,
+        P_i: np.ndarray | None,
+        A_x: np.ndarray | None,
+        A_i: np.ndarray | None,
+    ) -> object: ...
+
+
+def _osqp_major() -> int:
+    """The installed OSQP's major version (the settings' names changed at 1.0), read once."""
+    global _OSQP_MAJOR
     if _OSQP_MAJOR is None:
+        import osqp
+
         _OSQP_MAJOR = int(str(osqp.__version__).split(".")[0])
-    common = dict(
+    return _OSQP_MAJOR
+
+
+def _osqp_settings(eps: float = EPS) -> dict[str, object]:
+    common: dict[str, object] = dict(
         verbose=False,
         eps_abs=eps,
         eps_rel=eps,
         max_iter=MAX_ITER,
     )
     common.update(TUNING)
-    if _OSQP_MAJOR >= 1:
+    if _osqp_major() >= 1:
         return dict(common, polishing=True, warm_starting=True)
     return dict(common, polish=True, warm_start=True)
 
 
-def _solve(solver: object) -> object:
+def _solve(solver: _OsqpSolver) -> _OsqpResults:
     if _OSQP_MAJOR is not None and _OSQP_MAJOR >= 1:
-        res = sigint_held(lambda: solver.solve(raise_error=False))  # type: ignore[attr-defined]
+        res = sigint_held(lambda: solver.solve(raise_error=False))
     else:
-        res = sigint_held(solver.solve)  # type: ignore[attr-defined]
+        res = sigint_held(solver.solve)
     raise_if_interrupted(str(res.info.status))
     return res
 
 
 _CAN_HOLD_SIGINT = hasattr(signal, "pthread_sigmask")
 
+_T = TypeVar("_T")
 
-def sigint_held(solve):
+
+def sigint_held(solve: Callable[[], _T]) -> _T:
     """``solve()`` with SIGINT held back until it returns, then delivered to Python.
 
     OSQP installs its own SIGINT handler while it solves: a Ctrl-C then never
@@ -162,14 +221,15 @@ class PairQP:
 
     def __init__(self, p_block: np.ndarray) -> None:
         self._p_block = np.asarray(p_block, dtype=float)
-        self._solver: object | None = None
+        self._solver: _OsqpSolver | None = None
         self._key: tuple[int, int, int] | None = None
-        self._in_pattern: np.ndarray | None = None
-        self._pattern: np.ndarray | None = None
-        self._perm: np.ndarray | None = None
-        self._a_mat: sp.csc_matrix | None = None
+        # The layout of A: set by _build, which every solve of a new shape runs first
+        self._in_pattern: np.ndarray
+        self._pattern: np.ndarray
+        self._perm: np.ndarray
+        self._a_mat: sp.csc_matrix
         self._x_prev: np.ndarray | None = None
-        self._low: object | None = None
+        self._low: _OsqpExtension | None = None
         #: number of OSQP set-ups and of stage-2 (tight) solves so far (for benchmarks)
         self.setups = 0
         self.tight_solves = 0
@@ -292,6 +352,7 @@ class PairQP:
             if not res.ok:
                 return res
             x = res.x
+            assert x is not None  # an ok result carries its point
             # Check the left-out rows (relaxation argument in the module docstring).
             out = ~self._in_pattern
             if not np.any(out):
@@ -346,7 +407,7 @@ class PairQP:
                 if self._x_prev is not None and self._x_prev.size == q.size:
                     solver.warm_start(x=self._x_prev)
                 self._solver = solver
-                self._low = getattr(solver, "_solver", None) if _OSQP_MAJOR >= 1 else None
+                self._low = getattr(solver, "_solver", None) if _osqp_major() >= 1 else None
                 self.setups += 1
             elif self._low is not None:
                 # osqp >= 1: the extension object directly (the Python wrapper adds
@@ -394,6 +455,7 @@ class PairQP:
             raise_if_interrupted(status)
             sol = self._low.solution
             return status, np.array(sol.x, dtype=float), np.array(sol.y, dtype=float)
+        assert self._solver is not None  # _solve_pattern sets it up before running it
         res = _solve(self._solver)
         if res.x is None:
             return str(res.info.status), None, None

@@ -355,11 +355,14 @@ class _SIBarrier:
             if self.octagon is not None:
                 return self._as_the_server(dxi, x, res)
             return None, res
+        assert res.x is not None  # an ok result carries its point
         return res.x.reshape(m, 2).T.copy(), res
 
     def server_rows(self, x: Array) -> tuple[Array, Array]:
         """Dense ``A u <= b`` of this (v2) QP at points ``x`` (2xM) in the official layout:
         pair rows (i < j), boundary rows +y, -y, +x, -x of every robot, octagon rows."""
+        if self.octagon is None:
+            raise ValueError("server_rows: only a v2 certificate (with a speed octagon) has them")
         m = x.shape[1]
         ii, jj = _pairs(m)
         e = x[:, ii] - x[:, jj]
@@ -406,6 +409,7 @@ class _SIBarrier:
         large gain the server's point can exceed it a hundredfold: a defect no script
         relies on; the robots are stopped instead).
         """
+        assert self.octagon is not None  # solve() comes here for v2 certificates only
         m = dxi.shape[1]
         a_mat, b = self.server_rows(x)
         ipm = solve_ipm(2.0 * np.eye(2 * m), -2.0 * dxi.T.ravel(), a_mat, b)
@@ -467,7 +471,8 @@ def _v1_si(
             return _fail(name, res, n)
         return out
 
-    f.core = core  # type: ignore[attr-defined]  (tests and benchmarks inspect it)
+    # mypy does not model attributes set on a function
+    f.core = core  # type: ignore[attr-defined]  # tests and benchmarks inspect it
     return f
 
 
@@ -687,6 +692,7 @@ class _DDBarrier:
         ri, rj, ci, cj = ii, jj, g_i, g_j
         k_per_metre = 4.0 * (self.w_lim + self.d) * self.c
         m_obs = obstacles.shape[1]
+        per_metre: Array | float  # per row with obstacles, one value without
         if m_obs:
             oi = np.repeat(np.arange(n), m_obs)
             oo = np.tile(np.arange(m_obs), n)
@@ -740,6 +746,7 @@ class _DDBarrier:
         res = self.qp.solve(q, ri, rj, ci, cj, rl, ru, needed, keep, sc, sl, su)
         if not res.ok:
             return None, res
+        assert res.x is not None  # an ok result carries its point
         z = res.x.reshape(n, 2).T
         return np.vstack([z[0], z[1] / self.ell]), res
 
