@@ -34,6 +34,7 @@ import os
 import sys
 import types
 from dataclasses import dataclass
+from typing import TypeGuard
 
 from rps_compat._star import exclusive_names
 
@@ -132,7 +133,7 @@ class Evidence:
 
 class _Collector:
     def __init__(self) -> None:
-        self.clues = {t: {"v1": set(), "v2": set()} for t in _TIERS}
+        self.clues: dict[str, dict[str, set[str]]] = {t: {"v1": set(), "v2": set()} for t in _TIERS}
 
     def add(self, tier: str, gen: str, clue: str) -> None:
         self.clues[tier][gen].add(clue)
@@ -144,7 +145,7 @@ class _Collector:
         )
 
 
-def _is_robotarium_call(node: ast.AST) -> bool:
+def _is_robotarium_call(node: ast.AST | None) -> TypeGuard[ast.Call]:
     if not isinstance(node, ast.Call):
         return False
     f = node.func
@@ -288,7 +289,8 @@ def caller(frame: types.FrameType | None) -> types.FrameType | None:
 
 def _module_code(frame: types.FrameType) -> types.CodeType:
     """The module-level code of ``frame``'s module when it is on the stack, else ``frame``'s."""
-    code, f = frame.f_code, frame
+    code = frame.f_code
+    f: types.FrameType | None = frame
     while f is not None:
         if f.f_globals is frame.f_globals and f.f_code.co_name == "<module>":
             code = f.f_code

@@ -232,9 +232,9 @@ class FaultPlan:
         for i, s in enumerate(self.stops):
             if not isinstance(s, Stop):
                 raise ValueError(f"FaultPlan.stops[{i}] must be a Stop, got {s!r}")
-        for i, s in enumerate(self.stale):
-            if not isinstance(s, Stale):
-                raise ValueError(f"FaultPlan.stale[{i}] must be a Stale, got {s!r}")
+        for i, st in enumerate(self.stale):
+            if not isinstance(st, Stale):
+                raise ValueError(f"FaultPlan.stale[{i}] must be a Stale, got {st!r}")
         for name in ("wheel_bias", "wheel_noise", "pose_noise_xy", "pose_noise_theta"):
             value = getattr(self, name)
             ok = isinstance(value, (int, float, np.integer, np.floating))
@@ -447,7 +447,7 @@ class FaultInjector:
         """
         return bool(self._mask(self._stop_windows, self._steps)[robot])
 
-    def _note(self, event: str, before: np.ndarray, now: np.ndarray, k: int) -> None:
+    def _note(self, event: tuple[str, str], before: np.ndarray, now: np.ndarray, k: int) -> None:
         for robot in np.flatnonzero(before != now).tolist():
             self._events.append(
                 {
@@ -609,7 +609,11 @@ def attach(robotarium, plan: FaultPlan) -> FaultInjector:
     if robotarium.fault_injector is not None:
         raise RuntimeError("attach: this Robotarium already has a fault injector")
     n = robotarium.number_of_robots
-    for name, items in (("stops", plan.stops), ("stale", plan.stale)):
+    windows: list[tuple[str, tuple[Stop | Stale, ...]]] = [
+        ("stops", plan.stops),
+        ("stale", plan.stale),
+    ]
+    for name, items in windows:
         for i, item in enumerate(items):
             if item.robot >= n:
                 raise ValueError(

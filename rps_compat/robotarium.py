@@ -88,6 +88,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -95,6 +96,9 @@ from rps_compat import _kinematics as kin
 from rps_compat import _star, api, diagnostics
 from rps_compat._detect import V2_ONLY_KEYWORDS
 from rps_compat.robotarium_abc import ARobotarium, RobotariumABC, _wait_for_real_time
+
+if TYPE_CHECKING:  # faults is imported only when a script uses it
+    from rps_compat.faults import FaultInjector
 
 #: Environment variable selecting the faithful v2 initialization drive (``1``).
 FAITHFUL_INIT_ENV = "RPS_COMPAT_FAITHFUL_INIT"
@@ -263,7 +267,7 @@ class RobotariumV1(Robotarium, RobotariumABC):
     """The v1 simulator (2019-2025 API). Construct through :class:`Robotarium`."""
 
     #: The :class:`rps_compat.faults.FaultInjector` in force, None (default) for none.
-    fault_injector = None
+    fault_injector: FaultInjector | None = None
 
     def __init__(
         self,
@@ -370,7 +374,7 @@ class RobotariumV2(Robotarium, ARobotarium):
     """
 
     #: The :class:`rps_compat.faults.FaultInjector` in force, None (default) for none.
-    fault_injector = None
+    fault_injector: FaultInjector | None = None
 
     #: Steps after which the initialization drive gives up (about 5.5 min of
     #: robot time; a reachable start normally takes a few hundred steps).
@@ -449,7 +453,7 @@ class RobotariumV2(Robotarium, ARobotarium):
         )
         self.skip_initialization = skip_initialization
         self._previous_render_time = time.perf_counter()
-        self._errors: dict = {}
+        self._errors = {}
         self._iteration = 0
         self._called_step_already = True
         self._checked_poses_already = False

@@ -236,8 +236,11 @@ class RobotariumABC(ABC):
         b = self.boundaries
         self.axes.add_patch(mpatches.Rectangle((b[0], b[1]), b[2], b[3], fill=False))
 
-        self.chassis_patches, self.left_wheel_patches, self.right_wheel_patches = [], [], []
-        self.left_led_patches, self.right_led_patches = [], []
+        self.chassis_patches: list[mpatches.Patch] = []
+        self.left_wheel_patches: list[mpatches.Patch] = []
+        self.right_wheel_patches: list[mpatches.Patch] = []
+        self.left_led_patches: list[mpatches.Patch] = []
+        self.right_led_patches: list[mpatches.Patch] = []
         self._robot_transforms = []
         L, W = self.robot_length, self.robot_width
         for _ in range(self.number_of_robots):
@@ -304,6 +307,8 @@ class ARobotarium(ABC):
     """
 
     _api_generation = "v2"
+    #: this run's violation counts (_count_violations); the v2 simulator's __init__ sets it
+    _errors: dict
 
     TIME_STEP = 0.033
     MAX_LINEAR_VELOCITY = 0.2
@@ -561,7 +566,8 @@ class ARobotarium(ABC):
             from matplotlib.collections import LineCollection
 
             segs = np.asarray(self.obstacles, dtype=float).reshape(-1, 2, 2)
-            ax.add_collection(LineCollection(segs, colors="0.5", linewidths=4))
+            # one (2, 2) array per segment: the list the stubs ask for
+            ax.add_collection(LineCollection(list(segs), colors="0.5", linewidths=4))
         if self.show_robot_patches:
             template = gternal_patch()
             self._robot_handle = [

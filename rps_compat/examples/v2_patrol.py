@@ -25,7 +25,8 @@ r = robotarium.Robotarium(
 
 controller = create_uni_position_controller()
 barrier = create_uni_barrier_certificate_with_boundary()
-at_position = create_at_position(position_error=0.05)
+# not "at_position": misc also has a function of that name (the v1 helper)
+reached_corner = create_at_position(position_error=0.05)
 
 target = (np.arange(N) + 1) % 4
 laps = np.zeros(N, dtype=int)
@@ -34,7 +35,7 @@ label = r._axes_handle.text(0, 0, "", ha="center", fontsize=determine_font_size(
 while laps.min() < 1:
     x = r.get_poses()
     goals = corners[:, target]
-    done, reached = at_position(x[:2], goals)
+    done, reached = reached_corner(x[:2], goals)
     target[reached] = (target[reached] + 1) % 4
     laps[reached & (target == (np.arange(N) + 1) % 4)] += 1
     dxu = barrier(controller(x, corners[:, target]), x)
