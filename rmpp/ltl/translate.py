@@ -64,6 +64,12 @@ _Trans = tuple[Cube, frozenset, bool]
 # A partial GBA transition: (guard cube, target VWAA states, discharged eventualities)
 _GTrans = tuple[Cube, frozenset, frozenset]
 
+# A GBA: {state (a set of VWAA states): its transitions}
+_Gba = dict[frozenset, list[_GTrans]]
+# A state-based Buchi automaton being finished: n_states, initial, accepting,
+# {(src, dst): set of cubes}, {state: label (text, or (GBA state, level))}
+_Ba = tuple[int, int, set[int], dict[tuple[int, int], set], dict[int, object]]
+
 _EMPTY: Cube = frozenset()
 
 
@@ -139,11 +145,14 @@ class _Vwaa:
         hit = self._delta.get(f)
         if hit is not None:
             return hit
+        out: list[tuple[Cube, frozenset]]
         if isinstance(f, Const):
             out = [(_EMPTY, frozenset())] if f.value else []
         elif isinstance(f, Atom):
             out = [(frozenset(((f.name, True),)), frozenset())]
         elif isinstance(f, Not):
+            if not isinstance(f.arg, Atom):  # to_nnf negates atoms only
+                raise TypeError(f"not an NNF formula: {f!r}")
             out = [(frozenset(((f.arg.name, False),)), frozenset())]
         elif isinstance(f, And):
             out = _product2(self.delta(f.left), self.delta(f.right))
@@ -244,7 +253,9 @@ def _too_large(what: str, n: int, limit: int) -> FormulaError:
     )
 
 
-def _product2(a: list[tuple[Cube, frozenset]], b: list[tuple[Cube, frozenset]]):
+def _product2(
+    a: list[tuple[Cube, frozenset]], b: list[tuple[Cube, frozenset]]
+) -> list[tuple[Cube, frozenset]]:
     if len(a) * len(b) > MAX_PRODUCT:
         raise _too_large("a product of", len(a) * len(b), MAX_PRODUCT)
     out = []
@@ -319,7 +330,7 @@ def _build_gba(nnf: LTL):
     return inits, trans, k
 
 
-def _merge_gba(inits, trans):
+def _merge_gba(inits: list[frozenset], trans: _Gba) -> tuple[list[frozenset], _Gba]:
     """Merge GBA states with identical outgoing transitions (to a fixpoint)."""
     rep = {s: s for s in trans}
     while True:
@@ -415,8 +426,8 @@ def _degeneralise(inits, trans, k, enter_top: bool = True, reverse: bool = False
         if not internal or len(frozenset().union(*internal)) < k:
             need[ci] = None
         else:
-            req = tuple(i for i in range(k) if not all(i in a for a in internal))
-            need[ci] = req[::-1] if reverse else req
+            counted = tuple(i for i in range(k) if not all(i in a for a in internal))
+            need[ci] = counted[::-1] if reverse else counted
 
     ids: dict[tuple, int] = {}
     labels: dict[int, object] = {}
@@ -506,7 +517,13 @@ def _simplify_cubes(cubes: frozenset) -> frozenset:
     return frozenset(cur)
 
 
-def _simplify_ba(n, initial, accepting, edges, labels):
+def _simplify_ba(
+    n: int,
+    initial: int,
+    accepting: set[int],
+    edges: dict[tuple[int, int], set],
+    labels: dict[int, object],
+) -> _Ba:
     """Remove useless states and merge bisimilar ones; returns the same tuple."""
     succ: dict[int, set[int]] = {q: set() for q in range(n)}
     for s, t in edges:
@@ -531,7 +548,8 @@ def _simplify_ba(n, initial, accepting, edges, labels):
     out_of: dict[int, list[tuple[int, set]]] = {q: [] for q in alive}
     for (s, t), c in edges.items():
         out_of[s].append((t, c))
-    block = {q: (q in accepting) for q in alive}
+    # block ids: accepting or not (bools) to start, refined into ints
+    block: dict[int, int] = {q: (q in accepting) for q in alive}
     while True:
         sig = {}
         for q in alive:
@@ -554,7 +572,7 @@ def _simplify_ba(n, initial, accepting, edges, labels):
     for (s, t), c in edges.items():
         new_edges.setdefault((num[block[s]], num[block[t]]), set()).update(c)
     new_acc = {num[block[q]] for q in alive if q in accepting}
-    new_labels = {}
+    new_labels: dict[int, object] = {}
     for q in order:
         new_labels.setdefault(num[block[q]], labels.get(q, ""))
     return len(num), 0, new_acc, new_edges, new_labels
@@ -579,6 +597,7 @@ def _translate_nnf(nnf: LTL) -> tuple:
         key = (cand[0], sum(len(c) for c in cand[3].values()))
         if best is None or key < best[0]:
             best = (key, cand)
+    assert best is not None  # variants is never empty
     return best[1]
 
 
