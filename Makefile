@@ -1,5 +1,5 @@
 # Two entry points: `make demo` (the full mission, headless, outputs in out/demo)
-# and `make test` (ruff + the whole pytest suite). Both build .venv on first use.
+# and `make test` (ruff + mypy + the whole pytest suite). Both build .venv on first use.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
@@ -34,7 +34,7 @@ typecheck: $(STAMP)
 
 # One worker per core (pytest-xdist); worksteal keeps both busy to the end, since
 # a few end-to-end tests take far longer than the rest.
-test: $(STAMP) system-deps lint
+test: $(STAMP) system-deps lint typecheck
 	MPLBACKEND=Agg $(PY) -m pytest -n auto --dist worksteal
 
 # The API reference from the docstrings (Sphinx + numpydoc, the docs extra).
