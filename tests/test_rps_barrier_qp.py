@@ -26,7 +26,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -334,8 +334,9 @@ def _server_answer(dxi, pts, gain, radius, **kw):
 
     rows, rhs = si_rows(pts, gain, radius, **kw)
     a_mat, b = np.array(rows), np.array(rhs)
-    if np.any(~a_mat.any(axis=1) & (b < 0)):
-        return None  # points on one spot: cvxopt's verdict is rounding (see _ipm)
+    row_size = np.abs(a_mat).max(axis=1)
+    if np.any((row_size <= 1e-12 * row_size.max()) & (b < 0)):
+        return None  # points on one spot (to rounding): cvxopt's verdict is rounding (_ipm)
     u = official_solve_qp(pts.shape[1], dxi, a_mat, b)
     if u is None:
         return None
@@ -345,8 +346,17 @@ def _server_answer(dxi, pts, gain, radius, **kw):
     return u
 
 
+#: Robots 0 and 1 1e-103 m apart: a pair row of 1e-103 coefficients (found by Hypothesis).
+_ONE_SPOT = (
+    np.array([[2.86336332e-103, 0.0, 0.35], [0.2275, 0.2275, 0.2275]]),
+    np.zeros((1, 3)),
+    np.zeros((2, 3)),
+)
+
+
 @SETTINGS
 @given(scenes(min_n=2), st.booleans())
+@example(_ONE_SPOT, True)
 def test_v2_si_matches_reference(scene, boundary):
     pos, theta, nominal = scene
     if boundary:

@@ -33,7 +33,8 @@ cvxopt's ``qp`` has no infeasibility certificate: an infeasible problem ends
 "unknown", so both give None. A slightly infeasible one (violation within feastol of
 the scale ``max(1, ‖h‖)``) may end "optimal" with a point that violates a row by that
 much, in both. One deliberate difference: a row that reads ``0 <= h`` with ``h < 0``
-(all-zero coefficients; two robots on one spot give one) ends "unknown" at once. cvxopt
+(coefficients zero, or below 1e-12 of the largest in G: two robots on one spot, or
+closer than rounding can tell apart, give one) ends "unknown" at once. cvxopt
 runs on there with a diverging dual and ends "optimal" or not, at points up to 1e11
 apart, as rounding decides (cvxopt and this implementation of its algorithm disagreed
 on 52 of 300 such problems), so nothing can reproduce it.
@@ -54,6 +55,8 @@ RELTOL = 1e-2
 FEASTOL = 1e-2
 MAXITERS = 50
 _ZERO_ROW = "a row 0 <= b with b < 0 admits no point"
+#: A row whose largest coefficient is below this fraction of G's largest is a zero row.
+NEGLIGIBLE_ROW = 1e-12
 #: cvxopt's own defaults for the options the official leaves alone.
 ABSTOL = 1e-7
 STEP = 0.99
@@ -141,6 +144,17 @@ def solve_ipm(
         return _solve(p_mat, q, g_mat, h, reltol, feastol, abstol, maxiters)
 
 
+def unsatisfiable_rows(g_mat: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Rows ``g·x <= h`` with ``h < 0`` whose coefficients are zero to rounding.
+
+    Two barrier points 1e-103 m apart give a pair row of 1e-103 coefficients: no
+    input of reachable size satisfies it, and cvxopt's verdict on it is rounding.
+    """
+    size = np.abs(g_mat).max(axis=1) if g_mat.size else np.zeros(h.size)
+    scale = float(size.max(initial=0.0))
+    return (size <= NEGLIGIBLE_ROW * scale) & (h < 0)
+
+
 def _solve(p_mat, q, g_mat, h, reltol, feastol, abstol, maxiters) -> IPMResult:
     p_mat = np.asarray(p_mat, dtype=float)
     q = np.asarray(q, dtype=float).ravel()
@@ -150,7 +164,7 @@ def _solve(p_mat, q, g_mat, h, reltol, feastol, abstol, maxiters) -> IPMResult:
     if m == 0:
         x = np.linalg.solve(p_mat, -q)
         return IPMResult("optimal", x, 0, 0.0, 0.0, 0.0)
-    if np.any(~g_mat.any(axis=1) & (h < 0)):
+    if np.any(unsatisfiable_rows(g_mat, h)):
         # 0 <= h < 0: no point satisfies the row. cvxopt runs on and ends either way,
         # decided by rounding (its dual diverges); not reproducible, so not attempted.
         return IPMResult("unknown", np.zeros(q.size), 0, np.nan, np.nan, np.nan, _ZERO_ROW)
