@@ -34,7 +34,7 @@ import os
 import sys
 import types
 from dataclasses import dataclass
-from typing import TypeGuard
+from typing import Literal, TypeGuard
 
 from rps_compat._star import exclusive_names
 
@@ -111,7 +111,7 @@ class Evidence:
     clues: dict[str, dict[str, tuple[str, ...]]]
 
     @property
-    def verdict(self) -> str | None:
+    def verdict(self) -> Literal["v1", "v2"] | None:
         """``'v1'``/``'v2'`` from the first tier with evidence for one generation only."""
         for tier in _TIERS:
             v1, v2 = self.clues[tier]["v1"], self.clues[tier]["v2"]

@@ -58,9 +58,8 @@ from typing import Literal
 import numpy as np
 
 Generation = Literal["v1", "v2"]
-_VALID = ("v1", "v2")
-_override: str | None = None
-_inferred: str | None = None
+_override: Generation | None = None
+_inferred: Generation | None = None
 _rng: np.random.Generator | None = None
 
 
@@ -71,15 +70,22 @@ class GenerationWarning(UserWarning):
 _warned = False
 
 
+def as_generation(value: str, what: str = "generation") -> Generation:
+    """``value`` as a :data:`Generation`; ValueError naming ``what`` otherwise."""
+    if value == "v1":
+        return "v1"
+    if value == "v2":
+        return "v2"
+    raise ValueError(f"{what} must be 'v1' or 'v2', got {value!r}")
+
+
 def _explicit() -> Generation | None:
     if _override is not None:
-        return _override  # type: ignore[return-value]
+        return _override
     env = os.environ.get("RPS_COMPAT_API", "").strip().lower()
     if not env:
         return None
-    if env not in _VALID:
-        raise ValueError(f"RPS_COMPAT_API must be 'v1' or 'v2', got {env!r}")
-    return env  # type: ignore[return-value]
+    return as_generation(env, "RPS_COMPAT_API")
 
 
 def generation_shown_by(frame: types.FrameType | None) -> Generation | None:
@@ -97,13 +103,13 @@ def generation_shown_by(frame: types.FrameType | None) -> Generation | None:
     if user is not None and _detect.is_script(user):
         verdict = _detect.evidence_of(user).verdict
         if verdict is not None:
-            return verdict  # type: ignore[return-value]
+            return verdict
     elif _inferred is not None:
-        return _inferred  # type: ignore[return-value]  # a library follows the Robotarium
+        return _inferred  # a library follows the Robotarium
     main = _detect.main_frame_evidence()
     if main is not None and main.verdict is not None:
-        return main.verdict  # type: ignore[return-value]
-    return _inferred  # type: ignore[return-value]
+        return main.verdict
+    return _inferred
 
 
 def generation() -> Generation:
@@ -146,9 +152,7 @@ def set_generation(gen: Generation | None) -> None:
     global _override, _inferred
     if gen is None:
         _inferred = None
-    if gen is not None and gen not in _VALID:
-        raise ValueError(f"generation must be 'v1' or 'v2', got {gen!r}")
-    _override = gen
+    _override = None if gen is None else as_generation(gen)
 
 
 def _note_constructor_generation(gen: Generation) -> None:
