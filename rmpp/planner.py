@@ -53,6 +53,7 @@ from rmpp.milp import (
     solve_model,
 )
 from rmpp.model_size import check_model_size
+from rmpp.move_bound import MoveBound, goal_move_bound
 from rmpp.params import PlannerParams
 from rmpp.petri import RMPN, build_rmpn
 from rmpp.probability import obstacle_free_probability, success_probability, zone_probabilities
@@ -367,6 +368,7 @@ def _solve_in_region(
             placed[y * env.width + x] = True
     zones_present = np.any(env.zone_prob.reshape(env.width * env.height, -1)[placed] > 0, axis=0)
     budget = _FIRST_BUDGET
+    bound = MoveBound()
     if restrict:  # robots far from a zone the goal may need active: that many moves
         polarity = zone_polarity(goal)
         wanted = [ord(z) - ord("b") for z, how in polarity.items() if how != "neg"]
@@ -379,6 +381,17 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
         )
         budget = max(budget, far + budget // 2)
+        # the other paths' moves (rmpp.move_bound): a path through a cell has the rest
+        bound = goal_move_bound(
+            env,
+            starts,
+            cnf,
+            tau=params.tau,
+            tau_obs=params.tau_obs,
+            avoid_cells=avoid_cells,
+            pinned_cells=pinned_cells,
+        )
+        budget = max(budget, bound.total + _FIRST_BUDGET // 2)
     build_s = solve_s = 0.0
     while True:
         tb = time.perf_counter()
@@ -394,6 +407,7 @@ def _solve_in_region(
                 avoid_cells=avoid_cells,
                 pinned_cells=pinned_cells,
                 inactive=off,
+                rest=bound.rest,
             )
             mask = region.mask
         cells = env.obstacle_prob.reshape(-1) < 1.0

@@ -197,6 +197,7 @@ def budget_region(
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
     inactive: Collection[int] = (),
+    rest: int = 0,
 ) -> Region:
     """The cells an optimal plan making at most ``budget`` moves can use.
 
@@ -216,13 +217,19 @@ def budget_region(
         The zones of ``zones`` the goal fixes inactive (unit clauses ``!k``):
         their cells are relevant only where a robot that may move stands (see
         the module docstring).
+    rest:
+        A lower bound on the moves of the plan's paths other than the one
+        through a cell (:func:`rmpp.move_bound.goal_move_bound`): that path
+        has at most ``budget - rest`` moves.
 
     Returns
     -------
     Region
-        ``{x : d_S(x) + d_R(x) <= budget} | {x : d_SR(x) <= budget}`` plus the
-        robots' and pinned cells.
+        ``{x : d_S(x) + d_R(x) <= budget - rest} | {x : d_SR(x) <= budget - rest}``
+        plus the robots' and pinned cells.
     """
+    total_budget = int(budget)
+    budget = max(int(budget) - max(int(rest), 0), 0)
     w, h = env.width, env.height
     passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
     pinned = _flat(env, pinned_cells)
@@ -257,7 +264,7 @@ def budget_region(
         complete = ex_s and ex_r and ex_sr and bool(np.all(within))
     mask[start_flat] = True
     mask[pinned] = True
-    return Region(mask=mask, budget=int(budget), complete=complete)
+    return Region(mask=mask, budget=total_budget, complete=complete)
 
 
 def count_transitions(width: int, height: int, cells: np.ndarray) -> int:
