@@ -37,7 +37,7 @@ hold with nobody moving) and are left out; so are zones nobody can reach
 from __future__ import annotations
 
 from collections.abc import Collection, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,11 +61,24 @@ class MoveBound:
         least this many moves (``rest <= total``).
     clauses:
         How many clauses (pairwise disjoint zone cells) the bounds count.
+    cells:
+        Per counted clause ``C``, the flat indices of ``U_C``.
+    without:
+        Per counted clause ``C``, the least moves of serving the other counted
+        clauses (the assignment without ``C``): a plan whose path through a
+        cell ends in ``U_C`` makes at least that many moves on its other paths.
+    robot_cells, robot_dist:
+        The robots' flat cells and, per counted clause, each robot's move
+        distance to ``U_C`` (``inf`` when it cannot get there).
     """
 
     total: int = 0
     rest: int = 0
     clauses: int = 0
+    cells: tuple[np.ndarray, ...] = ()
+    without: tuple[int, ...] = ()
+    robot_cells: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    robot_dist: tuple[np.ndarray, ...] = ()
 
 
 def _flat(env: Environment, cells: Collection[Cell]) -> np.ndarray:
@@ -166,5 +179,13 @@ def goal_move_bound(
     total = _assignment(cost)
     if not np.isfinite(total):
         return MoveBound()
-    rest = min(_assignment(np.delete(cost, i, axis=0)) for i in range(k)) if k > 1 else 0.0
-    return MoveBound(total=int(total), rest=int(rest), clauses=k)
+    without = [_assignment(np.delete(cost, i, axis=0)) if k > 1 else 0.0 for i in range(k)]
+    return MoveBound(
+        total=int(total),
+        rest=int(min(without)),
+        clauses=k,
+        cells=tuple(np.flatnonzero(sets[c]) for c in chosen),
+        without=tuple(int(v) for v in without),
+        robot_cells=start_flat,
+        robot_dist=tuple(dists[c] for c in chosen),
+    )

@@ -407,7 +407,7 @@ def _solve_in_region(
                 avoid_cells=avoid_cells,
                 pinned_cells=pinned_cells,
                 inactive=off,
-                rest=bound.rest,
+                bound=bound,
             )
             mask = region.mask
         cells = env.obstacle_prob.reshape(-1) < 1.0

@@ -66,10 +66,14 @@ from __future__ import annotations
 
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rmpp.environment import Cell, Environment
+
+if TYPE_CHECKING:
+    from rmpp.move_bound import MoveBound
 
 __all__ = [
     "Region",
@@ -197,7 +201,7 @@ def budget_region(
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
     inactive: Collection[int] = (),
-    rest: int = 0,
+    bound: MoveBound | None = None,
 ) -> Region:
     """The cells an optimal plan making at most ``budget`` moves can use.
 
@@ -217,19 +221,21 @@ def budget_region(
         The zones of ``zones`` the goal fixes inactive (unit clauses ``!k``):
         their cells are relevant only where a robot that may move stands (see
         the module docstring).
-    rest:
-        A lower bound on the moves of the plan's paths other than the one
-        through a cell (:func:`rmpp.move_bound.goal_move_bound`): that path
-        has at most ``budget - rest`` moves.
+    bound:
+        Lower bounds on the moves of the paths other than the one through a
+        cell (:func:`rmpp.move_bound.goal_move_bound`); ``None``: none.
 
     Returns
     -------
     Region
-        ``{x : d_S(x) + d_R(x) <= budget - rest} | {x : d_SR(x) <= budget - rest}``
-        plus the robots' and pinned cells.
+        Without ``bound``: ``{x : d_S(x) + d_R(x) <= M} | {x : d_SR(x) <= M}``
+        plus the robots' and pinned cells (``M = budget``).  With it, the
+        union of that set for ``M = budget - bound.total`` (a path ending
+        outside every counted clause's cells) and, per counted clause ``C``,
+        ``{x : d_{S_C}(x) + d_{U_C}(x) <= budget - bound.without[C]}`` (a
+        path ending in ``U_C``; ``S_C`` the robots that can reach ``U_C``
+        within that many moves), see :mod:`rmpp.move_bound`.
     """
-    total_budget = int(budget)
-    budget = max(int(budget) - max(int(rest), 0), 0)
     w, h = env.width, env.height
     passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
     pinned = _flat(env, pinned_cells)
@@ -252,19 +258,56 @@ def budget_region(
     mask = np.zeros(w * h, dtype=bool)
     complete = True
     if movable.size and r_cells.size:
-        d_s, ex_s = move_distances(w, h, step, movable, budget)
-        d_r, ex_r = move_distances(w, h, step, r_cells, budget)
-        d_sr, ex_sr = move_distances(w, h, step, movable[relevant[movable]], budget)
-        both = np.flatnonzero((d_s != UNREACHED) & (d_r != UNREACHED))
-        within = d_s[both].astype(np.int64) + d_r[both] <= budget
-        mask[both[within]] = True
-        mask |= d_sr <= budget
-        # a larger budget adds nothing once every search has run dry and the
-        # sum test cut nothing
-        complete = ex_s and ex_r and ex_sr and bool(np.all(within))
+        rest = 0 if bound is None or not bound.cells else bound.total
+        free = int(budget) - rest
+        if free >= 0:
+            d_s, ex_s = move_distances(w, h, step, movable, free)
+            d_r, ex_r = move_distances(w, h, step, r_cells, free)
+            d_sr, ex_sr = move_distances(w, h, step, movable[relevant[movable]], free)
+            complete = _ellipse(mask, d_s, d_r, free) and ex_s and ex_r and ex_sr
+            mask |= d_sr <= free
+        else:
+            complete = False
+        if rest:
+            assert bound is not None
+            complete &= _clause_ellipses(mask, w, h, step, movable, bound, int(budget))
     mask[start_flat] = True
     mask[pinned] = True
-    return Region(mask=mask, budget=total_budget, complete=complete)
+    return Region(mask=mask, budget=int(budget), complete=complete)
+
+
+def _ellipse(mask: np.ndarray, d_a: np.ndarray, d_b: np.ndarray, limit: int) -> bool:
+    """Mark ``d_a + d_b <= limit`` in ``mask``; True when that test cut no reached cell."""
+    both = np.flatnonzero((d_a != UNREACHED) & (d_b != UNREACHED))
+    within = d_a[both].astype(np.int64) + d_b[both] <= limit
+    mask[both[within]] = True
+    # a larger budget adds nothing once the searches have run dry and this cut nothing
+    return bool(np.all(within))
+
+
+def _clause_ellipses(
+    mask: np.ndarray,
+    w: int,
+    h: int,
+    step: np.ndarray,
+    movable: np.ndarray,
+    bound: MoveBound,
+    budget: int,
+) -> bool:
+    """Add the cells of paths ending in a counted clause's cells; True when complete."""
+    complete = True
+    for cells, without, dist in zip(bound.cells, bound.without, bound.robot_dist):
+        limit = budget - int(without)
+        ok = np.isin(bound.robot_cells, movable) & (dist <= limit)
+        src = bound.robot_cells[ok]
+        # robots that could reach the clause but not within this budget: a larger one adds
+        complete &= bool(np.all(ok | ~np.isfinite(dist) | ~np.isin(bound.robot_cells, movable)))
+        if src.size == 0 or cells.size == 0:
+            continue
+        d_s, ex_s = move_distances(w, h, step, src, limit)
+        d_c, ex_c = move_distances(w, h, step, cells, limit)
+        complete &= _ellipse(mask, d_s, d_c, limit) and ex_s and ex_c
+    return complete
 
 
 def count_transitions(width: int, height: int, cells: np.ndarray) -> int:

@@ -20,6 +20,7 @@ from rmpp.environment import Environment
 from rmpp.logic import evaluate
 from rmpp.move_bound import goal_move_bound
 from rmpp.planner import clear_model_cache, goal_formula, plan
+from rmpp.reachability import budget_region
 from rmpp.scenario import PlannerParams
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -197,3 +198,26 @@ def test_the_bounded_region_keeps_the_plain_optimum(case, first_budget):
         assert bound.total <= full.n_moves
         lengths = [len(p) - 1 for p in full.paths]
         assert bound.rest <= sum(lengths) - max(lengths)
+
+
+@settings(max_examples=40, deadline=None)
+@given(family_instances())
+def test_the_bounded_region_holds_every_cell_of_an_optimal_plan(case):
+    """The region for a budget of exactly the optimal plan's moves (plain model) holds
+    every cell its paths visit: the cut of the bound is never too tight."""
+    env, starts, goal = case
+    params = PlannerParams()
+    clear_model_cache()
+    full = plan(env, starts, goal, params, restrict=False)
+    if not full.ok:
+        return
+    cnf = to_cnf(goal_formula(goal, env))
+    bound = goal_move_bound(env, starts, cnf, tau=params.tau, tau_obs=params.tau_obs)
+    zones = sorted(ord(z) - ord("b") for z in cnf.zones)
+    off = [ord(z) - ord("b") for z, v in cnf.unit_values().items() if v is False]
+    region = budget_region(
+        env, starts, zones, full.n_moves, tau_obs=params.tau_obs, inactive=off, bound=bound
+    )
+    for path in full.paths:
+        for x, y in path:
+            assert region.mask[y * env.width + x], (path, (x, y), bound)
