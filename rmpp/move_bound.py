@@ -37,7 +37,7 @@ hold with nobody moving) and are left out; so are zones nobody can reach
 from __future__ import annotations
 
 from collections.abc import Collection, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -67,9 +67,6 @@ class MoveBound:
         Per counted clause ``C``, the least moves of serving the other counted
         clauses (the assignment without ``C``): a plan whose path through a
         cell ends in ``U_C`` makes at least that many moves on its other paths.
-    robot_cells, robot_dist:
-        The robots' flat cells and, per counted clause, each robot's move
-        distance to ``U_C`` (``inf`` when it cannot get there).
     """
 
     total: int = 0
@@ -77,8 +74,6 @@ class MoveBound:
     clauses: int = 0
     cells: tuple[np.ndarray, ...] = ()
     without: tuple[int, ...] = ()
-    robot_cells: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    robot_dist: tuple[np.ndarray, ...] = ()
 
 
 def _flat(env: Environment, cells: Collection[Cell]) -> np.ndarray:
@@ -154,10 +149,14 @@ def goal_move_bound(
             sets[cols] = np.any(zp[:, list(cols)] > 0.0, axis=1) & stand
     if not sets or start_flat.size == 0:
         return MoveBound()
-    # distance from each clause's cells to every robot (one search per clause)
+    # distance from each clause's cells to the robots (one search per clause).  The
+    # assignment gives each clause one of its len(sets) nearest robots, so the
+    # search stops once it has reached that many (the others count as unreachable)
     dists: dict[tuple[int, ...], np.ndarray] = {}
     for cols, cells in sets.items():
-        d, _ = move_distances(w, h, step, np.flatnonzero(cells), n)
+        d, _ = move_distances(
+            w, h, step, np.flatnonzero(cells), n, targets=start_flat, enough=len(sets)
+        )
         dr = d[start_flat].astype(float)
         dr[d[start_flat] == UNREACHED] = np.inf
         dists[cols] = dr
@@ -186,6 +185,4 @@ def goal_move_bound(
         clauses=k,
         cells=tuple(np.flatnonzero(sets[c]) for c in chosen),
         without=tuple(int(v) for v in without),
-        robot_cells=start_flat,
-        robot_dist=tuple(dists[c] for c in chosen),
     )

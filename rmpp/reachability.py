@@ -113,7 +113,14 @@ def passable_cells(
 
 
 def move_distances(
-    width: int, height: int, passable: np.ndarray, sources: np.ndarray, limit: int
+    width: int,
+    height: int,
+    passable: np.ndarray,
+    sources: np.ndarray,
+    limit: int,
+    *,
+    targets: np.ndarray | None = None,
+    enough: int = 0,
 ) -> tuple[np.ndarray, bool]:
     """Breadth-first move distances from ``sources`` over ``passable`` cells.
 
@@ -127,6 +134,9 @@ def move_distances(
         Flat indices of the cells at distance 0 (passable or not).
     limit:
         Largest distance searched.
+    targets, enough:
+        Stop as well once ``enough`` of the flat cells ``targets`` have a
+        distance (the rest are then :data:`UNREACHED` whatever their distance).
 
     Returns
     -------
@@ -140,7 +150,10 @@ def move_distances(
     front = np.unique(np.asarray(sources, dtype=np.int64))
     dist[front] = 0
     d = 0
+    stop = targets is not None and enough > 0
     while front.size and d < limit:
+        if stop and np.count_nonzero(dist[targets] != UNREACHED) >= enough:
+            return dist, False
         d += 1
         new = []
         for nb in _shifts(front, width, n):
@@ -296,16 +309,19 @@ def _clause_ellipses(
 ) -> bool:
     """Add the cells of paths ending in a counted clause's cells; True when complete."""
     complete = True
-    for cells, without, dist in zip(bound.cells, bound.without, bound.robot_dist):
+    for cells, without in zip(bound.cells, bound.without):
         limit = budget - int(without)
-        ok = np.isin(bound.robot_cells, movable) & (dist <= limit)
-        src = bound.robot_cells[ok]
-        # robots that could reach the clause but not within this budget: a larger one adds
-        complete &= bool(np.all(ok | ~np.isfinite(dist) | ~np.isin(bound.robot_cells, movable)))
-        if src.size == 0 or cells.size == 0:
+        if limit < 0:
+            complete = False
+            continue
+        d_c, ex_c = move_distances(w, h, step, cells, limit)
+        # the robots that can end in U_C within the limit (a search that ran dry
+        # before the limit left out only robots that can never get there)
+        src = movable[d_c[movable] <= limit]
+        if src.size == 0:
+            complete &= ex_c
             continue
         d_s, ex_s = move_distances(w, h, step, src, limit)
-        d_c, ex_c = move_distances(w, h, step, cells, limit)
         complete &= _ellipse(mask, d_s, d_c, limit) and ex_s and ex_c
     return complete
 
