@@ -43,7 +43,13 @@ import numpy as np
 
 from rmpp.boolean import CNF
 from rmpp.environment import Cell, Environment
-from rmpp.reachability import UNREACHED, move_distances, passable_cells
+from rmpp.reachability import (
+    UNREACHED,
+    ZoneSupport,
+    move_distances,
+    passable_cells,
+    zone_support,
+)
 
 __all__ = ["MoveBound", "goal_move_bound"]
 
@@ -105,6 +111,7 @@ def goal_move_bound(
     tau_obs: float,
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
+    support: ZoneSupport | None = None,
 ) -> MoveBound:
     """Lower bounds on the moves of any plan whose final marking satisfies ``cnf``.
 
@@ -121,6 +128,8 @@ def goal_move_bound(
         when ``tau > 0`` (no bound otherwise).
     tau_obs, avoid_cells, pinned_cells:
         As for :func:`rmpp.planner.plan` (the cells a robot may enter).
+    support:
+        ``rmpp.reachability.zone_support(env)`` when the caller has it.
 
     Returns
     -------
@@ -131,7 +140,7 @@ def goal_move_bound(
         return MoveBound()
     w, h = env.width, env.height
     n = w * h
-    zp = env.zone_prob.reshape(n, -1)
+    support = zone_support(env) if support is None else support
     passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
     start_flat = np.asarray([y * w + x for x, y in starts if env.in_grid((x, y))], dtype=np.int64)
     pinned = _flat(env, pinned_cells)
@@ -146,7 +155,7 @@ def goal_move_bound(
             continue
         cols = tuple(sorted({ord(v) - ord("b") for v, _ in clause}))
         if cols not in sets:
-            sets[cols] = np.any(zp[:, list(cols)] > 0.0, axis=1) & stand
+            sets[cols] = support.mask(cols) & stand
     if not sets or start_flat.size == 0:
         return MoveBound()
     # distance from each clause's cells to the robots (one search per clause).  The

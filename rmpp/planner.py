@@ -57,7 +57,13 @@ from rmpp.move_bound import MoveBound, goal_move_bound
 from rmpp.params import PlannerParams
 from rmpp.petri import RMPN, build_rmpn
 from rmpp.probability import obstacle_free_probability, success_probability, zone_probabilities
-from rmpp.reachability import Region, budget_region, count_transitions, zone_reach_distance
+from rmpp.reachability import (
+    Region,
+    budget_region,
+    count_transitions,
+    zone_reach_distance,
+    zone_support,
+)
 
 __all__ = ["Plan", "plan", "decompose", "goal_formula", "clear_model_cache"]
 
@@ -366,7 +372,10 @@ def _solve_in_region(
     for x, y in list(starts) + list(pinned_cells):
         if env.in_grid((x, y)):
             placed[y * env.width + x] = True
-    zones_present = np.any(env.zone_prob.reshape(env.width * env.height, -1)[placed] > 0, axis=0)
+    support = zone_support(env)  # sparse zone cells: no whole-grid pass per step below
+    zones_present = (
+        np.bincount(support.zones[placed[support.cells]], minlength=env.zone_prob.shape[2]) > 0
+    )
     budget = _FIRST_BUDGET
     bound = MoveBound()
     if restrict:  # robots far from a zone the goal may need active: that many moves
@@ -379,6 +388,7 @@ def _solve_in_region(
             tau_obs=params.tau_obs,
             avoid_cells=avoid_cells,
             pinned_cells=pinned_cells,
+            support=support,
         )
         budget = max(budget, far + budget // 2)
         # the other paths' moves (rmpp.move_bound): a path through a cell has the rest
@@ -390,6 +400,7 @@ def _solve_in_region(
             tau_obs=params.tau_obs,
             avoid_cells=avoid_cells,
             pinned_cells=pinned_cells,
+            support=support,
         )
         budget = max(budget, bound.total + _FIRST_BUDGET // 2)
     build_s = solve_s = 0.0
@@ -407,7 +418,8 @@ def _solve_in_region(
                 avoid_cells=avoid_cells,
                 pinned_cells=pinned_cells,
                 inactive=off,
-                bound=bound,
+                bound=bound if bound.rest > 0 else None,  # no other path bounded: plain
+                support=support,
             )
             mask = region.mask
         cells = env.obstacle_prob.reshape(-1) < 1.0

@@ -82,6 +82,8 @@ __all__ = [
     "budget_region",
     "zone_reach_distance",
     "count_transitions",
+    "ZoneSupport",
+    "zone_support",
 ]
 
 #: Distance of a cell not reached (within the limit) by a search.
@@ -91,6 +93,42 @@ UNREACHED = np.iinfo(np.int32).max
 def _flat(env: Environment, cells: Collection[Cell]) -> np.ndarray:
     out = [y * env.width + x for x, y in cells if env.in_grid((x, y))]
     return np.unique(np.asarray(out, dtype=np.int64))
+
+
+@dataclass(frozen=True)
+class ZoneSupport:
+    """Where the zones have a positive probability, as a sparse list.
+
+    Large maps have few zone cells: every whole-grid pass over the
+    ``(H, W, Nz)`` zone array costs what the map costs, so the planner's
+    preliminaries read this list instead (one pass to build it).
+
+    Attributes
+    ----------
+    n_cells:
+        ``W * H``.
+    cells, zones:
+        Flat cell index and 0-based zone of every ``P[cell, zone] > 0``.
+    """
+
+    n_cells: int
+    cells: np.ndarray
+    zones: np.ndarray
+
+    def mask(self, zones: Collection[int]) -> np.ndarray:
+        """``(W * H,)`` bool: cells with a positive probability of one of ``zones``."""
+        out = np.zeros(self.n_cells, dtype=bool)
+        pick = np.isin(self.zones, np.asarray(sorted({int(k) for k in zones}), dtype=np.int64))
+        out[self.cells[pick]] = True
+        return out
+
+
+def zone_support(env: Environment) -> ZoneSupport:
+    """The :class:`ZoneSupport` of ``env``'s zone probabilities (one pass over them)."""
+    nz = max(env.zone_prob.shape[2], 1)
+    flat = np.flatnonzero(env.zone_prob)
+    flat = flat[env.zone_prob.reshape(-1)[flat] > 0.0]
+    return ZoneSupport(n_cells=env.width * env.height, cells=flat // nz, zones=flat % nz)
 
 
 def passable_cells(
@@ -215,6 +253,7 @@ def budget_region(
     pinned_cells: Collection[Cell] = (),
     inactive: Collection[int] = (),
     bound: MoveBound | None = None,
+    support: ZoneSupport | None = None,
 ) -> Region:
     """The cells an optimal plan making at most ``budget`` moves can use.
 
@@ -237,6 +276,8 @@ def budget_region(
     bound:
         Lower bounds on the moves of the paths other than the one through a
         cell (:func:`rmpp.move_bound.goal_move_bound`); ``None``: none.
+    support:
+        ``zone_support(env)`` when the caller has it (built here otherwise).
 
     Returns
     -------
@@ -254,16 +295,13 @@ def budget_region(
     pinned = _flat(env, pinned_cells)
     start_flat = _flat(env, starts)
     movable = np.setdiff1d(start_flat, pinned)
-    zp = env.zone_prob.reshape(w * h, -1)
+    support = zone_support(env) if support is None else support
     off = sorted({int(k) for k in inactive} & {int(k) for k in zones})
     cols = sorted({int(k) for k in zones} - set(off))
-    relevant = np.zeros(w * h, dtype=bool)
-    if cols:
-        relevant = np.any(zp[:, cols] > 0.0, axis=1)
+    relevant = support.mask(cols)
     if off:  # a zone fixed inactive: only the robots on it have somewhere to go
-        here = np.zeros(w * h, dtype=bool)
-        here[movable] = True
-        relevant |= here & np.any(zp[:, off] > 0.0, axis=1)
+        on_off = support.mask(off)
+        relevant[movable] |= on_off[movable]
     # robots' cells are stepping stones too (a robot may leave a cell nobody may enter)
     step = passable.copy()
     step[movable] = True
@@ -341,6 +379,7 @@ def zone_reach_distance(
     tau_obs: float,
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
+    support: ZoneSupport | None = None,
 ) -> int:
     """Moves from the robots to the farthest goal zone: ``max_k min_{x in zone k} d_S(x)``.
 
@@ -356,10 +395,10 @@ def zone_reach_distance(
         return 0
     passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
     movable = np.setdiff1d(_flat(env, starts), _flat(env, pinned_cells))
-    zp = env.zone_prob.reshape(w * h, -1)[:, cols] > 0.0
-    bits = (zp.astype(np.uint32) << np.arange(len(cols), dtype=np.uint32)).sum(
-        axis=1, dtype=np.uint32
-    )
+    support = zone_support(env) if support is None else support
+    bits = np.zeros(w * h, dtype=np.uint32)
+    for i, k in enumerate(cols):  # bit i: zone cols[i]
+        bits[support.cells[support.zones == k]] |= np.uint32(1 << i)
     standable = passable.copy()
     standable[movable] = True
     wanted = int(np.bitwise_or.reduce(bits[standable]))
