@@ -52,6 +52,15 @@ the region is a superset of what the argument needs.  A region whose
 searches all ran out before ``M`` (``complete``) holds every cell any
 optimal plan can use, whatever the budget.
 
+3. *The other paths take their share.*  With a lower bound ``A`` on the
+   moves of the paths other than the one through ``x`` (the goal's clauses
+   of positive zones need distinct robots, :mod:`rmpp.move_bound`), that
+   path has at most ``M - A`` moves; a path ending in the cells ``U_C`` of a
+   counted clause leaves only the assignment ``A_C`` of the other clauses
+   to the rest, so ``d_{S_C}(x) + d_{U_C}(x) <= M - A_C`` (``S_C`` the
+   robots within ``M - A_C`` moves of ``U_C``).  ``budget_region(bound=...)``
+   is the union of these sets with the one above for ``M - A``.
+
 Inside the region the MILP may contract one-cell corridors
 (:mod:`rmpp.milp.corridors`), by the same kind of argument: points 1 and 2,
 and that a path ending outside ``R`` ends within ``N_R`` moves of it.
