@@ -22,7 +22,7 @@ then a summary per (map, robots): worst wall time over goals and seeds, with
 ``uptime``'s load average.  ``--before DIR`` also runs each case with the
 ``rmpp`` package found in ``DIR`` (``git archive REV rmpp | tar -x -C DIR``),
 in a subprocess right after the current run (same load), and checks that the
-objectives agree.
+objectives agree where both runs are optimal (a run that hit the time limit has none).
 
 Usage: ``python bench/bench_planner_warehouse.py [--maps wh1-164x340,...]
 [--robots 10,100,1000] [--seeds 2] [--goals ...] [--before DIR]``
@@ -189,7 +189,7 @@ def main() -> None:
                         b = _before(args.before, (name, n, seed, goal), args.time_limit)
                         worst["before"] = max(worst["before"], b["wall"])
                         line += f"\n{'':12s} {'before':>41s} {_fmt(b)}"
-                        if "obj" in r and "obj" in b:
+                        if r.get("status") == b.get("status") == "optimal":
                             if not np.isclose(r["obj"], b["obj"], rtol=1e-6, atol=1e-6):
                                 mismatch += 1
                                 line += "  OBJECTIVE DIFFERS"

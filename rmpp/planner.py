@@ -402,7 +402,7 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
             support=support,
         )
-        budget = max(budget, bound.total + _FIRST_BUDGET // 2)
+        budget = max(budget, bound.total + _FIRST_BUDGET)
     build_s = solve_s = 0.0
     while True:
         tb = time.perf_counter()

@@ -92,14 +92,19 @@ def _status(h, has_sol: bool) -> str:
     return "error"
 
 
-def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float):
+def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float, presolve: bool = True):
     """Solve the MILP; returns ``(status, z, objective, gap, seconds)``.
 
     ``status`` is one of optimal / feasible / infeasible / time_limit / error.
+    ``presolve=False`` skips HiGHS's presolve (the restricted models of
+    :func:`rmpp.milp.solve._raw` are small flows where it costs more than it
+    saves: measured 0.7 s instead of 1.7-2.7 s CPU on 1,581 columns).
     """
     t0 = time.perf_counter()
     h = _highs(model, time_limit_s, integer=True)
     h.setOptionValue("mip_rel_gap", float(mip_gap))
+    if not presolve:
+        h.setOptionValue("presolve", "off")
     h.run()
     info = h.getInfo()
     has_sol = info.primal_solution_status == 2  # kSolutionStatusFeasible

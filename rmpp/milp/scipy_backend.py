@@ -17,8 +17,8 @@ from rmpp.milp.model import MilpModel
 __all__ = ["solve_raw", "solve_lp"]
 
 
-def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float):
-    """Solve the MILP; returns ``(status, z, objective, gap, seconds)``."""
+def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float, presolve: bool = True):
+    """Solve the MILP; returns ``(status, z, objective, gap, seconds)`` (``presolve``: HiGHS's)."""
     t0 = time.perf_counter()
     cons = [LinearConstraint(model.A, model.row_lo, model.row_hi)] if model.n_rows else []
     res = milp(
@@ -26,7 +26,12 @@ def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float):
         integrality=model.integrality.astype(int),
         bounds=Bounds(model.col_lo, model.col_hi),
         constraints=cons,
-        options={"time_limit": float(time_limit_s), "mip_rel_gap": float(mip_gap), "disp": False},
+        options={
+            "time_limit": float(time_limit_s),
+            "mip_rel_gap": float(mip_gap),
+            "disp": False,
+            "presolve": bool(presolve),
+        },
     )
     elapsed = time.perf_counter() - t0
     z = None if res.x is None else np.asarray(res.x)

@@ -69,12 +69,22 @@ def _module(backend: str):
 
 
 def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
-    """The model restricted to the columns in ``keep`` (the others fixed at 0)."""
+    """The model restricted to the columns in ``keep`` (the others fixed at 0).
+
+    A row left without a kept column reads 0 whatever the solution: it is
+    dropped when 0 is within its bounds (it can no longer bind; most rows of a
+    restricted planning model are the marking and congestion rows of places
+    no kept move touches), and kept otherwise (the model is then infeasible).
+    """
+    A = model.A[:, keep].tocsr()
+    live = (np.diff(A.indptr) > 0) | (model.row_lo > 0.0) | (model.row_hi < 0.0)
     return MilpModel(
         **{
             **model.__dict__,
             "c": model.c[keep],
-            "A": model.A[:, keep].tocsr(),
+            "A": A[live],
+            "row_lo": model.row_lo[live],
+            "row_hi": model.row_hi[live],
             "col_lo": model.col_lo[keep],
             "col_hi": model.col_hi[keep],
             "integrality": model.integrality[keep],
@@ -86,7 +96,7 @@ def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
 
 
 def _solve_columns(mod, model: MilpModel, keep: np.ndarray, time_limit_s: float, gap: float):
-    status, z, obj, g, dt = mod.solve_raw(_columns(model, keep), time_limit_s, gap)
+    status, z, obj, g, dt = mod.solve_raw(_columns(model, keep), time_limit_s, gap, False)
     if z is not None:
         full = np.zeros(model.n_cols)
         full[keep] = z
