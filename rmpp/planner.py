@@ -402,7 +402,7 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
             support=support,
         )
-        budget = max(budget, bound.total + _FIRST_BUDGET)
+        budget = max(budget, bound.total + _FIRST_BUDGET // 2)
     build_s = solve_s = 0.0
     while True:
         tb = time.perf_counter()
