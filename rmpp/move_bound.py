@@ -19,7 +19,7 @@ on one cell, so each chosen clause has its own robot, and robot ``r`` serving
 grid of cells a robot may enter, never longer than the directed one).  Hence
 
 * every plan makes at least ``total`` moves, the least-cost assignment of
-  distinct robots to the chosen clauses (``scipy``'s ``linear_sum_assignment``);
+  distinct robots to the chosen clauses (a dynamic programme over subsets of them);
 * the paths other than any one path make at least ``rest`` moves: the one
   path ends on one cell, so it serves at most one chosen clause ``C``, and the
   others are served by other robots; ``rest = min_C`` of the assignment of
@@ -87,14 +87,32 @@ def _flat(env: Environment, cells: Collection[Cell]) -> np.ndarray:
     return np.unique(np.asarray(out, dtype=np.int64))
 
 
+#: Up to this many clauses the assignment is a dynamic programme over subsets of
+#: them (no import of ``scipy.optimize``, about 0.3 s of CPU in a fresh process).
+_DP_ROWS = 8
+
+
 def _assignment(cost: np.ndarray) -> float:
     """Least cost of giving each row its own column (``inf`` when impossible)."""
+    k, n_col = cost.shape
+    if k == 0:
+        return 0.0
+    if k > n_col:
+        return float("inf")
+    if k <= _DP_ROWS:
+        # best[mask]: least cost of serving the rows in mask with the columns seen so far
+        best = np.full(1 << k, np.inf)
+        best[0] = 0.0
+        masks = np.arange(1 << k)
+        for j in range(n_col):
+            before = best.copy()  # each column serves one row at most
+            for i in range(k):
+                bit = 1 << i
+                src = masks[(masks & bit) == 0]
+                np.minimum.at(best, src | bit, before[src] + cost[i, j])
+        return float(best[-1])
     from scipy.optimize import linear_sum_assignment
 
-    if cost.shape[0] == 0:
-        return 0.0
-    if cost.shape[0] > cost.shape[1]:
-        return float("inf")
     big = 1e12
     finite = np.where(np.isfinite(cost), cost, big)
     r, c = linear_sum_assignment(finite)

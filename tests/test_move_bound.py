@@ -221,3 +221,30 @@ def test_the_bounded_region_holds_every_cell_of_an_optimal_plan(case):
     for path in full.paths:
         for x, y in path:
             assert region.mask[y * env.width + x], (path, (x, y), bound)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_the_assignment_is_the_least_over_every_injection(data):
+    """Both ways of solving the assignment (subset programme, scipy above 8 rows) give
+    the least cost over every injective choice of columns (``inf`` entries allowed)."""
+    import rmpp.move_bound as mb
+
+    k = data.draw(st.integers(1, 4))
+    n = data.draw(st.integers(k, 6))
+    vals = st.sampled_from([0.0, 1.0, 2.0, 3.0, 5.0, 8.0, math.inf])
+    cost = np.array(data.draw(st.lists(vals, min_size=k * n, max_size=k * n))).reshape(k, n)
+    want = min(
+        (
+            sum(cost[i, c] for i, c in enumerate(cols))
+            for cols in itertools.permutations(range(n), k)
+        ),
+        default=math.inf,
+    )
+    assert mb._assignment(cost) == want
+    saved = mb._DP_ROWS
+    mb._DP_ROWS = 0
+    try:
+        assert mb._assignment(cost) == want
+    finally:
+        mb._DP_ROWS = saved
