@@ -419,17 +419,17 @@ def zone_reach_distance(
     hit, d, last = 0, 0, 0
     n = w * h
     while front.size:
-        new = int(np.bitwise_or.reduce(bits[front])) & ~hit
-        if new:
-            hit |= new
+        found = int(np.bitwise_or.reduce(bits[front])) & ~hit
+        if found:
+            hit |= found
             last = d
             if hit == wanted:
                 break
-        new = []
+        nxt: list[np.ndarray] = []
         for nb in _shifts(front, w, n):
             nb = nb[passable[nb] & ~seen[nb]]
             seen[nb] = True
-            new.append(nb)
-        front = np.concatenate(new)
+            nxt.append(nb)
+        front = np.concatenate(nxt)
         d += 1
     return last
