@@ -52,6 +52,15 @@ the region is a superset of what the argument needs.  A region whose
 searches all ran out before ``M`` (``complete``) holds every cell any
 optimal plan can use, whatever the budget.
 
+3. *The other paths take their share.*  With a lower bound ``A`` on the
+   moves of the paths other than the one through ``x`` (the goal's clauses
+   of positive zones need distinct robots, :mod:`rmpp.move_bound`), that
+   path has at most ``M - A`` moves; a path ending in the cells ``U_C`` of a
+   counted clause leaves only the assignment ``A_C`` of the other clauses
+   to the rest, so ``d_{S_C}(x) + d_{U_C}(x) <= M - A_C`` (``S_C`` the
+   robots within ``M - A_C`` moves of ``U_C``).  ``budget_region(bound=...)``
+   is the union of these sets with the one above for ``M - A``.
+
 Inside the region the MILP may contract one-cell corridors
 (:mod:`rmpp.milp.corridors`), by the same kind of argument: points 1 and 2,
 and that a path ending outside ``R`` ends within ``N_R`` moves of it.
@@ -66,10 +75,14 @@ from __future__ import annotations
 
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rmpp.environment import Cell, Environment
+
+if TYPE_CHECKING:
+    from rmpp.move_bound import MoveBound
 
 __all__ = [
     "Region",
@@ -78,6 +91,8 @@ __all__ = [
     "budget_region",
     "zone_reach_distance",
     "count_transitions",
+    "ZoneSupport",
+    "zone_support",
 ]
 
 #: Distance of a cell not reached (within the limit) by a search.
@@ -87,6 +102,42 @@ UNREACHED = np.iinfo(np.int32).max
 def _flat(env: Environment, cells: Collection[Cell]) -> np.ndarray:
     out = [y * env.width + x for x, y in cells if env.in_grid((x, y))]
     return np.unique(np.asarray(out, dtype=np.int64))
+
+
+@dataclass(frozen=True)
+class ZoneSupport:
+    """Where the zones have a positive probability, as a sparse list.
+
+    Large maps have few zone cells: every whole-grid pass over the
+    ``(H, W, Nz)`` zone array costs what the map costs, so the planner's
+    preliminaries read this list instead (one pass to build it).
+
+    Attributes
+    ----------
+    n_cells:
+        ``W * H``.
+    cells, zones:
+        Flat cell index and 0-based zone of every ``P[cell, zone] > 0``.
+    """
+
+    n_cells: int
+    cells: np.ndarray
+    zones: np.ndarray
+
+    def mask(self, zones: Collection[int]) -> np.ndarray:
+        """``(W * H,)`` bool: cells with a positive probability of one of ``zones``."""
+        out = np.zeros(self.n_cells, dtype=bool)
+        pick = np.isin(self.zones, np.asarray(sorted({int(k) for k in zones}), dtype=np.int64))
+        out[self.cells[pick]] = True
+        return out
+
+
+def zone_support(env: Environment) -> ZoneSupport:
+    """The :class:`ZoneSupport` of ``env``'s zone probabilities (one pass over them)."""
+    nz = max(env.zone_prob.shape[2], 1)
+    flat = np.flatnonzero(env.zone_prob)
+    flat = flat[env.zone_prob.reshape(-1)[flat] > 0.0]
+    return ZoneSupport(n_cells=env.width * env.height, cells=flat // nz, zones=flat % nz)
 
 
 def passable_cells(
@@ -109,7 +160,14 @@ def passable_cells(
 
 
 def move_distances(
-    width: int, height: int, passable: np.ndarray, sources: np.ndarray, limit: int
+    width: int,
+    height: int,
+    passable: np.ndarray,
+    sources: np.ndarray,
+    limit: int,
+    *,
+    targets: np.ndarray | None = None,
+    enough: int = 0,
 ) -> tuple[np.ndarray, bool]:
     """Breadth-first move distances from ``sources`` over ``passable`` cells.
 
@@ -123,6 +181,9 @@ def move_distances(
         Flat indices of the cells at distance 0 (passable or not).
     limit:
         Largest distance searched.
+    targets, enough:
+        Stop as well once ``enough`` of the flat cells ``targets`` have a
+        distance (the rest are then :data:`UNREACHED` whatever their distance).
 
     Returns
     -------
@@ -136,7 +197,10 @@ def move_distances(
     front = np.unique(np.asarray(sources, dtype=np.int64))
     dist[front] = 0
     d = 0
+    stop = targets is not None and enough > 0
     while front.size and d < limit:
+        if stop and np.count_nonzero(dist[targets] != UNREACHED) >= enough:
+            return dist, False
         d += 1
         new = []
         for nb in _shifts(front, width, n):
@@ -197,6 +261,8 @@ def budget_region(
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
     inactive: Collection[int] = (),
+    bound: MoveBound | None = None,
+    support: ZoneSupport | None = None,
 ) -> Region:
     """The cells an optimal plan making at most ``budget`` moves can use.
 
@@ -216,28 +282,35 @@ def budget_region(
         The zones of ``zones`` the goal fixes inactive (unit clauses ``!k``):
         their cells are relevant only where a robot that may move stands (see
         the module docstring).
+    bound:
+        Lower bounds on the moves of the paths other than the one through a
+        cell (:func:`rmpp.move_bound.goal_move_bound`); ``None``: none.
+    support:
+        ``zone_support(env)`` when the caller has it (built here otherwise).
 
     Returns
     -------
     Region
-        ``{x : d_S(x) + d_R(x) <= budget} | {x : d_SR(x) <= budget}`` plus the
-        robots' and pinned cells.
+        Without ``bound``: ``{x : d_S(x) + d_R(x) <= M} | {x : d_SR(x) <= M}``
+        plus the robots' and pinned cells (``M = budget``).  With it, the
+        union of that set for ``M = budget - bound.total`` (a path ending
+        outside every counted clause's cells) and, per counted clause ``C``,
+        ``{x : d_{S_C}(x) + d_{U_C}(x) <= budget - bound.without[C]}`` (a
+        path ending in ``U_C``; ``S_C`` the robots that can reach ``U_C``
+        within that many moves), see :mod:`rmpp.move_bound`.
     """
     w, h = env.width, env.height
     passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
     pinned = _flat(env, pinned_cells)
     start_flat = _flat(env, starts)
     movable = np.setdiff1d(start_flat, pinned)
-    zp = env.zone_prob.reshape(w * h, -1)
+    support = zone_support(env) if support is None else support
     off = sorted({int(k) for k in inactive} & {int(k) for k in zones})
     cols = sorted({int(k) for k in zones} - set(off))
-    relevant = np.zeros(w * h, dtype=bool)
-    if cols:
-        relevant = np.any(zp[:, cols] > 0.0, axis=1)
+    relevant = support.mask(cols)
     if off:  # a zone fixed inactive: only the robots on it have somewhere to go
-        here = np.zeros(w * h, dtype=bool)
-        here[movable] = True
-        relevant |= here & np.any(zp[:, off] > 0.0, axis=1)
+        on_off = support.mask(off)
+        relevant[movable] |= on_off[movable]
     # robots' cells are stepping stones too (a robot may leave a cell nobody may enter)
     step = passable.copy()
     step[movable] = True
@@ -245,19 +318,59 @@ def budget_region(
     mask = np.zeros(w * h, dtype=bool)
     complete = True
     if movable.size and r_cells.size:
-        d_s, ex_s = move_distances(w, h, step, movable, budget)
-        d_r, ex_r = move_distances(w, h, step, r_cells, budget)
-        d_sr, ex_sr = move_distances(w, h, step, movable[relevant[movable]], budget)
-        both = np.flatnonzero((d_s != UNREACHED) & (d_r != UNREACHED))
-        within = d_s[both].astype(np.int64) + d_r[both] <= budget
-        mask[both[within]] = True
-        mask |= d_sr <= budget
-        # a larger budget adds nothing once every search has run dry and the
-        # sum test cut nothing
-        complete = ex_s and ex_r and ex_sr and bool(np.all(within))
+        rest = 0 if bound is None or not bound.cells else bound.total
+        free = int(budget) - rest
+        if free >= 0:
+            d_s, ex_s = move_distances(w, h, step, movable, free)
+            d_r, ex_r = move_distances(w, h, step, r_cells, free)
+            d_sr, ex_sr = move_distances(w, h, step, movable[relevant[movable]], free)
+            complete = _ellipse(mask, d_s, d_r, free) and ex_s and ex_r and ex_sr
+            mask |= d_sr <= free
+        else:
+            complete = False
+        if rest:
+            assert bound is not None
+            complete &= _clause_ellipses(mask, w, h, step, movable, bound, int(budget))
     mask[start_flat] = True
     mask[pinned] = True
     return Region(mask=mask, budget=int(budget), complete=complete)
+
+
+def _ellipse(mask: np.ndarray, d_a: np.ndarray, d_b: np.ndarray, limit: int) -> bool:
+    """Mark ``d_a + d_b <= limit`` in ``mask``; True when that test cut no reached cell."""
+    both = np.flatnonzero((d_a != UNREACHED) & (d_b != UNREACHED))
+    within = d_a[both].astype(np.int64) + d_b[both] <= limit
+    mask[both[within]] = True
+    # a larger budget adds nothing once the searches have run dry and this cut nothing
+    return bool(np.all(within))
+
+
+def _clause_ellipses(
+    mask: np.ndarray,
+    w: int,
+    h: int,
+    step: np.ndarray,
+    movable: np.ndarray,
+    bound: MoveBound,
+    budget: int,
+) -> bool:
+    """Add the cells of paths ending in a counted clause's cells; True when complete."""
+    complete = True
+    for cells, without in zip(bound.cells, bound.without):
+        limit = budget - int(without)
+        if limit < 0:
+            complete = False
+            continue
+        d_c, ex_c = move_distances(w, h, step, cells, limit)
+        # the robots that can end in U_C within the limit (a search that ran dry
+        # before the limit left out only robots that can never get there)
+        src = movable[d_c[movable] <= limit]
+        if src.size == 0:
+            complete &= ex_c
+            continue
+        d_s, ex_s = move_distances(w, h, step, src, limit)
+        complete &= _ellipse(mask, d_s, d_c, limit) and ex_s and ex_c
+    return complete
 
 
 def count_transitions(width: int, height: int, cells: np.ndarray) -> int:
@@ -275,6 +388,7 @@ def zone_reach_distance(
     tau_obs: float,
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
+    support: ZoneSupport | None = None,
 ) -> int:
     """Moves from the robots to the farthest goal zone: ``max_k min_{x in zone k} d_S(x)``.
 
@@ -290,10 +404,10 @@ def zone_reach_distance(
         return 0
     passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
     movable = np.setdiff1d(_flat(env, starts), _flat(env, pinned_cells))
-    zp = env.zone_prob.reshape(w * h, -1)[:, cols] > 0.0
-    bits = (zp.astype(np.uint32) << np.arange(len(cols), dtype=np.uint32)).sum(
-        axis=1, dtype=np.uint32
-    )
+    support = zone_support(env) if support is None else support
+    bits = np.zeros(w * h, dtype=np.uint32)
+    for i, k in enumerate(cols):  # bit i: zone cols[i]
+        bits[support.cells[support.zones == k]] |= np.uint32(1 << i)
     standable = passable.copy()
     standable[movable] = True
     wanted = int(np.bitwise_or.reduce(bits[standable]))
@@ -305,17 +419,17 @@ def zone_reach_distance(
     hit, d, last = 0, 0, 0
     n = w * h
     while front.size:
-        new = int(np.bitwise_or.reduce(bits[front])) & ~hit
-        if new:
-            hit |= new
+        found = int(np.bitwise_or.reduce(bits[front])) & ~hit
+        if found:
+            hit |= found
             last = d
             if hit == wanted:
                 break
-        parts = []
+        nxt: list[np.ndarray] = []
         for nb in _shifts(front, w, n):
             nb = nb[passable[nb] & ~seen[nb]]
             seen[nb] = True
-            parts.append(nb)
-        front = np.concatenate(parts)
+            nxt.append(nb)
+        front = np.concatenate(nxt)
         d += 1
     return last
