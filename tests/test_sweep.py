@@ -140,7 +140,9 @@ def test_interrupted_sweep_resumes_without_losing_or_repeating_a_row(tmp_path):
 def test_local_cluster_gives_the_serial_rows(tmp_path):
     spec = _spec(tmp_path, grid={"robots": [2], "tau": [0.5, 1.5]}, seeds=[3])
     serial = run_sweep(spec, out=tmp_path / "serial", serial=True, progress=False, plots=False)
-    dask = run_sweep(spec, out=tmp_path / "dask", workers=2, progress=True, plots=False)
+    dask = run_sweep(
+        spec, out=tmp_path / "dask", workers=2, batch_size=1, progress=True, plots=False
+    )
     assert "local Dask cluster of 2" in dask.where
     a, b = ResultStore(serial.rows_dir).rows(), ResultStore(dask.rows_dir).rows()
     assert _key(a) == _key(b)
@@ -460,7 +462,10 @@ def test_terminal_ctrl_c_prints_only_the_resume_line(tmp_path):
     spec = _small_spec_file(tmp_path, worlds=30, seeds=6)
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rmpp", "sweep", str(spec), "--workers", "2", "--no-progress"],
+        # --batch-size: no probe, the first stored part comes from a worker, so the
+        # cluster is up (Ctrl-C is ignored while it starts)
+        [sys.executable, "-m", "rmpp", "sweep", str(spec), "--workers", "2", "--no-progress"]
+        + ["--batch-size", "1"],
         env=env,
         cwd=tmp_path,
         stdout=subprocess.PIPE,
@@ -481,7 +486,8 @@ def test_terminal_ctrl_c_prints_only_the_resume_line(tmp_path):
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (out, err)
     assert err == "", err
-    lines = out.strip().splitlines()
+    header, *lines = out.strip().splitlines()
+    assert header.startswith("rmpp sweep: edge: cluster: 6 tasks in 6 batches of up to 1"), out
     assert len(lines) == 1, out
     assert lines[0].startswith("rmpp sweep: interrupted: run the same command again to resume")
 

@@ -100,6 +100,18 @@ def add_parsers(sub) -> None:
     sw.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     sw.add_argument("--workers", type=_int(1), default=None, help="local cluster workers")
     sw.add_argument("--serial", action="store_true", help="no Dask: run tasks in this process")
+    sw.add_argument(
+        "--cluster",
+        action="store_true",
+        help="start the local cluster even when the sweep is too small to pay for it",
+    )
+    sw.add_argument(
+        "--batch-size",
+        type=_int(1),
+        default=None,
+        metavar="N",
+        help="N tasks per Dask task (default: from the first task's measured cost)",
+    )
     sw.add_argument("--out", default=None, help="results directory (default: the spec's out)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--no-plots", action="store_true", help="do not draw the figures")
@@ -255,9 +267,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         workers=args.workers,
         serial=args.serial,
+        cluster=args.cluster,
+        batch_size=args.batch_size,
         progress=not args.no_progress,
         plots=not args.no_plots,
         retry_failed=args.retry_failed,
+        announce=lambda line: print(f"rmpp sweep: {spec.name}: {line}", flush=True),
     )
     for line in result.report():
         print(line)

@@ -1,7 +1,11 @@
 """Running a sweep: tasks on Dask (or in process), rows into the store, a progress bar.
 
-* Default: an embedded ``distributed.LocalCluster`` (one single-threaded worker
-  process per core, so a worker holds one run at a time), nothing to start.
+* Default: the first task runs here and is timed; from its cost
+  :mod:`rmpp.evaluation.batching` decides whether the others run here too (a
+  sweep too small to pay for a cluster's start-up) or on an embedded
+  ``distributed.LocalCluster`` (one single-threaded worker process per core, so a
+  worker holds one run at a time), in batches of tasks.  The decision is the
+  sweep's header line (``announce``) and a line of the report.
 * ``scheduler="tcp://host:port"``: the same sweep on an existing Dask cluster;
   its workers must be able to import ``rmpp`` (same code, same environment).
 * ``serial=True``: no Dask, tasks one after the other in this process.
@@ -12,20 +16,35 @@ Tasks already in the store are skipped (resume); ``retry_failed=True`` first
 forgets the stored tasks that have error rows, so they run again.  Rows are stored as each task
 finishes.  A task that raises on the worker (it should not: :func:`run_task`
 turns crashes into rows) or whose worker dies is stored as error rows; the sweep
-goes on.  The progress bar (tqdm) shows completed / failed / remaining and the ETA.
+goes on; a batch whose worker dies is run again task by task, so only the task
+that kills its worker gets error rows.  The progress bar (tqdm) shows completed /
+failed / remaining and the ETA.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import re
 import signal
+import threading
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from rmpp.errors import ClusterError
+from rmpp.evaluation.batching import (
+    EFFICIENCY,
+    MARGIN,
+    RunPlan,
+    batches,
+    plan_run,
+    plural,
+    startup_estimate_s,
+)
 from rmpp.evaluation.spec import SweepSpec, Task
 from rmpp.evaluation.store import ResultStore
 from rmpp.evaluation.tasks import error_rows, run_task
@@ -124,6 +143,7 @@ class SweepResult:
     interrupted: bool = False
     stored_failed: int = 0  # tasks of this spec in the store with error rows, after the call
     retried: int = 0  # failed tasks forgotten by retry_failed before running
+    plan: str = ""  # where the tasks ran and why (the header line)
 
     @property
     def rows_dir(self) -> Path:
@@ -150,6 +170,8 @@ class SweepResult:
             f"  {len(rows)} rows in {self.rows_dir}/ (Parquet, one part per task); "
             f"{self.seconds:.1f} s for the tasks, {self.startup_s:.1f} s cluster start",
         ]
+        if self.plan:
+            lines.insert(1, f"  {self.plan}")
         missions = [r for r in rows if r["kind"] == "mission" and r["outcome"] != "error"]
         for loop in ("open", "closed"):
             if any(r["loop"] == loop for r in missions):
@@ -186,18 +208,33 @@ def calibration_by_task(rows: list[dict], level: float = 0.95) -> list[tuple[str
     for r in rows:
         if r["kind"] == "mission" and r["loop"] == "open" and r["outcome"] != "error":
             groups[r["task_id"]].append(r)
-    out = []
+    out: list[tuple[str, object, bool]] = []
     for tid, rs in sorted(groups.items()):
         iv = binomial_interval(sum(bool(r["success"]) for r in rs), len(rs), level)
         out.append((tid, iv, iv.contains(float(rs[0]["predicted_success"]))))
     return out
 
 
-def _warm() -> bool:
-    """Import what tasks need once per worker, before timing starts."""
-    import rmpp.evaluation.loops  # noqa: F401
-    import rmpp.planner  # noqa: F401
+#: What a task of each kind imports (the first task pays it; a worker pays it once).
+_WARM_MODULES: dict[str, tuple[str, ...]] = {
+    "mission": ("rmpp.evaluation.loops", "rmpp.planner", "rmpp.executor"),
+    "tracking": (
+        "rps_compat",
+        "rps_compat.robotarium",
+        "rmpp.metrics",
+        "rmpp.robotarium_setup",
+        "rmpp.tracking",
+    ),
+}
 
+
+def _warm(kinds: tuple[str, ...] = ("mission",)) -> bool:
+    """Import what tasks of these kinds need, once per process, before timing starts."""
+    import importlib
+
+    for kind in kinds:
+        for name in _WARM_MODULES.get(kind, ()):
+            importlib.import_module(name)
     return True
 
 
@@ -207,9 +244,9 @@ class _Progress:
         self.completed = done
         self.total = total
         self.enabled = enabled
-        self.bar = None
+        self.bar: Any = None
 
-    def start(self):
+    def start(self) -> None:
         """Show the bar (once the tasks are about to run, not while a cluster starts)."""
         if self.enabled and self.bar is None:
             from tqdm import tqdm
@@ -219,30 +256,129 @@ class _Progress:
             )
             self._post()
 
-    def _post(self):
+    def _post(self) -> None:
         if self.bar is not None:
             self.bar.set_postfix_str(
                 f"completed {self.completed}, failed {self.failed}, "
                 f"remaining {self.total - self.completed}"
             )
 
-    def step(self, failed: bool):
+    def step(self, failed: bool) -> None:
         self.completed += 1
         self.failed += bool(failed)
         if self.bar is not None:
             self.bar.update(1)
             self._post()
 
-    def close(self):
+    def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
 
 
-def _store(store: ResultStore, task: Task, rows: list[dict], progress: _Progress) -> bool:
-    store.write(task.task_id, rows)
-    failed = any(r.get("outcome") == "error" for r in rows)
-    progress.step(failed)
-    return failed
+class _Sink:
+    """Stores a task's rows and counts it, from the main thread or the probe's."""
+
+    def __init__(self, store: ResultStore, progress: _Progress):
+        self.store = store
+        self.progress = progress
+        self.failed = 0
+        self._lock = threading.Lock()
+
+    def put(self, task: Task, rows: list[dict]) -> None:
+        with self._lock:
+            self.store.write(task.task_id, rows)
+            failed = any(r.get("outcome") == "error" for r in rows)
+            self.failed += failed
+            self.progress.step(failed)
+
+
+class _Probe:
+    """The first task, run in a thread of this process and timed (its rows are stored).
+
+    A thread, so that the decision can be taken before it ends when it is long
+    (the task then goes on here while the cluster starts and takes the others).
+    """
+
+    def __init__(self, task: Task, sink: _Sink):
+        self.task = task
+        self.sink = sink
+        self.done = threading.Event()
+        self.seconds = 0.0
+        self._t0 = 0.0
+        self._thread = threading.Thread(target=self._run, name="rmpp-probe", daemon=True)
+
+    def start(self) -> None:
+        self._t0 = time.perf_counter()
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            rows = _run_task(self.task)
+            self.seconds = time.perf_counter() - self._t0
+            self.sink.put(self.task, rows)
+        finally:
+            self.done.set()
+
+    def elapsed(self) -> float:
+        return self.seconds if self.done.is_set() else time.perf_counter() - self._t0
+
+    def wait(self, timeout: float | None) -> bool:
+        """Whether the probe ended within ``timeout`` s (None: wait for it)."""
+        # short waits, so that Ctrl-C reaches the main thread at once
+        end = None if timeout is None else time.perf_counter() + timeout
+        while not self.done.is_set():
+            left = 0.2 if end is None else min(0.2, end - time.perf_counter())
+            if left <= 0:
+                break
+            self.done.wait(left)
+        return self.done.is_set()
+
+
+def _run_task(task: Task) -> list[dict]:
+    """:func:`run_task` looked up at call time (the tests replace it)."""
+    return run_task(task)
+
+
+def _run_batch(tasks: list[Task]) -> list[list[dict]]:
+    """Several tasks on one worker, as one Dask task: each task's rows, in order.
+
+    :func:`run_task` turns every crash of a task into that task's error rows, so a
+    failing task never spoils the rows of the others in its batch.
+    """
+    return [run_task(t) for t in tasks]
+
+
+def _decide(
+    todo: list[Task], sink: _Sink, n_workers: int, force: bool, size: int | None
+) -> tuple[RunPlan, _Probe | None]:
+    """Probe the first task and decide serial or cluster for the rest (see batching)."""
+    if size is not None:  # the batch size is given: no probe
+        k = size
+        plan = RunPlan(False, len(todo), n_workers, k, 0.0, 0.0, "")
+        why = (
+            f"cluster: {plural(len(todo), 'task')} in "
+            f"{plural(plan.n_batches, 'batch', 'batches')} of up to {k} "
+            f"on {plural(n_workers, 'worker')} (batch size {k} given)"
+        )
+        return dataclasses.replace(plan, why=why), None
+    t0 = time.perf_counter()
+    _warm(tuple(sorted({t.kind for t in todo})))
+    imports = time.perf_counter() - t0  # each worker will pay it too
+    startup = startup_estimate_s(n_workers) + imports
+    probe = _Probe(todo[0], sink)
+    probe.start()
+    rest = len(todo) - 1
+    # the task cost above which the cluster pays for the rest: no need to wait longer
+    used = max(1, min(n_workers, rest))
+    gain = MARGIN - 1.0 / (used * EFFICIENCY)
+    enough = startup / (rest * gain) if rest > 0 and gain > 0 and not force else None
+    if force:  # the cluster anyway: the probe only sizes the batches
+        enough = startup
+    finished = probe.wait(enough)
+    plan = plan_run(
+        rest, probe.elapsed(), n_workers, startup, lower_bound=not finished, force_cluster=force
+    )
+    return plan, probe
 
 
 def run_sweep(
@@ -252,13 +388,23 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     serial: bool = False,
+    cluster: bool = False,
+    batch_size: int | None = None,
     progress: bool = True,
     plots: bool = True,
     max_tasks: int | None = None,
     retry_failed: bool = False,
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    announce: Callable[[str], None] | None = None,
 ) -> SweepResult:
     """Run every task of ``spec`` not stored yet; see the module docstring.
+
+    Without ``serial`` or ``scheduler``, the first task runs here and is timed,
+    and :func:`rmpp.evaluation.batching.plan_run` decides whether the others
+    run here too or on a local cluster, in batches of how many tasks
+    (``cluster=True``: the cluster whatever the prediction; ``batch_size``:
+    that many tasks a batch, no probe).  ``announce`` receives the decision's
+    line (the sweep's header) as soon as it is taken.
 
     ``max_tasks`` runs at most that many of the remaining tasks (the others stay
     for a later call: resuming works the same way).  ``retry_failed`` runs the
@@ -267,6 +413,8 @@ def run_sweep(
     ``connect_timeout_s`` raises :class:`rmpp.errors.ClusterError` before
     anything is written.
     """
+    if batch_size is not None and batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     out = Path(out) if out is not None else spec.out
     store = ResultStore(rows_dir(out))
     every: dict[str, Task] = {}
@@ -284,81 +432,131 @@ def run_sweep(
     if max_tasks is not None:
         todo = todo[:max_tasks]
     bar = _Progress(len(every), len(done & set(every)), progress)
-    failed = 0
+    sink = _Sink(store, bar)
     interrupted = False
     t_start = time.perf_counter()
+    t0 = t_start
     startup = 0.0
     where = "this process"
-    client = cluster = None
+    header = ""
+    client: Any = None
+    local: Any = None
+    probe: _Probe | None = None
+
+    def say(line: str) -> None:
+        nonlocal header
+        header = line
+        if announce is not None:
+            announce(line)
+
     try:
+        rest = todo
+        use_cluster = not serial
         if serial:
-            t0 = time.perf_counter()
+            say(f"serial: {plural(len(todo), 'task')} in this process (--serial)")
+        elif scheduler is None:
+            n = workers or _cores()
+            if batch_size is None and not todo:
+                use_cluster = False
+                say("serial: no task left")
+            else:
+                plan, probe = _decide(todo, sink, n, cluster, batch_size)
+                say(plan.why)
+                use_cluster = not plan.serial
+                rest = todo[1:] if probe is not None else todo
+                size = plan.batch
+        else:
+            size = batch_size or 1
+        if not use_cluster:
             bar.start()
-            for t in todo:
-                failed += _store(store, t, run_task(t), bar)
+            if probe is not None:
+                probe.wait(None)
+            for t in rest:
+                sink.put(t, _run_task(t))
         else:
             from distributed import Client, LocalCluster, as_completed
 
             if scheduler:
                 client = _connect(scheduler, connect_timeout_s)
                 where = f"the Dask cluster at {scheduler}"
+                n_batches = len(batches(len(rest), size))
+                say(
+                    f"cluster: {plural(len(rest), 'task')} in "
+                    f"{plural(n_batches, 'batch', 'batches')} of up to {size} on the "
+                    f"Dask cluster at {scheduler}"
+                )
             else:
                 import dask
 
-                n = workers or _cores()
                 # the workers' statistical profiler samples every thread each 10 ms: about
                 # 10 % of a run's CPU time here, for a profile nobody reads
                 with (
                     dask.config.set({"distributed.worker.profile.enabled": False}),
                     _children_ignore_sigint(),
                 ):
-                    cluster = LocalCluster(
+                    local = LocalCluster(
                         n_workers=n,
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
                         silence_logs=logging.ERROR,
                     )
-                client = Client(cluster)
+                client = Client(local)
                 where = f"a local Dask cluster of {n} worker process(es)"
-            client.run(_warm)
+            kinds = tuple(sorted({t.kind for t in rest}))
+            client.run(_warm, kinds)
             startup = time.perf_counter() - t_start
             t0 = time.perf_counter()
             bar.start()
-            futures = {
-                client.submit(run_task, t, key=f"rmpp-{t.task_id}", pure=False, retries=0): t
-                for t in todo
-            }
-            for fut in as_completed(futures):
-                t = futures[fut]
+            futures: dict[Any, list[Task]] = {}
+            for b in batches(len(rest), size):
+                group = [rest[i] for i in b]
+                key = f"rmpp-{group[0].task_id}-{len(group)}"
+                futures[client.submit(_run_batch, group, key=key, pure=False, retries=0)] = group
+            pending = as_completed(futures)
+            for fut in pending:
+                group = futures[fut]
                 try:
-                    rows = fut.result()
+                    results = fut.result()
                 except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error...
-                    rows = error_rows(t, exc)
-                failed += _store(store, t, rows, bar)
+                    if len(group) > 1:  # run its tasks apart: only the culprit fails
+                        for t in group:
+                            one = client.submit(
+                                _run_batch, [t], key=f"rmpp-{t.task_id}-alone", pure=False
+                            )
+                            futures[one] = [t]
+                            pending.add(one)
+                        fut.release()
+                        continue
+                    results = [error_rows(group[0], exc)]
+                for t, rows in zip(group, results):
+                    sink.put(t, rows)
                 fut.release()
+            if probe is not None:
+                probe.wait(None)  # the first task, still running here
     except KeyboardInterrupt:
         interrupted = True
     finally:
         bar.close()
         if client is not None:
             client.close()
-        if cluster is not None:
-            cluster.close()
-    seconds = time.perf_counter() - (t0 if "t0" in locals() else t_start)
+        if local is not None:
+            local.close()
+    seconds = time.perf_counter() - t0
     result = SweepResult(
         spec=spec,
         out=out,
         tasks=len(every),
         skipped=len(done & set(every)),
         ran=bar.completed - len(done & set(every)),
-        failed=failed,
+        failed=sink.failed,
         seconds=seconds,
         startup_s=startup,
         where=where,
         interrupted=interrupted,
         stored_failed=len(store.failed() & set(every)),
         retried=retried,
+        plan=header,
     )
     if plots and not interrupted and store.done():
         result.figures = draw_figures(store.rows(), out / "figures")

@@ -1,0 +1,100 @@
+"""Sweep wall time: ``rmpp sweep --serial`` against the local cluster, spec by spec.
+
+For each shipped spec in ``sweeps/`` (or those named), back to back in one session:
+
+* ``serial``: ``rmpp sweep SPEC --serial``;
+* ``cluster``: ``rmpp sweep SPEC`` (the default: the local Dask cluster, under the
+  batching / sizing policy of :mod:`rmpp.evaluation.runner`);
+* with ``--baseline DIR``: also ``rmpp sweep SPEC`` run from another checkout
+  ``DIR`` (e.g. a worktree of ``main``), so old and new are timed side by side.
+
+Each run is a fresh ``python -m rmpp sweep`` process into an empty results folder
+(``--no-progress --no-plots``), timed end to end: process start, imports, cluster
+start, every task, the rows stored.  That is what a user waits for.  The variants
+are interleaved per spec and repetition, so that they meet the same machine load;
+the 1-minute load average is printed before each run.  The cluster's header line
+(its decision) is printed too.
+
+Run: ``python bench/bench_sweep_cluster.py [SPEC ...] [--repeat N] [--baseline DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"{one:.2f} {five:.2f} {fifteen:.2f}"
+
+
+def _run(code: Path, spec: Path, out: Path, extra: list[str]) -> tuple[float, list[str]]:
+    """Wall time (s) of one ``rmpp sweep`` process run from checkout ``code``; its stdout."""
+    env = {**os.environ, "PYTHONPATH": str(code), "MPLBACKEND": "Agg"}
+    cmd = [sys.executable, "-m", "rmpp", "sweep", str(spec), "--out", str(out)]
+    cmd += ["--no-progress", "--no-plots", *extra]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, cwd=code, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
+    return dt, proc.stdout.splitlines()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("specs", nargs="*", help="spec files (default: every sweeps/*.toml)")
+    ap.add_argument("--repeat", type=int, default=1, help="repetitions of each pair")
+    ap.add_argument("--baseline", type=Path, default=None, help="another checkout to time too")
+    ap.add_argument("--skip", action="append", default=[], help="spec name to leave out")
+    args = ap.parse_args()
+    specs = [Path(s).resolve() for s in args.specs] or sorted((ROOT / "sweeps").glob("*.toml"))
+    specs = [s for s in specs if s.stem not in args.skip]
+    variants: list[tuple[str, Path, list[str]]] = [("serial", ROOT, ["--serial"])]
+    if args.baseline is not None:
+        variants.append(("cluster (baseline)", args.baseline.resolve(), []))
+    variants.append(("cluster", ROOT, []))
+    print(f"cores: {os.cpu_count()}, python {sys.version.split()[0]}, code {ROOT}")
+    if args.baseline is not None:
+        print(f"baseline code {args.baseline.resolve()}")
+    summary = []
+    tmp = Path(tempfile.mkdtemp(prefix="rmpp-bench-sweep-"))
+    try:
+        for spec in specs:
+            for rep in range(args.repeat):
+                times = {}
+                for name, code, extra in variants:
+                    out = tmp / f"{spec.stem}-{rep}-{name.split()[0]}-{len(times)}"
+                    load = _load()
+                    dt, lines = _run(code, spec, out, extra)
+                    times[name] = dt
+                    head = next((x for x in lines if x.startswith("rmpp sweep:")), "")
+                    plan = next((x.strip() for x in lines if "batch" in x or "serial:" in x), "")
+                    print(f"{spec.stem:13s} {name:19s} {dt:7.1f} s  load {load}")
+                    print(f"{'':13s}   {head}")
+                    if plan and name != "serial":
+                        print(f"{'':13s}   {plan}")
+                    shutil.rmtree(out, ignore_errors=True)
+                ratios = "  ".join(
+                    f"{n}/serial {times[n] / times['serial']:.2f}" for n in times if n != "serial"
+                )
+                summary.append(f"{spec.stem:13s} serial {times['serial']:7.1f} s  {ratios}")
+                print(f"{spec.stem:13s} time ratio  {ratios}  (load now {_load()})")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print("\nsummary (time / serial time: < 1 means the cluster is faster):")
+    for line in summary:
+        print("  " + line)
+
+
+if __name__ == "__main__":
+    main()

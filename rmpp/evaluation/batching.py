@@ -1,0 +1,202 @@
+"""How a sweep's tasks are run: in this process, or on the local cluster in batches.
+
+A local Dask cluster costs seconds to start (worker processes importing Dask and
+``rmpp``) and milliseconds to tenths of a second per Dask task (the scheduler runs
+in the sweep's own process and competes with the workers for the cores).  A sweep
+of a few small tasks never gets that back.  The policy, from the measured cost of
+one task (the *probe*, run in this process while nothing else runs; its rows are
+kept like any other task's):
+
+* predicted serial time ``W = n * c`` (``n`` tasks left, ``c`` s per task);
+* predicted cluster time ``S + W / (w * EFFICIENCY)``, ``S`` the estimated start-up
+  (:func:`startup_estimate_s`), ``w`` the workers that get work;
+* the cluster is started only when its predicted time is at most ``MARGIN`` times
+  the serial one, otherwise the remaining tasks run in this process.  The margin
+  is there because both predictions are rough: a wrong "serial" costs the
+  parallel speed-up of a small sweep, a wrong "cluster" the start-up, and the
+  promise is that the cluster is never much slower than serial.
+
+On the cluster, tasks go in batches of consecutive tasks (one Dask task each) of
+about ``BATCH_TARGET_S`` seconds of work, but never so few batches that a worker
+idles while another finishes a long one (at least ``BATCHES_PER_WORKER`` batches
+per worker when there are tasks enough).
+
+Everything here is arithmetic on measured figures: the runner
+(:mod:`rmpp.evaluation.runner`) measures, this module decides and words the
+decision for the sweep's header.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+__all__ = [
+    "BATCHES_PER_WORKER",
+    "BATCH_TARGET_S",
+    "EFFICIENCY",
+    "MARGIN",
+    "STARTUP_QUIET_S",
+    "RunPlan",
+    "batch_size",
+    "batches",
+    "plan_run",
+    "plural",
+    "startup_estimate_s",
+]
+
+#: Start-up of a 2-worker local cluster on an idle 2-core machine (s): the
+#: scheduler, the worker processes and their imports of Dask and ``rmpp``.
+STARTUP_QUIET_S = 4.0
+#: Extra start-up per worker beyond the first (s), on an idle machine.
+STARTUP_PER_WORKER_S = 1.0
+#: Fraction of ``w`` workers' speed-up that a sweep gets (the scheduler and the
+#: storing of rows run in this process, beside the workers).
+EFFICIENCY = 0.8
+#: The cluster is chosen when it is predicted to take at most this share of the
+#: serial time.
+MARGIN = 0.8
+#: Work per batch (s): enough that a Dask task's overhead (up to ~0.3 s each on a
+#: loaded 2-core machine) is a small part of it, little enough that a killed
+#: worker loses little and the progress bar moves.
+BATCH_TARGET_S = 2.0
+#: Batches per worker at least (when there are tasks enough), so that the last
+#: batches finish at about the same time on every worker.
+BATCHES_PER_WORKER = 3
+
+
+def startup_estimate_s(workers: int, load: float | None = None, cores: int | None = None) -> float:
+    """Estimated start-up of a local cluster of ``workers`` processes (s).
+
+    The idle-machine figure scaled by how many runnable processes share each core
+    (the 1-minute load average over the cores, at least 1): under load the workers'
+    imports get the same share of a core as any other process, and so does the
+    probe whose cost ``c`` this is compared with.
+    """
+    if load is None:
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    if cores is None:
+        cores = os.cpu_count() or 1
+    crowd = max(1.0, load / max(1, cores))
+    return (STARTUP_QUIET_S + STARTUP_PER_WORKER_S * max(0, workers - 2)) * crowd
+
+
+def batch_size(n_tasks: int, task_s: float, workers: int) -> int:
+    """Tasks per batch: about :data:`BATCH_TARGET_S` of work, enough batches to share.
+
+    Parameters
+    ----------
+    n_tasks : int
+        Tasks to run on the cluster.
+    task_s : float
+        Estimated cost of one task (s); 0 or less means unknown (one task a batch).
+    workers : int
+        Worker processes.
+    """
+    if n_tasks <= 0 or task_s <= 0:
+        return 1
+    by_work = max(1, math.floor(BATCH_TARGET_S / task_s))
+    by_share = max(1, n_tasks // (BATCHES_PER_WORKER * max(1, workers)))
+    return max(1, min(by_work, by_share))
+
+
+def batches(n_tasks: int, size: int) -> list[range]:
+    """Consecutive index ranges of at most ``size`` covering ``range(n_tasks)``."""
+    if size < 1:
+        raise ValueError(f"batch size must be >= 1, got {size}")
+    return [range(i, min(i + size, n_tasks)) for i in range(0, n_tasks, size)]
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Where the remaining tasks of a sweep run, and why.
+
+    Attributes
+    ----------
+    serial : bool
+        True: in this process, one after the other.
+    tasks : int
+        Tasks this plan covers (after the probe, if there was one).
+    workers : int
+        Cluster workers (0 when serial).
+    batch : int
+        Tasks per batch (1 when serial).
+    task_s : float
+        Estimated cost of a task (s); 0 when not measured.
+    startup_s : float
+        Estimated cluster start-up (s); 0 when it did not matter.
+    why : str
+        The decision in words, for the sweep's header.
+    """
+
+    serial: bool
+    tasks: int
+    workers: int
+    batch: int
+    task_s: float
+    startup_s: float
+    why: str
+
+    @property
+    def n_batches(self) -> int:
+        return 0 if self.serial else math.ceil(self.tasks / self.batch)
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``"1 batch"``, ``"3 batches"``: ``n`` and the word, plural ``many`` (default word + s)."""
+    return f"{n} {word if n == 1 else (many or word + 's')}"
+
+
+def plan_run(
+    n_tasks: int,
+    task_s: float,
+    workers: int,
+    startup_s: float,
+    *,
+    lower_bound: bool = False,
+    force_cluster: bool = False,
+    size: int | None = None,
+) -> RunPlan:
+    """Serial or cluster (and the batches) for ``n_tasks`` tasks of ``task_s`` s each.
+
+    Parameters
+    ----------
+    n_tasks : int
+        Tasks still to run (the probe excluded).
+    task_s : float
+        Measured cost of one task (s).
+    workers : int
+        Worker processes the cluster would have.
+    startup_s : float
+        Estimated start-up of that cluster (s).
+    lower_bound : bool
+        ``task_s`` is a lower bound (the probe had not finished when the decision
+        was due); the wording says "over".
+    force_cluster : bool
+        Start the cluster whatever the prediction (``rmpp sweep --cluster``).
+    size : int, optional
+        Tasks per batch instead of :func:`batch_size`'s.
+    """
+    over = "over " if lower_bound else "~"
+    work = n_tasks * task_s
+    used = max(1, min(workers, n_tasks))
+    cluster_s = startup_s + work / (used * EFFICIENCY)
+    if n_tasks == 0:
+        return RunPlan(True, 0, 0, 1, task_s, 0.0, "serial: no task left")
+    if not force_cluster and cluster_s > MARGIN * work:
+        why = (
+            f"serial: {plural(n_tasks, 'task')} of {over}{task_s:.2g} s "
+            f"(~{work:.0f} s of work) do not pay for a cluster of {workers} workers "
+            f"(~{startup_s:.0f} s to start, predicted {cluster_s:.0f} s)"
+        )
+        return RunPlan(True, n_tasks, 0, 1, task_s, startup_s, why)
+    k = size if size is not None else batch_size(n_tasks, task_s, workers)
+    plan = RunPlan(False, n_tasks, workers, k, task_s, startup_s, "")
+    reason = "--cluster" if force_cluster else f"predicted {cluster_s:.0f} s against {work:.0f} s"
+    why = (
+        f"cluster: {plural(n_tasks, 'task')} of {over}{task_s:.2g} s in "
+        f"{plural(plan.n_batches, 'batch', 'batches')} of up to {k} on {plural(workers, 'worker')} "
+        f"({reason})"
+    )
+    return RunPlan(False, n_tasks, workers, k, task_s, startup_s, why)

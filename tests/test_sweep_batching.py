@@ -1,0 +1,201 @@
+"""Batched sweeps and the serial-or-cluster decision (rmpp.evaluation.batching).
+
+The policy's arithmetic against an independent restatement of the rule; batched
+cluster runs against serial runs (same rows, a crashing task is its own error rows,
+a task that kills its worker takes only its own rows with it); an interrupted
+batched run resumes without losing or repeating a row."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("distributed")
+pytest.importorskip("pyarrow")
+
+from rmpp.evaluation import batching  # noqa: E402
+from rmpp.evaluation.runner import rows_dir, run_sweep  # noqa: E402
+from rmpp.evaluation.spec import SweepSpec, load_spec, spec_from_dict  # noqa: E402
+from rmpp.evaluation.store import ResultStore  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+THESIS_51 = ROOT / "experiments" / "thesis_5_1" / "scenario.toml"
+
+
+def _key(rows):
+    return sorted((r["run"], r["outcome"], r["success"], r["moves"], r["reason"]) for r in rows)
+
+
+def _spec(tmp_path, **over):
+    d = {
+        "name": "b",
+        "out": str(tmp_path / "res"),
+        "worlds": 3,
+        "seeds": [0, 1],
+        "scenarios": [{"path": str(THESIS_51)}],
+        "grid": {"robots": [2, 3], "tau": [0.5, 1.5]},  # tau = 1.5: a crashing configuration
+    }
+    d.update(over)
+    return spec_from_dict(d)
+
+
+# ----------------------------------------------------------------------------- the policy
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    n=st.integers(0, 500),
+    c=st.floats(1e-4, 500.0),
+    w=st.integers(1, 16),
+    s=st.floats(0.0, 120.0),
+)
+def test_the_decision_is_the_documented_rule(n, c, w, s):
+    plan = batching.plan_run(n, c, w, s)
+    if n == 0:
+        assert plan.serial and plan.tasks == 0
+        return
+    serial_s = n * c
+    cluster_s = s + serial_s / (min(w, n) * batching.EFFICIENCY)
+    assert plan.serial == (cluster_s > batching.MARGIN * serial_s)
+    assert plan.why.startswith("serial:" if plan.serial else "cluster:")
+    assert f"{n} task" in plan.why
+    if not plan.serial:
+        assert plan.workers == w and f"{plan.n_batches} batch" in plan.why
+
+
+@settings(max_examples=300, deadline=None)
+@given(n=st.integers(1, 2000), c=st.floats(1e-4, 100.0), w=st.integers(1, 16))
+def test_batches_cover_every_task_once_in_order_and_share_the_work(n, c, w):
+    k = batching.batch_size(n, c, w)
+    parts = batching.batches(n, k)
+    assert [i for b in parts for i in b] == list(range(n))
+    assert all(1 <= len(b) <= k for b in parts)
+    # a batch holds at most the target work, unless one task alone is more
+    assert k == 1 or k * c <= batching.BATCH_TARGET_S
+    # enough batches that every worker gets several, when there are tasks enough
+    if n >= batching.BATCHES_PER_WORKER * w:
+        assert len(parts) >= batching.BATCHES_PER_WORKER * w
+    # and no smaller than needed: one more task per batch would break a bound
+    assert (k + 1) * c > batching.BATCH_TARGET_S or (k + 1) > n // (batching.BATCHES_PER_WORKER * w)
+
+
+def test_startup_estimate_grows_with_load_and_workers():
+    quiet = batching.startup_estimate_s(2, load=0.5, cores=2)
+    assert quiet == batching.STARTUP_QUIET_S
+    assert batching.startup_estimate_s(2, load=8.0, cores=2) == pytest.approx(4 * quiet)
+    assert batching.startup_estimate_s(4, load=0.0, cores=2) > quiet
+
+
+# ----------------------------------------------------------------------------- runs
+
+
+def test_a_sweep_too_small_for_a_cluster_runs_here_and_says_why(tmp_path):
+    spec = _spec(tmp_path, grid={"robots": [2]}, seeds=[0, 1], worlds=2)
+    said: list[str] = []
+    res = run_sweep(spec, workers=2, progress=False, plots=False, announce=said.append)
+    assert res.where == "this process" and res.ran == 2
+    assert len(said) == 1 and said[0].startswith("serial: 1 task of ~"), said
+    assert "do not pay for a cluster of 2 workers" in said[0]
+    assert said[0] in "\n".join(res.report())
+    rows = ResultStore(res.rows_dir).rows()
+    assert {r["worker"].rsplit(":", 1)[1] for r in rows} == {str(os.getpid())}
+    fresh = run_sweep(spec, out=tmp_path / "serial", serial=True, progress=False, plots=False)
+    assert _key(rows) == _key(ResultStore(fresh.rows_dir).rows())
+
+
+def test_batched_cluster_rows_are_the_serial_rows_and_crashes_stay_their_own(tmp_path):
+    spec = _spec(tmp_path)
+    serial = run_sweep(spec, out=tmp_path / "serial", serial=True, progress=False, plots=False)
+    said: list[str] = []
+    batched = run_sweep(
+        spec,
+        out=tmp_path / "batched",
+        workers=2,
+        batch_size=3,
+        progress=False,
+        plots=False,
+        announce=said.append,
+    )
+    assert said == ["cluster: 8 tasks in 3 batches of up to 3 on 2 workers (batch size 3 given)"]
+    a, b = ResultStore(serial.rows_dir).rows(), ResultStore(batched.rows_dir).rows()
+    assert _key(a) == _key(b)
+    assert batched.failed == serial.failed == 4  # the tau = 1.5 tasks, nothing else
+    for r in b:
+        # a crash is the crashing task's rows only, with its own reason, in any batch
+        assert (r["outcome"] == "error") == (r["tau"] == 1.5)
+        if r["outcome"] == "error":
+            assert "tau" in r["reason"] and r["task_id"] in r["run"]
+    assert {r["worker"] for r in b}.isdisjoint({r["worker"] for r in a})  # run by workers
+
+
+def test_a_task_that_kills_its_worker_loses_only_its_own_rows(tmp_path, monkeypatch):
+    dask = pytest.importorskip("dask")
+    from worker_killer import DiesInWorker
+
+    spec = _spec(tmp_path, grid={"robots": [2]}, seeds=[0, 1, 2, 3])
+    tasks = spec.tasks()
+    doomed = tasks[1].task_id
+    tasks[1] = dataclasses.replace(tasks[1], params={**tasks[1].params, "boom": DiesInWorker()})
+    monkeypatch.setattr(SweepSpec, "tasks", lambda self: list(tasks))
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # fail at once
+        res = run_sweep(spec, workers=2, batch_size=2, progress=False, plots=False)
+    rows = ResultStore(res.rows_dir).rows()
+    assert res.ran == 4 and res.failed == 1
+    bad = [r for r in rows if r["outcome"] == "error"]
+    assert {r["task_id"] for r in bad} == {doomed} and len(bad) == 2  # one per loop
+    assert all(r["reason"] for r in bad)
+    # its batch mate ran again on its own and gave its full rows
+    good = [r for r in rows if r["task_id"] != doomed]
+    assert len(good) == 3 * 3 * 2 and all(r["outcome"] != "error" for r in good)
+
+
+def test_an_interrupted_batched_sweep_resumes_without_losing_or_repeating_a_row(tmp_path):
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text(
+        f'name = "r"\nout = "res"\nworlds = 6\nseeds = 6\n'
+        f'[[scenarios]]\npath = "{THESIS_51}"\n[grid]\nrobots = [2, 3]\n'
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    cmd = [sys.executable, "-m", "rmpp", "sweep", str(spec_file), "--no-progress"]
+    proc = subprocess.Popen(
+        cmd + ["--workers", "2", "--batch-size", "2"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its workers in its process group: killed with it
+    )
+    store = ResultStore(rows_dir(tmp_path / "res"))
+    deadline = time.monotonic() + 180
+    while len(store.done()) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # sweep and workers, no clean-up at all
+    proc.wait(30)
+    partial = store.done()
+    assert 1 <= len(partial) < 12, "the sweep was not interrupted midway"
+    # batches of 2 store their tasks together: the stored parts are whole batches or
+    # the task a batch was rerun alone for, never half a task
+    res = run_sweep(load_spec(spec_file), workers=2, batch_size=2, progress=False, plots=False)
+    assert res.skipped == len(partial) and res.ran == 12 - len(partial)
+    rows = store.rows()
+    assert len(rows) == 12 * 6 * 2 and len({r["run"] for r in rows}) == len(rows)
+    fresh = run_sweep(
+        load_spec(spec_file), out=tmp_path / "fresh", serial=True, progress=False, plots=False
+    )
+    assert _key(rows) == _key(ResultStore(fresh.rows_dir).rows())
+
+
+def test_the_batch_size_must_be_positive(tmp_path):
+    with pytest.raises(ValueError, match="batch_size must be >= 1, got 0"):
+        run_sweep(_spec(tmp_path), batch_size=0, progress=False, plots=False)
+    assert not (tmp_path / "res").exists()
+    with pytest.raises(ValueError, match="batch size must be >= 1, got 0"):
+        batching.batches(3, 0)
