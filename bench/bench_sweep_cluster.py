@@ -50,15 +50,37 @@ def _run(code: Path, spec: Path, out: Path, extra: list[str]) -> tuple[float, li
     return dt, proc.stdout.splitlines()
 
 
+def _smaller(spec: Path, seeds: str | None) -> Path:
+    """``spec`` with ``seeds = N`` (written beside it: its relative paths still hold)."""
+    if seeds is None:
+        return spec
+    import re
+
+    text, n = re.subn(r"(?m)^seeds\s*=.*$", f"seeds = {int(seeds)}", spec.read_text())
+    if n != 1:
+        raise SystemExit(f"{spec}: no top-level 'seeds = ...' line to replace")
+    copy = spec.with_name(f".bench-{spec.stem}-seeds{seeds}.toml")
+    copy.write_text(text)
+    return copy
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("specs", nargs="*", help="spec files (default: every sweeps/*.toml)")
     ap.add_argument("--repeat", type=int, default=1, help="repetitions of each pair")
     ap.add_argument("--baseline", type=Path, default=None, help="another checkout to time too")
     ap.add_argument("--skip", action="append", default=[], help="spec name to leave out")
+    ap.add_argument(
+        "--seeds",
+        action="append",
+        default=[],
+        metavar="NAME=N",
+        help="run spec NAME with seeds = N (a smaller copy of it, beside it, removed after)",
+    )
     args = ap.parse_args()
     specs = [Path(s).resolve() for s in args.specs] or sorted((ROOT / "sweeps").glob("*.toml"))
     specs = [s for s in specs if s.stem not in args.skip]
+    fewer = dict(x.split("=", 1) for x in args.seeds)
     variants: list[tuple[str, Path, list[str]]] = [("serial", ROOT, ["--serial"])]
     if args.baseline is not None:
         variants.append(("cluster (baseline)", args.baseline.resolve(), []))
@@ -70,6 +92,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="rmpp-bench-sweep-"))
     try:
         for spec in specs:
+            spec = _smaller(spec, fewer.get(spec.stem))
             for rep in range(args.repeat):
                 times = {}
                 for name, code, extra in variants:
@@ -77,20 +100,19 @@ def main() -> None:
                     load = _load()
                     dt, lines = _run(code, spec, out, extra)
                     times[name] = dt
-                    head = next((x for x in lines if x.startswith("rmpp sweep:")), "")
-                    plan = next((x.strip() for x in lines if "batch" in x or "serial:" in x), "")
-                    print(f"{spec.stem:13s} {name:19s} {dt:7.1f} s  load {load}")
-                    print(f"{'':13s}   {head}")
-                    if plan and name != "serial":
-                        print(f"{'':13s}   {plan}")
+                    print(f"{spec.stem:13s} {name:19s} {dt:7.1f} s  load {load}", flush=True)
+                    for x in lines[:3]:  # the header (new code), the summary's first lines
+                        print(f"{'':13s}   {x.strip()}", flush=True)
                     shutil.rmtree(out, ignore_errors=True)
                 ratios = "  ".join(
                     f"{n}/serial {times[n] / times['serial']:.2f}" for n in times if n != "serial"
                 )
                 summary.append(f"{spec.stem:13s} serial {times['serial']:7.1f} s  {ratios}")
-                print(f"{spec.stem:13s} time ratio  {ratios}  (load now {_load()})")
+                print(f"{spec.stem:13s} time ratio  {ratios}  (load now {_load()})", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        for p in ROOT.glob("sweeps/.bench-*.toml"):
+            p.unlink()
     print("\nsummary (time / serial time: < 1 means the cluster is faster):")
     for line in summary:
         print("  " + line)

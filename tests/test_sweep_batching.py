@@ -57,15 +57,24 @@ def _spec(tmp_path, **over):
     c=st.floats(1e-4, 500.0),
     w=st.integers(1, 16),
     s=st.floats(0.0, 120.0),
+    g=st.one_of(st.none(), st.floats(1.0, 16.0)),
 )
-def test_the_decision_is_the_documented_rule(n, c, w, s):
-    plan = batching.plan_run(n, c, w, s)
+def test_the_decision_is_the_documented_rule(n, c, w, s, g):
+    plan = batching.plan_run(n, c, w, s, parallelism=g)
     if n == 0:
         assert plan.serial and plan.tasks == 0
         return
     serial_s = n * c
-    cluster_s = s + serial_s / (min(w, n) * batching.EFFICIENCY)
+    cluster_s = s + serial_s / (min(w, n, w if g is None else g) * batching.EFFICIENCY)
     assert plan.serial == (cluster_s > batching.MARGIN * serial_s)
+    # the waiting bound of the runner: above it the cluster, below it serial
+    bound = batching.cost_from_which_cluster_pays(n, w, s, g)
+    if bound is None:
+        assert plan.serial
+    elif c > bound * (1 + 1e-9):
+        assert not plan.serial
+    elif c < bound * (1 - 1e-9):
+        assert plan.serial
     assert plan.why.startswith("serial:" if plan.serial else "cluster:")
     assert f"{n} task" in plan.why
     if not plan.serial:
@@ -88,6 +97,22 @@ def test_batches_cover_every_task_once_in_order_and_share_the_work(n, c, w):
     assert (k + 1) * c > batching.BATCH_TARGET_S or (k + 1) > n // (batching.BATCHES_PER_WORKER * w)
 
 
+def test_parallel_gain_is_the_share_ratio_within_one_and_the_workers():
+    assert batching.parallel_gain(0.5, 1.0, 2) == pytest.approx(2.0)  # two idle cores
+    assert batching.parallel_gain(0.12, 0.13, 2) == pytest.approx(0.13 / 0.12)  # fixed share
+    assert batching.parallel_gain(0.5, 0.4, 2) == 1.0  # noise below 1: no gain
+    assert batching.parallel_gain(0.3, 1.5, 2) == 2.0  # never more than the workers
+    assert batching.parallel_gain(0.0, 1.0, 3) == 3.0  # nothing measured
+
+
+def test_a_machine_without_parallelism_never_gets_a_cluster():
+    # a fixed share: two processes get what one gets; however long the tasks
+    for n, c in ((10, 1.0), (1000, 60.0)):
+        plan = batching.plan_run(n, c, 2, 4.0, parallelism=1.05)
+        assert plan.serial and "1.1x CPU for parallel processes" in plan.why
+    assert batching.cost_from_which_cluster_pays(1000, 2, 4.0, 1.05) is None
+
+
 def test_startup_estimate_grows_with_load_and_workers():
     quiet = batching.startup_estimate_s(2, load=0.5, cores=2)
     assert quiet == batching.STARTUP_QUIET_S
@@ -103,8 +128,7 @@ def test_a_sweep_too_small_for_a_cluster_runs_here_and_says_why(tmp_path):
     said: list[str] = []
     res = run_sweep(spec, workers=2, progress=False, plots=False, announce=said.append)
     assert res.where == "this process" and res.ran == 2
-    assert len(said) == 1 and said[0].startswith("serial: 1 task of ~"), said
-    assert "do not pay for a cluster of 2 workers" in said[0]
+    assert len(said) == 1 and said[0].startswith("serial: "), said
     assert said[0] in "\n".join(res.report())
     rows = ResultStore(res.rows_dir).rows()
     assert {r["worker"].rsplit(":", 1)[1] for r in rows} == {str(os.getpid())}

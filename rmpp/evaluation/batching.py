@@ -9,7 +9,9 @@ kept like any other task's):
 
 * predicted serial time ``W = n * c`` (``n`` tasks left, ``c`` s per task);
 * predicted cluster time ``S + W / (w * EFFICIENCY)``, ``S`` the estimated start-up
-  (:func:`startup_estimate_s`), ``w`` the workers that get work;
+  (:func:`startup_estimate_s`), ``w`` the workers that get work, at most the
+  parallelism the machine gives at the moment (:func:`parallel_gain`: a machine
+  shared with other jobs may give two processes no more CPU than one);
 * the cluster is started only when its predicted time is at most ``MARGIN`` times
   the serial one, otherwise the remaining tasks run in this process.  The margin
   is there because both predictions are rough: a wrong "serial" costs the
@@ -38,8 +40,10 @@ __all__ = [
     "EFFICIENCY",
     "MARGIN",
     "STARTUP_QUIET_S",
+    "parallel_gain",
     "RunPlan",
     "batch_size",
+    "cost_from_which_cluster_pays",
     "batches",
     "plan_run",
     "plural",
@@ -80,6 +84,41 @@ def startup_estimate_s(workers: int, load: float | None = None, cores: int | Non
         cores = os.cpu_count() or 1
     crowd = max(1.0, load / max(1, cores))
     return (STARTUP_QUIET_S + STARTUP_PER_WORKER_S * max(0, workers - 2)) * crowd
+
+
+def parallel_gain(alone: float, together: float, workers: int) -> float:
+    """How many processes' worth of CPU a second process adds, in ``[1, workers]``.
+
+    Parameters
+    ----------
+    alone : float
+        CPU share (CPU s per wall s) of one busy process running alone (the probe).
+    together : float
+        Summed CPU share of that process and a second busy one, over the same
+        kind of window.
+    workers : int
+        Upper bound (there is no more to gain than the workers).
+
+    On idle cores the shares add up (``together / alone`` near 2); on a machine
+    whose scheduler gives this job a fixed share the second process takes its CPU
+    from the first (near 1).
+    """
+    if alone <= 0:
+        return float(max(1, workers))  # nothing measured: assume the cores are there
+    return min(float(max(1, workers)), max(1.0, together / alone))
+
+
+def cost_from_which_cluster_pays(
+    n_tasks: int, workers: int, startup_s: float, parallelism: float | None = None
+) -> float | None:
+    """The task cost (s) above which :func:`plan_run` chooses the cluster, or None
+    when no cost is enough (one task left, or too little parallelism)."""
+    gain = float(workers) if parallelism is None else parallelism
+    used = max(1.0, min(float(workers), float(n_tasks), gain))
+    per_task = MARGIN - 1.0 / (used * EFFICIENCY)  # saved per second of serial work
+    if n_tasks <= 0 or per_task <= 0:
+        return None
+    return startup_s / (n_tasks * per_task)
 
 
 def batch_size(n_tasks: int, task_s: float, workers: int) -> int:
@@ -157,6 +196,7 @@ def plan_run(
     lower_bound: bool = False,
     force_cluster: bool = False,
     size: int | None = None,
+    parallelism: float | None = None,
 ) -> RunPlan:
     """Serial or cluster (and the batches) for ``n_tasks`` tasks of ``task_s`` s each.
 
@@ -177,23 +217,32 @@ def plan_run(
         Start the cluster whatever the prediction (``rmpp sweep --cluster``).
     size : int, optional
         Tasks per batch instead of :func:`batch_size`'s.
+    parallelism : float, optional
+        Measured :func:`parallel_gain` (default: ``workers``, idle cores).
     """
     over = "over " if lower_bound else "~"
     work = n_tasks * task_s
-    used = max(1, min(workers, n_tasks))
+    gain = float(workers) if parallelism is None else parallelism
+    used = max(1.0, min(float(workers), float(n_tasks), gain))
     cluster_s = startup_s + work / (used * EFFICIENCY)
+    machine = "" if parallelism is None else f", {gain:.1f}x CPU for parallel processes"
     if n_tasks == 0:
         return RunPlan(True, 0, 0, 1, task_s, 0.0, "serial: no task left")
     if not force_cluster and cluster_s > MARGIN * work:
         why = (
             f"serial: {plural(n_tasks, 'task')} of {over}{task_s:.2g} s "
             f"(~{work:.0f} s of work) do not pay for a cluster of {workers} workers "
-            f"(~{startup_s:.0f} s to start, predicted {cluster_s:.0f} s)"
+            f"(~{startup_s:.0f} s to start{machine}: predicted {cluster_s:.0f} s)"
         )
         return RunPlan(True, n_tasks, 0, 1, task_s, startup_s, why)
     k = size if size is not None else batch_size(n_tasks, task_s, workers)
     plan = RunPlan(False, n_tasks, workers, k, task_s, startup_s, "")
-    reason = "--cluster" if force_cluster else f"predicted {cluster_s:.0f} s against {work:.0f} s"
+    reason = (
+        "--cluster"
+        if force_cluster
+        else f"~{startup_s:.0f} s to start{machine}: predicted {cluster_s:.0f} s against "
+        f"{work:.0f} s"
+    )
     why = (
         f"cluster: {plural(n_tasks, 'task')} of {over}{task_s:.2g} s in "
         f"{plural(plan.n_batches, 'batch', 'batches')} of up to {k} on {plural(workers, 'worker')} "

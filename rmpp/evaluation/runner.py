@@ -29,6 +29,7 @@ import re
 import signal
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -37,10 +38,10 @@ from typing import Any
 
 from rmpp.errors import ClusterError
 from rmpp.evaluation.batching import (
-    EFFICIENCY,
-    MARGIN,
     RunPlan,
     batches,
+    cost_from_which_cluster_pays,
+    parallel_gain,
     plan_run,
     plural,
     startup_estimate_s,
@@ -292,46 +293,114 @@ class _Sink:
             self.progress.step(failed)
 
 
-class _Probe:
-    """The first task, run in a thread of this process and timed (its rows are stored).
+class _Runner:
+    """Runs tasks in a thread of this process, in order, until none is left or it is
+    told to stop (then it ends after the task in hand).  Its first task is the probe.
 
-    A thread, so that the decision can be taken before it ends when it is long
-    (the task then goes on here while the cluster starts and takes the others).
+    A thread, so that the sweep's main thread can measure the machine and decide
+    while the tasks already run: nothing waits for the decision, and when it says
+    "serial" the runner simply goes on.
     """
 
-    def __init__(self, task: Task, sink: _Sink):
-        self.task = task
+    def __init__(self, tasks: list[Task], sink: _Sink):
+        self.queue = deque(tasks)
         self.sink = sink
         self.done = threading.Event()
-        self.seconds = 0.0
-        self._t0 = 0.0
-        self._thread = threading.Thread(target=self._run, name="rmpp-probe", daemon=True)
+        self.costs: list[float] = []  # wall time of each finished task, s
+        self._started = 0.0  # when the task in hand started
+        self._stop = False
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="rmpp-serial", daemon=True)
 
     def start(self) -> None:
-        self._t0 = time.perf_counter()
         self._thread.start()
+
+    def _next(self) -> Task | None:
+        with self._lock:
+            if self._stop or not self.queue:
+                return None
+            self._started = time.perf_counter()
+            return self.queue.popleft()
 
     def _run(self) -> None:
         try:
-            rows = _run_task(self.task)
-            self.seconds = time.perf_counter() - self._t0
-            self.sink.put(self.task, rows)
+            while (task := self._next()) is not None:
+                rows = _run_task(task)
+                self.costs.append(time.perf_counter() - self._started)
+                self.sink.put(task, rows)
         finally:
             self.done.set()
 
-    def elapsed(self) -> float:
-        return self.seconds if self.done.is_set() else time.perf_counter() - self._t0
+    def take_rest(self) -> list[Task]:
+        """Stop after the task in hand; the tasks it has not started."""
+        with self._lock:
+            self._stop = True
+            rest = list(self.queue)
+            self.queue.clear()
+        return rest
 
-    def wait(self, timeout: float | None) -> bool:
-        """Whether the probe ended within ``timeout`` s (None: wait for it)."""
+    def left(self) -> int:
+        with self._lock:
+            return len(self.queue)
+
+    def cost(self) -> tuple[float, bool]:
+        """(estimated cost of a task in s, whether it is only a lower bound)."""
+        if self.costs:
+            return sum(self.costs) / len(self.costs), False
+        return time.perf_counter() - self._started, True
+
+    def wait(self, timeout: float | None, until_first: bool = False) -> bool:
+        """Wait up to ``timeout`` s (None: no limit) for the end of all tasks, or of the
+        first one with ``until_first``; whether that happened."""
         # short waits, so that Ctrl-C reaches the main thread at once
         end = None if timeout is None else time.perf_counter() + timeout
-        while not self.done.is_set():
+
+        def reached() -> bool:
+            return self.done.is_set() or (until_first and bool(self.costs))
+
+        while not reached():
             left = 0.2 if end is None else min(0.2, end - time.perf_counter())
             if left <= 0:
                 break
             self.done.wait(left)
-        return self.done.is_set()
+        return reached()
+
+
+#: A second busy process for :func:`_measure_parallelism`: it spins for argv[1] s
+#: of wall time and prints its CPU time and wall time.
+_SPIN = (
+    "import sys, time\n"
+    "d = float(sys.argv[1]); t = time.perf_counter(); c = time.process_time(); x = 0\n"
+    "while time.perf_counter() - t < d: x += 1\n"
+    "print(time.process_time() - c, time.perf_counter() - t)\n"
+)
+#: Length of each of the two measuring windows (s of wall time).
+_WINDOW_S = 1.0
+
+
+def _measure_parallelism(runner: _Runner, workers: int) -> float | None:
+    """CPU gained by a second busy process while the runner's task keeps this one busy.
+
+    Window 1: this process's CPU share (the runner's task) alone.  Window 2: this
+    process's share plus that of a spinning child.  None when the tasks ended
+    before the windows did (too small a sweep to need the figure).
+    """
+    import subprocess
+    import sys
+
+    c0, t0 = time.process_time(), time.perf_counter()
+    if runner.wait(_WINDOW_S):
+        return None
+    alone = (time.process_time() - c0) / (time.perf_counter() - t0)
+    c1, t1 = time.process_time(), time.perf_counter()
+    child = subprocess.run(
+        [sys.executable, "-c", _SPIN, str(_WINDOW_S)], capture_output=True, text=True, check=True
+    )
+    mine = (time.process_time() - c1) / (time.perf_counter() - t1)
+    cpu, wall = (float(x) for x in child.stdout.split())
+    if runner.done.is_set():
+        return None
+    return parallel_gain(alone, mine + cpu / wall, workers)
 
 
 def _run_task(task: Task) -> list[dict]:
@@ -350,35 +419,55 @@ def _run_batch(tasks: list[Task]) -> list[list[dict]]:
 
 def _decide(
     todo: list[Task], sink: _Sink, n_workers: int, force: bool, size: int | None
-) -> tuple[RunPlan, _Probe | None]:
-    """Probe the first task and decide serial or cluster for the rest (see batching)."""
+) -> tuple[RunPlan, _Runner | None, list[Task]]:
+    """Start running ``todo`` here, measure, decide serial or cluster (see batching).
+
+    Returns the plan, the runner (None with a given ``size``: no probe) and the
+    tasks for the cluster (none when serial: the runner does them all).
+    """
     if size is not None:  # the batch size is given: no probe
-        k = size
-        plan = RunPlan(False, len(todo), n_workers, k, 0.0, 0.0, "")
+        plan = RunPlan(False, len(todo), n_workers, size, 0.0, 0.0, "")
         why = (
             f"cluster: {plural(len(todo), 'task')} in "
-            f"{plural(plan.n_batches, 'batch', 'batches')} of up to {k} "
-            f"on {plural(n_workers, 'worker')} (batch size {k} given)"
+            f"{plural(plan.n_batches, 'batch', 'batches')} of up to {size} "
+            f"on {plural(n_workers, 'worker')} (batch size {size} given)"
         )
-        return dataclasses.replace(plan, why=why), None
+        return dataclasses.replace(plan, why=why), None, list(todo)
     t0 = time.perf_counter()
     _warm(tuple(sorted({t.kind for t in todo})))
     imports = time.perf_counter() - t0  # each worker will pay it too
     startup = startup_estimate_s(n_workers) + imports
-    probe = _Probe(todo[0], sink)
-    probe.start()
-    rest = len(todo) - 1
-    # the task cost above which the cluster pays for the rest: no need to wait longer
-    used = max(1, min(n_workers, rest))
-    gain = MARGIN - 1.0 / (used * EFFICIENCY)
-    enough = startup / (rest * gain) if rest > 0 and gain > 0 and not force else None
-    if force:  # the cluster anyway: the probe only sizes the batches
-        enough = startup
-    finished = probe.wait(enough)
-    plan = plan_run(
-        rest, probe.elapsed(), n_workers, startup, lower_bound=not finished, force_cluster=force
+    runner = _Runner(todo, sink)
+    runner.start()
+    gain = None if force else _measure_parallelism(runner, n_workers)
+    if not force and runner.done.is_set():
+        plan = RunPlan(True, 0, 0, 1, runner.cost()[0], startup, "")
+        why = (
+            f"serial: {plural(len(todo), 'task')} of ~{runner.cost()[0]:.2g} s, done "
+            f"before a cluster could have started (~{startup:.0f} s)"
+        )
+        return dataclasses.replace(plan, why=why), runner, []
+    # no need to wait for the first task beyond the cost from which the cluster pays
+    enough = (
+        startup if force else cost_from_which_cluster_pays(runner.left(), n_workers, startup, gain)
     )
-    return plan, probe
+    if enough is not None:
+        enough = max(0.0, enough - runner.cost()[0])
+    runner.wait(enough, until_first=True)
+    cost, bound = runner.cost()
+    plan = plan_run(
+        runner.left(),
+        cost,
+        n_workers,
+        startup,
+        lower_bound=bound,
+        force_cluster=force,
+        parallelism=gain,
+    )
+    if plan.serial:
+        return plan, runner, []
+    rest = runner.take_rest()
+    return dataclasses.replace(plan, tasks=len(rest)), runner, rest
 
 
 def run_sweep(
@@ -441,7 +530,7 @@ def run_sweep(
     header = ""
     client: Any = None
     local: Any = None
-    probe: _Probe | None = None
+    probe: _Runner | None = None
 
     def say(line: str) -> None:
         nonlocal header
@@ -460,19 +549,19 @@ def run_sweep(
                 use_cluster = False
                 say("serial: no task left")
             else:
-                plan, probe = _decide(todo, sink, n, cluster, batch_size)
+                plan, probe, rest = _decide(todo, sink, n, cluster, batch_size)
                 say(plan.why)
-                use_cluster = not plan.serial
-                rest = todo[1:] if probe is not None else todo
+                use_cluster = not plan.serial and bool(rest)
                 size = plan.batch
         else:
             size = batch_size or 1
         if not use_cluster:
             bar.start()
-            if probe is not None:
+            if probe is not None:  # the runner does them all, in its thread
                 probe.wait(None)
-            for t in rest:
-                sink.put(t, _run_task(t))
+            else:
+                for t in rest:
+                    sink.put(t, _run_task(t))
         else:
             from distributed import Client, LocalCluster, as_completed
 
@@ -533,7 +622,7 @@ def run_sweep(
                     sink.put(t, rows)
                 fut.release()
             if probe is not None:
-                probe.wait(None)  # the first task, still running here
+                probe.wait(None)  # the task it had in hand when the cluster took the rest
     except KeyboardInterrupt:
         interrupted = True
     finally:
