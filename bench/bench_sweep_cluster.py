@@ -37,11 +37,48 @@ def _load() -> str:
     return f"{one:.2f} {five:.2f} {fifteen:.2f}"
 
 
-def _run(code: Path, spec: Path, out: Path, extra: list[str]) -> tuple[float, list[str]]:
-    """Wall time (s) of one ``rmpp sweep`` process run from checkout ``code``; its stdout."""
+#: One sweep through ``run_sweep`` (what ``rmpp sweep`` calls), with ``max_tasks``:
+#: argv = spec, out, serial (0/1), max tasks (0 = all).
+_SWEEP = (
+    "import sys\n"
+    "from rmpp.evaluation.runner import run_sweep\n"
+    "from rmpp.evaluation.spec import load_spec\n"
+    "spec, out, serial, most = sys.argv[1], sys.argv[2], sys.argv[3] == '1', int(sys.argv[4])\n"
+    "r = run_sweep(load_spec(spec), out=out, serial=serial, progress=False, plots=False,\n"
+    "              max_tasks=most or None)\n"
+    "print('\\n'.join(r.report()))\n"
+)
+
+
+def _spin(_: object = None) -> float:
+    t = time.perf_counter()
+    s = 0
+    for i in range(3_000_000):
+        s += i * i
+    return time.perf_counter() - t
+
+
+def parallel_control() -> float:
+    """Speed-up of two CPU-bound processes over the same two jobs in turn (2 = two free
+    cores; 1 = the machine gives this job one process's worth of CPU, whatever it runs)."""
+    import multiprocessing as mp
+
+    t0 = time.perf_counter()
+    _spin()
+    _spin()
+    serial = time.perf_counter() - t0
+    with mp.get_context("spawn").Pool(2) as pool:
+        pool.map(_spin, [0])
+        t0 = time.perf_counter()
+        pool.map(_spin, [0, 1], chunksize=1)
+        par = time.perf_counter() - t0
+    return serial / par
+
+
+def _run(code: Path, spec: Path, out: Path, serial: bool, most: int) -> tuple[float, list[str]]:
+    """Wall time (s) of one sweep process run from checkout ``code``; its stdout."""
     env = {**os.environ, "PYTHONPATH": str(code), "MPLBACKEND": "Agg"}
-    cmd = [sys.executable, "-m", "rmpp", "sweep", str(spec), "--out", str(out)]
-    cmd += ["--no-progress", "--no-plots", *extra]
+    cmd = [sys.executable, "-c", _SWEEP, str(spec), str(out), "1" if serial else "0", str(most)]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, env=env, cwd=code, capture_output=True, text=True)
     dt = time.perf_counter() - t0
@@ -71,6 +108,13 @@ def main() -> None:
     ap.add_argument("--baseline", type=Path, default=None, help="another checkout to time too")
     ap.add_argument("--skip", action="append", default=[], help="spec name to leave out")
     ap.add_argument(
+        "--max-tasks",
+        action="append",
+        default=[],
+        metavar="NAME=N",
+        help="run only the first N tasks of spec NAME (run_sweep's max_tasks)",
+    )
+    ap.add_argument(
         "--seeds",
         action="append",
         default=[],
@@ -81,10 +125,11 @@ def main() -> None:
     specs = [Path(s).resolve() for s in args.specs] or sorted((ROOT / "sweeps").glob("*.toml"))
     specs = [s for s in specs if s.stem not in args.skip]
     fewer = dict(x.split("=", 1) for x in args.seeds)
-    variants: list[tuple[str, Path, list[str]]] = [("serial", ROOT, ["--serial"])]
+    most = {k: int(v) for k, v in (x.split("=", 1) for x in args.max_tasks)}
+    variants: list[tuple[str, Path, bool]] = [("serial", ROOT, True)]
     if args.baseline is not None:
-        variants.append(("cluster (baseline)", args.baseline.resolve(), []))
-    variants.append(("cluster", ROOT, []))
+        variants.append(("cluster (baseline)", args.baseline.resolve(), False))
+    variants.append(("cluster", ROOT, False))
     print(f"cores: {os.cpu_count()}, python {sys.version.split()[0]}, code {ROOT}")
     if args.baseline is not None:
         print(f"baseline code {args.baseline.resolve()}")
@@ -92,13 +137,19 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="rmpp-bench-sweep-"))
     try:
         for spec in specs:
+            k = most.get(spec.stem, 0)
             spec = _smaller(spec, fewer.get(spec.stem))
+            print(
+                f"{spec.stem}: parallel control {parallel_control():.2f}x (load {_load()})"
+                + (f"; first {k} tasks" if k else ""),
+                flush=True,
+            )
             for rep in range(args.repeat):
                 times = {}
-                for name, code, extra in variants:
+                for name, code, serial in variants:
                     out = tmp / f"{spec.stem}-{rep}-{name.split()[0]}-{len(times)}"
                     load = _load()
-                    dt, lines = _run(code, spec, out, extra)
+                    dt, lines = _run(code, spec, out, serial, k)
                     times[name] = dt
                     print(f"{spec.stem:13s} {name:19s} {dt:7.1f} s  load {load}", flush=True)
                     for x in lines[:3]:  # the header (new code), the summary's first lines

@@ -29,6 +29,7 @@ import re
 import signal
 import threading
 import time
+import warnings
 from collections import deque
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -582,7 +583,11 @@ def run_sweep(
                 with (
                     dask.config.set({"distributed.worker.profile.enabled": False}),
                     _children_ignore_sigint(),
+                    warnings.catch_warnings(),
                 ):
+                    # another Dask on this machine holds port 8787: the scheduler's http
+                    # server takes another port, nobody needs to be told
+                    warnings.filterwarnings("ignore", "Port .* is already in use", UserWarning)
                     local = LocalCluster(
                         n_workers=n,
                         threads_per_worker=1,
