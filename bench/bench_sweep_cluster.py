@@ -1,21 +1,24 @@
-"""Sweep wall time: ``rmpp sweep --serial`` against the local cluster, spec by spec.
+"""Sweep wall time: serial against the local cluster, spec by spec.
 
 For each shipped spec in ``sweeps/`` (or those named), back to back in one session:
 
-* ``serial``: ``rmpp sweep SPEC --serial``;
-* ``cluster``: ``rmpp sweep SPEC`` (the default: the local Dask cluster, under the
-  batching / sizing policy of :mod:`rmpp.evaluation.runner`);
-* with ``--baseline DIR``: also ``rmpp sweep SPEC`` run from another checkout
-  ``DIR`` (e.g. a worktree of ``main``), so old and new are timed side by side.
+* ``serial``: ``run_sweep(spec, serial=True)`` (``rmpp sweep SPEC --serial``);
+* ``cluster``: ``run_sweep(spec)`` (``rmpp sweep SPEC``: the serial-or-cluster
+  policy of :mod:`rmpp.evaluation.batching`);
+* with ``--baseline DIR``: also ``run_sweep(spec)`` run from another checkout
+  ``DIR`` (e.g. ``git archive main`` unpacked), so old and new meet the same load.
 
-Each run is a fresh ``python -m rmpp sweep`` process into an empty results folder
-(``--no-progress --no-plots``), timed end to end: process start, imports, cluster
-start, every task, the rows stored.  That is what a user waits for.  The variants
-are interleaved per spec and repetition, so that they meet the same machine load;
-the 1-minute load average is printed before each run.  The cluster's header line
-(its decision) is printed too.
+Each run is a fresh Python process into an empty results folder (no progress bar,
+no figures), timed end to end: process start, imports, cluster start, every task,
+the rows stored; that is what a user waits for.  The variants are interleaved per
+spec, and the 1-minute load average is printed before each run, with a control
+per spec (two CPU-bound processes against one: 2 means two free cores, 1 means
+the machine gives this job one process's worth of CPU whatever it runs).
+``--seeds NAME=N`` and ``--max-tasks NAME=N`` make a spec smaller (a loaded
+machine cannot afford the calibration spec's 24 tasks three times).
 
-Run: ``python bench/bench_sweep_cluster.py [SPEC ...] [--repeat N] [--baseline DIR]``.
+Run: ``python bench/bench_sweep_cluster.py [SPEC ...] [--baseline DIR]
+[--seeds NAME=N] [--max-tasks NAME=N] [--repeat N]``.
 """
 
 from __future__ import annotations
