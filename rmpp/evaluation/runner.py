@@ -395,13 +395,16 @@ def _measure_parallelism(runner: _Runner, workers: int) -> float | None:
     alone = (time.process_time() - c0) / (time.perf_counter() - t0)
     c1, t1 = time.process_time(), time.perf_counter()
     child = subprocess.run(
-        [sys.executable, "-c", _SPIN, str(_WINDOW_S)], capture_output=True, text=True, check=True
+        [sys.executable, "-c", _SPIN, str(_WINDOW_S)], capture_output=True, text=True
     )
     mine = (time.process_time() - c1) / (time.perf_counter() - t1)
-    cpu, wall = (float(x) for x in child.stdout.split())
+    try:
+        cpu, wall = (float(x) for x in child.stdout.split())
+    except ValueError:  # the child did not report (killed, no interpreter): assume the cores
+        return float(workers)
     if runner.done.is_set():
         return None
-    return parallel_gain(alone, mine + cpu / wall, workers)
+    return parallel_gain(alone, mine + cpu / max(wall, 1e-9), workers)
 
 
 def _run_task(task: Task) -> list[dict]:
