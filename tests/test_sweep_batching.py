@@ -223,3 +223,33 @@ def test_the_batch_size_must_be_positive(tmp_path):
     assert not (tmp_path / "res").exists()
     with pytest.raises(ValueError, match="batch size must be >= 1, got 0"):
         batching.batches(3, 0)
+
+
+def test_the_cluster_takes_over_the_tasks_the_probe_has_not_started(tmp_path):
+    """--cluster without a batch size: tasks start here, the cluster takes the rest;
+    every task is stored once, with the serial rows."""
+    spec = _spec(tmp_path, grid={"robots": [2, 3]}, seeds=[0, 1, 2], worlds=12)
+    said: list[str] = []
+    res = run_sweep(
+        spec, workers=2, cluster=True, progress=False, plots=False, announce=said.append
+    )
+    assert len(said) == 1 and said[0].startswith("cluster: ") and "(--cluster)" in said[0]
+    assert res.ran == 6 and "local Dask cluster of 2" in res.where
+    rows = ResultStore(res.rows_dir).rows()
+    here = {r["task_id"] for r in rows if r["worker"].endswith(f":{os.getpid()}")}
+    assert 1 <= len(here) < 6  # the probe's task(s) here, the others on the workers
+    fresh = run_sweep(spec, out=tmp_path / "serial", serial=True, progress=False, plots=False)
+    assert _key(rows) == _key(ResultStore(fresh.rows_dir).rows())
+
+
+def test_the_measured_parallelism_is_within_one_and_the_workers(tmp_path):
+    from rmpp.evaluation.runner import _measure_parallelism, _Progress, _Runner, _Sink
+
+    spec = _spec(tmp_path, grid={"robots": [2]}, seeds=list(range(6)), worlds=40)
+    sink = _Sink(ResultStore(rows_dir(tmp_path / "res")), _Progress(6, 0, False))
+    runner = _Runner(spec.tasks(), sink)
+    runner.start()
+    gain = _measure_parallelism(runner, 2)
+    runner.wait(None)
+    assert gain is None or 1.0 <= gain <= 2.0
+    assert len(sink.store.done()) == 6 and runner.costs and len(runner.costs) == 6
