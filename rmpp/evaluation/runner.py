@@ -1,7 +1,11 @@
 """Running a sweep: tasks on Dask (or in process), rows into the store, a progress bar.
 
-* Default: an embedded ``distributed.LocalCluster`` (one single-threaded worker
-  process per core, so a worker holds one run at a time), nothing to start.
+* Default: the first task runs here and is timed; from its cost
+  :mod:`rmpp.evaluation.batching` decides whether the others run here too (a
+  sweep too small to pay for a cluster's start-up) or on an embedded
+  ``distributed.LocalCluster`` (one single-threaded worker process per core, so a
+  worker holds one run at a time), in batches of tasks.  The decision is the
+  sweep's header line (``announce``) and a line of the report.
 * ``scheduler="tcp://host:port"``: the same sweep on an existing Dask cluster;
   its workers must be able to import ``rmpp`` (same code, same environment).
 * ``serial=True``: no Dask, tasks one after the other in this process.
@@ -12,21 +16,37 @@ Tasks already in the store are skipped (resume); ``retry_failed=True`` first
 forgets the stored tasks that have error rows, so they run again.  Rows are stored as each task
 finishes.  A task that raises on the worker (it should not: :func:`run_task`
 turns crashes into rows) or whose worker dies is stored as error rows; the sweep
-goes on.  The progress bar (tqdm) shows completed / failed / remaining and the ETA.
+goes on; a batch whose worker dies is run again task by task, so only the task
+that kills its worker gets error rows.  The progress bar (tqdm) shows completed /
+failed / remaining and the ETA.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import re
 import signal
+import threading
 import time
+import warnings
+from collections import deque
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from rmpp.errors import ClusterError
+from rmpp.evaluation.batching import (
+    RunPlan,
+    batches,
+    cost_from_which_cluster_pays,
+    parallel_gain,
+    plan_run,
+    plural,
+    startup_estimate_s,
+)
 from rmpp.evaluation.spec import SweepSpec, Task
 from rmpp.evaluation.store import ResultStore
 from rmpp.evaluation.tasks import error_rows, run_task
@@ -128,6 +148,7 @@ class SweepResult:
     interrupted: bool = False
     stored_failed: int = 0  # tasks of this spec in the store with error rows, after the call
     retried: int = 0  # failed tasks forgotten by retry_failed before running
+    plan: str = ""  # where the tasks ran and why (the header line)
 
     @property
     def rows_dir(self) -> Path:
@@ -154,6 +175,8 @@ class SweepResult:
             f"  {len(rows)} rows in {self.rows_dir}/ (Parquet, one part per task); "
             f"{self.seconds:.1f} s for the tasks, {self.startup_s:.1f} s cluster start",
         ]
+        if self.plan:
+            lines.insert(1, f"  {self.plan}")
         missions = [r for r in rows if r["kind"] == "mission" and r["outcome"] != "error"]
         for loop in ("open", "closed"):
             if any(r["loop"] == loop for r in missions):
@@ -190,18 +213,33 @@ def calibration_by_task(rows: list[dict], level: float = 0.95) -> list[tuple[str
     for r in rows:
         if r["kind"] == "mission" and r["loop"] == "open" and r["outcome"] != "error":
             groups[r["task_id"]].append(r)
-    out = []
+    out: list[tuple[str, Interval, bool]] = []
     for tid, rs in sorted(groups.items()):
         iv = binomial_interval(sum(bool(r["success"]) for r in rs), len(rs), level)
         out.append((tid, iv, iv.contains(float(rs[0]["predicted_success"]))))
     return out
 
 
-def _warm() -> bool:
-    """Import what tasks need once per worker, before timing starts."""
-    import rmpp.evaluation.loops  # noqa: F401
-    import rmpp.planner  # noqa: F401
+#: What a task of each kind imports (the first task pays it; a worker pays it once).
+_WARM_MODULES: dict[str, tuple[str, ...]] = {
+    "mission": ("rmpp.evaluation.loops", "rmpp.planner", "rmpp.executor"),
+    "tracking": (
+        "rps_compat",
+        "rps_compat.robotarium",
+        "rmpp.metrics",
+        "rmpp.robotarium_setup",
+        "rmpp.tracking",
+    ),
+}
 
+
+def _warm(kinds: tuple[str, ...] = ("mission",)) -> bool:
+    """Import what tasks of these kinds need, once per process, before timing starts."""
+    import importlib
+
+    for kind in kinds:
+        for name in _WARM_MODULES.get(kind, ()):
+            importlib.import_module(name)
     return True
 
 
@@ -211,9 +249,9 @@ class _Progress:
         self.completed = done
         self.total = total
         self.enabled = enabled
-        self.bar = None
+        self.bar: Any = None
 
-    def start(self):
+    def start(self) -> None:
         """Show the bar (once the tasks are about to run, not while a cluster starts)."""
         if self.enabled and self.bar is None:
             from tqdm import tqdm
@@ -223,30 +261,220 @@ class _Progress:
             )
             self._post()
 
-    def _post(self):
+    def _post(self) -> None:
         if self.bar is not None:
             self.bar.set_postfix_str(
                 f"completed {self.completed}, failed {self.failed}, "
                 f"remaining {self.total - self.completed}"
             )
 
-    def step(self, failed: bool):
+    def step(self, failed: bool) -> None:
         self.completed += 1
         self.failed += bool(failed)
         if self.bar is not None:
             self.bar.update(1)
             self._post()
 
-    def close(self):
+    def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
 
 
-def _store(store: ResultStore, task: Task, rows: list[dict], progress: _Progress) -> bool:
-    store.write(task.task_id, rows)
-    failed = any(r.get("outcome") == "error" for r in rows)
-    progress.step(failed)
-    return failed
+class _Sink:
+    """Stores a task's rows and counts it, from the main thread or the probe's."""
+
+    def __init__(self, store: ResultStore, progress: _Progress):
+        self.store = store
+        self.progress = progress
+        self.failed = 0
+        self._lock = threading.Lock()
+
+    def put(self, task: Task, rows: list[dict]) -> None:
+        with self._lock:
+            self.store.write(task.task_id, rows)
+            failed = any(r.get("outcome") == "error" for r in rows)
+            self.failed += failed
+            self.progress.step(failed)
+
+
+class _Runner:
+    """Runs tasks in a thread of this process, in order, until none is left or it is
+    told to stop (then it ends after the task in hand).  Its first task is the probe.
+
+    A thread, so that the sweep's main thread can measure the machine and decide
+    while the tasks already run: nothing waits for the decision, and when it says
+    "serial" the runner simply goes on.
+    """
+
+    def __init__(self, tasks: list[Task], sink: _Sink):
+        self.queue = deque(tasks)
+        self.sink = sink
+        self.done = threading.Event()
+        self.costs: list[float] = []  # wall time of each finished task, s
+        self._started = 0.0  # when the task in hand started
+        self._stop = False
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="rmpp-serial", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _next(self) -> Task | None:
+        with self._lock:
+            if self._stop or not self.queue:
+                return None
+            self._started = time.perf_counter()
+            return self.queue.popleft()
+
+    def _run(self) -> None:
+        try:
+            while (task := self._next()) is not None:
+                rows = _run_task(task)
+                self.costs.append(time.perf_counter() - self._started)
+                self.sink.put(task, rows)
+        finally:
+            self.done.set()
+
+    def take_rest(self) -> list[Task]:
+        """Stop after the task in hand; the tasks it has not started."""
+        with self._lock:
+            self._stop = True
+            rest = list(self.queue)
+            self.queue.clear()
+        return rest
+
+    def left(self) -> int:
+        with self._lock:
+            return len(self.queue)
+
+    def cost(self) -> tuple[float, bool]:
+        """(estimated cost of a task in s, whether it is only a lower bound)."""
+        if self.costs:
+            return sum(self.costs) / len(self.costs), False
+        return time.perf_counter() - self._started, True
+
+    def wait(self, timeout: float | None, until_first: bool = False) -> bool:
+        """Wait up to ``timeout`` s (None: no limit) for the end of all tasks, or of the
+        first one with ``until_first``; whether that happened."""
+        # short waits, so that Ctrl-C reaches the main thread at once
+        end = None if timeout is None else time.perf_counter() + timeout
+
+        def reached() -> bool:
+            return self.done.is_set() or (until_first and bool(self.costs))
+
+        while not reached():
+            left = 0.2 if end is None else min(0.2, end - time.perf_counter())
+            if left <= 0:
+                break
+            self.done.wait(left)
+        return reached()
+
+
+#: A second busy process for :func:`_measure_parallelism`: it spins for argv[1] s
+#: of wall time and prints its CPU time and wall time.
+_SPIN = (
+    "import sys, time\n"
+    "d = float(sys.argv[1]); t = time.perf_counter(); c = time.process_time(); x = 0\n"
+    "while time.perf_counter() - t < d: x += 1\n"
+    "print(time.process_time() - c, time.perf_counter() - t)\n"
+)
+#: Length of each of the two measuring windows (s of wall time).
+_WINDOW_S = 1.0
+
+
+def _measure_parallelism(runner: _Runner, workers: int) -> float | None:
+    """CPU gained by a second busy process while the runner's task keeps this one busy.
+
+    Window 1: this process's CPU share (the runner's task) alone.  Window 2: this
+    process's share plus that of a spinning child.  None when the tasks ended
+    before the windows did (too small a sweep to need the figure).
+    """
+    import subprocess
+    import sys
+
+    c0, t0 = time.process_time(), time.perf_counter()
+    if runner.wait(_WINDOW_S):
+        return None
+    alone = (time.process_time() - c0) / (time.perf_counter() - t0)
+    c1, t1 = time.process_time(), time.perf_counter()
+    child = subprocess.run(
+        [sys.executable, "-c", _SPIN, str(_WINDOW_S)], capture_output=True, text=True
+    )
+    mine = (time.process_time() - c1) / (time.perf_counter() - t1)
+    try:
+        cpu, wall = (float(x) for x in child.stdout.split())
+    except ValueError:  # the child did not report (killed, no interpreter): assume the cores
+        return float(workers)
+    if runner.done.is_set():
+        return None
+    return parallel_gain(alone, mine + cpu / max(wall, 1e-9), workers)
+
+
+def _run_task(task: Task) -> list[dict]:
+    """:func:`run_task` looked up at call time (the tests replace it)."""
+    return run_task(task)
+
+
+def _run_batch(tasks: list[Task]) -> list[list[dict]]:
+    """Several tasks on one worker, as one Dask task: each task's rows, in order.
+
+    :func:`run_task` turns every crash of a task into that task's error rows, so a
+    failing task never spoils the rows of the others in its batch.
+    """
+    return [run_task(t) for t in tasks]
+
+
+def _decide(
+    todo: list[Task], sink: _Sink, n_workers: int, force: bool, size: int | None
+) -> tuple[RunPlan, _Runner | None, list[Task]]:
+    """Start running ``todo`` here, measure, decide serial or cluster (see batching).
+
+    Returns the plan, the runner (None with a given ``size``: no probe) and the
+    tasks for the cluster (none when serial: the runner does them all).
+    """
+    if size is not None:  # the batch size is given: no probe
+        plan = RunPlan(False, len(todo), n_workers, size, 0.0, 0.0, "")
+        why = (
+            f"cluster: {plural(len(todo), 'task')} in "
+            f"{plural(plan.n_batches, 'batch', 'batches')} of up to {size} "
+            f"on {plural(n_workers, 'worker')} (batch size {size} given)"
+        )
+        return dataclasses.replace(plan, why=why), None, list(todo)
+    t0 = time.perf_counter()
+    _warm(tuple(sorted({t.kind for t in todo})))
+    imports = time.perf_counter() - t0  # each worker will pay it too
+    startup = startup_estimate_s(n_workers) + imports
+    runner = _Runner(todo, sink)
+    runner.start()
+    gain = None if force else _measure_parallelism(runner, n_workers)
+    if not force and runner.done.is_set():
+        plan = RunPlan(True, 0, 0, 1, runner.cost()[0], startup, "")
+        why = (
+            f"serial: {plural(len(todo), 'task')} of ~{runner.cost()[0]:.2g} s, done "
+            f"before a cluster could have started (~{startup:.0f} s)"
+        )
+        return dataclasses.replace(plan, why=why), runner, []
+    # no need to wait for the first task beyond the cost from which the cluster pays
+    enough = (
+        startup if force else cost_from_which_cluster_pays(runner.left(), n_workers, startup, gain)
+    )
+    if enough is not None:
+        enough = max(0.0, enough - runner.cost()[0])
+    runner.wait(enough, until_first=True)
+    cost, bound = runner.cost()
+    plan = plan_run(
+        runner.left(),
+        cost,
+        n_workers,
+        startup,
+        lower_bound=bound,
+        force_cluster=force,
+        parallelism=gain,
+    )
+    if plan.serial:
+        return plan, runner, []
+    rest = runner.take_rest()
+    return dataclasses.replace(plan, tasks=len(rest)), runner, rest
 
 
 def run_sweep(
@@ -256,13 +484,23 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     serial: bool = False,
+    cluster: bool = False,
+    batch_size: int | None = None,
     progress: bool = True,
     plots: bool = True,
     max_tasks: int | None = None,
     retry_failed: bool = False,
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    announce: Callable[[str], None] | None = None,
 ) -> SweepResult:
     """Run every task of ``spec`` not stored yet; see the module docstring.
+
+    Without ``serial`` or ``scheduler``, the first task runs here and is timed,
+    and :func:`rmpp.evaluation.batching.plan_run` decides whether the others
+    run here too or on a local cluster, in batches of how many tasks
+    (``cluster=True``: the cluster whatever the prediction; ``batch_size``:
+    that many tasks a batch, no probe).  ``announce`` receives the decision's
+    line (the sweep's header) as soon as it is taken.
 
     ``max_tasks`` runs at most that many of the remaining tasks (the others stay
     for a later call: resuming works the same way).  ``retry_failed`` runs the
@@ -271,6 +509,8 @@ def run_sweep(
     ``connect_timeout_s`` raises :class:`rmpp.errors.ClusterError` before
     anything is written.
     """
+    if batch_size is not None and batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     out = Path(out) if out is not None else spec.out
     store = ResultStore(rows_dir(out))
     every: dict[str, Task] = {}
@@ -288,81 +528,135 @@ def run_sweep(
     if max_tasks is not None:
         todo = todo[:max_tasks]
     bar = _Progress(len(every), len(done & set(every)), progress)
-    failed = 0
+    sink = _Sink(store, bar)
     interrupted = False
     t_start = time.perf_counter()
+    t0 = t_start
     startup = 0.0
     where = "this process"
-    client = cluster = None
+    header = ""
+    client: Any = None
+    local: Any = None
+    probe: _Runner | None = None
+
+    def say(line: str) -> None:
+        nonlocal header
+        header = line
+        if announce is not None:
+            announce(line)
+
     try:
+        rest = todo
+        use_cluster = not serial
         if serial:
-            t0 = time.perf_counter()
+            say(f"serial: {plural(len(todo), 'task')} in this process (--serial)")
+        elif scheduler is None:
+            n = workers or _cores()
+            if batch_size is None and not todo:
+                use_cluster = False
+                say("serial: no task left")
+            else:
+                plan, probe, rest = _decide(todo, sink, n, cluster, batch_size)
+                say(plan.why)
+                use_cluster = not plan.serial and bool(rest)
+                size = plan.batch
+        else:
+            size = batch_size or 1
+        if not use_cluster:
             bar.start()
-            for t in todo:
-                failed += _store(store, t, run_task(t), bar)
+            if probe is not None:  # the runner does them all, in its thread
+                probe.wait(None)
+            else:
+                for t in rest:
+                    sink.put(t, _run_task(t))
         else:
             from distributed import Client, LocalCluster, as_completed
 
             if scheduler:
                 client = _connect(scheduler, connect_timeout_s)
                 where = f"the Dask cluster at {scheduler}"
+                n_batches = len(batches(len(rest), size))
+                say(
+                    f"cluster: {plural(len(rest), 'task')} in "
+                    f"{plural(n_batches, 'batch', 'batches')} of up to {size} on the "
+                    f"Dask cluster at {scheduler}"
+                )
             else:
                 import dask
 
-                n = workers or _cores()
                 # the workers' statistical profiler samples every thread each 10 ms: about
                 # 10 % of a run's CPU time here, for a profile nobody reads
                 with (
                     dask.config.set({"distributed.worker.profile.enabled": False}),
                     _children_ignore_sigint(),
+                    warnings.catch_warnings(),
                 ):
-                    cluster = LocalCluster(
+                    # another Dask on this machine holds port 8787: the scheduler's http
+                    # server takes another port, nobody needs to be told
+                    warnings.filterwarnings("ignore", "Port .* is already in use", UserWarning)
+                    local = LocalCluster(
                         n_workers=n,
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
                         silence_logs=logging.ERROR,
                     )
-                client = Client(cluster)
+                client = Client(local)
                 where = f"a local Dask cluster of {n} worker process(es)"
-            client.run(_warm)
+            kinds = tuple(sorted({t.kind for t in rest}))
+            client.run(_warm, kinds)
             startup = time.perf_counter() - t_start
             t0 = time.perf_counter()
             bar.start()
-            futures = {
-                client.submit(run_task, t, key=f"rmpp-{t.task_id}", pure=False, retries=0): t
-                for t in todo
-            }
-            for fut in as_completed(futures):
-                t = futures[fut]
+            futures: dict[Any, list[Task]] = {}
+            for b in batches(len(rest), size):
+                group = [rest[i] for i in b]
+                key = f"rmpp-{group[0].task_id}-{len(group)}"
+                futures[client.submit(_run_batch, group, key=key, pure=False, retries=0)] = group
+            pending = as_completed(futures)
+            for fut in pending:
+                group = futures[fut]
                 try:
-                    rows = fut.result()
+                    results = fut.result()
                 except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error...
-                    rows = error_rows(t, exc)
-                failed += _store(store, t, rows, bar)
+                    if len(group) > 1:  # run its tasks apart: only the culprit fails
+                        for t in group:
+                            one = client.submit(
+                                _run_batch, [t], key=f"rmpp-{t.task_id}-alone", pure=False
+                            )
+                            futures[one] = [t]
+                            pending.add(one)
+                        fut.release()
+                        continue
+                    results = [error_rows(group[0], exc)]
+                for t, rows in zip(group, results):
+                    sink.put(t, rows)
                 fut.release()
+            if probe is not None:
+                probe.wait(None)  # the task it had in hand when the cluster took the rest
     except KeyboardInterrupt:
         interrupted = True
     finally:
         bar.close()
         if client is not None:
             client.close()
-        if cluster is not None:
-            cluster.close()
-    seconds = time.perf_counter() - (t0 if "t0" in locals() else t_start)
+        if local is not None:
+            local.close()
+    seconds = time.perf_counter() - t0
     result = SweepResult(
         spec=spec,
         out=out,
         tasks=len(every),
         skipped=len(done & set(every)),
         ran=bar.completed - len(done & set(every)),
-        failed=failed,
+        failed=sink.failed,
         seconds=seconds,
         startup_s=startup,
         where=where,
         interrupted=interrupted,
         stored_failed=len(store.failed() & set(every)),
         retried=retried,
+        plan=header,
     )
     if plots and not interrupted and store.done():
         result.figures = draw_figures(store.rows(), out / "figures")
