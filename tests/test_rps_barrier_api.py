@@ -263,11 +263,16 @@ def test_pruned_far_pairs_give_the_full_qp_answer_at_40_robots():
     )
     dxu = np.vstack([rng.uniform(0.05, 0.2, n), rng.uniform(-2, 2, n)])
     f = bc.create_uni_barrier_certificate_with_boundary()
-    out = f(dxu, poses)
     qp = f.core.qp
+    qp.use_active_set = False  # the OSQP path (the fallback of the exact active-set method)
+    out = f(dxu, poses)
     assert qp._pattern.size < n * (n - 1) // 2 / 4  # most pairs were left out ...
     ref = _reference_v2_uni_boundary(dxu, poses)
     assert np.max(np.abs(out - ref) * np.array([[1.0], [0.03]])) < 1e-5  # ... exactly
+    exact = bc.create_uni_barrier_certificate_with_boundary()
+    out_exact = exact(dxu, poses)
+    assert exact.core.qp.exact_fallbacks == 0  # the active-set method answered
+    assert np.max(np.abs(out_exact - ref) * np.array([[1.0], [0.03]])) < 1e-5
 
 
 def test_v1_pruning_is_checked_a_posteriori():
@@ -320,6 +325,7 @@ def test_left_out_row_that_binds_is_added_and_the_qp_solved_again():
     # two agents heading for each other, one pair row that binds; the caller (wrongly)
     # claims it redundant: the a-posteriori check must catch it and re-solve
     qp = PairQP(2.0 * np.eye(2))
+    qp.use_active_set = False  # the OSQP pattern is what is tested here
     e = np.array([-0.3, 0.0])  # x_0 - x_1
     ci, cj = (-2 * e)[None, :], (2 * e)[None, :]
     ri, rj = np.array([0]), np.array([1])

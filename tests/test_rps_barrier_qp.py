@@ -284,9 +284,9 @@ def _compare(status, ours, ref, failed, scale=1.0, *, always_feasible=False):
 
 
 # Derandomized: the same examples every run, so a run of the suite is reproducible.
-# A random search found the near-degenerate scene of the xfail test below (robots
-# inside each other's safety radius, lined up): our certificate accepts a point
-# about 2e-3 from the reference optimum there.  Known and left open (closing note).
+# (Hypothesis also draws literals from the code under test, so the examples change
+# when that code does.) A random search found the near-degenerate scene of
+# test_v2_si_matches_reference_on_a_degenerate_scene below.
 SETTINGS = settings(max_examples=25, derandomize=True)
 
 
@@ -334,7 +334,10 @@ def _server_answer(dxi, pts, gain, radius, **kw):
 
     rows, rhs = si_rows(pts, gain, radius, **kw)
     a_mat, b = np.array(rows), np.array(rhs)
-    if np.any(~a_mat.any(axis=1) & (b < 0)):
+    n = pts.shape[1]
+    i, j = np.triu_indices(n, 1)
+    gap = np.abs(pts[:, i] - pts[:, j])
+    if np.any((gap[0] < bc.COINCIDENT) & (gap[1] < bc.COINCIDENT)):
         return None  # points on one spot: cvxopt's verdict is rounding (see _ipm)
     u = official_solve_qp(pts.shape[1], dxi, a_mat, b)
     if u is None:
@@ -598,12 +601,10 @@ def test_failure_never_returns_nominal_for_nan_state():
     diagnostics.reset()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known accuracy gap: OSQP's polished point is accepted ~2e-3 from the "
-    "reference optimum on this near-degenerate scene (robots inside the safety radius)",
-)
 def test_v2_si_matches_reference_on_a_degenerate_scene():
+    # Found by a random search: OSQP's polished point was accepted ~2e-3 from the
+    # reference optimum here (robots inside the safety radius, lined up). The exact
+    # active-set solver answers it; OSQP alone still does not, so it stays a test.
     pos = np.array([[0.35, 0.35, 0.0, 0.0, 0.35], [0.11375, 0.2275, 0.0, 0.2275, 0.0]])
     nominal = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [-0.25, -0.25, 0.0, 0.125, 0.0]])
     status, ref = ref_si(nominal, pos, 100, 0.15, octagon=_octagon(0.2, True))

@@ -44,6 +44,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from rps_compat.utilities._active_set import ActiveSetQP
+
 #: OSQP is run in two stages. Stage 1 stops ADMM at the loose tolerance EPS_FAST and
 #: polishes (solves the KKT system of the guessed active set); its point is accepted only
 #: if it passes an independent KKT test at KKT_TOL. Otherwise stage 2 continues from the
@@ -173,6 +175,26 @@ class PairQP:
         #: number of OSQP set-ups and of stage-2 (tight) solves so far (for benchmarks)
         self.setups = 0
         self.tight_solves = 0
+        #: solves the active-set method handed to OSQP (for benchmarks and tests)
+        self.exact_fallbacks = 0
+        # The exact active-set method applies when P is a multiple of the identity
+        # (every certificate: P = 2I); ``use_active_set = False`` forces OSQP.
+        c = float(self._p_block[0, 0])
+        is_scalar = c > 0 and np.array_equal(self._p_block, c * np.eye(2))
+        self._p_scale = c
+        self._exact: ActiveSetQP | None = ActiveSetQP() if is_scalar else None
+
+    @property
+    def use_active_set(self) -> bool:
+        """Whether solves try the exact active-set method before OSQP."""
+        return self._exact is not None
+
+    @use_active_set.setter
+    def use_active_set(self, value: bool) -> None:
+        c = self._p_scale
+        if value and not np.array_equal(self._p_block, c * np.eye(2)):
+            raise ValueError("the active-set method needs P = c·I")
+        self._exact = ActiveSetQP() if value else None
 
     # -- pattern ---------------------------------------------------------------
 
@@ -267,6 +289,16 @@ class PairQP:
         zero_i = (np.abs(ci).sum(1) + np.abs(cj).sum(1)) == 0
         if np.any((rl > ru) | (zero_i & ((rl > 0) | (ru < 0)))) or np.any(sl > su):
             return _fail("primal infeasible", "a constraint row admits no input")
+
+        if self._exact is not None:
+            # P = c·I: the exact active-set method first (module docstring of
+            # _active_set); OSQP only when it cannot certify its answer.
+            u_hat = -q / self._p_scale
+            x = self._exact.solve(u_hat, ri, rj, ci, cj, rl, ru, sc, sl, su, KKT_TOL)
+            if x is not None:
+                self._x_prev = x
+                return QPResult(x, True, "solved")
+            self.exact_fallbacks += 1
 
         key = (m, ri.size, n_rows_agent)
         if self._key != key:

@@ -133,6 +133,20 @@ def _pairs(m: int) -> tuple[Array, Array]:
     return _triu_cache[m]
 
 
+#: Barrier points closer than this (m) are taken to be on one spot: their pair row is
+#: 0·u <= γh³ < 0, which no input satisfies (the robots are stopped). Closer than this
+#: the row's coefficients 2e are below rounding of everything else in the QP, and what a
+#: solver answers (cvxopt's "optimal" on the server as much as ours) is decided by rounding.
+COINCIDENT = 1e-9
+
+
+def _offsets(x: Array, ii: Array, jj: Array) -> Array:
+    """e = x_i - x_j (2, K) for every pair, exactly zero for coincident points."""
+    e = x[:, ii] - x[:, jj]
+    e[:, (np.abs(e[0]) < COINCIDENT) & (np.abs(e[1]) < COINCIDENT)] = 0.0
+    return e
+
+
 def _redundant_radius_rule(
     d: Array, h_rhs: Array, rhs_at: Callable[[Array], Array], lhs_per_metre: float
 ) -> tuple[Array, Array]:
@@ -313,7 +327,7 @@ class _SIBarrier:
         if not (np.isfinite(dxi).all() and np.isfinite(x).all()):
             return None, _NON_FINITE
         ii, jj = _pairs(m)
-        e = x[:, ii] - x[:, jj]  # (2, K)
+        e = _offsets(x, ii, jj)  # (2, K)
         d2 = e[0] ** 2 + e[1] ** 2
         d = np.sqrt(d2)
         h = d2 - self.radius**2
@@ -362,7 +376,7 @@ class _SIBarrier:
         pair rows (i < j), boundary rows +y, -y, +x, -x of every robot, octagon rows."""
         m = x.shape[1]
         ii, jj = _pairs(m)
-        e = x[:, ii] - x[:, jj]
+        e = _offsets(x, ii, jj)
         r = np.arange(ii.size)
         pair = np.zeros((ii.size, 2 * m))
         pair[r, 2 * ii], pair[r, 2 * ii + 1] = -2.0 * e[0], -2.0 * e[1]
