@@ -53,6 +53,8 @@ DEPENDENT_TOL = 1e-12
 #: Outer iterations before giving up (the caller then falls back to OSQP).
 MAX_ITER = 200
 
+_PAIR = np.arange(2)[None, :]
+
 
 class ActiveSetQP:
     """min ½‖u - û‖² over ``l <= A u <= r``, rows given per agent pair, warm-started.
@@ -125,7 +127,8 @@ class ActiveSetQP:
         if lo.size == 0:
             return u_hat.copy()  # no rows: û is the minimiser
         finite = np.isfinite(b_signed)
-        scale = 1.0 + np.abs(np.where(finite, b_signed, 0.0))
+        inv_hi = 1.0 / (1.0 + np.abs(np.where(finite[0::2], hi, 0.0)))
+        inv_lo = 1.0 / (1.0 + np.abs(np.where(finite[1::2], lo, 0.0)))
         solver = _Working(m, self._ri, self._rj, c1, c2, b_signed, u_hat)
         start = self._active[finite[self._active]] if self._active.size else None
         if start is not None and start.size:
@@ -134,12 +137,13 @@ class ActiveSetQP:
         iterations = 0
         while True:
             lhs = solver.lhs()
-            viol = np.empty(2 * lo.size)
-            viol[0::2] = lhs - hi
-            viol[1::2] = lo - lhs
-            viol /= scale
-            p = int(np.argmax(viol))
-            if not viol[p] > ADD_TOL:
+            v_hi = (lhs - hi) * inv_hi
+            v_lo = (lo - lhs) * inv_lo
+            k_hi, k_lo = int(np.argmax(v_hi)), int(np.argmax(v_lo))
+            p, worst = (
+                (2 * k_hi, v_hi[k_hi]) if v_hi[k_hi] >= v_lo[k_lo] else (2 * k_lo + 1, v_lo[k_lo])
+            )
+            if not worst > ADD_TOL:
                 break
             if p in solver.ids:
                 return None  # a working row "violated": rounding trouble, let OSQP decide
@@ -147,14 +151,18 @@ class ActiveSetQP:
             if iterations > MAX_ITER or not solver.add(p):
                 return None
         if iterations:
+            # the point re-solved on the final working set (steps accumulate rounding)
             self.iterated += 1
-        u = solver.polish()
-        if u is None:
-            return None
+            polished = solver.polish()
+            if polished is None:
+                return None
+            u = polished
+            lhs = solver.lhs(u)
+        else:
+            u = solver.u  # the warm start's exact solve
         # Independent KKT test of the final point: every row within kkt_tol,
         # multipliers non-negative, working rows active (stationarity holds by
         # construction of u = û - N_Wᵀλ).
-        lhs = solver.lhs(u)
         if np.max(lhs - hi, initial=-1.0) > kkt_tol or np.max(lo - lhs, initial=-1.0) > kkt_tol:
             return None
         if solver.lam.size:
@@ -193,12 +201,18 @@ class _Working:
 
     def normal(self, sid: int) -> Array:
         """Dense normal (2M,) of signed row ``sid``."""
-        k, sign = sid >> 1, -1.0 if sid & 1 else 1.0
-        out = np.zeros(2 * self.m + 2)  # + the padding agent
-        i, j = 2 * self.ri[k], 2 * self.rj[k]
-        out[i : i + 2] = sign * self.c1[k]
-        out[j : j + 2] += sign * self.c2[k]
-        return out[: 2 * self.m]
+        return self.dense([sid])[0]
+
+    def dense(self, sids: list[int]) -> Array:
+        """Dense normals (len(sids), 2M) of the signed rows ``sids``."""
+        ids = np.asarray(sids, dtype=np.int64)
+        k = ids >> 1
+        sign = (1.0 - 2.0 * (ids & 1))[:, None]
+        out = np.zeros((ids.size, 2 * self.m + 2))  # + the padding agent's columns
+        r = np.arange(ids.size)[:, None]
+        out[r, 2 * self.ri[k][:, None] + _PAIR] = sign * self.c1[k]
+        out[r, 2 * self.rj[k][:, None] + _PAIR] = sign * self.c2[k]  # rj != ri
+        return out[:, : 2 * self.m]
 
     def normals(self) -> Array:
         return self._n
@@ -216,7 +230,7 @@ class _Working:
 
     def _multipliers(self, ids: list[int]) -> tuple[Array, Array] | None:
         """Normals and multipliers of ``ids`` as equalities: N N^T λ = N û - b."""
-        n = np.array([self.normal(i) for i in ids]).reshape(len(ids), 2 * self.m)
+        n = self.dense(ids)
         g = n @ n.T
         rhs = n @ self.u_hat - self.b[ids]
         try:
