@@ -71,6 +71,8 @@ class ActiveSetQP:
         self._ri: Array = np.zeros(0, dtype=np.int64)
         self._rj: Array = np.zeros(0, dtype=np.int64)
         self._active: Array = np.zeros(0, dtype=np.int64)
+        self._single = False
+        self._zeros: Array = np.zeros((0, 2))
         #: number of calls that needed at least one iteration (for benchmarks)
         self.iterated = 0
 
@@ -82,6 +84,8 @@ class ActiveSetQP:
         rj_all = np.concatenate([rj, np.full(agent.size, -1, dtype=np.int64)])
         self._rj = np.where(rj_all < 0, m, rj_all)
         self._active = np.zeros(0, dtype=np.int64)
+        self._single = bool(np.any(rj < 0))
+        self._zeros = np.zeros((m * s, 2))
 
     def solve(
         self,
@@ -115,9 +119,10 @@ class ActiveSetQP:
             self._shape = shape
             self._index(m, ri, rj, s)
         # All rows as one list: coefficients on the two agents, bounds.
-        cj = np.where((rj < 0)[:, None], 0.0, cj)
+        if self._single:
+            cj = np.where((rj < 0)[:, None], 0.0, cj)  # (ignored by contract; made 0)
         c1 = np.concatenate([ci, sc.reshape(-1, 2)])
-        c2 = np.concatenate([cj, np.zeros((m * s, 2))])
+        c2 = np.concatenate([cj, self._zeros])
         lo = np.concatenate([rl, sl.ravel()])
         hi = np.concatenate([ru, su.ravel()])
         # signed rows: id 2k is  a_k·u <= hi_k,  id 2k+1 is  -a_k·u <= -lo_k

@@ -39,6 +39,7 @@ safe command and a counted warning.
 from __future__ import annotations
 
 import signal
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,8 +251,8 @@ class PairQP:
         cj: np.ndarray,
         rl: np.ndarray,
         ru: np.ndarray,
-        needed: np.ndarray,
-        keep: np.ndarray,
+        needed: np.ndarray | Callable[[], tuple[np.ndarray, np.ndarray]],
+        keep: np.ndarray | None,
         sc: np.ndarray,
         sl: np.ndarray,
         su: np.ndarray,
@@ -269,11 +270,14 @@ class PairQP:
             Row coefficients on u_i and u_j (``cj`` ignored where ``rj = -1``).
         rl, ru : ndarray, shape (K,)
             Row bounds (``±inf`` allowed).
-        needed : ndarray of bool, shape (K,)
-            Rows that must be in the solve (the others are claimed redundant).
-        keep : ndarray of bool, shape (K,)
+        needed : ndarray of bool, shape (K,), or callable
+            Rows that must be in the solve (the others are claimed redundant). A
+            callable returns ``(needed, keep)``; it is called only when OSQP runs
+            (the active-set method considers every row), so callers save the work.
+        keep : ndarray of bool, shape (K,), or None
             Rows to include when the pattern is rebuilt (a superset of ``needed``
-            with some margin, so the pattern lasts several calls).
+            with some margin, so the pattern lasts several calls); None when
+            ``needed`` is a callable.
         sc : ndarray, shape (M, S, 2)
             Agent-row coefficients; ``sl``, ``su`` (M, S) their bounds.
         """
@@ -299,6 +303,8 @@ class PairQP:
                 self._x_prev = x
                 return QPResult(x, True, "solved")
             self.exact_fallbacks += 1
+        if callable(needed):
+            needed, keep = needed()
 
         key = (m, ri.size, n_rows_agent)
         if self._key != key:

@@ -147,6 +147,18 @@ def _offsets(x: Array, ii: Array, jj: Array) -> Array:
     return e
 
 
+_minus_inf_cache: dict[int, Array] = {}
+
+
+def _minus_inf(k: int) -> Array:
+    """A read-only (k,) array of -inf (the lower bounds of the one-sided pair rows)."""
+    if k not in _minus_inf_cache:
+        a = np.full(k, -np.inf)
+        a.setflags(write=False)
+        _minus_inf_cache[k] = a
+    return _minus_inf_cache[k]
+
+
 def _redundant_radius_rule(
     d: Array, h_rhs: Array, rhs_at: Callable[[Array], Array], lhs_per_metre: float
 ) -> tuple[Array, Array]:
@@ -329,7 +341,6 @@ class _SIBarrier:
         ii, jj = _pairs(m)
         e = _offsets(x, ii, jj)  # (2, K)
         d2 = e[0] ** 2 + e[1] ** 2
-        d = np.sqrt(d2)
         h = d2 - self.radius**2
         rhs = self._rhs(h)
         sc, sl, su = self._agent_rows(m)
@@ -353,18 +364,22 @@ class _SIBarrier:
         #   <= 0.2 m/s), and the answer is made exact by the a-posteriori check in
         #   PairQP: a left-out row that the reduced minimiser violates is added and the
         #   QP solved again (relaxation argument in rps_compat.utilities._qp).
-        if self.speed_bound is not None:
-            bound = self.speed_bound
-        else:
-            bound = 2.0 * float(np.sqrt(np.max(dxi[0] ** 2 + dxi[1] ** 2, initial=0.0)))
-        needed, keep = _redundant_radius_rule(
-            d, rhs, lambda dd: self._rhs(dd**2 - self.radius**2), 4.0 * bound
-        )
+        # (Only OSQP prunes; the exact active-set method checks every row, so the rule is
+        # evaluated only when OSQP runs.)
+        def pattern_rows() -> tuple[Array, Array]:
+            if self.speed_bound is not None:
+                bound = self.speed_bound
+            else:
+                bound = 2.0 * float(np.sqrt(np.max(dxi[0] ** 2 + dxi[1] ** 2, initial=0.0)))
+            return _redundant_radius_rule(
+                np.sqrt(d2), rhs, lambda dd: self._rhs(dd**2 - self.radius**2), 4.0 * bound
+            )
+
         ci = -2.0 * e.T
         cj = 2.0 * e.T
-        rl = np.full(ii.size, -np.inf)
+        rl = _minus_inf(ii.size)
         q = -2.0 * dxi.T.ravel()
-        res = self.qp.solve(q, ii, jj, ci, cj, rl, rhs, needed, keep, sc, sl, su)
+        res = self.qp.solve(q, ii, jj, ci, cj, rl, rhs, pattern_rows, None, sc, sl, su)
         if not res.ok:
             if self.octagon is not None:
                 return self._as_the_server(dxi, x, res)
