@@ -336,8 +336,7 @@ def _server_answer(dxi, pts, gain, radius, **kw):
     a_mat, b = np.array(rows), np.array(rhs)
     n = pts.shape[1]
     i, j = np.triu_indices(n, 1)
-    gap = np.abs(pts[:, i] - pts[:, j])
-    if np.any((gap[0] < bc.COINCIDENT) & (gap[1] < bc.COINCIDENT)):
+    if np.any(np.hypot(*(pts[:, i] - pts[:, j])) < bc.COINCIDENT):
         return None  # points on one spot: cvxopt's verdict is rounding (see _ipm)
     u = official_solve_qp(pts.shape[1], dxi, a_mat, b)
     if u is None:

@@ -248,7 +248,7 @@ class _Working:
 
     def warm_start(self, ids: Array) -> bool:
         """Start from the rows ``ids`` (dropping negative multipliers); False if singular."""
-        work = [int(i) for i in ids]
+        work: list[int] = ids.tolist()
         while work:
             res = self._multipliers(work)
             if res is None:

@@ -140,11 +140,16 @@ def _pairs(m: int) -> tuple[Array, Array]:
 COINCIDENT = 1e-9
 
 
-def _offsets(x: Array, ii: Array, jj: Array) -> Array:
-    """e = x_i - x_j (2, K) for every pair, exactly zero for coincident points."""
+def _offsets(x: Array, ii: Array, jj: Array) -> tuple[Array, Array]:
+    """e = x_i - x_j (2, K) for every pair and ‖e‖² (K,), both exactly zero for
+    coincident points."""
     e = x[:, ii] - x[:, jj]
-    e[:, (np.abs(e[0]) < COINCIDENT) & (np.abs(e[1]) < COINCIDENT)] = 0.0
-    return e
+    d2 = e[0] * e[0] + e[1] * e[1]
+    tiny = d2 < COINCIDENT * COINCIDENT
+    if tiny.any():
+        e[:, tiny] = 0.0
+        d2[tiny] = 0.0
+    return e, d2
 
 
 _minus_inf_cache: dict[int, Array] = {}
@@ -319,7 +324,7 @@ class _SIBarrier:
 
     def _rhs(self, h: Array) -> Array:
         if self.unsafe_gain is None:
-            return self.gain * h**3
+            return self.gain * (h * h * h)
         return np.where(h >= 0, self.gain, self.unsafe_gain) * h**3
 
     def _agent_rows(self, m: int) -> tuple[Array, Array, Array]:
@@ -339,8 +344,7 @@ class _SIBarrier:
         if not (np.isfinite(dxi).all() and np.isfinite(x).all()):
             return None, _NON_FINITE
         ii, jj = _pairs(m)
-        e = _offsets(x, ii, jj)  # (2, K)
-        d2 = e[0] ** 2 + e[1] ** 2
+        e, d2 = _offsets(x, ii, jj)  # (2, K), (K,)
         h = d2 - self.radius**2
         rhs = self._rhs(h)
         sc, sl, su = self._agent_rows(m)
@@ -391,7 +395,7 @@ class _SIBarrier:
         pair rows (i < j), boundary rows +y, -y, +x, -x of every robot, octagon rows."""
         m = x.shape[1]
         ii, jj = _pairs(m)
-        e = _offsets(x, ii, jj)
+        e, _ = _offsets(x, ii, jj)
         r = np.arange(ii.size)
         pair = np.zeros((ii.size, 2 * m))
         pair[r, 2 * ii], pair[r, 2 * ii + 1] = -2.0 * e[0], -2.0 * e[1]
