@@ -1,4 +1,9 @@
-"""OSQP back end of the barrier certificates (private to :mod:`barrier_certificates`).
+"""QP back end of the barrier certificates (private to :mod:`barrier_certificates`).
+
+Every solve first asks the exact active-set method of :mod:`_active_set` (P = c·I,
+every row considered, warm-started, answer KKT-certified); OSQP, as described
+below, runs only when that method cannot certify its answer (infeasible,
+near-dependent rows, rounding) or when ``PairQP.use_active_set`` is False.
 
 Every barrier QP of both Robotarium generations has the same shape:
 

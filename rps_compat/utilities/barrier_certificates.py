@@ -49,8 +49,13 @@ head-on encounter can be counted as a collision while the barrier holds (as upst
 
 Differences from the originals (documented on purpose):
 
-- **Solver.** OSQP instead of cvxopt at reltol 1e-2: the returned input is the QP's
-  minimiser to about 1e-8 m/s, not a 1 % answer. Each solve first runs OSQP at a loose
+- **Solver.** An exact dual active-set method (:mod:`rps_compat.utilities._active_set`,
+  warm-started from the previous call's active set, its answer accepted only after a
+  KKT test to 1e-9), with OSQP as the fallback, instead of cvxopt at reltol 1e-2: the
+  returned input is the QP's minimiser (to rounding; to about 1e-8 m/s when OSQP
+  answers), not a 1 % answer. Pairs of points less than ``COINCIDENT`` = 1e-9 m apart
+  count as on one spot (an unsatisfiable row 0 <= γh³ < 0: the robots stop, where a
+  solver's verdict would be rounding). Each OSQP solve first runs OSQP at a loose
   tolerance with polishing and accepts the point only if it passes an independent KKT
   test (stationarity, feasibility, complementarity to 1e-9); otherwise OSQP continues to
   1e-8. If the nominal input already satisfies every row it is returned without a
