@@ -310,6 +310,8 @@ class PairQP:
             self.exact_fallbacks += 1
         if callable(needed):
             needed, keep = needed()
+        if keep is None:
+            raise ValueError("PairQP.solve: keep=None needs a callable needed")
 
         key = (m, ri.size, n_rows_agent)
         if self._key != key:
