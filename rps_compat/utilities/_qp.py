@@ -1,4 +1,9 @@
-"""OSQP back end of the barrier certificates (private to :mod:`barrier_certificates`).
+"""QP back end of the barrier certificates (private to :mod:`barrier_certificates`).
+
+Every solve first asks the exact active-set method of :mod:`_active_set` (P = c·I,
+every row considered, warm-started, answer KKT-certified); OSQP, as described
+below, runs only when that method cannot certify its answer (infeasible,
+near-dependent rows, rounding) or when ``PairQP.use_active_set`` is False.
 
 Every barrier QP of both Robotarium generations has the same shape:
 
@@ -45,6 +50,8 @@ from typing import Protocol, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
+
+from rps_compat.utilities._active_set import ActiveSetQP
 
 #: OSQP is run in two stages. Stage 1 stops ADMM at the loose tolerance EPS_FAST and
 #: polishes (solves the KKT system of the guessed active set); its point is accepted only
@@ -233,6 +240,26 @@ class PairQP:
         #: number of OSQP set-ups and of stage-2 (tight) solves so far (for benchmarks)
         self.setups = 0
         self.tight_solves = 0
+        #: solves the active-set method handed to OSQP (for benchmarks and tests)
+        self.exact_fallbacks = 0
+        # The exact active-set method applies when P is a multiple of the identity
+        # (every certificate: P = 2I); ``use_active_set = False`` forces OSQP.
+        c = float(self._p_block[0, 0])
+        is_scalar = c > 0 and np.array_equal(self._p_block, c * np.eye(2))
+        self._p_scale = c
+        self._exact: ActiveSetQP | None = ActiveSetQP() if is_scalar else None
+
+    @property
+    def use_active_set(self) -> bool:
+        """Whether solves try the exact active-set method before OSQP."""
+        return self._exact is not None
+
+    @use_active_set.setter
+    def use_active_set(self, value: bool) -> None:
+        c = self._p_scale
+        if value and not np.array_equal(self._p_block, c * np.eye(2)):
+            raise ValueError("the active-set method needs P = c·I")
+        self._exact = ActiveSetQP() if value else None
 
     # -- pattern ---------------------------------------------------------------
 
@@ -288,8 +315,8 @@ class PairQP:
         cj: np.ndarray,
         rl: np.ndarray,
         ru: np.ndarray,
-        needed: np.ndarray,
-        keep: np.ndarray,
+        needed: np.ndarray | Callable[[], tuple[np.ndarray, np.ndarray]],
+        keep: np.ndarray | None,
         sc: np.ndarray,
         sl: np.ndarray,
         su: np.ndarray,
@@ -307,11 +334,14 @@ class PairQP:
             Row coefficients on u_i and u_j (``cj`` ignored where ``rj = -1``).
         rl, ru : ndarray, shape (K,)
             Row bounds (``±inf`` allowed).
-        needed : ndarray of bool, shape (K,)
-            Rows that must be in the solve (the others are claimed redundant).
-        keep : ndarray of bool, shape (K,)
+        needed : ndarray of bool, shape (K,), or callable
+            Rows that must be in the solve (the others are claimed redundant). A
+            callable returns ``(needed, keep)``; it is called only when OSQP runs
+            (the active-set method considers every row), so callers save the work.
+        keep : ndarray of bool, shape (K,), or None
             Rows to include when the pattern is rebuilt (a superset of ``needed``
-            with some margin, so the pattern lasts several calls).
+            with some margin, so the pattern lasts several calls); None when
+            ``needed`` is a callable.
         sc : ndarray, shape (M, S, 2)
             Agent-row coefficients; ``sl``, ``su`` (M, S) their bounds.
         """
@@ -327,6 +357,20 @@ class PairQP:
         zero_i = (np.abs(ci).sum(1) + np.abs(cj).sum(1)) == 0
         if np.any((rl > ru) | (zero_i & ((rl > 0) | (ru < 0)))) or np.any(sl > su):
             return _fail("primal infeasible", "a constraint row admits no input")
+
+        if self._exact is not None:
+            # P = c·I: the exact active-set method first (module docstring of
+            # _active_set); OSQP only when it cannot certify its answer.
+            u_hat = -q / self._p_scale
+            x = self._exact.solve(u_hat, ri, rj, ci, cj, rl, ru, sc, sl, su, KKT_TOL)
+            if x is not None:
+                self._x_prev = x
+                return QPResult(x, True, "solved")
+            self.exact_fallbacks += 1
+        if callable(needed):
+            needed, keep = needed()
+        if keep is None:
+            raise ValueError("PairQP.solve: keep=None needs a callable needed")
 
         key = (m, ri.size, n_rows_agent)
         if self._key != key:

@@ -49,8 +49,13 @@ head-on encounter can be counted as a collision while the barrier holds (as upst
 
 Differences from the originals (documented on purpose):
 
-- **Solver.** OSQP instead of cvxopt at reltol 1e-2: the returned input is the QP's
-  minimiser to about 1e-8 m/s, not a 1 % answer. Each solve first runs OSQP at a loose
+- **Solver.** An exact dual active-set method (:mod:`rps_compat.utilities._active_set`,
+  warm-started from the previous call's active set, its answer accepted only after a
+  KKT test to 1e-9), with OSQP as the fallback, instead of cvxopt at reltol 1e-2: the
+  returned input is the QP's minimiser (to rounding; to about 1e-8 m/s when OSQP
+  answers), not a 1 % answer. Pairs of points less than ``COINCIDENT`` = 1e-9 m apart
+  count as on one spot (an unsatisfiable row 0 <= γh³ < 0: the robots stop, where a
+  solver's verdict would be rounding). Each OSQP solve first runs OSQP at a loose
   tolerance with polishing and accepts the point only if it passes an independent KKT
   test (stationarity, feasibility, complementarity to 1e-9); otherwise OSQP continues to
   1e-8. If the nominal input already satisfies every row it is returned without a
@@ -131,6 +136,37 @@ def _pairs(m: int) -> tuple[Array, Array]:
         i, j = np.triu_indices(m, 1)
         _triu_cache[m] = (i.astype(np.int64), j.astype(np.int64))
     return _triu_cache[m]
+
+
+#: Barrier points closer than this (m) are taken to be on one spot: their pair row is
+#: 0·u <= γh³ < 0, which no input satisfies (the robots are stopped). Closer than this
+#: the row's coefficients 2e are below rounding of everything else in the QP, and what a
+#: solver answers (cvxopt's "optimal" on the server as much as ours) is decided by rounding.
+COINCIDENT = 1e-9
+
+
+def _offsets(x: Array, ii: Array, jj: Array) -> tuple[Array, Array]:
+    """e = x_i - x_j (2, K) for every pair and ‖e‖² (K,), both exactly zero for
+    coincident points."""
+    e = x[:, ii] - x[:, jj]
+    d2 = e[0] * e[0] + e[1] * e[1]
+    tiny = d2 < COINCIDENT * COINCIDENT
+    if tiny.any():
+        e[:, tiny] = 0.0
+        d2[tiny] = 0.0
+    return e, d2
+
+
+_minus_inf_cache: dict[int, Array] = {}
+
+
+def _minus_inf(k: int) -> Array:
+    """A read-only (k,) array of -inf (the lower bounds of the one-sided pair rows)."""
+    if k not in _minus_inf_cache:
+        a = np.full(k, -np.inf)
+        a.setflags(write=False)
+        _minus_inf_cache[k] = a
+    return _minus_inf_cache[k]
 
 
 def _redundant_radius_rule(
@@ -293,7 +329,7 @@ class _SIBarrier:
 
     def _rhs(self, h: Array) -> Array:
         if self.unsafe_gain is None:
-            return self.gain * h**3
+            return self.gain * (h * h * h)
         return np.where(h >= 0, self.gain, self.unsafe_gain) * h**3
 
     def _agent_rows(self, m: int) -> tuple[Array, Array, Array]:
@@ -313,9 +349,7 @@ class _SIBarrier:
         if not (np.isfinite(dxi).all() and np.isfinite(x).all()):
             return None, _NON_FINITE
         ii, jj = _pairs(m)
-        e = x[:, ii] - x[:, jj]  # (2, K)
-        d2 = e[0] ** 2 + e[1] ** 2
-        d = np.sqrt(d2)
+        e, d2 = _offsets(x, ii, jj)  # (2, K), (K,)
         h = d2 - self.radius**2
         rhs = self._rhs(h)
         sc, sl, su = self._agent_rows(m)
@@ -339,18 +373,22 @@ class _SIBarrier:
         #   <= 0.2 m/s), and the answer is made exact by the a-posteriori check in
         #   PairQP: a left-out row that the reduced minimiser violates is added and the
         #   QP solved again (relaxation argument in rps_compat.utilities._qp).
-        if self.speed_bound is not None:
-            bound = self.speed_bound
-        else:
-            bound = 2.0 * float(np.sqrt(np.max(dxi[0] ** 2 + dxi[1] ** 2, initial=0.0)))
-        needed, keep = _redundant_radius_rule(
-            d, rhs, lambda dd: self._rhs(dd**2 - self.radius**2), 4.0 * bound
-        )
+        # (Only OSQP prunes; the exact active-set method checks every row, so the rule is
+        # evaluated only when OSQP runs.)
+        def pattern_rows() -> tuple[Array, Array]:
+            if self.speed_bound is not None:
+                bound = self.speed_bound
+            else:
+                bound = 2.0 * float(np.sqrt(np.max(dxi[0] ** 2 + dxi[1] ** 2, initial=0.0)))
+            return _redundant_radius_rule(
+                np.sqrt(d2), rhs, lambda dd: self._rhs(dd**2 - self.radius**2), 4.0 * bound
+            )
+
         ci = -2.0 * e.T
         cj = 2.0 * e.T
-        rl = np.full(ii.size, -np.inf)
+        rl = _minus_inf(ii.size)
         q = -2.0 * dxi.T.ravel()
-        res = self.qp.solve(q, ii, jj, ci, cj, rl, rhs, needed, keep, sc, sl, su)
+        res = self.qp.solve(q, ii, jj, ci, cj, rl, rhs, pattern_rows, None, sc, sl, su)
         if not res.ok:
             if self.octagon is not None:
                 return self._as_the_server(dxi, x, res)
@@ -365,7 +403,7 @@ class _SIBarrier:
             raise ValueError("server_rows: only a v2 certificate (with a speed octagon) has them")
         m = x.shape[1]
         ii, jj = _pairs(m)
-        e = x[:, ii] - x[:, jj]
+        e, _ = _offsets(x, ii, jj)
         r = np.arange(ii.size)
         pair = np.zeros((ii.size, 2 * m))
         pair[r, 2 * ii], pair[r, 2 * ii + 1] = -2.0 * e[0], -2.0 * e[1]
