@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rmpp.boolean import parse_boolean, to_cnf
@@ -104,8 +104,26 @@ def test_big_m_is_tight_for_x_free(thesis):
     assert np.any(np.isclose(col, expect)) and np.max(np.abs(col)) < 60
 
 
+def _slack_instance():
+    """The case where a plain HiGHS solve reports 13.99995 for the exact optimum 14."""
+    zp = np.zeros((3, 4, 2))
+    zp[0, 1, 1], zp[0, 3, 1] = 0.4, 1.0
+    op = np.zeros((3, 4))
+    op[0, 2], op[2, 3] = 0.7, 0.3
+    env = Environment(width=4, height=3, zone_prob=zp, obstacle_prob=op, zone_names=("b", "c"))
+    params = PlannerParams(
+        tau=0.3, tau_obs=0.5, lambda_p=10.0, lambda_obs=1.0, lambda_b=10.0,
+        weight_floor=-20.72326583694641,
+    )  # fmt: skip
+    return env, [(1, 0), (1, 2)], "c", params
+
+
+_PLAIN_SOLVE_SLACK = _slack_instance()
+
+
 @settings(max_examples=30)
 @given(instances(), st.sampled_from([10.0, 100.0]))
+@example(_PLAIN_SOLVE_SLACK, 100.0)
 def test_fast_path_equals_plain_solve(inst, lambda_p):
     """Reduced-cost fixing around the LP returns the plain MILP optimum, both backends."""
     env, starts, goal, params = inst
@@ -121,7 +139,10 @@ def test_fast_path_equals_plain_solve(inst, lambda_p):
         if st == "infeasible":
             assert res.status == "infeasible" or res.b > 1
         else:
-            assert res.b == 1 and math.isclose(res.objective, obj, rel_tol=1e-6, abs_tol=1e-6)
+            # HiGHS meets rows to its feasibility tolerance (1e-7) and the objective's
+            # weights reach lambda_p * |log p|: a plain solve with presolve found 13.99995
+            # for an exact 14 (the continuous x at a bound to 1e-7), hence 1e-5.
+            assert res.b == 1 and math.isclose(res.objective, obj, rel_tol=1e-5, abs_tol=1e-5)
             assert res.lp_bound <= res.objective + 1e-7 * max(1.0, abs(obj))
             assert 0 <= res.milp_columns <= model.n_cols
 
