@@ -42,26 +42,13 @@ KINDS = ["arcs", "spline"]
 #: the gain of the curve.
 CONTROL = "arcs181"
 CONTROL_SPEED_MPS = 0.181
-MISSIONS = ["thesis_5_2", "thesis_5_3", "thesis_5_6", "discovery", "large_mission"]
-GOALS_5_1 = ("b & c", "b & !c", "!b & c", "b | c", "!b & !c")
+# the same experiments and simulator set-up as bench_mission.py (bench/ is on sys.path)
+from bench_mission import GOALS_5_1, MISSIONS, _robotarium  # noqa: E402
 
 
 def _load() -> str:
     one, five, fifteen = os.getloadavg()
     return f"load average {one:.2f} {five:.2f} {fifteen:.2f}"
-
-
-def _robotarium(scenario):
-    import rps_compat.robotarium as robotarium
-    from rmpp.robotarium_setup import initial_conditions
-
-    return robotarium.Robotarium(
-        number_of_robots=scenario.n_robots,
-        show_figure=False,
-        sim_in_real_time=False,
-        initial_conditions=initial_conditions(scenario),
-        skip_initialization=True,
-    )
 
 
 class _Counter:
