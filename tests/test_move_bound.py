@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import rmpp.planner as planner
@@ -100,8 +100,7 @@ def test_the_bound_is_below_every_plans_moves(data):
     bound = goal_move_bound(env, starts, cnf, tau=params.tau, tau_obs=params.tau_obs)
     assert 0 <= bound.rest <= bound.total
     best = _brute_force(env, starts, goal, params)
-    if best is None:
-        return
+    assume(best is not None)  # an infeasible draw has no plan to bound
     assert bound.total <= best[0]
     assert bound.rest <= best[1]
 
@@ -209,8 +208,7 @@ def test_the_bounded_region_holds_every_cell_of_an_optimal_plan(case):
     params = PlannerParams()
     clear_model_cache()
     full = plan(env, starts, goal, params, restrict=False)
-    if not full.ok:
-        return
+    assume(full.ok)
     cnf = to_cnf(goal_formula(goal, env))
     bound = goal_move_bound(env, starts, cnf, tau=params.tau, tau_obs=params.tau_obs)
     zones = sorted(ord(z) - ord("b") for z in cnf.zones)

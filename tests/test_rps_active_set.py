@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import cvxpy as cp
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rps_compat.utilities._active_set import ActiveSetQP
@@ -97,10 +97,9 @@ def test_feasible_problems_match_the_interior_point_oracle(prob):
     status, ref = _oracle(u_hat, a, lo, hi)
     assert status == "optimal"
     u = _solve(ActiveSetQP(), prob)
-    if u is None:
-        # no certified answer: only allowed where the active rows are near-dependent
-        # (the caller then asks OSQP); the problems here are rarely so, see the counter test
-        return
+    # no certified answer: only allowed where the active rows are near-dependent (the
+    # caller then asks OSQP); the problems here are rarely so, see the counter test
+    assume(u is not None)
     assert np.max(np.abs(u - ref)) < 1e-6
     # the returned point is feasible to the KKT tolerance (not only close to the oracle)
     lhs = a @ u

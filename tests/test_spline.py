@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rmpp.arena import Arena
@@ -74,8 +74,7 @@ def test_every_move_stays_inside_the_two_cells_it_holds(arena, data):
 @given(walks(allow_wait=False))
 def test_curvature_is_continuous_where_the_robot_moves(path):
     curve = spline_curve(ARENA, path)
-    if curve.length < 0.05:
-        return
+    assume(curve.length >= 0.05)
     # Where the path doubles back the curve has a cusp: the robot stops there and turns
     # on the spot (the speed profile plans a stop at every move's end), so the
     # curvature need not be continuous within a few centimetres of it.
