@@ -459,7 +459,8 @@ def res_parts(result):
 
 def test_terminal_ctrl_c_prints_only_the_resume_line(tmp_path):
     """SIGINT to the whole process group (a terminal's Ctrl-C): the workers get it too."""
-    spec = _small_spec_file(tmp_path, worlds=30, seeds=6)
+    # tasks long enough that the signal lands mid-sweep on a quiet machine, not at its exit
+    spec = _small_spec_file(tmp_path, worlds=200, seeds=6)
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
     proc = subprocess.Popen(
         # --batch-size: no probe, the first stored part comes from a worker, so the
