@@ -2,6 +2,6 @@
 
 import sys
 
-from rmpp.cli import main
+from rmpp.cli import console
 
-sys.exit(main())
+sys.exit(console())

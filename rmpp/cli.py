@@ -40,6 +40,7 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -562,6 +563,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, as a tool killed by the signal reports
+
+
+def console() -> int:
+    """The ``rmpp`` program (console script and ``python -m rmpp``): :func:`main`, then
+    Ctrl-C ignored while the interpreter shuts down.
+
+    When :func:`main` returns, the command's work is done and its output written (a
+    sweep's rows are stored, its report printed); what is left is joining the threads
+    that Dask and ``concurrent.futures`` started.  A Ctrl-C landing there would print a
+    ``KeyboardInterrupt`` traceback from ``threading._shutdown`` over a finished run,
+    so from then on the signal is ignored and the status is the command's own.
+    """
+    status = main()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
 
 
 def _dispatch(argv: list[str]) -> int:

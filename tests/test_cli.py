@@ -237,6 +237,41 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_no_empty_folder(tmp_path):
     assert not out.exists()
 
 
+def test_a_ctrl_c_after_the_work_is_done_prints_nothing_and_keeps_the_status():
+    """A Ctrl-C while the interpreter shuts down (after a sweep's rows are stored and its
+    report printed, Dask's threads are joined there) used to print a KeyboardInterrupt
+    traceback from ``threading._shutdown`` and exit 0.  Here the signal arrives at exit
+    of a command that returned 3."""
+    code = (
+        "import atexit, os, signal, sys, time\n"
+        "import rmpp.cli as cli\n"
+        "cli.main = lambda argv=None: print('done') or 3\n"
+        "atexit.register(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(0.2)))\n"
+        "sys.exit(cli.console())\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    assert (proc.returncode, proc.stdout, proc.stderr) == (3, "done\n", "")
+
+
+def test_the_rmpp_program_is_the_console_entry():
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        scripts = tomllib.load(f)["project"]["scripts"]
+    assert scripts["rmpp"] == "rmpp.cli:console"
+    assert "console()" in (ROOT / "rmpp" / "__main__.py").read_text()
+
+
 def test_a_closed_pipe_ends_plan_json_quietly():
     proc = _cli("plan", "--json", str(CROSSING))
     proc.stdout.close()  # like `| head` that has gone away
