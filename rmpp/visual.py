@@ -646,20 +646,39 @@ def _glyphs(
     from matplotlib.textpath import TextPath
 
     prop = FontProperties(weight=weight, family=family)
-    ref = TextPath((0.0, 0.0), "Hgy(|", size=size, prop=prop).get_extents()
+    _, ref_y0, _, ref_y1 = _outline_box(TextPath((0.0, 0.0), "Hgy(|", size=size, prop=prop))
     out = []
     for text in strings:
         tp = TextPath((0.0, 0.0), text or " ", size=size, prop=prop)
         if len(tp.vertices) == 0:
             out.append(MplPath(np.zeros((1, 2))))
             continue
-        e = tp.get_extents()
+        x0, _, x1, _ = _outline_box(tp)
         # "left" keeps the text's origin (leading spaces count), like a Text.
-        dx = {"left": 0.0, "center": -(e.x0 + e.x1) / 2, "right": -e.x1}[ha]
+        dx = {"left": 0.0, "center": -(x0 + x1) / 2, "right": -x1}[ha]
         # Vertically on the font's extent, not the string's, so lines do not jump.
-        dy = {"bottom": -ref.y0, "center": -(ref.y0 + ref.y1) / 2, "top": -ref.y1}[va]
+        dy = {"bottom": -ref_y0, "center": -(ref_y0 + ref_y1) / 2, "top": -ref_y1}[va]
         out.append(MplPath(tp.vertices + (dx, dy), tp.codes))
     return out
+
+
+def _outline_box(path) -> tuple[float, float, float, float]:
+    """``(x0, y0, x1, y1)`` of a glyph outline: the box of its points, CLOSEPOLY's
+    placeholder vertex left out.
+
+    ``Path.get_extents`` finds each Bezier segment's extrema in Python (about 0.1 s
+    for one legend line, seconds per exported frame).  A Bezier curve lies inside
+    its control points' hull, so this box holds the outline; for the fonts
+    matplotlib ships the outlines' extreme points are on-curve points and the two
+    boxes are equal (``tests/test_visual.py``).
+    """
+    from matplotlib.path import Path as MplPath
+
+    v = path.vertices
+    if path.codes is not None:
+        v = v[(path.codes != MplPath.CLOSEPOLY) & (path.codes != MplPath.STOP)]
+    (x0, y0), (x1, y1) = v.min(axis=0), v.max(axis=0)
+    return float(x0), float(y0), float(x1), float(y1)
 
 
 class _GlyphText:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from matplotlib.colors import to_rgb
 from PIL import Image
@@ -352,3 +352,26 @@ def test_every_gif_frame_has_the_same_palette(tmp_path):
             same = np.all(sources[a] == sources[b], axis=2)
             assert same.any() and not same.all()
             assert np.array_equal(frames[a][same], frames[b][same])
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.text(alphabet=st.characters(min_codepoint=32, max_codepoint=126), min_size=1, max_size=30),
+    st.sampled_from([("sans-serif", "bold"), ("monospace", "normal")]),
+)
+def test_glyph_boxes_equal_matplotlibs_exact_extents(text, font):
+    """The fast box of a legend line's outline against ``Path.get_extents`` (each
+    Bezier segment's extrema): it always holds the outline, and for the shipped fonts
+    it is the same box, so the text is placed where matplotlib would place it."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextPath
+
+    from rmpp.visual import _outline_box
+
+    family, weight = font
+    tp = TextPath((0.0, 0.0), text, size=9, prop=FontProperties(weight=weight, family=family))
+    assume(len(tp.vertices) > 0)
+    e = tp.get_extents()
+    x0, y0, x1, y1 = _outline_box(tp)
+    assert x0 <= e.x0 + 1e-9 and y0 <= e.y0 + 1e-9 and x1 >= e.x1 - 1e-9 and y1 >= e.y1 - 1e-9
+    np.testing.assert_allclose([x0, y0, x1, y1], [e.x0, e.y0, e.x1, e.y1], atol=1e-6)
