@@ -9,6 +9,7 @@ two 0.008 x 0.032 m wheels and one 0.016 m square LED at the front right.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,7 +90,7 @@ class GTERNALRobotPatch:
         data = gternal_patch() if patch_data is None else patch_data
         self.axes = axes
         self._tf = Affine2D()
-        self._led_colour: tuple | None = None
+        self._led_raw: tuple[float, float, float] | None = None
         self.patches: list[Polygon] = []
         for k, face in enumerate(data.faces):
             poly = Polygon(
@@ -107,13 +108,18 @@ class GTERNALRobotPatch:
     def set_pose(self, pose) -> None:
         """Move the robot to (x, y, θ) (m, m, rad)."""
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        self._tf.clear().rotate(th - np.pi / 2).translate(x, y)
+        # rotate(th - pi/2) then translate(x, y), as one matrix: one invalidation
+        # instead of three (the v2 simulator moves every robot's patch every step)
+        c, s = math.sin(th), -math.cos(th)  # cos(th - pi/2), sin(th - pi/2)
+        self._tf.set_matrix(np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]]))
 
     def set_led(self, rgb) -> None:
         """Colour the LED; ``rgb`` in 0-255 as on the robot."""
-        colour = tuple(np.clip(np.asarray(rgb, dtype=float), 0, 255) / 255.0)
-        if colour != self._led_colour:  # recolouring every frame costs more than the move
-            self._led_colour = colour
+        raw = (float(rgb[0]), float(rgb[1]), float(rgb[2]))
+        if raw != self._led_raw:  # recolouring every frame costs more than the move
+            self._led_raw = raw
+            r, g, b = (min(max(v, 0.0), 255.0) / 255.0 for v in raw)
+            colour = (r, g, b)
             self.patches[self.LED_FACE_IDX].set_facecolor(colour)
 
     def remove(self) -> None:
