@@ -33,9 +33,10 @@ typecheck: $(STAMP)
 	$(PY) -m mypy
 
 # One worker per core (pytest-xdist); worksteal keeps both busy to the end, since
-# a few end-to-end tests take far longer than the rest.
+# a few end-to-end tests take far longer than the rest; the 15 slowest are listed at
+# the end, so the suite's time stays in view.
 test: $(STAMP) system-deps lint typecheck
-	MPLBACKEND=Agg $(PY) -m pytest -n auto --dist worksteal
+	MPLBACKEND=Agg $(PY) -m pytest -n auto --dist worksteal --durations=15
 
 # The API reference from the docstrings (Sphinx + numpydoc, the docs extra).
 docs: $(STAMP)

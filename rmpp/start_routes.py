@@ -273,19 +273,33 @@ def _standable(nodes: np.ndarray, wave: _Wave) -> np.ndarray:
 
 def _moves_ok(u: np.ndarray, ends: np.ndarray, turns: np.ndarray, wave: _Wave) -> np.ndarray:
     """Which segments ``u -> ends[:, k]`` (turning at the end where ``turns``) fit ``wave``."""
-    u = u.reshape(2, 1)
-    ok = np.ones(ends.shape[1], dtype=bool)
+    return _many_moves_ok(u.reshape(2, 1), ends, turns.reshape(1, -1), wave)[0]
+
+
+def _many_moves_ok(
+    starts: np.ndarray, ends: np.ndarray, turns: np.ndarray, wave: _Wave
+) -> np.ndarray:
+    """Which segments ``starts[:, i] -> ends[:, k]`` fit ``wave``: U x C booleans.
+
+    ``starts`` is 2xU, ``ends`` 2xC and ``turns`` U x C (whether the segment ends
+    in a turn in place).  Every pair is judged as :func:`_moves_ok` judges one
+    segment, all at once (the search offers every node every node of a wave).
+    """
+    n_u, n_c = starts.shape[1], ends.shape[1]
+    a = np.repeat(starts, n_c, axis=1)  # segment (i, k) at column i * C + k
+    b = np.tile(ends, (1, n_u))
+    ok = np.ones(n_u * n_c, dtype=bool)
     if wave.standing.shape[1]:
-        starts = np.repeat(u, ends.shape[1], axis=1)
-        ok &= np.all(approach_distance(starts, ends, wave.standing) >= _clear("pass"), axis=1)
+        ok &= np.all(approach_distance(a, b, wave.standing) >= _clear("pass"), axis=1)
         near = np.hypot(
             ends[0][:, None] - wave.standing[0][None], ends[1][:, None] - wave.standing[1][None]
         )
-        ok &= ~turns | np.all(near >= _clear("turn"), axis=1)
+        clear_end = np.all(near >= _clear("turn"), axis=1)  # per end point
+        ok &= (~turns | clear_end[None, :]).ravel()
     for mv in wave.moves:
-        a, b = np.array(mv.start).reshape(2, 1), np.array(mv.end).reshape(2, 1)
-        ok &= segment_distance(u, ends, a, b) >= _clear("movers")
-    return ok
+        ma, mb = np.array(mv.start).reshape(2, 1), np.array(mv.end).reshape(2, 1)
+        ok &= segment_distance(a, b, ma, mb) >= _clear("movers")
+    return ok.reshape(n_u, n_c)
 
 
 def _turn_ok(p: np.ndarray, wave: _Wave) -> bool:
@@ -397,48 +411,99 @@ def _plan_robot(
     aligned_into_goal &= far
     turns = np.ones(nodes.shape[1], dtype=bool)
 
-    inf = (math.inf, math.inf)
-    # cost (moves, length) and back-pointer (previous node, move or None) per node
-    layer: dict[int, tuple[tuple[float, float], list]] = {1 if free_start else 0: ((0, 0.0), [])}
+    n = nodes.shape[1]
+    # one wave's moves between any two nodes: lengths, and whether a move into the
+    # goal turns there (not when it arrives along the start heading)
+    lengths = np.hypot(nodes[0][:, None] - nodes[0][None], nodes[1][:, None] - nodes[1][None])
+    turn_into = np.ones((n, n), dtype=bool)
+    turn_into[:, goal] = ~aligned_into_goal
+    movable = np.ones((n, n), dtype=bool)  # u -> c for u >= 1: any node from 2 on but u
+    movable[:, :2] = False
+    np.fill_diagonal(movable, False)
+    exits_only = np.zeros(n, dtype=bool)  # from node 0 (before any turn): straight ahead
+    exits_only[2 : 2 + n_exit] = True
+    movable[0] = exits_only
+
+    # Per reached node: cost (moves, length) and its path as a linked list
+    # (previous path, (wave, move)), so offering a node does not copy its path.
+    first = 1 if free_start else 0
+    nodes_in: list[int] = [first]  # the layer's nodes, in the order they were reached
+    moves_of = np.array([0.0])
+    length_of = np.array([0.0])
+    paths: list[tuple | None] = [None]
     for k in range(first_wave, max_waves):
         wave = sched.wave_for(k, robot)
         stand = _standable(nodes, wave)
-        nxt: dict[int, tuple[tuple[float, float], list]] = {}
-
-        def offer(node, cost, path, nxt=nxt):
-            if cost < nxt.get(node, (inf, None))[0]:
-                nxt[node] = (cost, path)
-
-        for u, (cost, path) in layer.items():
-            if stand[u]:
-                offer(u, cost, path)
-            if u == goal:
-                continue
-            p = nodes[:, u]
-            if u == 0:
-                if _turn_ok(p, wave):
-                    mv = Move(robot, tuple(p), tuple(p), True)
-                    offer(1, (cost[0] + 1, cost[1]), [*path, (k, mv)])
-                cand = np.arange(2, 2 + n_exit)
-            else:
-                cand = np.arange(2, nodes.shape[1])
-                cand = cand[cand != u]
-            ends = nodes[:, cand]
-            into_goal = cand == goal
-            t = turns[cand] & ~(into_goal & aligned_into_goal[u])
-            ok = _moves_ok(p, ends, t, wave)
-            for c, tt in zip(cand[ok].tolist(), t[ok].tolist()):
-                length = float(np.hypot(*(nodes[:, c] - p)))
-                mv = Move(
-                    robot, (float(p[0]), float(p[1])), (float(nodes[0, c]), float(nodes[1, c])), tt
-                )
-                offer(c, (cost[0] + 1, cost[1] + length), [*path, (k, mv)])
-        layer = nxt
-        if goal in layer and _stays(sched, robot, nodes[:, goal], k + 1):
-            return layer[goal][1]
-        if not layer:
+        us = np.array(nodes_in)
+        # Offers to every node from every node of the layer; each node u makes at
+        # most one offer to a node c (it stays on c = u, turns from 0 to 1, or drives
+        # u -> c), and the cheapest offer wins, ties to the earliest-reached u.
+        m_cost = np.full((len(us), n), math.inf)
+        l_cost = np.full((len(us), n), math.inf)
+        drive = movable[us] & (us != goal)[:, None]
+        ok = np.zeros_like(drive)
+        rows = np.flatnonzero(drive.any(axis=1))
+        if rows.size:
+            ok[rows] = drive[rows] & _many_moves_ok(
+                nodes[:, us[rows]], nodes, turns[None, :] & turn_into[us[rows]], wave
+            )
+        m_cost[ok] = np.broadcast_to(moves_of[:, None] + 1, ok.shape)[ok]
+        l_cost[ok] = (length_of[:, None] + lengths[us])[ok]
+        if 0 in nodes_in and _turn_ok(nodes[:, 0], wave):
+            i0 = nodes_in.index(0)
+            m_cost[i0, 1], l_cost[i0, 1] = moves_of[i0] + 1, length_of[i0]
+        staying = stand[us]
+        m_cost[np.flatnonzero(staying), us[staying]] = moves_of[staying]
+        l_cost[np.flatnonzero(staying), us[staying]] = length_of[staying]
+        best_m = m_cost.min(axis=0)
+        reached = np.flatnonzero(np.isfinite(best_m))
+        if not reached.size:
             break
+        tied = np.where(m_cost[:, reached] == best_m[reached], l_cost[:, reached], math.inf)
+        winner = np.argmin(tied, axis=0)  # the first of equal offers, as a strict "<" keeps
+        # The next layer lists the nodes in the order they were first offered: by the
+        # first u offering, then within u its stay, its turn, its moves by node.
+        first_u = np.argmax(np.isfinite(m_cost[:, reached]), axis=0)
+        by_u = us[first_u]
+        within = np.where(
+            reached == by_u, 0, np.where((reached == 1) & (by_u == 0), 1, 2 + reached)
+        )
+        order = np.lexsort((within, first_u))
+        new_in, new_m, new_l, new_paths = [], [], [], []
+        for j in order.tolist():
+            c, i = int(reached[j]), int(winner[j])
+            u = nodes_in[i]
+            if c == u:  # stayed
+                path = paths[i]
+            else:
+                p = nodes[:, u]
+                mv = Move(
+                    robot,
+                    (float(p[0]), float(p[1])),
+                    (float(nodes[0, c]), float(nodes[1, c])),
+                    c != 1 and bool(turns[c] and turn_into[u, c]),
+                )
+                if c == 1:  # the turn in place at the start
+                    mv = Move(robot, tuple(p), tuple(p), True)
+                path = (paths[i], (k, mv))
+            new_in.append(c)
+            new_m.append(m_cost[i, c])
+            new_l.append(l_cost[i, c])
+            new_paths.append(path)
+        nodes_in, paths = new_in, new_paths
+        moves_of, length_of = np.array(new_m), np.array(new_l)
+        if goal in nodes_in and _stays(sched, robot, nodes[:, goal], k + 1):
+            return _unlink(paths[nodes_in.index(goal)])
     raise StartPlanError(f"no staged route for robot {robot} within {max_waves} waves")
+
+
+def _unlink(path: tuple | None) -> list[tuple[int, Move]]:
+    """The list of a path kept as (previous path, (wave, move)) links."""
+    out = []
+    while path is not None:
+        path, step = path
+        out.append(step)
+    return out[::-1]
 
 
 def _stays(sched: _Schedule, robot: int, p: np.ndarray, k0: int) -> bool:

@@ -95,6 +95,40 @@ def test_large_mission_plans_keep_every_clearance(draw):
     assert plan.n_waves <= 16
 
 
+_point = st.tuples(st.floats(-1.6, 1.6), st.floats(-1.0, 1.0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(_point, min_size=1, max_size=4),
+    st.lists(_point, min_size=1, max_size=6),
+    st.lists(_point, max_size=4),
+    st.lists(st.tuples(_point, _point, st.booleans()), max_size=3),
+    st.integers(0, 2**31 - 1),
+)
+def test_all_pairs_of_moves_are_judged_as_each_move_alone(starts, ends, standing, moves, seed):
+    """The search judges every node-to-node move of a wave at once; each verdict is
+    the one-segment rule written out: clear of every standing robot while closing in,
+    no turn at an end next to one, clear of every mover's segment."""
+    turns = np.random.default_rng(seed).random((len(starts), len(ends))) < 0.5
+    wave = sr._Wave(
+        np.array(standing, dtype=float).reshape(-1, 2).T,
+        [sr.Move(9, a, b, t) for a, b, t in moves],
+    )
+    got = sr._many_moves_ok(np.array(starts).T, np.array(ends).T, turns, wave)
+    for i, a in enumerate(starts):
+        for k, b in enumerate(ends):
+            ok = True
+            for q in standing:
+                d = sr.approach_distance(np.array([a]).T, np.array([b]).T, np.array([q]).T)
+                ok &= bool(d[0, 0] >= sr.PASS_CLEARANCE)
+                ok &= not (turns[i, k] and math.dist(b, q) < sr.TURN_CLEARANCE)
+            for mv in wave.moves:
+                d = sr.segment_distance(np.array([a]).T, np.array([b]).T, mv.start, mv.end)
+                ok &= bool(d[0] >= sr.MOVER_CLEARANCE)
+            assert got[i, k] == ok, (a, b)
+
+
 def test_approach_distance_ignores_a_robot_left_behind():
     # leaving a charger next to another one (0.309 m abeam): moving away, never closer
     a, b = np.array([[0.0], [-0.945]]), np.array([[0.0], [-0.5]])
