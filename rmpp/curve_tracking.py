@@ -32,18 +32,32 @@ from dataclasses import dataclass
 import numpy as np
 
 from rmpp.speed_profile import SpeedLimits, speed_profile
-from rmpp.tracking import PlatformTools, TrackingParams, WaypointTracker
+from rmpp.tracking import _BARRIER_DEFAULTS, PlatformTools, TrackingParams, WaypointTracker
 
-__all__ = ["CurveGains", "CurveTracker", "profile_limits", "make_tracker"]
+__all__ = [
+    "CurveGains",
+    "CurveTracker",
+    "profile_limits",
+    "octagon_scale",
+    "speed_within_turn_limit",
+    "make_tracker",
+]
 
 _TABLE_SPACING_M = 0.005  # resolution of a move's reference table
 _END_ZONE_M = 0.01  # the position controller finishes the last centimetre
 _PUSHED_ZONE_M = 0.1  # how close to a move's end a pushed robot hands over, m
 _BACK_M = 0.1  # how far a move's reference table reaches back before the move, m
-#: The v2 unicycle barrier with boundary bounds the certified point's velocity by an
-#: octagon whose faces are 0.2 m/s * cos(pi / 8) from the origin: faster commands are
-#: cut by the barrier, so the profile stays 2 % inside it (v1 has no such bound).
-_BARRIER_SPEED_MPS = 0.98 * 0.2 * float(np.cos(np.pi / 8))
+#: The v2 unicycle barrier with boundary bounds the velocity of the point
+#: ``projection`` ahead of the robot by an octagon whose faces (normals at multiples
+#: of pi / 4) are 0.2 m/s * cos(pi / 8) from the origin: a command outside it is cut
+#: by the barrier (counted as an intervention).  The tracker scales its commands into
+#: the octagon shrunk by 0.1 % (v1 has no such bound).
+_OCTAGON_FACE_MPS = 0.2 * float(np.cos(np.pi / 8))
+_OCTAGON_SHARE = 0.999
+_BARRIER_SPEED_MPS = _OCTAGON_SHARE * _OCTAGON_FACE_MPS  # along a face normal (axis moves)
+_OCTAGON_NORMALS = np.array(
+    [np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)]
+)  # 2 x 8
 _SEARCH_BACK, _SEARCH_AHEAD = 8, 40  # progress search window, in table samples
 
 
@@ -74,11 +88,68 @@ class CurveGains:
 
     k_lateral: float = 80.0
     k_heading: float = 4.0
-    accel: float = 0.8
+    accel: float = 6.0
     turn_in_place: float = 1.0
     turn_gain: float = 3.0
     speed_share: float = 1.0
     wheel_share: float = 1.0
+
+
+def octagon_scale(dxu: np.ndarray, poses: np.ndarray, projection: float) -> np.ndarray:
+    """Commands ``dxu`` scaled, robot by robot, into the v2 barrier's speed octagon.
+
+    The v2 barrier certifies the point ``projection`` metres ahead of each robot, whose
+    velocity is ``v (cos th, sin th) + projection * omega (-sin th, cos th)``; it must
+    satisfy ``n_k . u <= 0.2 cos(pi / 8)`` for the octagon's eight face normals ``n_k``.
+    A command outside (shrunk by 0.1 %) is scaled, ``v`` and ``omega`` alike, onto its
+    border, so the turn keeps its curvature and the barrier has nothing to cut.
+
+    Parameters
+    ----------
+    dxu:
+        ``2 x n`` commands (m/s, rad/s).
+    poses:
+        ``3 x n`` poses (m, m, rad).
+    projection:
+        The barrier's projection distance, m.
+    """
+    dxu = np.asarray(dxu, dtype=float)
+    th = np.asarray(poses, dtype=float)[2]
+    c, s = np.cos(th), np.sin(th)
+    lw = projection * dxu[1]
+    u = np.vstack([dxu[0] * c - lw * s, dxu[0] * s + lw * c])  # 2 x n
+    reach = (_OCTAGON_NORMALS.T @ u).max(axis=0)  # the farthest face, m/s
+    bound = _OCTAGON_SHARE * _OCTAGON_FACE_MPS
+    scale = np.where(reach > bound, bound / np.maximum(reach, 1e-300), 1.0)
+    return dxu * scale[None, :]
+
+
+def speed_within_turn_limit(v: float, per_v: float, fixed: float, limit: float) -> float:
+    """The largest speed in ``[0, v]`` whose turn rate ``speed * per_v + fixed`` is in bounds.
+
+    The path-following law's turn rate is affine in the speed: ``per_v`` (rad/m) is
+    the curvature and lateral-error terms, ``fixed`` (rad/s) the heading term.  A rate
+    the limit clips would leave the curve (the robot drifts wide of it, e.g. starting
+    a move facing away from it), so the robot slows down instead; where no speed in
+    ``[0, v]`` keeps the rate within the limit, 0 (it turns on the spot).
+
+    Parameters
+    ----------
+    v:
+        Speed wanted, m/s (>= 0).
+    per_v, fixed:
+        The turn rate's slope (rad/m) and offset (rad/s) in the speed.
+    limit:
+        Turn-rate limit, rad/s (> 0).
+    """
+    if abs(v * per_v + fixed) <= limit:
+        return v
+    if per_v == 0.0:
+        return 0.0  # the rate does not depend on the speed: |fixed| > limit
+    # The speeds in bounds: the interval between the two speeds at +/- limit.
+    a, b = (-limit - fixed) / per_v, (limit - fixed) / per_v
+    lo, hi = max(0.0, min(a, b)), min(v, max(a, b))
+    return hi if lo <= hi else 0.0
 
 
 def profile_limits(tools: PlatformTools, params: TrackingParams, gains: CurveGains) -> SpeedLimits:
@@ -225,6 +296,8 @@ class CurveTracker(WaypointTracker):
             if ref is None or self.frozen[i] or not self._queues[i]:
                 self._v[i] = min(abs(float(dxu[0, i])), self._v[i] + g.accel * dt)
                 continue
+            if ref.idx < 0:  # granted since the last advance(): find the robot on it now
+                self._update_progress(i, poses[:2, i])
             j = ref.idx
             x, y, th = (float(v) for v in poses[:3, i])
             ex, ey = x - ref.p[0, j], y - ref.p[1, j]
@@ -244,12 +317,17 @@ class CurveTracker(WaypointTracker):
                 w = -g.turn_gain * e_head
             else:
                 v = min(float(ref.speed[j]), self._v[i] + g.accel * dt)
-                w = v * float(ref.curvature[j]) - g.k_lateral * v * e_lat - g.k_heading * e_head
+                per_v = float(ref.curvature[j]) - g.k_lateral * e_lat  # rad/m of speed
+                fixed = -g.k_heading * e_head  # rad/s at any speed
+                v = speed_within_turn_limit(v, per_v, fixed, self.params.angular_velocity_limit)
+                w = v * per_v + fixed
             # The same turn-rate limit as the waypoint tracker's si_to_uni map.
             lim = self.params.angular_velocity_limit
             dxu[0, i] = v
             dxu[1, i] = float(np.clip(w, -lim, lim))
             self._v[i] = v
+        if self.tools.generation == "v2":
+            dxu = octagon_scale(dxu, poses, _BARRIER_DEFAULTS["v2"][1])
         return dxu
 
 
