@@ -283,7 +283,11 @@ class _Driver:
         points = np.asarray(self.trajs[r].moves[k], dtype=float).reshape(2, -1)
         self.tracker.follow(r, self.trajs[r], k)
         self.active[r] = as_cell(cell)
-        self.move_curve[r] = self.trajs[r].move_polyline(k, 0.01)
+        # The error is measured against the curve from E_limit before the move: the
+        # robot was granted it on arriving within E_limit of its start, still on the
+        # previous move's curve (else the arrival tolerance reads as tracking error).
+        back = self.tracker.params.tolerance
+        self.move_curve[r] = self.trajs[r].move_polyline(k, 0.01, back=back)
         self.detector.granted(r, points[:, -1], self.now, points.shape[1])
         self.log.event(self.now, "grant", robot=r, cell=cell)
 

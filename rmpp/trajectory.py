@@ -276,9 +276,19 @@ class Trajectory:
     move_spans: list[tuple[float, float]] = field(default_factory=list)
     kind: str = "arcs"
 
-    def move_polyline(self, k: int, spacing: float = 0.005) -> np.ndarray:
-        """The curve of move ``k`` as a dense ``2 x m`` polyline (metres)."""
+    def move_polyline(self, k: int, spacing: float = 0.005, back: float = 0.0) -> np.ndarray:
+        """The curve of move ``k`` as a dense ``2 x m`` polyline (metres).
+
+        ``back`` (m, >= 0): start that far before the move along the curve (not
+        before the curve's start), where a robot granted the move on arriving within
+        ``E_limit`` of its first checkpoint still is.  A wait (a move of length 0) is
+        its checkpoint alone.
+        """
         s0, s1 = self.move_spans[k]
+        if back < 0:
+            raise ValueError(f"back must be >= 0 m, got {back!r}")
+        if s1 > s0:
+            s0 = max(0.0, s0 - back)
         n = max(2, int(np.ceil((s1 - s0) / spacing)) + 1)
         return self.curve.points_at(np.linspace(s0, s1, n))
 

@@ -173,3 +173,31 @@ def test_move_polylines_join_the_waypoints(path):
         assert np.allclose(poly[:, -1], pts[:, -1])  # ends on the move's last waypoint
         if k:
             assert np.allclose(poly[:, 0], traj.moves[k - 1][:, -1])  # starts on the previous
+
+
+@given(walks(allow_wait=True), st.sampled_from(["arcs", "spline"]), st.floats(0.0, 0.1))
+def test_a_move_polyline_reaching_back_starts_on_the_curve_before_the_move(path, kind, back):
+    from rmpp.metrics import distance_to_polyline
+
+    traj = build_trajectory(ARENA, path, 3, kind=kind)
+    whole = traj.curve.dense(0.001)
+    for k in range(len(traj.moves)):
+        s0, s1 = traj.move_spans[k]
+        own = traj.move_polyline(k, 0.002)
+        reach = traj.move_polyline(k, 0.002, back=back)
+        assert np.allclose(reach[:, -1], own[:, -1])  # the same end
+        if s1 == s0:  # a wait: its checkpoint alone, whatever back
+            assert np.allclose(reach, own)
+            continue
+        # Every point of it is on the curve, and it is longer by what lies before the
+        # move (back, or the whole curve before it near the start).
+        assert distance_to_polyline(reach, whole).max() < 1e-3
+        extra = np.linalg.norm(np.diff(reach), axis=0).sum()
+        extra -= np.linalg.norm(np.diff(own), axis=0).sum()
+        assert extra == pytest.approx(min(back, s0), abs=2e-3)
+
+
+def test_a_move_polyline_refuses_a_negative_reach():
+    traj = build_trajectory(ARENA, [(0, 0), (1, 0)], 3)
+    with pytest.raises(ValueError, match="back"):
+        traj.move_polyline(0, back=-0.01)
