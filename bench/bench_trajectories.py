@@ -21,7 +21,7 @@ and the end.  5.1's goals each start from the scenario's start cells (the experi
 chains them).  Run: ``python bench/bench_trajectories.py [--quick] [--control]``
 (``--quick``: 5.4 at 4 cm, 5.5 at 4 points per cell, and 5.2 / 5.3 only;
 ``--control``: a third row per case, lines and arcs with the waypoint tracker's
-speed cap raised to the spline's top speed, ``arcs181``).
+speed cap raised to the spline's top speed, ``arcs184``).
 """
 
 from __future__ import annotations
@@ -38,10 +38,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 ROOT = Path(__file__).resolve().parents[1]
 KINDS = ["arcs", "spline"]
 #: ``--control``: also lines and arcs with the waypoint tracker's speed cap raised to
-#: the spline's top speed (0.181 m/s on v2), to tell the gain of the faster cap from
-#: the gain of the curve.
-CONTROL = "arcs181"
-CONTROL_SPEED_MPS = 0.181
+#: the spline's top speed (0.1846 m/s on v2, rounded down to 0.184), to tell the gain
+#: of the faster cap from the gain of the curve.
+CONTROL = "arcs184"
+CONTROL_SPEED_MPS = 0.184
 # the same experiments and simulator set-up as bench_mission.py (bench/ is on sys.path)
 from bench_mission import GOALS_5_1, MISSIONS, _robotarium  # noqa: E402
 

@@ -9,12 +9,18 @@ checkpoints instead of steering from waypoint to waypoint:
 * the speed is the move's :func:`~rmpp.speed_profile.speed_profile` at that
   point (curvature, turn-rate and wheel-speed limits, braking to a stop at the
   move's end, where the robot may have to wait for its next grant), ramped up at
-  ``accel`` m/s^2;
+  ``accel`` m/s^2 (top speed within one control step, as the waypoint tracker);
 * the turn rate is the curve's own ``v * kappa`` plus a correction of the lateral
   and heading errors (a kinematic path-following law:
-  ``omega = v kappa - k_y v e_y - k_theta e_theta``);
+  ``omega = v kappa - k_y v e_y - k_theta e_theta``); where that rate would exceed
+  the turn-rate limit the robot slows down until it does not
+  (:func:`speed_within_turn_limit`), instead of driving on with a clipped rate and
+  drifting off the curve (a move started facing away from it);
 * a robot facing more than ``turn_in_place`` rad away from the curve (at a
-  start, or where the path doubles back) first turns on the spot.
+  start, or where the path doubles back) first turns on the spot;
+* on v2, every command is scaled into the barrier's speed octagon
+  (:func:`octagon_scale`): on a straight move along a grid axis that is 0.1846 m/s,
+  and in a turn the barrier has nothing to cut either.
 
 Arrival keeps the waypoint semantics of the cell level: the move is done when its
 last waypoint (the next cell's checkpoint) is reached within ``E_limit``; the
@@ -40,6 +46,7 @@ __all__ = [
     "profile_limits",
     "octagon_scale",
     "speed_within_turn_limit",
+    "V2_AXIS_SPEED_MPS",
     "make_tracker",
 ]
 
@@ -54,7 +61,9 @@ _BACK_M = 0.1  # how far a move's reference table reaches back before the move, 
 #: the octagon shrunk by 0.1 % (v1 has no such bound).
 _OCTAGON_FACE_MPS = 0.2 * float(np.cos(np.pi / 8))
 _OCTAGON_SHARE = 0.999
-_BARRIER_SPEED_MPS = _OCTAGON_SHARE * _OCTAGON_FACE_MPS  # along a face normal (axis moves)
+#: The spline's top speed on v2 (m/s): the octagon's face, 0.1 % inside, met head on
+#: by a robot moving along a grid axis.
+V2_AXIS_SPEED_MPS = _OCTAGON_SHARE * _OCTAGON_FACE_MPS
 _OCTAGON_NORMALS = np.array(
     [np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)]
 )  # 2 x 8
@@ -80,7 +89,7 @@ class CurveGains:
     speed_share:
         Share of the top linear speed (the wheel limit the tracker may use) the
         profile plans with on straight stretches, in (0, 1]; never above what
-        the v2 barrier lets through (0.98 * 0.2 cos(pi / 8) = 0.181 m/s).
+        the v2 barrier lets through on an axis move (0.999 * 0.2 cos(pi / 8) = 0.1846 m/s).
     wheel_share:
         Share of the wheel-speed limit the profile plans with on curves (the rest
         is left to the corrections), in (0, 1].
@@ -155,7 +164,7 @@ def speed_within_turn_limit(v: float, per_v: float, fixed: float, limit: float) 
 def profile_limits(tools: PlatformTools, params: TrackingParams, gains: CurveGains) -> SpeedLimits:
     """The speed-profile limits of the platform ``tools`` under the tracker's ``params``."""
     wheel = params.wheel_margin * tools.max_wheel_velocity * tools.wheel_radius
-    cap = _BARRIER_SPEED_MPS if tools.generation == "v2" else np.inf  # v1: no speed bound
+    cap = V2_AXIS_SPEED_MPS if tools.generation == "v2" else np.inf  # v1: no speed bound
     return SpeedLimits(
         v_max=min(gains.speed_share * wheel, cap),
         omega_max=params.angular_velocity_limit,
