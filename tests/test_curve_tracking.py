@@ -108,6 +108,7 @@ def test_a_robot_facing_away_from_its_first_move_keeps_to_its_cells(heading):
         show_figure=False,
         sim_in_real_time=False,
         initial_conditions=starts,
+        skip_initialization=True,
     )
     session = RobotariumSession(r)
     params = TrackingParams(tolerance=0.04)
@@ -124,6 +125,7 @@ def test_a_robot_facing_away_from_its_first_move_keeps_to_its_cells(heading):
     tracker = CurveTracker(2, tools, params, hold=session.poses[:2])
     traj = build_trajectory(ARENA, path, 4, kind="spline", start=session.poses[:2, 0])
     k = 0
+    driving_at_limit = 0
     tracker.follow(0, traj, k)
     for _ in range(3000):
         tracker.advance(session.poses)
@@ -134,8 +136,13 @@ def test_a_robot_facing_away_from_its_first_move_keeps_to_its_cells(heading):
             tracker.follow(0, traj, k)
         # The robot is inside the two cells its move holds.
         assert _held_cells_contain(ARENA, [path[k], path[k + 1]], session.poses[:2, 0], 0.0)
-        session.step(tracker.commands(session.poses))
+        nominal = tracker.nominal_commands(session.poses)
+        # It never drives on with its turn rate at the limit (clipped): it slows down.
+        if nominal[0, 0] > 0.02:
+            driving_at_limit += abs(nominal[1, 0]) >= 0.99 * params.angular_velocity_limit
+        session.step(tracker.certify(nominal, session.poses))
     assert k == len(path) - 1, "the robot did not finish its path"
+    assert driving_at_limit == 0
     assert max(cut) <= 1e-6  # the barrier never had to change a command
     r.debug()
     assert report_counts(r)["actuator"] == 0
