@@ -12,12 +12,12 @@ checkpoints instead of steering from waypoint to waypoint:
   ``accel`` m/s^2 (top speed within one control step, as the waypoint tracker);
 * the turn rate is the curve's own ``v * kappa`` plus a correction of the lateral
   and heading errors (a kinematic path-following law:
-  ``omega = v kappa - k_y v e_y - k_theta e_theta``); where that rate would exceed
-  the turn-rate limit the robot slows down until it does not
-  (:func:`speed_within_turn_limit`), instead of driving on with a clipped rate and
-  drifting off the curve (a move started facing away from it);
+  ``omega = v kappa - k_y v e_y - k_theta e_theta``);
 * a robot facing more than ``turn_in_place`` rad away from the curve (at a
-  start, or where the path doubles back) first turns on the spot;
+  start, or where the path doubles back), or so far that the heading term alone
+  needs the whole turn-rate limit (``omega_max / k_theta``: 0.39 rad with the
+  defaults), first turns on the spot: driving on with a clipped turn rate, it
+  would drift off the curve;
 * on v2, every command is scaled into the barrier's speed octagon
   (:func:`octagon_scale`): on a straight move along a grid axis that is 0.1846 m/s,
   and in a turn the barrier has nothing to cut either.
@@ -45,7 +45,6 @@ __all__ = [
     "CurveTracker",
     "profile_limits",
     "octagon_scale",
-    "speed_within_turn_limit",
     "V2_AXIS_SPEED_MPS",
     "make_tracker",
 ]
@@ -83,7 +82,8 @@ class CurveGains:
     accel:
         Rate at which the speed command may rise, m/s^2.
     turn_in_place:
-        Heading error above which the robot stops and turns on the spot, rad.
+        Heading error above which the robot stops and turns on the spot, rad; the
+        tracker uses ``angular_velocity_limit / k_heading`` instead where that is smaller.
     turn_gain:
         Gain of that turn, 1/s.
     speed_share:
@@ -131,34 +131,6 @@ def octagon_scale(dxu: np.ndarray, poses: np.ndarray, projection: float) -> np.n
     bound = _OCTAGON_SHARE * _OCTAGON_FACE_MPS
     scale = np.where(reach > bound, bound / np.maximum(reach, 1e-300), 1.0)
     return dxu * scale[None, :]
-
-
-def speed_within_turn_limit(v: float, per_v: float, fixed: float, limit: float) -> float:
-    """The largest speed in ``[0, v]`` whose turn rate ``speed * per_v + fixed`` is in bounds.
-
-    The path-following law's turn rate is affine in the speed: ``per_v`` (rad/m) is
-    the curvature and lateral-error terms, ``fixed`` (rad/s) the heading term.  A rate
-    the limit clips would leave the curve (the robot drifts wide of it, e.g. starting
-    a move facing away from it), so the robot slows down instead; where no speed in
-    ``[0, v]`` keeps the rate within the limit, 0 (it turns on the spot).
-
-    Parameters
-    ----------
-    v:
-        Speed wanted, m/s (>= 0).
-    per_v, fixed:
-        The turn rate's slope (rad/m) and offset (rad/s) in the speed.
-    limit:
-        Turn-rate limit, rad/s (> 0).
-    """
-    if abs(v * per_v + fixed) <= limit:
-        return v
-    if per_v == 0.0:
-        return 0.0  # the rate does not depend on the speed: |fixed| > limit
-    # The speeds in bounds: the interval between the two speeds at +/- limit.
-    a, b = (-limit - fixed) / per_v, (limit - fixed) / per_v
-    lo, hi = max(0.0, min(a, b)), min(v, max(a, b))
-    return hi if lo <= hi else 0.0
 
 
 def profile_limits(tools: PlatformTools, params: TrackingParams, gains: CurveGains) -> SpeedLimits:
@@ -321,17 +293,17 @@ class CurveTracker(WaypointTracker):
                 self._v[i] = abs(float(dxu[0, i]))
                 continue
             e_head = float(np.angle(np.exp(1j * (th - hr))))
-            if abs(e_head) > g.turn_in_place:
+            # Turn on the spot while the heading term alone needs the whole turn-rate
+            # limit: driving on, the turn would be clipped and the robot drift off the
+            # curve (a move started facing away from it).
+            lim = self.params.angular_velocity_limit
+            if abs(e_head) > min(g.turn_in_place, lim / g.k_heading):
                 v = 0.0
                 w = -g.turn_gain * e_head
             else:
                 v = min(float(ref.speed[j]), self._v[i] + g.accel * dt)
-                per_v = float(ref.curvature[j]) - g.k_lateral * e_lat  # rad/m of speed
-                fixed = -g.k_heading * e_head  # rad/s at any speed
-                v = speed_within_turn_limit(v, per_v, fixed, self.params.angular_velocity_limit)
-                w = v * per_v + fixed
+                w = v * float(ref.curvature[j]) - g.k_lateral * v * e_lat - g.k_heading * e_head
             # The same turn-rate limit as the waypoint tracker's si_to_uni map.
-            lim = self.params.angular_velocity_limit
             dxu[0, i] = v
             dxu[1, i] = float(np.clip(w, -lim, lim))
             self._v[i] = v

@@ -1,6 +1,6 @@
-"""The curve tracker's command shaping: inside the v2 barrier's speed octagon, turn
-rates the limit does not clip, and a robot that starts facing away from its first move
-still stays inside the cells it holds."""
+"""The curve tracker's command shaping: inside the v2 barrier's speed octagon, and a
+robot that starts facing away from its first move turns on the spot, then follows the
+curve inside the cells it holds without a clipped turn."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rmpp.arena import Arena
-from rmpp.curve_tracking import CurveTracker, octagon_scale, speed_within_turn_limit
+from rmpp.curve_tracking import CurveTracker, octagon_scale
 from rmpp.trajectory import build_trajectory
 
 ARENA = Arena(8, 5, secure_area=0.1)
@@ -55,32 +55,6 @@ def test_octagon_scaled_commands_pass_the_v2_barrier_unchanged(th0, th1, v, w):
         beyond = out * 1.01
         cut = np.asarray(barrier(beyond.copy(), poses.copy()), dtype=float)
         assert not np.allclose(cut, beyond, atol=1e-6)
-
-
-@settings(max_examples=300, deadline=None)
-@given(
-    st.floats(0.0, 0.2),
-    st.floats(-300.0, 300.0),
-    st.floats(-4.0, 4.0),
-    st.floats(0.5, 3.0),
-)
-def test_speed_within_turn_limit_is_the_largest_admissible_speed(v, per_v, fixed, limit):
-    got = speed_within_turn_limit(v, per_v, fixed, limit)
-    assert 0.0 <= got <= v
-    in_bounds = abs(got * per_v + fixed) <= limit + 1e-9
-    # Oracle: the admissible speeds of a fine grid on [0, v], brute force.
-    grid = np.linspace(0.0, v, 20001)
-    ok = np.abs(grid * per_v + fixed) <= limit
-    if not ok.any():
-        # None on the grid: stand and turn on the spot, unless a sliver between two
-        # grid speeds is admissible.
-        assert got == 0.0 or in_bounds
-        return
-    assert in_bounds
-    # The largest grid speed admitted is at most one grid step below the answer.
-    assert grid[ok].max() - 1e-12 <= got <= grid[ok].max() + (grid[1] - grid[0]) + 1e-12
-    if ok[-1]:
-        assert got == v  # no slowing down when the wanted speed is in bounds
 
 
 def _held_cells_contain(arena: Arena, cells, p, slack: float) -> bool:
