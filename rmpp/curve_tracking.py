@@ -9,12 +9,18 @@ checkpoints instead of steering from waypoint to waypoint:
 * the speed is the move's :func:`~rmpp.speed_profile.speed_profile` at that
   point (curvature, turn-rate and wheel-speed limits, braking to a stop at the
   move's end, where the robot may have to wait for its next grant), ramped up at
-  ``accel`` m/s^2;
+  ``accel`` m/s^2 (top speed within one control step, as the waypoint tracker);
 * the turn rate is the curve's own ``v * kappa`` plus a correction of the lateral
   and heading errors (a kinematic path-following law:
   ``omega = v kappa - k_y v e_y - k_theta e_theta``);
 * a robot facing more than ``turn_in_place`` rad away from the curve (at a
-  start, or where the path doubles back) first turns on the spot.
+  start, or where the path doubles back), or so far that the heading term alone
+  needs the whole turn-rate limit (``omega_max / k_theta``: 0.39 rad with the
+  defaults), first turns on the spot: driving on with a clipped turn rate, it
+  would drift off the curve;
+* on v2, every command is scaled into the barrier's speed octagon
+  (:func:`octagon_scale`): on a straight move along a grid axis that is 0.1846 m/s,
+  and in a turn the barrier has nothing to cut either.
 
 Arrival keeps the waypoint semantics of the cell level: the move is done when its
 last waypoint (the next cell's checkpoint) is reached within ``E_limit``; the
@@ -32,18 +38,34 @@ from dataclasses import dataclass
 import numpy as np
 
 from rmpp.speed_profile import SpeedLimits, speed_profile
-from rmpp.tracking import PlatformTools, TrackingParams, WaypointTracker
+from rmpp.tracking import _BARRIER_DEFAULTS, PlatformTools, TrackingParams, WaypointTracker
 
-__all__ = ["CurveGains", "CurveTracker", "profile_limits", "make_tracker"]
+__all__ = [
+    "CurveGains",
+    "CurveTracker",
+    "profile_limits",
+    "octagon_scale",
+    "V2_AXIS_SPEED_MPS",
+    "make_tracker",
+]
 
 _TABLE_SPACING_M = 0.005  # resolution of a move's reference table
 _END_ZONE_M = 0.01  # the position controller finishes the last centimetre
 _PUSHED_ZONE_M = 0.1  # how close to a move's end a pushed robot hands over, m
 _BACK_M = 0.1  # how far a move's reference table reaches back before the move, m
-#: The v2 unicycle barrier with boundary bounds the certified point's velocity by an
-#: octagon whose faces are 0.2 m/s * cos(pi / 8) from the origin: faster commands are
-#: cut by the barrier, so the profile stays 2 % inside it (v1 has no such bound).
-_BARRIER_SPEED_MPS = 0.98 * 0.2 * float(np.cos(np.pi / 8))
+#: The v2 unicycle barrier with boundary bounds the velocity of the point
+#: ``projection`` ahead of the robot by an octagon whose faces (normals at multiples
+#: of pi / 4) are 0.2 m/s * cos(pi / 8) from the origin: a command outside it is cut
+#: by the barrier (counted as an intervention).  The tracker scales its commands into
+#: the octagon shrunk by 0.1 % (v1 has no such bound).
+_OCTAGON_FACE_MPS = 0.2 * float(np.cos(np.pi / 8))
+_OCTAGON_SHARE = 0.999
+#: The spline's top speed on v2 (m/s): the octagon's face, 0.1 % inside, met head on
+#: by a robot moving along a grid axis.
+V2_AXIS_SPEED_MPS = _OCTAGON_SHARE * _OCTAGON_FACE_MPS
+_OCTAGON_NORMALS = np.array(
+    [np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)]
+)  # 2 x 8
 _SEARCH_BACK, _SEARCH_AHEAD = 8, 40  # progress search window, in table samples
 
 
@@ -60,13 +82,14 @@ class CurveGains:
     accel:
         Rate at which the speed command may rise, m/s^2.
     turn_in_place:
-        Heading error above which the robot stops and turns on the spot, rad.
+        Heading error above which the robot stops and turns on the spot, rad; the
+        tracker uses ``angular_velocity_limit / k_heading`` instead where that is smaller.
     turn_gain:
         Gain of that turn, 1/s.
     speed_share:
         Share of the top linear speed (the wheel limit the tracker may use) the
         profile plans with on straight stretches, in (0, 1]; never above what
-        the v2 barrier lets through (0.98 * 0.2 cos(pi / 8) = 0.181 m/s).
+        the v2 barrier lets through on an axis move (0.999 * 0.2 cos(pi / 8) = 0.1846 m/s).
     wheel_share:
         Share of the wheel-speed limit the profile plans with on curves (the rest
         is left to the corrections), in (0, 1].
@@ -74,17 +97,46 @@ class CurveGains:
 
     k_lateral: float = 80.0
     k_heading: float = 4.0
-    accel: float = 0.8
+    accel: float = 6.0
     turn_in_place: float = 1.0
     turn_gain: float = 3.0
     speed_share: float = 1.0
     wheel_share: float = 1.0
 
 
+def octagon_scale(dxu: np.ndarray, poses: np.ndarray, projection: float) -> np.ndarray:
+    """Commands ``dxu`` scaled, robot by robot, into the v2 barrier's speed octagon.
+
+    The v2 barrier certifies the point ``projection`` metres ahead of each robot, whose
+    velocity is ``v (cos th, sin th) + projection * omega (-sin th, cos th)``; it must
+    satisfy ``n_k . u <= 0.2 cos(pi / 8)`` for the octagon's eight face normals ``n_k``.
+    A command outside (shrunk by 0.1 %) is scaled, ``v`` and ``omega`` alike, onto its
+    border, so the turn keeps its curvature and the barrier has nothing to cut.
+
+    Parameters
+    ----------
+    dxu:
+        ``2 x n`` commands (m/s, rad/s).
+    poses:
+        ``3 x n`` poses (m, m, rad).
+    projection:
+        The barrier's projection distance, m.
+    """
+    dxu = np.asarray(dxu, dtype=float)
+    th = np.asarray(poses, dtype=float)[2]
+    c, s = np.cos(th), np.sin(th)
+    lw = projection * dxu[1]
+    u = np.vstack([dxu[0] * c - lw * s, dxu[0] * s + lw * c])  # 2 x n
+    reach = (_OCTAGON_NORMALS.T @ u).max(axis=0)  # the farthest face, m/s
+    bound = _OCTAGON_SHARE * _OCTAGON_FACE_MPS
+    scale = np.where(reach > bound, bound / np.maximum(reach, 1e-300), 1.0)
+    return dxu * scale[None, :]
+
+
 def profile_limits(tools: PlatformTools, params: TrackingParams, gains: CurveGains) -> SpeedLimits:
     """The speed-profile limits of the platform ``tools`` under the tracker's ``params``."""
     wheel = params.wheel_margin * tools.max_wheel_velocity * tools.wheel_radius
-    cap = _BARRIER_SPEED_MPS if tools.generation == "v2" else np.inf  # v1: no speed bound
+    cap = V2_AXIS_SPEED_MPS if tools.generation == "v2" else np.inf  # v1: no speed bound
     return SpeedLimits(
         v_max=min(gains.speed_share * wheel, cap),
         omega_max=params.angular_velocity_limit,
@@ -225,6 +277,8 @@ class CurveTracker(WaypointTracker):
             if ref is None or self.frozen[i] or not self._queues[i]:
                 self._v[i] = min(abs(float(dxu[0, i])), self._v[i] + g.accel * dt)
                 continue
+            if ref.idx < 0:  # granted since the last advance(): find the robot on it now
+                self._update_progress(i, poses[:2, i])
             j = ref.idx
             x, y, th = (float(v) for v in poses[:3, i])
             ex, ey = x - ref.p[0, j], y - ref.p[1, j]
@@ -239,17 +293,22 @@ class CurveTracker(WaypointTracker):
                 self._v[i] = abs(float(dxu[0, i]))
                 continue
             e_head = float(np.angle(np.exp(1j * (th - hr))))
-            if abs(e_head) > g.turn_in_place:
+            # Turn on the spot while the heading term alone needs the whole turn-rate
+            # limit: driving on, the turn would be clipped and the robot drift off the
+            # curve (a move started facing away from it).
+            lim = self.params.angular_velocity_limit
+            if abs(e_head) > min(g.turn_in_place, lim / g.k_heading):
                 v = 0.0
                 w = -g.turn_gain * e_head
             else:
                 v = min(float(ref.speed[j]), self._v[i] + g.accel * dt)
                 w = v * float(ref.curvature[j]) - g.k_lateral * v * e_lat - g.k_heading * e_head
             # The same turn-rate limit as the waypoint tracker's si_to_uni map.
-            lim = self.params.angular_velocity_limit
             dxu[0, i] = v
             dxu[1, i] = float(np.clip(w, -lim, lim))
             self._v[i] = v
+        if self.tools.generation == "v2":
+            dxu = octagon_scale(dxu, poses, _BARRIER_DEFAULTS["v2"][1])
         return dxu
 
 
