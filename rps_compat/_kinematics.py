@@ -16,12 +16,15 @@ ARENA = (-1.6, 1.6, -1.0, 1.0)  # x_min, x_max, y_min, y_max (m)
 def uni_to_diff(dxu: np.ndarray, wheel_radius: float, base_length: float) -> np.ndarray:
     """(v, ω) -> wheel speeds (φL, φR) in rad/s: φ = (2v ∓ Lω) / (2r)."""
     v, w = dxu[0], dxu[1]
-    return np.vstack(
-        (
-            (2 * v - base_length * w) / (2 * wheel_radius),
-            (2 * v + base_length * w) / (2 * wheel_radius),
-        )
-    )
+    # written into one array (np.vstack costs more than the arithmetic at these sizes);
+    # the same operations in the same order as (2v ∓ Lω) / (2r), so the same values
+    two_v = 2 * v
+    lw = base_length * w
+    out = np.empty((2,) + np.shape(two_v), dtype=np.result_type(two_v, lw, 1.0))
+    np.subtract(two_v, lw, out=out[0])
+    np.add(two_v, lw, out=out[1])
+    out /= 2 * wheel_radius
+    return out
 
 
 def diff_to_uni(dxdd: np.ndarray, wheel_radius: float, base_length: float) -> np.ndarray:
@@ -39,25 +42,31 @@ def threshold(
 
     Not a uniform scaling: curvature is not preserved (as on the Robotarium).
     """
-    wheels = np.clip(
-        uni_to_diff(dxu, wheel_radius, base_length), -max_wheel_velocity, max_wheel_velocity
-    )
+    wheels = uni_to_diff(dxu, wheel_radius, base_length)
+    # np.clip's Python wrapper costs more than the two ufuncs (same values, NaN kept)
+    np.minimum(wheels, max_wheel_velocity, out=wheels)
+    np.maximum(wheels, -max_wheel_velocity, out=wheels)
     return diff_to_uni(wheels, wheel_radius, base_length)
 
 
 def integrate(poses: np.ndarray, dxu: np.ndarray, dt: float) -> None:
     """Explicit Euler step of the unicycle, in place, heading wrapped to (-π, π]."""
     th = poses[2].copy()  # the update uses the heading from before the step
-    poses[0] += dt * dxu[0] * np.cos(th)
-    poses[1] += dt * dxu[0] * np.sin(th)
+    ds = dt * dxu[0]  # (dt·v)·cos θ: the same product as dt * v * cos θ, computed once
+    poses[0] += ds * np.cos(th)
+    poses[1] += ds * np.sin(th)
     th_new = th + dt * dxu[1]
     poses[2] = np.arctan2(np.sin(th_new), np.cos(th_new))
 
 
 def outside_boundaries(poses: np.ndarray) -> np.ndarray:
     """Bool mask (N,): centre strictly outside the arena."""
-    x, y = poses[0], poses[1]
-    return (x < ARENA[0]) | (x > ARENA[1]) | (y < ARENA[2]) | (y > ARENA[3])
+    xy = poses[:2]
+    return ((xy < _ARENA_MIN) | (xy > _ARENA_MAX)).any(0)  # both coordinates at once
+
+
+_ARENA_MIN = np.array([[ARENA[0]], [ARENA[2]]])
+_ARENA_MAX = np.array([[ARENA[1]], [ARENA[3]]])
 
 
 def close_pairs(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray:
@@ -87,4 +96,5 @@ def exceeds_actuators(
     dxu: np.ndarray, wheel_radius: float, base_length: float, max_wheel_velocity: float
 ) -> bool:
     """True when any wheel of any robot would exceed ±max_wheel_velocity."""
-    return bool(np.any(np.abs(uni_to_diff(dxu, wheel_radius, base_length)) > max_wheel_velocity))
+    over = np.abs(uni_to_diff(dxu, wheel_radius, base_length)) > max_wheel_velocity
+    return np.count_nonzero(over) > 0  # (faster than .any() at these sizes)

@@ -203,13 +203,13 @@ class RobotariumABC(ABC):
             errors = self._errors
         p, dxu = self.poses, self.velocities
         outside = kin.outside_boundaries(p)
-        if outside.any():
+        if np.count_nonzero(outside):  # (np.count_nonzero: faster than .any() here)
             counts = errors.setdefault("boundary", {})
             for i in np.flatnonzero(outside).tolist():
                 counts[i] = counts.get(i, 0) + 1
             errors["boundary_string"] = "iteration(s) robots were outside the boundaries."
         pairs = kin.close_pairs(p, self.collision_offset, self.collision_diameter)
-        if pairs.any():
+        if np.count_nonzero(pairs):
             per_robot = pairs.sum(axis=0) + pairs.sum(axis=1)
             counts = errors.setdefault("collision", {})
             for i in np.flatnonzero(per_robot).tolist():

@@ -41,6 +41,7 @@ near-dependent rows, infeasibility, or rounding), and then falls back to OSQP.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 Array = np.ndarray
 
@@ -53,7 +54,22 @@ DEPENDENT_TOL = 1e-12
 #: Outer iterations before giving up (the caller then falls back to OSQP).
 MAX_ITER = 200
 
-_PAIR = np.arange(2)[None, :]
+
+_EMPTY = np.zeros(0)
+_EMPTY.setflags(write=False)
+
+
+def _solve_spd(g: Array, rhs: Array) -> Array | None:
+    """x with g x = rhs for the Gram matrix g = N Nᵀ of independent rows (Cholesky).
+
+    None when g is not numerically positive definite (near-dependent rows) or the
+    answer is not finite. LAPACK's dposv directly: ``np.linalg.solve`` spends several
+    times the factorisation's cost in its Python wrapper at these sizes (<= ~100 rows).
+    """
+    _, x, info = dposv(g, rhs)
+    if info != 0 or not np.isfinite(x).all():
+        return None
+    return x
 
 
 class ActiveSetQP:
@@ -68,24 +84,40 @@ class ActiveSetQP:
 
     def __init__(self) -> None:
         self._shape: tuple[int, int, int] | None = None
-        self._ri: Array = np.zeros(0, dtype=np.int64)
-        self._rj: Array = np.zeros(0, dtype=np.int64)
         self._active: Array = np.zeros(0, dtype=np.int64)
-        self._single = False
-        self._zeros: Array = np.zeros((0, 2))
+        self._single: Array = np.zeros(0, dtype=bool)
+        # Per shape (built by _index, reused by every call of that shape, so a solve
+        # allocates no row arrays): the two agents of every row as one (R, 2) index,
+        # the rows' coefficients on them as (R, 4) = [on agent 1 | on agent 2], bounds.
+        self._agents: Array = np.zeros((0, 2), dtype=np.int64)
+        self._coef: Array = np.zeros((0, 4))
+        self._lo: Array = np.zeros(0)
+        self._hi: Array = np.zeros(0)
+        self._b: Array = np.zeros(0)
+        self._u2: Array = np.zeros((1, 2))
         #: number of calls that needed at least one iteration (for benchmarks)
         self.iterated = 0
 
     def _index(self, m: int, ri: Array, rj: Array, s: int) -> None:
         """Agents of every row (pair rows, then agent rows); ``-1`` becomes ``m``
         (a padding agent whose velocity is always 0)."""
-        agent = np.repeat(np.arange(m, dtype=np.int64), s)
-        self._ri = np.concatenate([ri, agent])
-        rj_all = np.concatenate([rj, np.full(agent.size, -1, dtype=np.int64)])
-        self._rj = np.where(rj_all < 0, m, rj_all)
+        k = ri.size
+        n_rows = k + m * s
+        agents = np.empty((n_rows, 2), dtype=np.int64)
+        agents[:k, 0] = ri
+        agents[:k, 1] = np.where(rj < 0, m, rj)
+        agents[k:, 0] = np.repeat(np.arange(m, dtype=np.int64), s)
+        agents[k:, 1] = m
+        self._agents = agents
+        self._flat_agents = agents.ravel()
+        self._coef = np.zeros((n_rows, 4))  # agent rows: 0 on the padding agent, kept
+        self._lo = np.empty(n_rows)
+        self._hi = np.empty(n_rows)
+        self._b = np.empty(2 * n_rows)
+        self._u2 = np.zeros((m + 1, 2))  # the agents' velocities and the padding agent's 0
+        self._single = rj < 0
+        self._any_single = bool(self._single.any())
         self._active = np.zeros(0, dtype=np.int64)
-        self._single = bool(np.any(rj < 0))
-        self._zeros = np.zeros((m * s, 2))
 
     def solve(
         self,
@@ -114,40 +146,53 @@ class ActiveSetQP:
         """
         m = u_hat.size // 2
         s = sc.shape[1]
-        shape = (m, ri.size, s)
+        k = ri.size
+        shape = (m, k, s)
         if shape != self._shape:
             self._shape = shape
             self._index(m, ri, rj, s)
-        # All rows as one list: coefficients on the two agents, bounds.
-        if self._single:
-            cj = np.where((rj < 0)[:, None], 0.0, cj)  # (ignored by contract; made 0)
-        c1 = np.concatenate([ci, sc.reshape(-1, 2)])
-        c2 = np.concatenate([cj, self._zeros])
-        lo = np.concatenate([rl, sl.ravel()])
-        hi = np.concatenate([ru, su.ravel()])
-        # signed rows: id 2k is  a_k·u <= hi_k,  id 2k+1 is  -a_k·u <= -lo_k
-        b_signed = np.empty(2 * lo.size)
-        b_signed[0::2] = hi
-        b_signed[1::2] = -lo
-        if lo.size == 0:
+        if self._lo.size == 0:
             return u_hat.copy()  # no rows: û is the minimiser
+        # All rows as one list (written into this shape's buffers): coefficients on
+        # the two agents, bounds.
+        coef, lo, hi = self._coef, self._lo, self._hi
+        coef[:k, :2] = ci
+        coef[:k, 2:] = cj
+        if self._any_single:
+            coef[:k, 2:][self._single] = 0.0  # (ignored by contract; made 0)
+        coef[k:, :2] = sc.reshape(-1, 2)
+        lo[:k] = rl
+        lo[k:] = sl.reshape(-1)
+        hi[:k] = ru
+        hi[k:] = su.reshape(-1)
+        # signed rows: id 2k is  a_k·u <= hi_k,  id 2k+1 is  -a_k·u <= -lo_k
+        b_signed = self._b
+        b_signed[0::2] = hi
+        np.negative(lo, out=b_signed[1::2])
         finite = np.isfinite(b_signed)
-        inv_hi = 1.0 / (1.0 + np.abs(np.where(finite[0::2], hi, 0.0)))
-        inv_lo = 1.0 / (1.0 + np.abs(np.where(finite[1::2], lo, 0.0)))
-        solver = _Working(m, self._ri, self._rj, c1, c2, b_signed, u_hat)
+        # violations are scored relative to 1 + |b| (infinite bounds: never violated)
+        scale = np.where(finite, b_signed, 0.0)
+        np.abs(scale, out=scale)
+        scale += 1.0
+        np.reciprocal(scale, out=scale)
+        inv_hi, inv_lo = scale[0::2], scale[1::2]
+        solver = _Working(m, self._agents, self._flat_agents, coef, b_signed, u_hat, self._u2)
         start = self._active[finite[self._active]] if self._active.size else None
         if start is not None and start.size:
             if not solver.warm_start(start):
-                solver = _Working(m, self._ri, self._rj, c1, c2, b_signed, u_hat)
+                solver = _Working(
+                    m, self._agents, self._flat_agents, coef, b_signed, u_hat, self._u2
+                )
         iterations = 0
         while True:
             lhs = solver.lhs()
-            v_hi = (lhs - hi) * inv_hi
-            v_lo = (lo - lhs) * inv_lo
-            k_hi, k_lo = int(np.argmax(v_hi)), int(np.argmax(v_lo))
-            p, worst = (
-                (2 * k_hi, v_hi[k_hi]) if v_hi[k_hi] >= v_lo[k_lo] else (2 * k_lo + 1, v_lo[k_lo])
-            )
+            d_hi = lhs - hi
+            d_lo = lo - lhs
+            v_hi = d_hi * inv_hi
+            v_lo = d_lo * inv_lo
+            k_hi, k_lo = int(v_hi.argmax()), int(v_lo.argmax())
+            w_hi, w_lo = float(v_hi[k_hi]), float(v_lo[k_lo])
+            p, worst = (2 * k_hi, w_hi) if w_hi >= w_lo else (2 * k_lo + 1, w_lo)
             if not worst > ADD_TOL:
                 break
             if p in solver.ids:
@@ -163,61 +208,80 @@ class ActiveSetQP:
                 return None
             u = polished
             lhs = solver.lhs(u)
+            d_hi = lhs - hi
+            d_lo = lo - lhs
         else:
             u = solver.u  # the warm start's exact solve
+            if u is u_hat:
+                u = u_hat.copy()  # no working rows: û itself, not the caller's array
         # Independent KKT test of the final point: every row within kkt_tol,
         # multipliers non-negative, working rows active (stationarity holds by
-        # construction of u = û - N_Wᵀλ).
-        if np.max(lhs - hi, initial=-1.0) > kkt_tol or np.max(lo - lhs, initial=-1.0) > kkt_tol:
+        # construction of u = û - N_Wᵀλ). (x[x.argmax()] is max(x) with fewer layers.)
+        if d_hi[d_hi.argmax()] > kkt_tol or d_lo[d_lo.argmax()] > kkt_tol:
             return None
-        if solver.lam.size:
-            if np.min(solver.lam) < -kkt_tol:
+        if solver.ids:
+            lam = solver.lam
+            if lam[lam.argmin()] < -kkt_tol:
                 return None
             act = np.abs(solver.normals() @ u - b_signed[solver.ids])
-            if np.max(act) > kkt_tol:
+            if act[act.argmax()] > kkt_tol:
                 return None
         self._active = np.array(solver.ids, dtype=np.int64)
         return u
 
 
 class _Working:
-    """Working set, multipliers and point of one dual active-set solve."""
+    """Working set, multipliers and point of one dual active-set solve.
+
+    ``agents`` (R, 2) are the two agents of every row (the padding agent M where a
+    row has one), ``coef`` (R, 4) its coefficients on them, ``b_signed`` (2R,) the
+    right-hand sides of the signed rows.
+    """
 
     def __init__(
         self,
         m: int,
-        ri: Array,
-        rj: Array,
-        c1: Array,
-        c2: Array,
+        agents: Array,
+        flat_agents: Array,
+        coef: Array,
         b_signed: Array,
         u_hat: Array,
+        u2: Array,
     ) -> None:
         self.m = m
-        self.ri, self.rj, self.c1, self.c2 = ri, rj, c1, c2
+        self.agents, self.flat_agents, self.coef = agents, flat_agents, coef
         self.b = b_signed
         self.u_hat = u_hat
-        self.u = u_hat.copy()
+        self.u = u_hat  # never written in place (every update makes a new array)
         self.ids: list[int] = []
-        self.lam = np.zeros(0)
+        self.lam = _EMPTY
         self._n: Array = np.zeros((0, 2 * m))
+        self._u2 = u2  # (M+1, 2) scratch: the agents' velocities and the padding agent's 0
 
     # -- rows ------------------------------------------------------------------
 
     def normal(self, sid: int) -> Array:
         """Dense normal (2M,) of signed row ``sid``."""
-        return self.dense([sid])[0]
+        k = sid >> 1
+        out = np.zeros((self.m + 1, 2))
+        c = self.coef[k] if not sid & 1 else -self.coef[k]
+        a1, a2 = self.agents[k]
+        out[a1] = c[:2]
+        out[a2] = c[2:]
+        return out.reshape(-1)[: 2 * self.m]
 
     def dense(self, sids: list[int]) -> Array:
         """Dense normals (len(sids), 2M) of the signed rows ``sids``."""
-        ids = np.asarray(sids, dtype=np.int64)
+        ids = np.array(sids, dtype=np.int64)
         k = ids >> 1
-        sign = (1.0 - 2.0 * (ids & 1))[:, None]
-        out = np.zeros((ids.size, 2 * self.m + 2))  # + the padding agent's columns
+        c = self.coef[k]
+        odd = ids & 1
+        if np.count_nonzero(odd):
+            c[odd.astype(bool)] *= -1.0
+        out = np.zeros((ids.size, self.m + 1, 2))  # + the padding agent's columns
         r = np.arange(ids.size)[:, None]
-        out[r, 2 * self.ri[k][:, None] + _PAIR] = sign * self.c1[k]
-        out[r, 2 * self.rj[k][:, None] + _PAIR] = sign * self.c2[k]  # rj != ri
-        return out[:, : 2 * self.m]
+        out[r, self.agents[k]] = c.reshape(-1, 2, 2)  # the two agents differ
+        return out.reshape(ids.size, -1)[:, : 2 * self.m]
 
     def normals(self) -> Array:
         return self._n
@@ -225,41 +289,39 @@ class _Working:
     def lhs(self, u: Array | None = None) -> Array:
         """a_k·u for every (unsigned) row k."""
         u = self.u if u is None else u
-        u2 = np.zeros((self.m + 1, 2))
+        u2 = self._u2
         u2[: self.m] = u.reshape(self.m, 2)
-        a = self.c1 * u2[self.ri]
-        a += self.c2 * u2[self.rj]
-        return a.sum(1)
+        v = u2[self.flat_agents].reshape(-1, 4)  # (u on agent 1 | u on agent 2) per row
+        v *= self.coef
+        return v.sum(1)
 
     # -- steps -----------------------------------------------------------------
 
-    def _multipliers(self, ids: list[int]) -> tuple[Array, Array] | None:
+    def _multipliers(self, ids: list[int], n: Array | None = None) -> tuple[Array, Array] | None:
         """Normals and multipliers of ``ids`` as equalities: N N^T λ = N û - b."""
-        n = self.dense(ids)
-        g = n @ n.T
-        rhs = n @ self.u_hat - self.b[ids]
-        try:
-            lam = np.linalg.solve(g, rhs)
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(lam)):
+        if n is None:
+            n = self.dense(ids)
+        lam = _solve_spd(n @ n.T, n @ self.u_hat - self.b[ids])
+        if lam is None:
             return None
         return n, lam
 
     def warm_start(self, ids: Array) -> bool:
         """Start from the rows ``ids`` (dropping negative multipliers); False if singular."""
         work: list[int] = ids.tolist()
+        n: Array | None = None
         while work:
-            res = self._multipliers(work)
+            res = self._multipliers(work, n)
             if res is None:
                 return False
             n, lam = res
-            k = int(np.argmin(lam))
+            k = int(lam.argmin())
             if lam[k] >= 0.0:
                 self.ids, self.lam, self._n = work, lam, n
                 self.u = self.u_hat - n.T @ lam
                 return True
             del work[k]
+            n = n[[r for r in range(n.shape[0]) if r != k]]
         return True
 
     def add(self, p: int) -> bool:
@@ -273,11 +335,10 @@ class _Working:
         for _ in range(len(self.ids) + 1):
             if self.ids:
                 nw = self._n
-                g = nw @ nw.T
-                try:
-                    r = np.linalg.solve(g, nw @ n_p)
-                except np.linalg.LinAlgError:
+                r_sol = _solve_spd(nw @ nw.T, nw @ n_p)
+                if r_sol is None:
                     return False
+                r = r_sol
                 z = n_p - nw.T @ r
             else:
                 r = np.zeros(0)
@@ -287,10 +348,10 @@ class _Working:
             t1 = s / zz if zz > DEPENDENT_TOL * np2 else np.inf
             pos = r > 0
             t2, drop = np.inf, -1
-            if np.any(pos):
+            if np.count_nonzero(pos):
                 ratios = np.full(r.size, np.inf)
                 ratios[pos] = self.lam[pos] / r[pos]
-                drop = int(np.argmin(ratios))
+                drop = int(ratios.argmin())
                 t2 = float(ratios[drop])
             if not np.isfinite(t1) and not np.isfinite(t2):
                 return False  # infeasible
@@ -316,7 +377,8 @@ class _Working:
         if not self.ids:
             self.lam = np.zeros(0)
             return self.u_hat.copy()
-        res = self._multipliers(self.ids)
+        # self._n holds the working rows' normals in the order of self.ids
+        res = self._multipliers(self.ids, self._n)
         if res is None:
             return None
         self._n, self.lam = res

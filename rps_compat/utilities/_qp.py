@@ -354,8 +354,13 @@ class PairQP:
         # Rows that no point can satisfy: l > u, or an all-zero pair row whose bounds
         # exclude 0 (two robots at the same point). OSQP would need many iterations to
         # certify this; it is a one-line test here. (Agent rows are never all-zero.)
-        zero_i = (np.abs(ci).sum(1) + np.abs(cj).sum(1)) == 0
-        if np.any((rl > ru) | (zero_i & ((rl > 0) | (ru < 0)))) or np.any(sl > su):
+        # (Only rows whose bounds exclude 0 can be such all-zero rows, so the coefficients
+        # are looked at for those rows alone. np.count_nonzero tests a mask several times
+        # faster than .any() at these sizes: this runs every control step.)
+        if np.count_nonzero(rl > ru) or np.count_nonzero(sl > su):
+            return _fail("primal infeasible", "a constraint row admits no input")
+        excl = (rl > 0) | (ru < 0)
+        if np.count_nonzero(excl) and not (ci[excl].any(1) | cj[excl].any(1)).all():
             return _fail("primal infeasible", "a constraint row admits no input")
 
         if self._exact is not None:

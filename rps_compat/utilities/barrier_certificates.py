@@ -151,7 +151,7 @@ def _offsets(x: Array, ii: Array, jj: Array) -> tuple[Array, Array]:
     e = x[:, ii] - x[:, jj]
     d2 = e[0] * e[0] + e[1] * e[1]
     tiny = d2 < COINCIDENT * COINCIDENT
-    if tiny.any():
+    if np.count_nonzero(tiny):  # (faster than .any() at these sizes)
         e[:, tiny] = 0.0
         d2[tiny] = 0.0
     return e, d2
@@ -305,6 +305,11 @@ class _SIBarrier:
         self.radius = float(radius)
         self.unsafe_gain = None if unsafe_gain is None else float(unsafe_gain)
         self.boundary = boundary
+        if boundary is not None:
+            # (x_min, y_min) and (x_max - r_s/2, y_max - r_s/2) as columns, for solve()
+            self._b_min = np.array([[boundary[0]], [boundary[2]]])
+            half = self.radius / 2
+            self._b_max_half = np.array([[boundary[1] - half], [boundary[3] - half]])
         self.qp = PairQP(2.0 * np.eye(2))
         rows, lo, hi = [], [], []
         if boundary is not None:
@@ -346,7 +351,7 @@ class _SIBarrier:
     def solve(self, dxi: Array, x: Array) -> tuple[Array | None, QPResult]:
         """Certified 2xM velocities for nominal ``dxi`` (2xM, m/s) at points ``x`` (2xM, m)."""
         m = dxi.shape[1]
-        if not (np.isfinite(dxi).all() and np.isfinite(x).all()):
+        if not (_all_finite(dxi) and _all_finite(x)):
             return None, _NON_FINITE
         ii, jj = _pairs(m)
         e, d2 = _offsets(x, ii, jj)  # (2, K), (K,)
@@ -354,12 +359,10 @@ class _SIBarrier:
         rhs = self._rhs(h)
         sc, sl, su = self._agent_rows(m)
         if self.boundary is not None:
-            xmin, xmax, ymin, ymax = self.boundary
+            # rows x then y of every agent at once: -k(p - min - r/2)³ <= u <= k(max - r/2 - p)³
             k, half = 0.4 * self.gain, self.radius / 2
-            sl[:, 0] = -k * (x[0] - xmin - half) ** 3
-            su[:, 0] = k * (xmax - half - x[0]) ** 3
-            sl[:, 1] = -k * (x[1] - ymin - half) ** 3
-            su[:, 1] = k * (ymax - half - x[1]) ** 3
+            sl[:, :2] = (-k * ((x[:2] - self._b_min) - half) ** 3).T
+            su[:, :2] = (k * (self._b_max_half - x[:2]) ** 3).T
 
         # Redundant far pairs. The row is -2eᵀ(u_i - u_j) <= γh³, and
         # |2eᵀ(u_i - u_j)| <= 2‖e‖(‖u_i‖ + ‖u_j‖) <= 4‖e‖U whenever ‖u_a‖ <= U for all a.
@@ -473,6 +476,11 @@ def _polygon_radius(angles: Array, offsets: Array) -> float:
     return best
 
 
+def _all_finite(a: Array) -> bool:
+    """No NaN or inf in ``a`` (np.count_nonzero: faster than .all() on small arrays)."""
+    return np.count_nonzero(np.isfinite(a)) == a.size
+
+
 def _as_float(a: Array) -> Array:
     return np.asarray(a, dtype=float)
 
@@ -482,11 +490,32 @@ def _as_float(a: Array) -> Array:
 # ---------------------------------------------------------------------------
 
 
+def _v1_si_certify(name: str, core: _SIBarrier, limit: float) -> Callable[[Array, Array], Array]:
+    """The v1 SI certificate's work after its input checks: pre-limit ``dxi`` (2xN, in
+    place, as the original does) and solve."""
+
+    def certify(dxi: Array, x: Array) -> Array:
+        n = dxi.shape[1]
+        # Pre-limit in the caller's array, as the original does (scripts may see it).
+        # ‖column‖ as sqrt(x² + y²): np.linalg.norm(dxi, 2, 0) computes exactly this
+        # (the sum of the two squares), through a costlier wrapper.
+        norms = np.sqrt(dxi[0] * dxi[0] + dxi[1] * dxi[1])
+        big = norms > limit
+        if np.count_nonzero(big):
+            dxi[:, big] *= limit / norms[big]
+        out, res = core.solve(_as_float(dxi), _as_float(x))
+        if out is None:
+            return _fail(name, res, n)
+        return out
+
+    return certify
+
+
 def _v1_si(
     name: str, barrier_gain, safety_radius, magnitude_limit, *, boundary=None, unsafe_gain=None
 ) -> Callable[[Array, Array], Array]:
     core = _SIBarrier(barrier_gain, safety_radius, unsafe_gain=unsafe_gain, boundary=boundary)
-    limit = magnitude_limit
+    certify = _v1_si_certify(name, core, magnitude_limit)
 
     def f(dxi: Array, x: Array) -> Array:
         _check_v1_inputs(
@@ -498,16 +527,7 @@ def _v1_si(
             x,
             2,
         )
-        n = dxi.shape[1]
-        # Pre-limit in the caller's array, as the original does (scripts may see it).
-        norms = np.linalg.norm(dxi, 2, 0)
-        big = norms > limit
-        if np.any(big):
-            dxi[:, big] *= limit / norms[big]
-        out, res = core.solve(_as_float(dxi), _as_float(x))
-        if out is None:
-            return _fail(name, res, n)
-        return out
+        return certify(dxi, x)
 
     # mypy does not model attributes set on a function
     f.core = core  # type: ignore[attr-defined]  # tests and benchmarks inspect it
@@ -583,28 +603,43 @@ def _v1_uni(
 ) -> Callable[[Array, Array], Array]:
     # As the original: inner radius r_s + ℓ, inner magnitude limit left at its default
     # 0.2 (``magnitude_limit`` is not forwarded), ω clipped to ±π on the way back.
-    si = _v1_si(
-        name,
+    core = _SIBarrier(
         barrier_gain,
         safety_radius + projection_distance,
-        0.2,
-        boundary=boundary,
         unsafe_gain=unsafe_gain,
+        boundary=boundary,
     )
-    si_to_uni_dyn, uni_to_si_states = _tf.create_si_to_uni_mapping_v1(
-        projection_distance=projection_distance
-    )
-    uni_to_si_dyn = _tf.create_uni_to_si_dynamics(projection_distance=projection_distance)
+    certify = _v1_si_certify(name, core, 0.2)
+    # The maps of transformations.create_si_to_uni_mapping_v1 (ω limit π) and
+    # create_uni_to_si_dynamics, written out here so that cos θ and sin θ are computed
+    # once per call instead of three times: the same expressions in the same order,
+    # so the same values (tests/test_rps_barrier_api.py compares them).
+    ell = float(projection_distance)
+    w_lim = float(np.pi)
 
     def f(dxu: Array, x: Array) -> Array:
         _check_v1_inputs(
             name, "unicycle velocity command (dxu)", dxu, 2, "unicycle robot states (x)", x, 3
         )
-        x_si = uni_to_si_states(x)
-        dxi = uni_to_si_dyn(dxu, x)
-        return si_to_uni_dyn(si(dxi, x_si), x)
+        c, s = np.cos(x[2]), np.sin(x[2])
+        ec, es = ell * c, ell * s
+        # the points ℓ ahead (uni_to_si_states) and their velocities (uni_to_si_dyn)
+        x_si = np.empty((2, x.shape[1]))
+        np.add(x[0], ec, out=x_si[0])
+        np.add(x[1], es, out=x_si[1])
+        dxi = np.empty((2, dxu.shape[1]))
+        np.subtract(c * dxu[0], es * dxu[1], out=dxi[0])
+        np.add(s * dxu[0], ec * dxu[1], out=dxi[1])
+        dxi_c = certify(dxi, x_si)
+        # back to (v, ω) (si_to_uni_dyn)
+        out = np.empty((2, dxi_c.shape[1]))
+        np.add(c * dxi_c[0], s * dxi_c[1], out=out[0])
+        w = (-s * dxi_c[0] + c * dxi_c[1]) / ell
+        np.minimum(w, w_lim, out=w)
+        np.maximum(w, -w_lim, out=out[1])
+        return out
 
-    f.core = si.core  # type: ignore[attr-defined]
+    f.core = core  # type: ignore[attr-defined]
     return f
 
 
