@@ -42,7 +42,15 @@ def threshold(
 
     Not a uniform scaling: curvature is not preserved (as on the Robotarium).
     """
-    wheels = uni_to_diff(dxu, wheel_radius, base_length)
+    return threshold_wheels(
+        uni_to_diff(dxu, wheel_radius, base_length), wheel_radius, base_length, max_wheel_velocity
+    )
+
+
+def threshold_wheels(
+    wheels: np.ndarray, wheel_radius: float, base_length: float, max_wheel_velocity: float
+) -> np.ndarray:
+    """:func:`threshold` from the wheel speeds ``uni_to_diff(dxu, ...)`` (clipped in place)."""
     # np.clip's Python wrapper costs more than the two ufuncs (same values, NaN kept)
     np.minimum(wheels, max_wheel_velocity, out=wheels)
     np.maximum(wheels, -max_wheel_velocity, out=wheels)
@@ -69,6 +77,12 @@ _ARENA_MIN = np.array([[ARENA[0]], [ARENA[2]]])
 _ARENA_MAX = np.array([[ARENA[1]], [ARENA[3]]])
 
 
+def any_outside(poses: np.ndarray) -> bool:
+    """``outside_boundaries(poses).any()`` with fewer array operations (every step)."""
+    xy = poses[:2]
+    return bool(np.count_nonzero(xy < _ARENA_MIN) or np.count_nonzero(xy > _ARENA_MAX))
+
+
 def close_pairs(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray:
     """Bool (N, N) strictly-upper-triangular: pairs whose offset points are <= diameter apart.
 
@@ -82,6 +96,35 @@ def close_pairs(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray
     dx = px[:, None] - px[None, :]
     dy = py[:, None] - py[None, :]
     return (dx * dx + dy * dy <= diameter * diameter) & _upper(n)
+
+
+def collisions_per_robot(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray | None:
+    """Per robot (N,), the number of pairs of :func:`close_pairs` it is in; None if none.
+
+    The same test on the N(N-1)/2 pairs i < j as a list, not on the N x N matrix
+    (half the work, and no 2-D reductions): ``close_pairs(...).sum(0) + .sum(1)``.
+    """
+    n = poses.shape[1]
+    if n < 2:
+        return None
+    px = poses[0] + offset * np.cos(poses[2])
+    py = poses[1] + offset * np.sin(poses[2])
+    ii, jj = _pair_list(n)
+    dx = px.take(ii) - px.take(jj)
+    dy = py.take(ii) - py.take(jj)
+    close = dx * dx + dy * dy <= diameter * diameter
+    if not np.count_nonzero(close):
+        return None
+    return np.bincount(ii[close], minlength=n) + np.bincount(jj[close], minlength=n)
+
+
+@lru_cache(maxsize=64)
+def _pair_list(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs i < j of n robots as two index arrays (row-major order), cached."""
+    ii, jj = np.triu_indices(n, 1)
+    ii.setflags(write=False)
+    jj.setflags(write=False)
+    return ii, jj
 
 
 @lru_cache(maxsize=64)

@@ -311,9 +311,11 @@ class RobotariumV1(Robotarium, RobotariumABC):
         self._called_step_already = True
         self._checked_poses_already = False
 
-        self._errors = self._count_violations()
+        # the wheel speeds once, for the actuator count and the thresholding
+        wheels = self._uni_to_diff(self.velocities)
+        self._errors = self._count_violations(wheels=wheels)
         self._iterations += 1
-        self.velocities = self._threshold(self.velocities)
+        self.velocities = self._threshold(self.velocities, wheels)
         applied = self.velocities
         if self.fault_injector is not None:  # what faulty robots really do
             applied = self.fault_injector.actuate(applied)

@@ -188,34 +188,46 @@ class RobotariumABC(ABC):
         """Wheel speeds (rad/s) -> (v, ω), L = 0.105 m."""
         return kin.diff_to_uni(dxdd, self.wheel_radius, self.base_length)
 
-    def _threshold(self, dxu: np.ndarray) -> np.ndarray:
-        """Per-wheel clip to ±12.5 rad/s, returned as (v, ω)."""
-        return kin.threshold(dxu, self.wheel_radius, self.base_length, self.max_wheel_velocity)
+    def _threshold(self, dxu: np.ndarray, wheels: np.ndarray | None = None) -> np.ndarray:
+        """Per-wheel clip to ±12.5 rad/s, returned as (v, ω).
 
-    def _count_violations(self, errors: dict | None = None) -> dict:
+        ``wheels``: ``dxu``'s wheel speeds when the caller has them (step() computes
+        them once for this and the actuator count); they are clipped in place.
+        """
+        if wheels is None:
+            wheels = self._uni_to_diff(dxu)
+        return kin.threshold_wheels(
+            wheels, self.wheel_radius, self.base_length, self.max_wheel_velocity
+        )
+
+    def _count_violations(
+        self, errors: dict | None = None, wheels: np.ndarray | None = None
+    ) -> dict:
         """Count this step's violations into ``errors`` (default: this instance's dict).
 
         Boundary and collision counts are per robot (``errors["boundary"][i]``,
         ``errors["collision"][i]``; a colliding pair counts for both robots);
         ``errors["actuator"]`` counts steps with any wheel over the limit.
+        ``wheels``: the command's wheel speeds if the caller has them (not modified).
         """
         if errors is None:
             errors = self._errors
         p, dxu = self.poses, self.velocities
-        outside = kin.outside_boundaries(p)
-        if np.count_nonzero(outside):  # (np.count_nonzero: faster than .any() here)
+        if kin.any_outside(p):
+            outside = kin.outside_boundaries(p)
             counts = errors.setdefault("boundary", {})
             for i in np.flatnonzero(outside).tolist():
                 counts[i] = counts.get(i, 0) + 1
             errors["boundary_string"] = "iteration(s) robots were outside the boundaries."
-        pairs = kin.close_pairs(p, self.collision_offset, self.collision_diameter)
-        if np.count_nonzero(pairs):
-            per_robot = pairs.sum(axis=0) + pairs.sum(axis=1)
+        per_robot = kin.collisions_per_robot(p, self.collision_offset, self.collision_diameter)
+        if per_robot is not None:
             counts = errors.setdefault("collision", {})
             for i in np.flatnonzero(per_robot).tolist():
                 counts[i] = counts.get(i, 0) + int(per_robot[i])
             errors["collision_string"] = "iteration(s) where robots collided."
-        if kin.exceeds_actuators(dxu, self.wheel_radius, self.base_length, self.max_wheel_velocity):
+        if wheels is None:
+            wheels = self._uni_to_diff(dxu)
+        if np.count_nonzero(np.abs(wheels) > self.max_wheel_velocity):
             errors["actuator"] = errors.get("actuator", 0) + 1
             errors["actuator_string"] = (
                 "iteration(s) where the actuator limits of at least one robot were exceeded "

@@ -57,6 +57,8 @@ MAX_ITER = 200
 
 _EMPTY = np.zeros(0)
 _EMPTY.setflags(write=False)
+_ONES4 = np.ones(4)
+_ONES4.setflags(write=False)
 
 
 def _solve_spd(g: Array, rhs: Array) -> Array | None:
@@ -95,6 +97,9 @@ class ActiveSetQP:
         self._hi: Array = np.zeros(0)
         self._b: Array = np.zeros(0)
         self._u2: Array = np.zeros((1, 2))
+        self._flat_agents: Array = np.zeros(0, dtype=np.int64)
+        self._pos: Array = np.zeros((0, 4), dtype=np.int64)
+        self._any_single = False
         #: number of calls that needed at least one iteration (for benchmarks)
         self.iterated = 0
 
@@ -110,6 +115,8 @@ class ActiveSetQP:
         agents[k:, 1] = m
         self._agents = agents
         self._flat_agents = agents.ravel()
+        # the four columns of the dense (R, 2M + 2) row matrix that row r occupies
+        self._pos = np.repeat(2 * agents, 2, axis=1) + np.array([0, 1, 0, 1])
         self._coef = np.zeros((n_rows, 4))  # agent rows: 0 on the padding agent, kept
         self._lo = np.empty(n_rows)
         self._hi = np.empty(n_rows)
@@ -176,13 +183,12 @@ class ActiveSetQP:
         scale += 1.0
         np.reciprocal(scale, out=scale)
         inv_hi, inv_lo = scale[0::2], scale[1::2]
-        solver = _Working(m, self._agents, self._flat_agents, coef, b_signed, u_hat, self._u2)
-        start = self._active[finite[self._active]] if self._active.size else None
+        solver = _Working(m, self._pos, self._flat_agents, coef, b_signed, u_hat, self._u2)
+        act0 = self._active
+        start = act0[finite.take(act0)] if act0.size else None
         if start is not None and start.size:
             if not solver.warm_start(start):
-                solver = _Working(
-                    m, self._agents, self._flat_agents, coef, b_signed, u_hat, self._u2
-                )
+                solver = _Working(m, self._pos, self._flat_agents, coef, b_signed, u_hat, self._u2)
         iterations = 0
         while True:
             lhs = solver.lhs()
@@ -223,7 +229,7 @@ class ActiveSetQP:
             lam = solver.lam
             if lam[lam.argmin()] < -kkt_tol:
                 return None
-            act = np.abs(solver.normals() @ u - b_signed[solver.ids])
+            act = np.abs(solver.normals() @ u - b_signed.take(solver.ids))
             if act[act.argmax()] > kkt_tol:
                 return None
         self._active = np.array(solver.ids, dtype=np.int64)
@@ -233,15 +239,19 @@ class ActiveSetQP:
 class _Working:
     """Working set, multipliers and point of one dual active-set solve.
 
-    ``agents`` (R, 2) are the two agents of every row (the padding agent M where a
-    row has one), ``coef`` (R, 4) its coefficients on them, ``b_signed`` (2R,) the
-    right-hand sides of the signed rows.
+    ``pos`` (R, 4) are the columns of every row in the dense row matrix (2M + 2
+    columns: the padding agent M last), ``flat_agents`` (2R,) the two agents of every
+    row (M where a row has one), ``coef`` (R, 4) its coefficients on them,
+    ``b_signed`` (2R,) the right-hand sides of the signed rows.
+
+    (Indexing with ``take`` throughout: NumPy's fancy indexing ``a[idx]`` costs several
+    times more per call at these sizes, and this runs every control step.)
     """
 
     def __init__(
         self,
         m: int,
-        agents: Array,
+        pos: Array,
         flat_agents: Array,
         coef: Array,
         b_signed: Array,
@@ -249,7 +259,8 @@ class _Working:
         u2: Array,
     ) -> None:
         self.m = m
-        self.agents, self.flat_agents, self.coef = agents, flat_agents, coef
+        self.pos, self.flat_agents, self.coef = pos, flat_agents, coef
+        self.width = 2 * m + 2
         self.b = b_signed
         self.u_hat = u_hat
         self.u = u_hat  # never written in place (every update makes a new array)
@@ -263,25 +274,24 @@ class _Working:
     def normal(self, sid: int) -> Array:
         """Dense normal (2M,) of signed row ``sid``."""
         k = sid >> 1
-        out = np.zeros((self.m + 1, 2))
-        c = self.coef[k] if not sid & 1 else -self.coef[k]
-        a1, a2 = self.agents[k]
-        out[a1] = c[:2]
-        out[a2] = c[2:]
-        return out.reshape(-1)[: 2 * self.m]
+        out = np.zeros(self.width)
+        out.put(self.pos[k], self.coef[k] if not sid & 1 else -self.coef[k])
+        return out[: 2 * self.m]
 
     def dense(self, sids: list[int]) -> Array:
         """Dense normals (len(sids), 2M) of the signed rows ``sids``."""
         ids = np.array(sids, dtype=np.int64)
+        n, w = ids.size, self.width
         k = ids >> 1
-        c = self.coef[k]
+        c = self.coef.take(k, 0)
         odd = ids & 1
         if np.count_nonzero(odd):
             c[odd.astype(bool)] *= -1.0
-        out = np.zeros((ids.size, self.m + 1, 2))  # + the padding agent's columns
-        r = np.arange(ids.size)[:, None]
-        out[r, self.agents[k]] = c.reshape(-1, 2, 2)  # the two agents differ
-        return out.reshape(ids.size, -1)[:, : 2 * self.m]
+        cols = self.pos.take(k, 0)
+        cols += np.arange(0, n * w, w)[:, None]  # row offsets in the flat matrix
+        out = np.zeros(n * w)  # + the padding agent's columns
+        out.put(cols, c)  # the two agents of a row differ: no position is written twice
+        return out.reshape(n, w)[:, : 2 * self.m]
 
     def normals(self) -> Array:
         return self._n
@@ -291,9 +301,9 @@ class _Working:
         u = self.u if u is None else u
         u2 = self._u2
         u2[: self.m] = u.reshape(self.m, 2)
-        v = u2[self.flat_agents].reshape(-1, 4)  # (u on agent 1 | u on agent 2) per row
+        v = u2.take(self.flat_agents, 0).reshape(-1, 4)  # (u on agent 1 | agent 2) per row
         v *= self.coef
-        return v.sum(1)
+        return v @ _ONES4  # row sums (a matrix-vector product beats .sum(1) here)
 
     # -- steps -----------------------------------------------------------------
 
@@ -301,7 +311,7 @@ class _Working:
         """Normals and multipliers of ``ids`` as equalities: N N^T λ = N û - b."""
         if n is None:
             n = self.dense(ids)
-        lam = _solve_spd(n @ n.T, n @ self.u_hat - self.b[ids])
+        lam = _solve_spd(n @ n.T, n @ self.u_hat - self.b.take(ids))
         if lam is None:
             return None
         return n, lam

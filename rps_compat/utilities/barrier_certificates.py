@@ -148,7 +148,7 @@ COINCIDENT = 1e-9
 def _offsets(x: Array, ii: Array, jj: Array) -> tuple[Array, Array]:
     """e = x_i - x_j (2, K) for every pair and ‖e‖² (K,), both exactly zero for
     coincident points."""
-    e = x[:, ii] - x[:, jj]
+    e = x.take(ii, 1) - x.take(jj, 1)  # (take: several times cheaper than x[:, ii])
     d2 = e[0] * e[0] + e[1] * e[1]
     tiny = d2 < COINCIDENT * COINCIDENT
     if np.count_nonzero(tiny):  # (faster than .any() at these sizes)
@@ -360,9 +360,12 @@ class _SIBarrier:
         sc, sl, su = self._agent_rows(m)
         if self.boundary is not None:
             # rows x then y of every agent at once: -k(p - min - r/2)³ <= u <= k(max - r/2 - p)³
+            # (cubes as t·t·t: np.power is several times slower for an integer exponent)
             k, half = 0.4 * self.gain, self.radius / 2
-            sl[:, :2] = (-k * ((x[:2] - self._b_min) - half) ** 3).T
-            su[:, :2] = (k * (self._b_max_half - x[:2]) ** 3).T
+            t = (x[:2] - self._b_min) - half
+            sl[:, :2] = (-k * (t * t * t)).T
+            t = self._b_max_half - x[:2]
+            su[:, :2] = (k * (t * t * t)).T
 
         # Redundant far pairs. The row is -2eᵀ(u_i - u_j) <= γh³, and
         # |2eᵀ(u_i - u_j)| <= 2‖e‖(‖u_i‖ + ‖u_j‖) <= 4‖e‖U whenever ‖u_a‖ <= U for all a.

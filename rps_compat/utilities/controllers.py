@@ -80,8 +80,12 @@ def _arrays(fn: str, specs) -> None:
 
 def _clamp_columns(u: Array, limit: float) -> Array:
     """Scale every column longer than ``limit`` back to that length."""
-    norms = np.linalg.norm(u, axis=0)
-    scale = np.where(norms > limit, limit / np.where(norms > 0, norms, 1.0), 1.0)
+    # sqrt(x² + y²): what np.linalg.norm(u, axis=0) computes for two rows, minus its wrapper
+    norms = np.sqrt(u[0] * u[0] + u[1] * u[1]) if u.shape[0] == 2 else np.linalg.norm(u, axis=0)
+    big = norms > limit
+    if not np.count_nonzero(big):
+        return u * 1.0  # every scale is 1 (the same values as below, in a new array)
+    scale = np.where(big, limit / np.where(norms > 0, norms, 1.0), 1.0)
     return u * scale
 
 

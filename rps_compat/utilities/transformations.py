@@ -123,8 +123,12 @@ def create_si_to_uni_dynamics_v1(
         _check_pair("si_to_uni_dyn", "dxi", dxi, 2, "poses", poses, 3)
         c, s = np.cos(poses[2]), np.sin(poses[2])
         dxu = np.empty((2, dxi.shape[1]))
-        dxu[0] = k * (c * dxi[0] + s * dxi[1])
-        dxu[1] = w_lim * np.arctan2(-s * dxi[0] + c * dxi[1], dxu[0]) / (np.pi / 2)
+        np.add(c * dxi[0], s * dxi[1], out=dxu[0])
+        if k != 1.0:  # (k·a is a exactly for k = 1: the default gain skips the product)
+            dxu[0] *= k
+        w = np.arctan2(-s * dxi[0] + c * dxi[1], dxu[0])
+        w *= w_lim
+        np.divide(w, np.pi / 2, out=dxu[1])
         return dxu
 
     return si_to_uni_dyn
