@@ -30,8 +30,14 @@ def uni_to_diff(dxu: np.ndarray, wheel_radius: float, base_length: float) -> np.
 def diff_to_uni(dxdd: np.ndarray, wheel_radius: float, base_length: float) -> np.ndarray:
     """Wheel speeds (φL, φR) -> (v, ω): v = r(φL + φR)/2, ω = r(φR - φL)/L."""
     out = np.empty((2, dxdd.shape[1]))
-    out[0] = wheel_radius * (dxdd[0] + dxdd[1]) / 2
-    out[1] = wheel_radius * (dxdd[1] - dxdd[0]) / base_length
+    # r(φL + φR)/2 and r(φR - φL)/L, evaluated in that order in place
+    v, w = out[0], out[1]
+    np.add(dxdd[0], dxdd[1], out=v)
+    v *= wheel_radius
+    v /= 2
+    np.subtract(dxdd[1], dxdd[0], out=w)
+    w *= wheel_radius
+    w /= base_length
     return out
 
 
@@ -107,11 +113,16 @@ def collisions_per_robot(poses: np.ndarray, offset: float, diameter: float) -> n
     n = poses.shape[1]
     if n < 2:
         return None
-    px = poses[0] + offset * np.cos(poses[2])
-    py = poses[1] + offset * np.sin(poses[2])
+    # the offset points (x + offset·cos θ, y + offset·sin θ) as one 2xN array
+    pts = np.empty((2, n))
+    np.cos(poses[2], out=pts[0])
+    np.sin(poses[2], out=pts[1])
+    pts *= offset
+    pts += poses[:2]
     ii, jj = _pair_list(n)
-    dx = px.take(ii) - px.take(jj)
-    dy = py.take(ii) - py.take(jj)
+    d = pts.take(ii, 1)
+    d -= pts.take(jj, 1)
+    dx, dy = d[0], d[1]
     close = dx * dx + dy * dy <= diameter * diameter
     if not np.count_nonzero(close):
         return None

@@ -40,6 +40,8 @@ near-dependent rows, infeasibility, or rounding), and then falls back to OSQP.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg.lapack import dposv
 
@@ -57,6 +59,8 @@ MAX_ITER = 200
 
 _EMPTY = np.zeros(0)
 _EMPTY.setflags(write=False)
+#: Working-set layouts kept per shape (the last few working sets).
+_LAYOUTS_KEPT = 8
 _ONES4 = np.ones(4)
 _ONES4.setflags(write=False)
 
@@ -69,7 +73,9 @@ def _solve_spd(g: Array, rhs: Array) -> Array | None:
     times the factorisation's cost in its Python wrapper at these sizes (<= ~100 rows).
     """
     _, x, info = dposv(g, rhs)
-    if info != 0 or not np.isfinite(x).all():
+    # x·x is finite only if every entry is (and |x| < 1e154: beyond that the caller
+    # falls back, as for any uncertified answer)
+    if info != 0 or not math.isfinite(x @ x):
         return None
     return x
 
@@ -100,6 +106,7 @@ class ActiveSetQP:
         self._flat_agents: Array = np.zeros(0, dtype=np.int64)
         self._pos: Array = np.zeros((0, 4), dtype=np.int64)
         self._any_single = False
+        self._layouts: dict[tuple[int, ...], tuple[Array, Array | None, Array, Array]] = {}
         #: number of calls that needed at least one iteration (for benchmarks)
         self.iterated = 0
 
@@ -122,6 +129,7 @@ class ActiveSetQP:
         self._hi = np.empty(n_rows)
         self._b = np.empty(2 * n_rows)
         self._u2 = np.zeros((m + 1, 2))  # the agents' velocities and the padding agent's 0
+        self._layouts.clear()
         self._single = rj < 0
         self._any_single = bool(self._single.any())
         self._active = np.zeros(0, dtype=np.int64)
@@ -176,24 +184,32 @@ class ActiveSetQP:
         b_signed = self._b
         b_signed[0::2] = hi
         np.negative(lo, out=b_signed[1::2])
-        finite = np.isfinite(b_signed)
-        # violations are scored relative to 1 + |b| (infinite bounds: never violated)
-        scale = np.where(finite, b_signed, 0.0)
-        np.abs(scale, out=scale)
-        scale += 1.0
-        np.reciprocal(scale, out=scale)
-        inv_hi, inv_lo = scale[0::2], scale[1::2]
-        solver = _Working(m, self._pos, self._flat_agents, coef, b_signed, u_hat, self._u2)
+        inv_hi = inv_lo = _EMPTY  # the violations' scales, made when first needed
+        args = (m, self._pos, self._flat_agents, coef, b_signed, u_hat, self._u2, self._layouts)
+        solver = _Working(*args)
         act0 = self._active
-        start = act0[finite.take(act0)] if act0.size else None
-        if start is not None and start.size:
-            if not solver.warm_start(start):
-                solver = _Working(m, self._pos, self._flat_agents, coef, b_signed, u_hat, self._u2)
+        if act0.size:
+            start = act0[np.isfinite(b_signed.take(act0))]
+            if start.size and not solver.warm_start(start):
+                solver = _Working(*args)
         iterations = 0
         while True:
             lhs = solver.lhs()
             d_hi = lhs - hi
             d_lo = lo - lhs
+            # A row is violated when d > ADD_TOL·(1 + |b|) (relative to its bound), which
+            # needs d > ADD_TOL: when no row has that, none is violated and the scaled
+            # scores below are not needed (the usual warm-started step).
+            max_hi, max_lo = float(d_hi[d_hi.argmax()]), float(d_lo[d_lo.argmax()])
+            if not (max_hi > ADD_TOL or max_lo > ADD_TOL):
+                break
+            if inv_hi is _EMPTY:
+                # violations are scored relative to 1 + |b| (infinite bounds: never violated)
+                scale = np.where(np.isfinite(b_signed), b_signed, 0.0)
+                np.abs(scale, out=scale)
+                scale += 1.0
+                np.reciprocal(scale, out=scale)
+                inv_hi, inv_lo = scale[0::2], scale[1::2]
             v_hi = d_hi * inv_hi
             v_lo = d_lo * inv_lo
             k_hi, k_lo = int(v_hi.argmax()), int(v_lo.argmax())
@@ -216,6 +232,7 @@ class ActiveSetQP:
             lhs = solver.lhs(u)
             d_hi = lhs - hi
             d_lo = lo - lhs
+            max_hi, max_lo = float(d_hi[d_hi.argmax()]), float(d_lo[d_lo.argmax()])
         else:
             u = solver.u  # the warm start's exact solve
             if u is u_hat:
@@ -223,13 +240,13 @@ class ActiveSetQP:
         # Independent KKT test of the final point: every row within kkt_tol,
         # multipliers non-negative, working rows active (stationarity holds by
         # construction of u = û - N_Wᵀλ). (x[x.argmax()] is max(x) with fewer layers.)
-        if d_hi[d_hi.argmax()] > kkt_tol or d_lo[d_lo.argmax()] > kkt_tol:
+        if max_hi > kkt_tol or max_lo > kkt_tol:
             return None
         if solver.ids:
             lam = solver.lam
             if lam[lam.argmin()] < -kkt_tol:
                 return None
-            act = np.abs(solver.normals() @ u - b_signed.take(solver.ids))
+            act = np.abs(solver.normals() @ u - b_signed.take(solver._layout(solver.ids)[3]))
             if act[act.argmax()] > kkt_tol:
                 return None
         self._active = np.array(solver.ids, dtype=np.int64)
@@ -257,6 +274,7 @@ class _Working:
         b_signed: Array,
         u_hat: Array,
         u2: Array,
+        layouts: dict[tuple[int, ...], tuple[Array, Array | None, Array, Array]],
     ) -> None:
         self.m = m
         self.pos, self.flat_agents, self.coef = pos, flat_agents, coef
@@ -268,6 +286,7 @@ class _Working:
         self.lam = _EMPTY
         self._n: Array = np.zeros((0, 2 * m))
         self._u2 = u2  # (M+1, 2) scratch: the agents' velocities and the padding agent's 0
+        self.layouts = layouts
 
     # -- rows ------------------------------------------------------------------
 
@@ -278,20 +297,38 @@ class _Working:
         out.put(self.pos[k], self.coef[k] if not sid & 1 else -self.coef[k])
         return out[: 2 * self.m]
 
+    def _layout(self, sids: list[int]) -> tuple[Array, Array | None, Array, Array]:
+        """Where the rows ``sids`` sit: (unsigned rows, mask of the negated ones or None,
+        their positions in the flat dense matrix, ``sids`` as an array).
+
+        Kept per working set in ``layouts`` (shared by the solves of one shape): from one
+        control step to the next the working set is usually the same, and only the
+        coefficients change.
+        """
+        key = tuple(sids)
+        lay = self.layouts.get(key)
+        if lay is None:
+            ids = np.array(sids, dtype=np.int64)
+            n, w = ids.size, self.width
+            k = ids >> 1
+            odd = (ids & 1).astype(bool)
+            cols = self.pos.take(k, 0)
+            cols += np.arange(0, n * w, w)[:, None]  # row offsets in the flat matrix
+            lay = (k, odd if np.count_nonzero(odd) else None, cols, ids)
+            if len(self.layouts) >= _LAYOUTS_KEPT:
+                self.layouts.clear()
+            self.layouts[key] = lay
+        return lay
+
     def dense(self, sids: list[int]) -> Array:
         """Dense normals (len(sids), 2M) of the signed rows ``sids``."""
-        ids = np.array(sids, dtype=np.int64)
-        n, w = ids.size, self.width
-        k = ids >> 1
+        k, odd, cols, _ = self._layout(sids)
         c = self.coef.take(k, 0)
-        odd = ids & 1
-        if np.count_nonzero(odd):
-            c[odd.astype(bool)] *= -1.0
-        cols = self.pos.take(k, 0)
-        cols += np.arange(0, n * w, w)[:, None]  # row offsets in the flat matrix
-        out = np.zeros(n * w)  # + the padding agent's columns
+        if odd is not None:
+            c[odd] *= -1.0
+        out = np.zeros(cols.size // 4 * self.width)  # + the padding agent's columns
         out.put(cols, c)  # the two agents of a row differ: no position is written twice
-        return out.reshape(n, w)[:, : 2 * self.m]
+        return out.reshape(-1, self.width)[:, : 2 * self.m]
 
     def normals(self) -> Array:
         return self._n
@@ -311,7 +348,7 @@ class _Working:
         """Normals and multipliers of ``ids`` as equalities: N N^T λ = N û - b."""
         if n is None:
             n = self.dense(ids)
-        lam = _solve_spd(n @ n.T, n @ self.u_hat - self.b.take(ids))
+        lam = _solve_spd(n @ n.T, n @ self.u_hat - self.b.take(self._layout(ids)[3]))
         if lam is None:
             return None
         return n, lam

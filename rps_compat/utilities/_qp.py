@@ -366,7 +366,7 @@ class PairQP:
         if self._exact is not None:
             # P = c·I: the exact active-set method first (module docstring of
             # _active_set); OSQP only when it cannot certify its answer.
-            u_hat = -q / self._p_scale
+            u_hat = q / -self._p_scale  # = -q / c exactly, one array operation fewer
             x = self._exact.solve(u_hat, ri, rj, ci, cj, rl, ru, sc, sl, su, KKT_TOL)
             if x is not None:
                 self._x_prev = x

@@ -148,7 +148,8 @@ COINCIDENT = 1e-9
 def _offsets(x: Array, ii: Array, jj: Array) -> tuple[Array, Array]:
     """e = x_i - x_j (2, K) for every pair and ‖e‖² (K,), both exactly zero for
     coincident points."""
-    e = x.take(ii, 1) - x.take(jj, 1)  # (take: several times cheaper than x[:, ii])
+    e = x.take(ii, 1)  # (take: several times cheaper than x[:, ii])
+    e -= x.take(jj, 1)
     d2 = e[0] * e[0] + e[1] * e[1]
     tiny = d2 < COINCIDENT * COINCIDENT
     if np.count_nonzero(tiny):  # (faster than .any() at these sizes)
