@@ -83,10 +83,14 @@ _ARENA_MIN = np.array([[ARENA[0]], [ARENA[2]]])
 _ARENA_MAX = np.array([[ARENA[1]], [ARENA[3]]])
 
 
+#: The arena is centred on the origin, so |x| > x_max is x < x_min or x > x_max.
+_ARENA_HALF = np.array([[ARENA[1]], [ARENA[3]]])
+assert ARENA[0] == -ARENA[1] and ARENA[2] == -ARENA[3]
+
+
 def any_outside(poses: np.ndarray) -> bool:
     """``outside_boundaries(poses).any()`` with fewer array operations (every step)."""
-    xy = poses[:2]
-    return bool(np.count_nonzero(xy < _ARENA_MIN) or np.count_nonzero(xy > _ARENA_MAX))
+    return np.count_nonzero(np.abs(poses[:2]) > _ARENA_HALF) > 0
 
 
 def close_pairs(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray:

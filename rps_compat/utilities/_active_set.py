@@ -106,6 +106,7 @@ class ActiveSetQP:
         self._flat_agents: Array = np.zeros(0, dtype=np.int64)
         self._pos: Array = np.zeros((0, 4), dtype=np.int64)
         self._any_single = False
+        self._sc_seen: Array | None = None
         self._layouts: dict[tuple[int, ...], tuple[Array, Array | None, Array, Array]] = {}
         #: number of calls that needed at least one iteration (for benchmarks)
         self.iterated = 0
@@ -130,6 +131,7 @@ class ActiveSetQP:
         self._b = np.empty(2 * n_rows)
         self._u2 = np.zeros((m + 1, 2))  # the agents' velocities and the padding agent's 0
         self._layouts.clear()
+        self._sc_seen = None
         self._single = rj < 0
         self._any_single = bool(self._single.any())
         self._active = np.zeros(0, dtype=np.int64)
@@ -175,7 +177,11 @@ class ActiveSetQP:
         coef[:k, 2:] = cj
         if self._any_single:
             coef[:k, 2:][self._single] = 0.0  # (ignored by contract; made 0)
-        coef[k:, :2] = sc.reshape(-1, 2)
+        if not (sc is self._sc_seen and not sc.flags.writeable and sc.base is None):
+            # (a read-only array that owns its data and was seen last call holds the
+            # same values: the SI certificates pass their constant agent rows so)
+            coef[k:, :2] = sc.reshape(-1, 2)
+            self._sc_seen = sc
         lo[:k] = rl
         lo[k:] = sl.reshape(-1)
         hi[:k] = ru

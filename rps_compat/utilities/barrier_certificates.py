@@ -341,11 +341,10 @@ class _SIBarrier:
     def _agent_rows(self, m: int) -> tuple[Array, Array, Array]:
         if m not in self._agent_cache:
             s = self._rows.shape[0]
-            self._agent_cache[m] = (
-                np.broadcast_to(self._rows, (m, s, 2)).copy(),
-                np.tile(self._lo, (m, 1)),
-                np.tile(self._hi, (m, 1)),
-            )
+            sc = np.broadcast_to(self._rows, (m, s, 2)).copy()
+            # read-only: the same rows every call (the QP solver then copies them once)
+            sc.setflags(write=False)
+            self._agent_cache[m] = (sc, np.tile(self._lo, (m, 1)), np.tile(self._hi, (m, 1)))
         sc, sl, su = self._agent_cache[m]
         return sc, sl.copy(), su.copy()
 
