@@ -75,12 +75,8 @@ def integrate(poses: np.ndarray, dxu: np.ndarray, dt: float) -> None:
 
 def outside_boundaries(poses: np.ndarray) -> np.ndarray:
     """Bool mask (N,): centre strictly outside the arena."""
-    xy = poses[:2]
-    return ((xy < _ARENA_MIN) | (xy > _ARENA_MAX)).any(0)  # both coordinates at once
-
-
-_ARENA_MIN = np.array([[ARENA[0]], [ARENA[2]]])
-_ARENA_MAX = np.array([[ARENA[1]], [ARENA[3]]])
+    x, y = poses[0], poses[1]
+    return (x < ARENA[0]) | (x > ARENA[1]) | (y < ARENA[2]) | (y > ARENA[3])
 
 
 #: The arena is centred on the origin, so |x| > x_max is x < x_min or x > x_max.
@@ -90,7 +86,7 @@ assert ARENA[0] == -ARENA[1] and ARENA[2] == -ARENA[3]
 
 def any_outside(poses: np.ndarray) -> bool:
     """``outside_boundaries(poses).any()`` with fewer array operations (every step)."""
-    return np.count_nonzero(np.abs(poses[:2]) > _ARENA_HALF) > 0
+    return bool(np.count_nonzero(np.abs(poses[:2]) > _ARENA_HALF))
 
 
 def close_pairs(poses: np.ndarray, offset: float, diameter: float) -> np.ndarray:
@@ -155,4 +151,4 @@ def exceeds_actuators(
 ) -> bool:
     """True when any wheel of any robot would exceed ±max_wheel_velocity."""
     over = np.abs(uni_to_diff(dxu, wheel_radius, base_length)) > max_wheel_velocity
-    return np.count_nonzero(over) > 0  # (faster than .any() at these sizes)
+    return bool(np.count_nonzero(over))  # (faster than .any() at these sizes)
