@@ -9,6 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from rmpp.errors import PlanningError
+from rmpp.milp.colgen import colgen_applies, colgen_lp
 from rmpp.milp.model import MilpModel, _robot_count
 from rmpp.milp.result import MilpResult
 from rmpp.petri import RMPN
@@ -72,6 +73,25 @@ def _module(backend: str) -> ModuleType:
     return scipy_backend
 
 
+def _implied_rows(
+    A: sp.csr_matrix, row_lo: np.ndarray, row_hi: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """Rows that the column bounds alone keep within their bounds (they cannot bind).
+
+    The least and greatest value of ``A_r . z`` over the box ``lo <= z <= hi``
+    is within ``[row_lo_r, row_hi_r]``: every solution of the other rows
+    satisfies row ``r``, so dropping it changes no feasible set.
+    """
+    big = 1e30  # stands for an infinite bound: an "implied" row then needs it finite
+    lo_f = np.where(np.isinf(lo), -big, lo)
+    hi_f = np.where(np.isinf(hi), big, hi)
+    pos, neg = A.maximum(0).tocsr(), A.minimum(0).tocsr()
+    least = pos @ lo_f + neg @ hi_f
+    most = pos @ hi_f + neg @ lo_f
+    tol = 1e-9
+    return (least >= row_lo - tol) & (most <= row_hi + tol) & (np.abs(least) < big / 2)
+
+
 def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
     """The model restricted to the columns in ``keep`` (the others fixed at 0).
 
@@ -79,9 +99,13 @@ def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
     dropped when 0 is within its bounds (it can no longer bind; most rows of a
     restricted planning model are the marking and congestion rows of places
     no kept move touches), and kept otherwise (the model is then infeasible).
+    So is a row the kept columns' bounds alone keep within its bounds
+    (:func:`_implied_rows`: the congestion row ``-b <= 0`` of a place no kept
+    move enters, half the rows of a large restricted model).
     """
     A = model.A[:, keep].tocsr()
     live = (np.diff(A.indptr) > 0) | (model.row_lo > 0.0) | (model.row_hi < 0.0)
+    live &= ~_implied_rows(A, model.row_lo, model.row_hi, model.col_lo[keep], model.col_hi[keep])
     return MilpModel(
         **{
             **model.__dict__,
@@ -173,7 +197,7 @@ def _split(
         return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
 
     session = None
-    if backend == "highs":
+    if backend == "highs" and not colgen_applies(model):  # large ones: _raw's colgen_lp
         from rmpp.milp.highs_backend import LpSession
 
         session = LpSession(model, time_limit_s)
@@ -263,7 +287,10 @@ def _raw(
     def done(status, z, obj, gap):
         return status, z, obj, gap, time.perf_counter() - t0
 
-    st, z_lp, obj_lp, dj, _ = (lp or mod.solve_lp)(model, left())
+    solve_lp = lp or mod.solve_lp
+    if lp is None and backend == "highs" and colgen_applies(model):
+        solve_lp = colgen_lp  # the same LP optimum and reduced costs, over fewer columns
+    st, z_lp, obj_lp, dj, _ = solve_lp(model, left())
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
     if quick:
         stats["z_lp"] = z_lp

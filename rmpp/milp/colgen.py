@@ -1,0 +1,373 @@
+"""The LP relaxation of a large planning model by column generation, with a proof.
+
+On open maps (and warehouses with wide aisles) the move-budget region
+(:mod:`rmpp.reachability`) holds tens of thousands of moves, because many
+equally short paths fit the budget; HiGHS's simplex then needs seconds for
+the relaxation alone, while the optimum uses a few hundred moves.  This
+module solves the relaxation over a small set ``K`` of move columns, grows
+``K`` with the columns the duals say could improve it, and stops when a dual
+solution of the *whole* model proves the restricted optimum optimal.  The
+result (optimal ``z``, reduced costs of every column) is what
+:func:`rmpp.milp.solve._raw` needs for its reduced-cost fixing, so the MILP
+it then solves is exactly as before.
+
+Why the answer is the whole model's LP optimum (the argument relied on)
+-----------------------------------------------------------------------
+The excluded columns are kept in the LP with upper bound 0.  HiGHS returns
+an optimal primal ``z`` and row duals ``y`` of that LP; ``z`` is feasible for
+the whole model (excluded columns at 0 is within their bounds).  Set
+``y_r = 0`` on every row no kept column touches: such a row's activity is
+its constant, within its bounds (otherwise the restricted LP would be
+infeasible), so 0 keeps complementary slackness and changes no kept
+column's reduced cost.  Those rows include the marking row of every place
+``p`` no kept move touches; with no robot on it (``m0_p = 0``) its activity
+0 sits at its lower bound, so any dual ``pi_p >= 0`` is also allowed there,
+and it adds nothing to the dual objective (the bound is 0).  A move
+``i -> j`` has ``-1`` in the marking row of ``i`` and ``+1`` in that of
+``j``, so its reduced cost is ``d_ij = d0_ij + pi_i - pi_j`` with ``d0`` the
+reduced cost under the zeroed duals.  ``pi`` is chosen as the least
+potential with ``d >= 0`` on every move leaving an untouched place
+(``-pi_x = min(0, min_j d0_xj + (-pi_j))``, a shortest-path problem with
+the non-negative weights ``d0`` between untouched places, solved by
+Dijkstra).  When then every excluded column has ``d >= 0``, ``(z, y, pi)``
+is a primal-dual pair of the whole LP with complementary slackness: ``z``
+is optimal for it and ``d`` are its reduced costs (dual feasible, so the
+fixing bound ``c.z' - z_LP >= sum d_j z'_j`` of :func:`rmpp.milp.solve._raw`
+holds).  Otherwise the columns with ``d < 0`` are added, each with the path
+of untouched places its potential came from (the detour the duals price
+below zero), and the LP is solved again, warm-started.
+
+Whenever this does not end with that proof (a restricted LP infeasible
+after the growth rounds, too many rounds, the time limit), the whole
+model's LP is solved as before; the answer is the same, only slower.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from rmpp.milp.model import MilpModel
+
+__all__ = ["COLGEN_MIN_COLUMNS", "colgen_applies", "colgen_lp", "initial_columns"]
+
+#: Models with at least this many move columns get column generation; below it
+#: HiGHS solves the whole relaxation in well under a second.
+COLGEN_MIN_COLUMNS = 12_000
+#: Pricing rounds before giving up and solving the whole LP.
+_MAX_ROUNDS = 60
+#: Ring growths of an infeasible restricted LP before giving up.
+_MAX_GROWTH = 6
+#: Reduced costs above ``-_TOL`` count as non-negative (HiGHS's dual tolerance is 1e-7).
+_TOL = 1e-6
+
+
+def colgen_applies(model: MilpModel) -> bool:
+    """True when ``model`` is large enough, and has the structure, for :func:`colgen_lp`."""
+    st = model.structure
+    return (
+        st is not None
+        and model.start_places is not None
+        and st.kept.size >= COLGEN_MIN_COLUMNS
+        and st.kept.size <= model.n_cols
+    )
+
+
+def _cheapest_arcs(model: MilpModel) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Place graph of the move columns: (cost matrix, column index + 1 of the cheapest arc)."""
+    st = model.structure
+    assert st is not None
+    n_s, n_p = st.kept.size, st.reach.size
+    c = model.c[:n_s]
+    order = np.lexsort((c, st.dst, st.src))
+    s_o, d_o = st.src[order], st.dst[order]
+    first = np.ones(n_s, dtype=bool)
+    first[1:] = (s_o[1:] != s_o[:-1]) | (d_o[1:] != d_o[:-1])
+    o = order[first]  # one column per ordered pair of places (corridors may be parallel)
+    g = sp.csr_matrix((c[o], (st.src[o], st.dst[o])), shape=(n_p, n_p))
+    col = sp.csr_matrix((o + 1, (st.src[o], st.dst[o])), shape=(n_p, n_p))
+    return g, col
+
+
+def _touched_places(model: MilpModel, keep: np.ndarray) -> np.ndarray:
+    st = model.structure
+    assert st is not None
+    n_s = st.kept.size
+    on = np.zeros(st.reach.size, dtype=bool)
+    on[st.src[keep[:n_s]]] = True
+    on[st.dst[keep[:n_s]]] = True
+    return on
+
+
+def _grow_ring(model: MilpModel, keep: np.ndarray) -> None:
+    """Add every move touching a place some kept move touches (in place)."""
+    st = model.structure
+    assert st is not None
+    on = _touched_places(model, keep)
+    keep[: st.kept.size] |= on[st.src] | on[st.dst]
+
+
+def initial_columns(model: MilpModel) -> np.ndarray:
+    """The first column set ``K``: every non-move column and a few short paths.
+
+    For each goal zone, the cheapest path (move costs) from every robot to the
+    zone's cells, and every move touching a place of those paths or a robot's
+    place (room to keep paths apart when ``b = 1``).  Any set gives the same
+    answer (module docstring); this one only makes the first LP close.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    st = model.structure
+    assert st is not None and model.start_places is not None
+    n_s = st.kept.size
+    keep = np.zeros(model.n_cols, dtype=bool)
+    keep[n_s:] = True
+    g, col = _cheapest_arcs(model)
+    gt = g.T.tocsr()
+    starts = model.start_places
+    for places in model.zone_places.values():
+        if places.size == 0:
+            continue
+        _, pred, _ = dijkstra(
+            gt, directed=True, indices=places, min_only=True, return_predecessors=True
+        )
+        cur = starts[pred[starts] >= 0]
+        while cur.size:  # walk every robot one step toward the zone at a time
+            nxt = pred[cur]
+            keep[np.asarray(col[cur, nxt]).ravel() - 1] = True
+            cur = nxt[pred[nxt] >= 0]
+    on = _touched_places(model, keep)
+    on[starts] = True
+    keep[:n_s] |= on[st.src] | on[st.dst]
+    return keep
+
+
+def _price(model: MilpModel, keep: np.ndarray, row_dual: np.ndarray):
+    """Reduced costs of every column under the extended duals, and columns to add.
+
+    Returns ``(d, add)``: ``d`` the reduced costs (module docstring), ``add``
+    a bool mask of excluded columns to bring in (empty when ``d`` proves the
+    restricted optimum optimal for the whole model).
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    st = model.structure
+    assert st is not None and model.start_places is not None
+    n_s, n_p = st.kept.size, st.reach.size
+    A = model.A
+    live = np.asarray(abs(A) @ keep.astype(float)).ravel() > 0
+    y = np.where(live, row_dual, 0.0)
+    d0 = model.c - A.T @ y
+    # untouched places without a robot: their marking rows take a potential pi >= 0
+    out = ~_touched_places(model, keep)
+    out[model.start_places] = False
+    out &= st.row_of >= 0
+    src, dst = st.src, st.dst
+    excl = ~keep[:n_s]
+    d0s = d0[:n_s]
+    o_src, o_dst = out[src], out[dst]
+    add = np.zeros(model.n_cols, dtype=bool)
+    # moves between untouched places priced below zero: no potential helps, bring them in
+    inner = excl & o_src & o_dst
+    add[:n_s] |= inner & (d0s < -_TOL)
+    # -pi_x = D(x) = min(0, min_j d0_xj + D(j)): D(j) = 0 off the untouched set.  On the
+    # reversed graph from a super node s (index n_p): s -> x costs the best direct exit
+    # of x (s_x, shifted to be >= 0), x <- y costs d0_xy.
+    exit_ = np.zeros(n_p)
+    leave = excl & o_src & ~o_dst
+    np.minimum.at(exit_, src[leave], d0s[leave])
+    shift = float(exit_[out].min()) if np.any(out) else 0.0
+    ok = inner & (d0s >= -_TOL)
+    xs = np.flatnonzero(out)
+    rows = np.concatenate([dst[ok], np.full(xs.size, n_p)])
+    cols = np.concatenate([src[ok], xs])
+    wts = np.concatenate([np.maximum(d0s[ok], 0.0), exit_[xs] - shift])
+    order = np.lexsort((wts, cols, rows))
+    r_o, c_o = rows[order], cols[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = (r_o[1:] != r_o[:-1]) | (c_o[1:] != c_o[:-1])
+    g = sp.csr_matrix((wts[order][first], (r_o[first], c_o[first])), shape=(n_p + 1, n_p + 1))
+    dist, pred = dijkstra(g, directed=True, indices=n_p, return_predecessors=True)
+    D = np.zeros(n_p)
+    D[xs] = np.minimum(dist[xs] + shift, 0.0)
+    D[~np.isfinite(D)] = 0.0
+    pi = -D  # >= 0 on the untouched places, 0 elsewhere
+    d = d0.copy()
+    d[:n_s] = d0s + pi[src] - pi[dst]
+    bad = excl & (d[:n_s] < -_TOL)
+    add[:n_s] |= bad
+    if np.any(bad):
+        # bring in the whole detour: from each bad move's head, the chain of untouched
+        # places its potential came from, and the exit move that ends it
+        cur = np.unique(dst[bad & o_dst])
+        seen = np.zeros(n_p, dtype=bool)
+        edge_of = _pair_index(src[:n_s], dst[:n_s], d0s, excl)
+        while cur.size:
+            seen[cur] = True
+            nxt = pred[cur]
+            step = (nxt >= 0) & (nxt < n_p)
+            a, b = cur[step], nxt[step]
+            add[edge_of(a, b)] = True
+            fin = cur[nxt == n_p]  # the potential is its exit (or 0: ends here)
+            if fin.size:
+                exit_cols = np.flatnonzero(leave & np.isin(src, fin))
+                hit = np.isclose(d0s[exit_cols], exit_[src[exit_cols]], atol=_TOL)
+                add[exit_cols[hit]] = True
+            cur = np.unique(b[~seen[b]])
+    add &= ~keep
+    return d, add
+
+
+def _pair_index(src: np.ndarray, dst: np.ndarray, cost: np.ndarray, mask: np.ndarray):
+    """A function ``(a, b) -> column`` of the cheapest column ``a -> b`` among ``mask``."""
+    idx = np.flatnonzero(mask)
+    order = idx[np.lexsort((cost[idx], dst[idx], src[idx]))]
+    key = src[order].astype(np.int64) * (int(dst.max(initial=0)) + 1) + dst[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = key[1:] != key[:-1]
+    key, order = key[first], order[first]
+    width = int(dst.max(initial=0)) + 1
+
+    def find(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        k = a.astype(np.int64) * width + b
+        pos = np.clip(np.searchsorted(key, k), 0, max(key.size - 1, 0))
+        return order[pos[key[pos] == k]] if key.size else np.zeros(0, dtype=np.int64)
+
+    return find
+
+
+class _Restricted:
+    """A HiGHS instance of the LP over some columns and the rows they touch.
+
+    Rows no present column touches are left out (they read their constant,
+    0 for every such row of a planning model); rows are added, empty, before
+    the first column that touches them.
+    """
+
+    def __init__(self, model: MilpModel, cols: np.ndarray, time_limit_s: float) -> None:
+        import highspy
+
+        from rmpp.milp import highs_backend as hb
+
+        self.inf = highspy.kHighsInf
+        self.model = model
+        self.A_csc = model.A.tocsc()
+        self.absA = abs(model.A)
+        self.hrow = np.full(model.n_rows, -1, dtype=np.int64)  # HiGHS row of a model row
+        self.rows = np.zeros(0, dtype=np.int64)  # model row of each HiGHS row
+        self.cols = np.zeros(0, dtype=np.int64)  # model column of each HiGHS column
+        self.h = hb._new_highs()
+        self.h.setOptionValue("time_limit", float(time_limit_s))
+        # as in highs_backend.solve_lp: presolve costs more than it saves on these LPs
+        self.h.setOptionValue("presolve", "off")
+        self.add(cols)
+
+    def _bounds(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.where(np.isinf(lo), -self.inf, lo), np.where(np.isinf(hi), self.inf, hi)
+
+    def add(self, cols: np.ndarray) -> None:
+        """Add model columns ``cols`` (not present yet), with any row they need."""
+        m, h = self.model, self.h
+        sub = self.A_csc[:, cols]
+        need = np.unique(sub.indices)
+        new_rows = need[self.hrow[need] < 0]
+        if new_rows.size:
+            self.hrow[new_rows] = self.rows.size + np.arange(new_rows.size)
+            self.rows = np.concatenate([self.rows, new_rows])
+            lo, hi = self._bounds(m.row_lo[new_rows], m.row_hi[new_rows])
+            h.addRows(
+                int(new_rows.size),
+                lo,
+                hi,
+                0,
+                np.zeros(0, np.int32),
+                np.zeros(0, np.int32),
+                np.zeros(0),
+            )
+        lo, hi = self._bounds(m.col_lo[cols], m.col_hi[cols])
+        h.addCols(
+            int(cols.size),
+            m.c[cols],
+            lo,
+            hi,
+            int(sub.nnz),
+            sub.indptr[:-1].astype(np.int32),
+            self.hrow[sub.indices].astype(np.int32),
+            sub.data.astype(float),
+        )
+        self.cols = np.concatenate([self.cols, cols])
+
+    def row_dual(self) -> np.ndarray:
+        """Duals of every model row: HiGHS's for present rows, 0 for the others."""
+        y = np.zeros(self.model.n_rows)
+        y[self.rows] = np.asarray(self.h.getSolution().row_dual)
+        return y
+
+    def col_value(self) -> np.ndarray:
+        z = np.zeros(self.model.n_cols)
+        z[self.cols] = np.asarray(self.h.getSolution().col_value)
+        return z
+
+
+def colgen_lp(model: MilpModel, time_limit_s: float, stats: dict | None = None):
+    """The whole model's LP relaxation, solved over a growing column set.
+
+    Parameters
+    ----------
+    model:
+        A planning model with its ``structure`` (:func:`colgen_applies`).
+    time_limit_s:
+        Seconds for the whole computation, fallback included.
+    stats:
+        When given, receives ``rounds``, ``columns`` (of the last restricted
+        LP) and ``proved`` (False when the whole LP was solved instead).
+
+    Returns
+    -------
+    tuple
+        What :func:`rmpp.milp.highs_backend.solve_lp` returns:
+        ``(status, z, objective, reduced_costs, seconds)``, for the whole model.
+    """
+    import highspy
+
+    from rmpp.milp import highs_backend as hb
+
+    stats = {} if stats is None else stats
+    t0 = time.perf_counter()
+    keep = initial_columns(model)
+    lp = _Restricted(model, np.flatnonzero(keep), time_limit_s)
+    S = highspy.HighsModelStatus
+    growth = 0
+    for rnd in range(_MAX_ROUNDS):
+        left = time_limit_s - (time.perf_counter() - t0)
+        if left <= 0:
+            break
+        lp.h.setOptionValue("time_limit", float(left))
+        lp.h.run()
+        st = lp.h.getModelStatus()
+        stats["rounds"], stats["columns"] = rnd + 1, int(keep.sum())
+        if st == S.kInfeasible and growth < _MAX_GROWTH:
+            growth += 1
+            before = keep.copy()
+            _grow_ring(model, keep)
+            new = np.flatnonzero(keep & ~before)
+        else:
+            if st != S.kOptimal:
+                break
+            info = lp.h.getInfo()
+            if info.dual_solution_status != 2:
+                break
+            d, add = _price(model, keep, lp.row_dual())
+            if not np.any(add):
+                stats["proved"] = True
+                obj = float(info.objective_function_value)
+                return "optimal", lp.col_value(), obj, d, time.perf_counter() - t0
+            new = np.flatnonzero(add)
+            keep |= add
+        lp.add(new)
+    stats["proved"] = False
+    left = max(time_limit_s - (time.perf_counter() - t0), 1e-3)
+    out = hb.solve_lp(model, left)
+    return (*out[:4], time.perf_counter() - t0)
