@@ -73,7 +73,9 @@ def _mb(n: int) -> str:
     return f"{n / 2**20:,.0f} MB" if n < 2**30 else f"{n / 2**30:,.1f} GB"
 
 
-def check_model_size(places: int, transitions: int, *, what: str = "") -> int:
+def check_model_size(
+    places: int, transitions: int, *, what: str = "", at_least: bool = False
+) -> int:
     """Raise :class:`~rmpp.errors.ModelTooLarge` when the model would not fit.
 
     Parameters
@@ -82,6 +84,9 @@ def check_model_size(places: int, transitions: int, *, what: str = "") -> int:
         Size of the RMPN the model is built over.
     what:
         Words on where the size comes from, added to the message.
+    at_least:
+        The size is a lower bound (:mod:`rmpp.region_floor`), found before the
+        searches that give the real one: the message says "at least".
 
     Returns
     -------
@@ -97,8 +102,10 @@ def check_model_size(places: int, transitions: int, *, what: str = "") -> int:
             else ("a quarter of the memory this machine has free")
         )
         raise ModelTooLarge(
-            f"the planning model is too large: {places:,} cells and {transitions:,} moves"
-            f"{(' (' + what + ')') if what else ''} would need about {_mb(need)} of memory, "
+            f"the planning model is too large: {'at least ' if at_least else ''}"
+            f"{places:,} cells and {transitions:,} moves"
+            f"{(' (' + what + ')') if what else ''} would need "
+            f"{'at least' if at_least else 'about'} {_mb(need)} of memory, "
             f"more than the {_mb(limit)} allowed ({origin}); use a coarser grid, fewer "
             f"robots or a goal whose zones are closer to the robots",
             places=places,

@@ -64,6 +64,7 @@ from rmpp.reachability import (
     zone_reach_distance,
     zone_support,
 )
+from rmpp.region_floor import region_floor
 
 __all__ = ["Plan", "plan", "decompose", "goal_formula", "clear_model_cache"]
 
@@ -378,6 +379,27 @@ def _solve_in_region(
     )
     budget = _FIRST_BUDGET
     bound = MoveBound()
+    what = f"{len(starts)} robot(s) on a {env.width} x {env.height} grid"
+    if restrict:
+        # cells every region below is sure to hold (rmpp.region_floor): when they alone
+        # are too many, the first model would be refused; say so before the searches
+        floor = region_floor(
+            env,
+            starts,
+            cnf,
+            support,
+            tau_obs=params.tau_obs,
+            avoid_cells=avoid_cells,
+            pinned_cells=pinned_cells,
+        )
+        if floor.cells:
+            near = "the robots nearest to zone(s) " + ", ".join(floor.zones)
+            check_model_size(
+                floor.cells,
+                floor.transitions,
+                what=f"{what}; a lower bound from the shortest paths of {near}",
+                at_least=True,
+            )
     if restrict:  # robots far from a zone the goal may need active: that many moves
         polarity = zone_polarity(goal)
         wanted = [ord(z) - ord("b") for z, how in polarity.items() if how != "neg"]
@@ -429,9 +451,7 @@ def _solve_in_region(
             if env.in_grid((x, y)):
                 cells[y * env.width + x] = True
         check_model_size(
-            int(np.count_nonzero(cells)),
-            count_transitions(env.width, env.height, cells),
-            what=f"{len(starts)} robot(s) on a {env.width} x {env.height} grid",
+            int(np.count_nonzero(cells)), count_transitions(env.width, env.height, cells), what=what
         )
         net = build_rmpn(env, starts, keep_cells=pinned_cells, region=mask)
         cached = _cached_structure(model_structure_key(net, params, avoid_cells, pinned_cells))

@@ -275,7 +275,10 @@ def _raw(
     ``lp`` replaces the backend's ``solve_lp`` (a warm-started session).
     ``quick``: stop after the first restricted MILP when it proves nothing
     (status ``"unproven"``, with its incumbent when it has one); ``stats``
-    then also holds the LP solution ``z_lp``.
+    then also holds the LP solution ``z_lp``.  A large model's LP (highspy,
+    :func:`rmpp.milp.colgen.colgen_applies`) is solved by column generation,
+    which returns the same optimum with reduced costs of every column that
+    are dual feasible for the whole model, all this argument needs.
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
