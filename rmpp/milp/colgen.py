@@ -13,13 +13,13 @@ it then solves is exactly as before.
 
 Why the answer is the whole model's LP optimum (the argument relied on)
 -----------------------------------------------------------------------
-The excluded columns are kept in the LP with upper bound 0.  HiGHS returns
-an optimal primal ``z`` and row duals ``y`` of that LP; ``z`` is feasible for
-the whole model (excluded columns at 0 is within their bounds).  Set
-``y_r = 0`` on every row no kept column touches: such a row's activity is
-its constant, within its bounds (otherwise the restricted LP would be
-infeasible), so 0 keeps complementary slackness and changes no kept
-column's reduced cost.  Those rows include the marking row of every place
+The restricted LP holds the kept columns and the rows they touch; every
+row that 0 does not satisfy (``row_lo > 0`` or ``row_hi < 0``) has its
+columns kept from the start.  HiGHS returns an optimal ``z`` (0 on the
+excluded columns) and row duals ``y``; ``z`` is feasible for the whole
+model, since a row no kept column touches reads 0, within its bounds.  Set
+``y_r = 0`` on those rows: that keeps complementary slackness and changes
+no kept column's reduced cost.  They include the marking row of every place
 ``p`` no kept move touches; with no robot on it (``m0_p = 0``) its activity
 0 sits at its lower bound, so any dual ``pi_p >= 0`` is also allowed there,
 and it adds nothing to the dual objective (the bound is 0).  A move
@@ -141,6 +141,11 @@ def initial_columns(model: MilpModel) -> np.ndarray:
     on = _touched_places(model, keep)
     on[starts] = True
     keep[:n_s] |= on[st.src] | on[st.dst]
+    # a row whose constant is outside its bounds needs some of its columns: a restricted
+    # LP without them would leave it out and miss that the whole model is infeasible
+    need = np.flatnonzero((model.row_lo > _TOL) | (model.row_hi < -_TOL))
+    if need.size:
+        keep[np.unique(model.A[need].indices)] = True
     return keep
 
 
