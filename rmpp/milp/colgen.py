@@ -62,6 +62,9 @@ _MAX_ROUNDS = 60
 _MAX_GROWTH = 6
 #: Reduced costs above ``-_TOL`` count as non-negative (HiGHS's dual tolerance is 1e-7).
 _TOL = 1e-6
+#: From this round on, the re-solves use the primal simplex: after columns are added the
+#: last basis is still primal feasible (measured: half the LP time of the dual simplex).
+_PRIMAL_FROM = 1
 
 
 def colgen_applies(model: MilpModel) -> bool:
@@ -350,6 +353,8 @@ def colgen_lp(model: MilpModel, time_limit_s: float, stats: dict | None = None):
         if left <= 0:
             break
         lp.h.setOptionValue("time_limit", float(left))
+        if rnd == _PRIMAL_FROM:
+            lp.h.setOptionValue("simplex_strategy", 4)
         lp.h.run()
         st = lp.h.getModelStatus()
         stats["rounds"], stats["columns"] = rnd + 1, int(keep.sum())
