@@ -179,24 +179,33 @@ def main() -> None:
     for name in args.maps.split(","):
         for n in map(int, args.robots.split(",")):
             worst = {"now": 0.0, "before": 0.0}
+            worst_cpu = {"now": 0.0, "before": 0.0}
             mismatch = 0
             for seed in range(args.seeds):
                 for goal in goals:
                     r = run_one(name, n, seed, goal, args.time_limit)
                     worst["now"] = max(worst["now"], r["wall"])
+                    worst_cpu["now"] = max(worst_cpu["now"], r["cpu"])
                     line = f"{name:12s} robots={n:5d} seed={seed} {goal:28s} {_fmt(r)}"
                     if args.before:
                         b = _before(args.before, (name, n, seed, goal), args.time_limit)
                         worst["before"] = max(worst["before"], b["wall"])
+                        worst_cpu["before"] = max(worst_cpu["before"], b["cpu"])
                         line += f"\n{'':12s} {'before':>41s} {_fmt(b)}"
                         if r.get("status") == b.get("status") == "optimal":
                             if not np.isclose(r["obj"], b["obj"], rtol=1e-6, atol=1e-6):
                                 mismatch += 1
                                 line += "  OBJECTIVE DIFFERS"
                     print(line, flush=True)
-            summary = f"== {name} robots={n}: worst wall now {worst['now']:.3f}s"
+            summary = (
+                f"== {name} robots={n}: worst wall now {worst['now']:.3f}s "
+                f"(cpu {worst_cpu['now']:.3f}s)"
+            )
             if args.before:
-                summary += f", before {worst['before']:.3f}s, objectives differing: {mismatch}"
+                summary += (
+                    f", before {worst['before']:.3f}s (cpu {worst_cpu['before']:.3f}s), "
+                    f"objectives differing: {mismatch}"
+                )
             print(f"{summary} ({load()})", flush=True)
 
 
