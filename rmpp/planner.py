@@ -393,7 +393,7 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
         )
         if floor.cells:
-            near = "the robots nearest to zone(s) " + ", ".join(floor.zones)
+            near = "the robots nearest to " + ", ".join(floor.zones)
             check_model_size(
                 floor.cells,
                 floor.transitions,

@@ -16,27 +16,33 @@ than the Manhattan distance; along a *staircase* (a path whose every step
 goes the same way in x, or in y, as the one from its start to its end) it
 equals it.
 
-Take a zone ``k`` with a unit clause ``(k)`` in the goal's CNF whose cells
-(``P[., k] > 0``, passable) share no cell with those of any other clause of
-positive zones, and the pair (robot ``s``, zone cell ``u``) of least
-Manhattan distance among all robots and passable cells of ``k``.  When a
-staircase of passable cells joins ``s`` to ``u``, ``d(S, U_k) = |s - u|_1``
-(no pair is closer by Manhattan, and this one is that close by moves), and
-every cell ``x`` on such a staircase has ``d_s(x) + d_u(x) = |s - u|_1``
-(its two parts are staircases).  Those cells (a dynamic programme over the
-box of ``s`` and ``u``: reachable from ``s`` by staircase, and reaching ``u``)
-are in the region of every budget the planner tries:
+Take a clause ``C`` of positive zones in the goal's CNF (none of them fixed
+inactive by a unit ``!k``), its cells ``U_C`` (passable, some zone of ``C``
+with ``P > 0``), and the pair (robot ``s``, cell ``u`` of ``U_C``) of least
+Manhattan distance.  When a staircase of passable cells joins ``s`` to
+``u``, ``d(S, U_C) = |s - u|_1`` (no pair is closer by Manhattan, and this
+one is that close by moves), and every cell ``x`` on such a staircase has
+``d_s(x) + d_u(x) = |s - u|_1`` (its two parts are staircases).  Those cells
+(a dynamic programme over the box of ``s`` and ``u``: reachable from ``s``
+by staircase, and reaching ``u``) are in the region of every budget the
+planner tries:
 
 * without a move bound passed (:mod:`rmpp.move_bound`), the region holds
-  ``d_S(x) + d_R(x) <= M`` and ``k`` is a zone of ``R`` (it occurs positively,
-  and the unit clause ``(k)`` excludes a unit ``!k``); the first budget is at
-  least ``far``, the distance to the farthest needed zone, ``>= d(S, U_k)``;
-* with one, the clause ``(k)`` is counted (its cells are disjoint from every
-  other counted clause's and reachable), and the region holds
-  ``d_{S_k}(x) + d_{U_k}(x) <= M - A_k``; the budget is at least the bound
-  ``A`` and ``A - A_k >= d(S, U_k)`` (the assignment's robot for ``(k)`` makes
-  at least that many moves, and the others cost at least ``A_k``); ``s`` is in
-  ``S_k`` (it reaches ``U_k`` within that many moves).
+  ``d_S(x) + d_R(x) <= M``, the zones of ``C`` are zones of ``R`` (they occur
+  positively and are not fixed inactive), and the first budget is at least
+  ``far``, the distance to the farthest needed zone, ``>= d(S, U_C)``;
+* with one, when ``C`` is counted, the region holds
+  ``d_{S_C}(x) + d_{U_C}(x) <= M - A_C``; the budget is at least the bound
+  ``A`` and ``A - A_C >= d(S, U_C)`` (the assignment's robot for ``C`` makes
+  at least that many moves, and the others cost at least ``A_C``); ``s`` is in
+  ``S_C`` (it reaches ``U_C`` within that many moves).
+
+So the cells are claimed for ``C`` when either case holds whatever the
+searches find: ``U_C`` shares no cell with any other positive clause's (the
+bound then counts ``C``: it is reachable and disjoint from every other
+counted clause), or no two positive clauses have disjoint cells (the bound
+then counts one clause at most, its ``rest`` is 0, and the planner builds
+the region without it).
 
 Budgets only grow from the first, and so do regions.  The union of these
 cells (with the robots' own) is therefore a lower bound on the cells (and its adjacent pairs on the
@@ -46,6 +52,7 @@ an optimistic one, and over the limit the real one is too.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 
@@ -73,7 +80,7 @@ class RegionFloor:
     transitions:
         Transitions of the RMPN over those cells (two per adjacent pair).
     zones:
-        The zone letters whose staircases were counted.
+        The clauses whose staircases were counted (``"b"``, ``"(b | c)"``).
     mask:
         ``(W * H,)`` bool, the cells; ``None`` when there are none.
     """
@@ -159,30 +166,48 @@ def region_floor(
     w, h = env.width, env.height
     if pinned_cells or not starts:
         return RegionFloor()
-    positive = [
-        sorted({ord(v) - ord("b") for v, _ in c})
-        for c in cnf.clauses
-        if c and all(pos and not v.startswith("_") for v, pos in c)
-    ]
+    positive = sorted(
+        {
+            tuple(sorted({ord(v) - ord("b") for v, _ in c}))
+            for c in cnf.clauses
+            if c and all(pos and not v.startswith("_") for v, pos in c)
+        }
+    )
     off = {ord(v) - ord("b") for v, pos in cnf.unit_values().items() if pos is False}
-    units = sorted({c[0] for c in positive if len(c) == 1} - off)
-    if not units:
+    if not positive:
         return RegionFloor()
     step = passable_cells(env, tau_obs, avoid_cells=avoid_cells)
     robots = np.asarray([y * w + x for x, y in starts], dtype=np.int64)
     step[robots] = True
     grid = step.reshape(h, w)
-    cells_of = {k: support.cells[support.zones == k] for k in set().union(*positive)}
+    # U_C of each clause, as the move bound has it (zone cells a robot may stand on)
+    cells_of = {
+        c: np.unique(support.cells[np.isin(support.zones, c) & step[support.cells]])
+        for c in positive
+    }
+    disjoint_from_all = {
+        c: all(
+            np.intersect1d(cells_of[c], cells_of[o], assume_unique=True).size == 0
+            for o in positive
+            if o != c
+        )
+        for c in positive
+    }
+    # no two clauses with disjoint cells: the move bound counts one clause at most, so
+    # its rest is 0 and the region is the plain one (module docstring)
+    plain_only = not any(
+        np.intersect1d(cells_of[c], cells_of[o], assume_unique=True).size == 0
+        for c, o in itertools.combinations(positive, 2)
+    )
     rx, ry = robots % w, robots // w
     floor = np.zeros((h, w), dtype=bool)
     counted = []
-    for k in units:
-        mine = np.unique(cells_of[k][step[cells_of[k]]])
-        others = [c for c in positive if c != [k]]
-        if mine.size == 0 or mine.size * robots.size > _MAX_PAIRS:
+    for c in positive:
+        mine = cells_of[c]
+        if off & set(c) or mine.size == 0 or mine.size * robots.size > _MAX_PAIRS:
             continue
-        if any(np.intersect1d(mine, np.concatenate([cells_of[j] for j in c])).size for c in others):
-            continue  # the clause may not be counted by the move bound
+        if not (plain_only or disjoint_from_all[c]):
+            continue  # the move bound may count it or not: nothing is sure
         ux, uy = mine % w, mine // w
         man = np.abs(rx[:, None] - ux[None, :]) + np.abs(ry[:, None] - uy[None, :])
         i, j = np.unravel_index(int(np.argmin(man)), man.shape)
@@ -192,7 +217,8 @@ def region_floor(
         x0, x1 = sorted((int(rx[i]), int(ux[j])))
         y0, y1 = sorted((int(ry[i]), int(uy[j])))
         floor[y0 : y1 + 1, x0 : x1 + 1] |= on
-        counted.append(chr(ord("b") + k))
+        names = [chr(ord("b") + k) for k in c]
+        counted.append(names[0] if len(names) == 1 else "(" + " | ".join(names) + ")")
     box_mask = floor.reshape(-1)
     if not counted:
         return RegionFloor()

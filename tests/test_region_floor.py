@@ -23,7 +23,17 @@ from rmpp.region_floor import _staircase_cells, region_floor
 sys.path.insert(0, str(Path(__file__).parent))
 from test_move_bound import _zoned, family_instances  # noqa: E402
 
-FLOOR_GOALS = ["b", "b & c", "b & c & d & e & f", "b & c & !d", "(b | c) & d & e", "b & !c"]
+FLOOR_GOALS = [
+    "b",
+    "b & c",
+    "b & c & d & e & f",
+    "b & c & !d",
+    "(b | c) & d & e",
+    "b & !c",
+    "(b & !c) | (d & e)",
+    "(b | c) & (c | d)",
+    "b | c",
+]
 
 
 @settings(max_examples=120, deadline=None)
@@ -108,7 +118,7 @@ def test_the_floor_is_inside_the_first_region(case):
         assert floor.mask[y * env.width + x]
 
 
-def test_pinned_robots_or_no_unit_clause_give_no_floor():
+def test_pinned_robots_or_no_positive_clause_give_no_floor():
     env = Environment(10, 10, np.zeros((10, 10, 2)), np.zeros((10, 10)))
     env.zone_prob[9, 9, 0] = env.zone_prob[0, 9, 1] = 0.9
     sup = zone_support(env)
@@ -116,8 +126,11 @@ def test_pinned_robots_or_no_unit_clause_give_no_floor():
     assert region_floor(env, [(0, 0)], cnf, sup, tau_obs=0.5).cells > 0
     pinned = region_floor(env, [(0, 0), (5, 5)], cnf, sup, tau_obs=0.5, pinned_cells=[(5, 5)])
     assert pinned.cells == 0
-    either = to_cnf(goal_formula("b | c", env))
-    assert region_floor(env, [(0, 0)], either, sup, tau_obs=0.5).cells == 0
+    # b | c: robot (0, 0) to c's cell (9, 0) along the bottom row, the staircase's only path
+    either = region_floor(env, [(0, 0)], to_cnf(goal_formula("b | c", env)), sup, tau_obs=0.5)
+    assert either.cells == 10 and either.zones == ("(b | c)",)
+    mixed = to_cnf(goal_formula("b | !c", env))
+    assert region_floor(env, [(0, 0)], mixed, sup, tau_obs=0.5).cells == 0
 
 
 def _far_zones(n: int):
