@@ -253,3 +253,48 @@ def test_the_measured_parallelism_is_within_one_and_the_workers(tmp_path):
     runner.wait(None)
     assert gain is None or 1.0 <= gain <= 2.0
     assert len(sink.store.done()) == 6 and runner.costs and len(runner.costs) == 6
+
+
+def test_tasks_run_round_robin_over_their_kinds_each_kind_in_order(tmp_path):
+    from rmpp.evaluation.runner import _interleaved, _kind_of
+
+    spec = _spec(tmp_path, grid={"robots": [2, 3, 4]}, seeds=[0, 1, 2, 3])
+    tasks = spec.tasks()[:-2]  # kinds of unequal size too
+    out = _interleaved(tasks)
+    assert sorted(t.task_id for t in out) == sorted(t.task_id for t in tasks)
+    kinds = [_kind_of(t) for t in out]
+    assert len(set(kinds[:3])) == 3  # the first three tasks: one of each kind
+    for k in set(kinds):  # each kind keeps its own order
+        assert [t for t in out if _kind_of(t) == k] == [t for t in tasks if _kind_of(t) == k]
+
+
+def test_a_cheap_first_kind_does_not_make_an_expensive_sweep_serial(tmp_path, monkeypatch):
+    """Tasks of one kind take 0.01 s, of the other 3 s, the cheap kind first in the
+    spec: timing only the first task would predict 0.1 s of work and stay serial.
+    The sweep times one task of each kind (running them here), then hands the rest
+    to the cluster; every task is run once."""
+    from rmpp.evaluation import runner as r
+
+    spec = _spec(tmp_path, grid={"robots": [2, 3]}, seeds=list(range(6)))
+    ran: list[str] = []
+
+    class Sink:
+        def put(self, task, rows):
+            ran.append(task.task_id)
+
+    def fake_task(task):
+        time.sleep(3.0 if task.params["robots"] == 3 else 0.01)
+        return []
+
+    monkeypatch.setattr(r, "_run_task", fake_task)
+    monkeypatch.setattr(r, "_warm", lambda kinds: None)
+    monkeypatch.setattr(r, "_measure_parallelism", lambda runner, workers: 2.0)
+    monkeypatch.setattr(r, "startup_estimate_s", lambda workers: 1.0)
+    todo = spec.tasks()
+    plan, runner, rest = r._decide(todo, Sink(), 2, False, None)
+    runner.wait(None)
+    assert not plan.serial, plan.why
+    # the mean of the tasks timed: one or two cheap ones and an expensive one
+    assert 0.9 <= plan.task_s <= 1.6, plan.why
+    assert sorted(ran + [t.task_id for t in rest]) == sorted(t.task_id for t in todo)
+    assert 2 <= len(ran) <= 4  # the sample, and the task in hand when the cluster took over
