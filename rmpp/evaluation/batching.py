@@ -4,8 +4,8 @@ A local Dask cluster costs seconds to start (worker processes importing Dask and
 ``rmpp``) and milliseconds to tenths of a second per Dask task (the scheduler runs
 in the sweep's own process and competes with the workers for the cores).  A sweep
 of a few small tasks never gets that back.  The policy, from the measured cost of
-the first tasks (the *probe*: run in this process while nothing else runs, one
-task of each of the first kinds; their rows are kept like any other task's):
+one task (the *probe*, run in this process while nothing else runs; its rows are
+kept like any other task's):
 
 * predicted serial time ``W = n * c`` (``n`` tasks left, ``c`` s per task);
 * predicted cluster time ``S + W / (w * EFFICIENCY)``, ``S`` the estimated start-up
