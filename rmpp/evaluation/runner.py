@@ -353,14 +353,14 @@ class _Runner:
             return sum(self.costs) / len(self.costs), False
         return time.perf_counter() - self._started, True
 
-    def wait(self, timeout: float | None, until_tasks: int = 0) -> bool:
-        """Wait up to ``timeout`` s (None: no limit) for the end of all tasks, or until
-        ``until_tasks`` (when > 0) have finished; whether that happened."""
+    def wait(self, timeout: float | None, until_first: bool = False) -> bool:
+        """Wait up to ``timeout`` s (None: no limit) for the end of all tasks, or of the
+        first one with ``until_first``; whether that happened."""
         # short waits, so that Ctrl-C reaches the main thread at once
         end = None if timeout is None else time.perf_counter() + timeout
 
         def reached() -> bool:
-            return self.done.is_set() or (until_tasks > 0 and len(self.costs) >= until_tasks)
+            return self.done.is_set() or (until_first and bool(self.costs))
 
         while not reached():
             left = 0.2 if end is None else min(0.2, end - time.perf_counter())
@@ -424,39 +424,6 @@ def _run_batch(tasks: list[Task]) -> list[list[dict]]:
     return [run_task(t) for t in tasks]
 
 
-#: Tasks of different kinds the sweep times (running them here) before it settles
-#: for serial: one task of each of the first kinds in :func:`_interleaved` order.
-SAMPLE_TASKS = 3
-
-
-def _kind_of(task: Task) -> str:
-    """What a task's cost depends on: its kind, its scenario or generator, its grid
-    point (the seeds and the worlds' draws vary only the luck)."""
-    import json
-
-    return json.dumps([task.kind, task.source, task.params], sort_keys=True, default=str)
-
-
-def _n_kinds(tasks: list[Task]) -> int:
-    return len({_kind_of(t) for t in tasks})
-
-
-def _interleaved(tasks: list[Task]) -> list[Task]:
-    """``tasks`` round-robin over their kinds (each kind in its own order): the first
-    tasks run are then a sample of every kind, and so are the cluster's batches of
-    consecutive tasks."""
-    groups: dict[str, deque[Task]] = {}
-    for t in tasks:
-        groups.setdefault(_kind_of(t), deque()).append(t)
-    out: list[Task] = []
-    queues = list(groups.values())
-    while queues:
-        for q in queues:
-            out.append(q.popleft())
-        queues = [q for q in queues if q]
-    return out
-
-
 def _decide(
     todo: list[Task], sink: _Sink, n_workers: int, force: bool, size: int | None
 ) -> tuple[RunPlan, _Runner | None, list[Task]]:
@@ -477,7 +444,7 @@ def _decide(
     _warm(tuple(sorted({t.kind for t in todo})))
     imports = time.perf_counter() - t0  # each worker will pay it too
     startup = startup_estimate_s(n_workers) + imports
-    runner = _Runner(_interleaved(todo), sink)
+    runner = _Runner(todo, sink)
     runner.start()
     gain = None if force else _measure_parallelism(runner, n_workers)
     if not force and runner.done.is_set():
@@ -493,33 +460,17 @@ def _decide(
     )
     if enough is not None:
         enough = max(0.0, enough - runner.cost()[0])
-    runner.wait(enough, until_tasks=1)
-
-    def planned() -> RunPlan:
-        cost, bound = runner.cost()
-        return plan_run(
-            runner.left(),
-            cost,
-            n_workers,
-            startup,
-            lower_bound=bound,
-            force_cluster=force,
-            parallelism=gain,
-        )
-
-    plan = planned()
-    # The first task may be the cheapest kind of the sweep (a small generated map
-    # before large ones): while the plan says serial, the next tasks (one of each
-    # of the next kinds, see _interleaved) are timed before the plan is final.
-    # They run here meanwhile, so nothing is repeated.
-    sample = min(SAMPLE_TASKS, _n_kinds(todo))
-    while plan.serial and not force and not runner.done.is_set() and len(runner.costs) < sample:
-        runner.wait(None, until_tasks=len(runner.costs) + 1)
-        if runner.done.is_set():
-            break
-        plan = planned()
-    if runner.done.is_set() and plan.serial:
-        return plan, runner, []
+    runner.wait(enough, until_first=True)
+    cost, bound = runner.cost()
+    plan = plan_run(
+        runner.left(),
+        cost,
+        n_workers,
+        startup,
+        lower_bound=bound,
+        force_cluster=force,
+        parallelism=gain,
+    )
     if plan.serial:
         return plan, runner, []
     rest = runner.take_rest()
