@@ -409,7 +409,6 @@ def _plan_robot(
     aligned_into_goal = np.abs(_wrap(direction - t_th)) <= ALIGNED
     far = np.hypot(*(nodes - t_xy.reshape(2, 1))) > 1e-9
     aligned_into_goal &= far
-    turns = np.ones(nodes.shape[1], dtype=bool)
 
     n = nodes.shape[1]
     # one wave's moves between any two nodes: lengths, and whether a move into the
@@ -445,7 +444,7 @@ def _plan_robot(
         rows = np.flatnonzero(drive.any(axis=1))
         if rows.size:
             ok[rows] = drive[rows] & _many_moves_ok(
-                nodes[:, us[rows]], nodes, turns[None, :] & turn_into[us[rows]], wave
+                nodes[:, us[rows]], nodes, turn_into[us[rows]], wave
             )
         m_cost[ok] = np.broadcast_to(moves_of[:, None] + 1, ok.shape)[ok]
         l_cost[ok] = (length_of[:, None] + lengths[us])[ok]
@@ -477,14 +476,11 @@ def _plan_robot(
                 path = paths[i]
             else:
                 p = nodes[:, u]
-                mv = Move(
-                    robot,
-                    (float(p[0]), float(p[1])),
-                    (float(nodes[0, c]), float(nodes[1, c])),
-                    c != 1 and bool(turns[c] and turn_into[u, c]),
-                )
                 if c == 1:  # the turn in place at the start
                     mv = Move(robot, tuple(p), tuple(p), True)
+                else:
+                    end = (float(nodes[0, c]), float(nodes[1, c]))
+                    mv = Move(robot, (float(p[0]), float(p[1])), end, bool(turn_into[u, c]))
                 path = (paths[i], (k, mv))
             new_in.append(c)
             new_m.append(m_cost[i, c])
