@@ -5,9 +5,10 @@
    ``MissionRuntime.update``, replans), in one process: wall time (target < 30 s),
    with the open-loop and closed-loop success rates.
 2. The same sweep (generated scenarios x team sizes x seeds, both loops) run as a
-   serial loop in this process and on the embedded ``distributed.LocalCluster``
-   (one single-threaded worker process per core): the throughput ratio (target >=
-   1.8 on 2 cores), cluster start-up excluded and printed apart; and the resident
+   serial loop in this process and by ``run_sweep`` (this process sharing the tasks
+   with an embedded ``distributed.LocalCluster`` when that pays): the throughput
+   ratio (target >= 1.8 on 2 cores), the cluster's start-up included when the tasks
+   ran here meanwhile, printed apart otherwise; and the resident
    memory of each worker before and after the sweep beside that of a fresh process
    before and after one task of it (a worker should grow by no more than one run needs).
 
@@ -146,7 +147,11 @@ def sweep_throughput(tasks: int) -> None:
             f"{spec.seeds[-1] + 1} seeds x 30 worlds x 2 loops):"
         )
         print(f"  serial loop in one process: {serial:.1f} s")
-        print(f"  {res.where}: {res.seconds:.1f} s (+ {res.startup_s:.1f} s cluster start)")
+        if res.startup_overlapped:  # the tasks ran here while the workers started
+            start = f"start-up included: the cluster up after {res.startup_s:.1f} s of it"
+        else:
+            start = f"+ {res.startup_s:.1f} s cluster start"
+        print(f"  {res.where}: {res.seconds:.1f} s ({start})")
         print(
             f"  throughput ratio local cluster / serial: {ratio:.2f}x (target >= 1.8x on 2 cores)"
         )

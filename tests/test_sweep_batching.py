@@ -65,7 +65,10 @@ def test_the_decision_is_the_documented_rule(n, c, w, s, g):
         assert plan.serial and plan.tasks == 0
         return
     serial_s = n * c
-    cluster_s = s + serial_s / (min(w, n, w if g is None else g) * batching.EFFICIENCY)
+    # this process works alone for the start-up s, then min(w, n, g) processes share the rest
+    used = max(1.0, min(w, n, w if g is None else g))
+    alone = min(serial_s, s)
+    cluster_s = alone + (serial_s - alone) / (used * batching.EFFICIENCY)
     assert plan.serial == (cluster_s > batching.MARGIN * serial_s)
     # the waiting bound of the runner: above it the cluster, below it serial
     bound = batching.cost_from_which_cluster_pays(n, w, s, g)
@@ -78,7 +81,22 @@ def test_the_decision_is_the_documented_rule(n, c, w, s, g):
     assert plan.why.startswith("serial:" if plan.serial else "cluster:")
     assert f"{n} task" in plan.why
     if not plan.serial:
-        assert plan.workers == w and f"{plan.n_batches} batch" in plan.why
+        assert plan.workers == w and f"batches of up to {plan.batch} " in plan.why
+        assert f"this process and {max(1, w - 1)} worker" in plan.why
+
+
+@settings(max_examples=300, deadline=None)
+@given(n=st.integers(1, 500), cap=st.integers(1, 50), p=st.integers(2, 16))
+def test_worker_batches_shrink_as_the_queue_empties_and_take_every_task(n, cap, p):
+    left, sizes = n, []
+    while left:
+        k = batching.next_batch_size(left, cap, p)
+        assert 1 <= k <= min(cap, left)
+        # never more than a share of what is left, unless one task is all there is to take
+        assert k == 1 or k <= -(-left // (batching.BATCHES_PER_WORKER * p))
+        sizes.append(k)
+        left -= k
+    assert sum(sizes) == n and sizes == sorted(sizes, reverse=True)
 
 
 @settings(max_examples=300, deadline=None)
@@ -225,19 +243,48 @@ def test_the_batch_size_must_be_positive(tmp_path):
         batching.batches(3, 0)
 
 
-def test_the_cluster_takes_over_the_tasks_the_probe_has_not_started(tmp_path):
-    """--cluster without a batch size: tasks start here, the cluster takes the rest;
-    every task is stored once, with the serial rows."""
+def test_this_process_and_the_cluster_share_the_tasks(tmp_path, monkeypatch):
+    """--cluster without a batch size: tasks start here and go on here while the
+    worker starts, then the worker takes batches from the same queue; every task is
+    stored once, with the serial rows."""
+    import threading
+
+    from rmpp.evaluation import runner
+
     spec = _spec(tmp_path, grid={"robots": [2, 3]}, seeds=[0, 1, 2], worlds=12)
+    taken = threading.Event()
+    take = runner._Runner.take
+
+    def take_and_tell(self, k):
+        out = take(self, k)
+        taken.set()
+        return out
+
+    def here_after_the_worker_took_some(task):
+        # the probe runs at once; later tasks here wait until a worker has taken a
+        # batch, so that however slowly it starts, both sides get tasks
+        if task.task_id != first.task_id:
+            taken.wait(120)
+        return runner.run_task(task)
+
+    first = spec.tasks()[0]
+    monkeypatch.setattr(runner._Runner, "take", take_and_tell)
+    monkeypatch.setattr(runner, "_run_task", here_after_the_worker_took_some)
     said: list[str] = []
     res = run_sweep(
         spec, workers=2, cluster=True, progress=False, plots=False, announce=said.append
     )
     assert len(said) == 1 and said[0].startswith("cluster: ") and "(--cluster)" in said[0]
-    assert res.ran == 6 and "local Dask cluster of 2" in res.where
+    assert "shared by this process and 1 worker" in said[0]
+    assert (
+        res.ran == 6
+        and res.where == "this process and a local Dask cluster of 1 worker process(es)"
+    )
+    assert res.startup_overlapped and "the cluster up after" in "\n".join(res.report())
     rows = ResultStore(res.rows_dir).rows()
     here = {r["task_id"] for r in rows if r["worker"].endswith(f":{os.getpid()}")}
-    assert 1 <= len(here) < 6  # the probe's task(s) here, the others on the workers
+    assert first.task_id in here and 1 <= len(here) < 6  # the others on the worker
+    assert len({r["worker"] for r in rows}) == 2
     fresh = run_sweep(spec, out=tmp_path / "serial", serial=True, progress=False, plots=False)
     assert _key(rows) == _key(ResultStore(fresh.rows_dir).rows())
 

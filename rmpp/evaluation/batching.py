@@ -1,27 +1,33 @@
-"""How a sweep's tasks are run: in this process, or on the local cluster in batches.
+"""How a sweep's tasks are run: in this process alone, or shared with a local cluster.
 
 A local Dask cluster costs seconds to start (worker processes importing Dask and
 ``rmpp``) and milliseconds to tenths of a second per Dask task (the scheduler runs
 in the sweep's own process and competes with the workers for the cores).  A sweep
-of a few small tasks never gets that back.  The policy, from the measured cost of
-one task (the *probe*, run in this process while nothing else runs; its rows are
-kept like any other task's):
+of a few small tasks never gets that back.  The tasks start at once in this
+process (the *probe* is the first of them, timed while nothing else runs) and this
+process keeps running tasks whatever is decided: a cluster only adds ``w - 1``
+worker processes beside it, which take batches from the same queue once they
+are up.  So the start-up no longer stops the work, and the policy, from the
+measured cost of one task, is:
 
 * predicted serial time ``W = n * c`` (``n`` tasks left, ``c`` s per task);
-* predicted cluster time ``S + W / (w * EFFICIENCY)``, ``S`` the estimated start-up
-  (:func:`startup_estimate_s`), ``w`` the workers that get work, at most the
+* predicted shared time ``S + (W - S) / (w * EFFICIENCY)`` when ``W > S`` (this
+  process alone does ``S`` s of the work while the workers start, then ``w``
+  processes share the rest), else ``W``; ``S`` the estimated start-up
+  (:func:`startup_estimate_s`), ``w`` the processes that get work, at most the
   parallelism the machine gives at the moment (:func:`parallel_gain`: a machine
   shared with other jobs may give two processes no more CPU than one);
 * the cluster is started only when its predicted time is at most ``MARGIN`` times
-  the serial one, otherwise the remaining tasks run in this process.  The margin
-  is there because both predictions are rough: a wrong "serial" costs the
-  parallel speed-up of a small sweep, a wrong "cluster" the start-up, and the
-  promise is that the cluster is never much slower than serial.
+  the serial one, otherwise no cluster is started.  The margin is there because
+  both predictions are rough: a wrong "serial" costs the parallel speed-up of a
+  small sweep, a wrong "cluster" the workers' start-up CPU, and the promise is
+  that the cluster is never much slower than serial.
 
-On the cluster, tasks go in batches of consecutive tasks (one Dask task each) of
-about ``BATCH_TARGET_S`` seconds of work, but never so few batches that a worker
-idles while another finishes a long one (at least ``BATCHES_PER_WORKER`` batches
-per worker when there are tasks enough).
+The workers get batches of consecutive tasks (one Dask task each) of at most
+about ``BATCH_TARGET_S`` seconds of work, smaller as the queue empties (a batch is
+at most the tasks left over ``BATCHES_PER_WORKER`` times the processes), so that
+no process idles long while another finishes a batch; this process takes the
+tasks one at a time.
 
 Everything here is arithmetic on measured figures: the runner
 (:mod:`rmpp.evaluation.runner`) measures, this module decides and words the
@@ -45,8 +51,10 @@ __all__ = [
     "batch_size",
     "cost_from_which_cluster_pays",
     "batches",
+    "next_batch_size",
     "plan_run",
     "plural",
+    "shared_time_s",
     "startup_estimate_s",
 ]
 
@@ -55,8 +63,8 @@ __all__ = [
 STARTUP_QUIET_S = 4.0
 #: Extra start-up per worker beyond the first (s), on an idle machine.
 STARTUP_PER_WORKER_S = 1.0
-#: Fraction of ``w`` workers' speed-up that a sweep gets (the scheduler and the
-#: storing of rows run in this process, beside the workers).
+#: Fraction of ``w`` processes' speed-up that a sweep gets (the scheduler and the
+#: storing of rows run in this process, beside its own tasks).
 EFFICIENCY = 0.8
 #: The cluster is chosen when it is predicted to take at most this share of the
 #: serial time.
@@ -108,17 +116,34 @@ def parallel_gain(alone: float, together: float, workers: int) -> float:
     return min(float(max(1, workers)), max(1.0, together / alone))
 
 
+def shared_time_s(work_s: float, startup_s: float, used: float) -> float:
+    """Predicted wall time (s) of ``work_s`` s of serial work shared with a cluster.
+
+    This process works alone while the workers start (``startup_s``), then ``used``
+    processes share what is left at :data:`EFFICIENCY`; work that ends before the
+    workers are up takes its own time.
+    """
+    if work_s <= startup_s:
+        return work_s
+    return startup_s + (work_s - startup_s) / (used * EFFICIENCY)
+
+
 def cost_from_which_cluster_pays(
     n_tasks: int, workers: int, startup_s: float, parallelism: float | None = None
 ) -> float | None:
     """The task cost (s) above which :func:`plan_run` chooses the cluster, or None
-    when no cost is enough (one task left, or too little parallelism)."""
+    when no cost is enough (one task left, or too little parallelism).
+
+    With ``a = 1 / (w EFFICIENCY)``, :func:`shared_time_s` is at most ``MARGIN W``
+    exactly when ``W >= S (1 - a) / (MARGIN - a)`` (and ``MARGIN > a``), a
+    threshold above ``S``.
+    """
     gain = float(workers) if parallelism is None else parallelism
     used = max(1.0, min(float(workers), float(n_tasks), gain))
-    per_task = MARGIN - 1.0 / (used * EFFICIENCY)  # saved per second of serial work
-    if n_tasks <= 0 or per_task <= 0:
+    a = 1.0 / (used * EFFICIENCY)  # serial seconds each second of shared work costs
+    if n_tasks <= 0 or MARGIN - a <= 0:
         return None
-    return startup_s / (n_tasks * per_task)
+    return startup_s * (1.0 - a) / (MARGIN - a) / n_tasks
 
 
 def batch_size(n_tasks: int, task_s: float, workers: int) -> int:
@@ -147,6 +172,17 @@ def batches(n_tasks: int, size: int) -> list[range]:
     return [range(i, min(i + size, n_tasks)) for i in range(0, n_tasks, size)]
 
 
+def next_batch_size(left: int, cap: int, processes: int) -> int:
+    """Tasks in the next batch a worker takes from a queue of ``left`` tasks.
+
+    At most ``cap`` (:func:`batch_size`) and at most ``left`` over
+    :data:`BATCHES_PER_WORKER` times the ``processes`` sharing the queue (rounded
+    up): batches shrink as the queue empties, so the last ones end close together.
+    """
+    share = math.ceil(max(0, left) / (BATCHES_PER_WORKER * max(1, processes)))
+    return max(1, min(cap, share))
+
+
 @dataclass(frozen=True)
 class RunPlan:
     """Where the remaining tasks of a sweep run, and why.
@@ -154,13 +190,13 @@ class RunPlan:
     Attributes
     ----------
     serial : bool
-        True: in this process, one after the other.
+        True: in this process alone, one after the other.
     tasks : int
         Tasks this plan covers (after the probe, if there was one).
     workers : int
-        Cluster workers (0 when serial).
+        Processes sharing the tasks, this one included (0 when serial).
     batch : int
-        Tasks per batch (1 when serial).
+        Largest batch of tasks a cluster worker takes (1 when serial).
     task_s : float
         Estimated cost of a task (s); 0 when not measured.
     startup_s : float
@@ -187,6 +223,11 @@ def plural(n: int, word: str, many: str | None = None) -> str:
     return f"{n} {word if n == 1 else (many or word + 's')}"
 
 
+def _beside(workers: int) -> str:
+    """``"this process and 1 worker"``: who shares the tasks with ``workers`` processes."""
+    return f"this process and {plural(max(1, workers - 1), 'worker')}"
+
+
 def plan_run(
     n_tasks: int,
     task_s: float,
@@ -198,7 +239,7 @@ def plan_run(
     size: int | None = None,
     parallelism: float | None = None,
 ) -> RunPlan:
-    """Serial or cluster (and the batches) for ``n_tasks`` tasks of ``task_s`` s each.
+    """Serial or shared with a cluster (and the batches) for ``n_tasks`` tasks of ``task_s`` s.
 
     Parameters
     ----------
@@ -207,7 +248,8 @@ def plan_run(
     task_s : float
         Measured cost of one task (s).
     workers : int
-        Worker processes the cluster would have.
+        Processes that would share the tasks: this one and ``workers - 1`` cluster
+        workers (at least one).
     startup_s : float
         Estimated start-up of that cluster (s).
     lower_bound : bool
@@ -216,7 +258,7 @@ def plan_run(
     force_cluster : bool
         Start the cluster whatever the prediction (``rmpp sweep --cluster``).
     size : int, optional
-        Tasks per batch instead of :func:`batch_size`'s.
+        Largest batch instead of :func:`batch_size`'s.
     parallelism : float, optional
         Measured :func:`parallel_gain` (default: ``workers``, idle cores).
     """
@@ -224,19 +266,19 @@ def plan_run(
     work = n_tasks * task_s
     gain = float(workers) if parallelism is None else parallelism
     used = max(1.0, min(float(workers), float(n_tasks), gain))
-    cluster_s = startup_s + work / (used * EFFICIENCY)
+    cluster_s = shared_time_s(work, startup_s, used)
     machine = "" if parallelism is None else f", {gain:.1f}x CPU for parallel processes"
     if n_tasks == 0:
         return RunPlan(True, 0, 0, 1, task_s, 0.0, "serial: no task left")
     if not force_cluster and cluster_s > MARGIN * work:
         why = (
             f"serial: {plural(n_tasks, 'task')} of {over}{task_s:.2g} s "
-            f"(~{work:.0f} s of work) do not pay for a cluster of {workers} workers "
-            f"(~{startup_s:.0f} s to start{machine}: predicted {cluster_s:.0f} s)"
+            f"(~{work:.0f} s of work) do not pay for sharing with a cluster "
+            f"({_beside(workers)}, ~{startup_s:.0f} s to start{machine}: predicted "
+            f"{cluster_s:.0f} s)"
         )
         return RunPlan(True, n_tasks, 0, 1, task_s, startup_s, why)
     k = size if size is not None else batch_size(n_tasks, task_s, workers)
-    plan = RunPlan(False, n_tasks, workers, k, task_s, startup_s, "")
     reason = (
         "--cluster"
         if force_cluster
@@ -244,8 +286,7 @@ def plan_run(
         f"{work:.0f} s"
     )
     why = (
-        f"cluster: {plural(n_tasks, 'task')} of {over}{task_s:.2g} s in "
-        f"{plural(plan.n_batches, 'batch', 'batches')} of up to {k} on {plural(workers, 'worker')} "
-        f"({reason})"
+        f"cluster: {plural(n_tasks, 'task')} of {over}{task_s:.2g} s shared by "
+        f"{_beside(workers)}, worker batches of up to {k} ({reason})"
     )
     return RunPlan(False, n_tasks, workers, k, task_s, startup_s, why)

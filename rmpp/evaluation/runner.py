@@ -1,11 +1,14 @@
 """Running a sweep: tasks on Dask (or in process), rows into the store, a progress bar.
 
-* Default: the first task runs here and is timed; from its cost
-  :mod:`rmpp.evaluation.batching` decides whether the others run here too (a
-  sweep too small to pay for a cluster's start-up) or on an embedded
-  ``distributed.LocalCluster`` (one single-threaded worker process per core, so a
-  worker holds one run at a time), in batches of tasks.  The decision is the
-  sweep's header line (``announce``) and a line of the report.
+* Default: the tasks start here, the first one timed; from its cost
+  :mod:`rmpp.evaluation.batching` decides whether they go on here alone (a sweep
+  too small to pay for a cluster's start-up) or are shared with an embedded
+  ``distributed.LocalCluster`` of one fewer single-threaded worker processes than
+  the cores (a worker holds one run at a time), which take batches of tasks from
+  the same queue once they are up while this process goes on.  The decision is
+  the sweep's header line (``announce``) and a line of the report.
+* ``batch_size`` given: no probe, every task in batches of that size on a local
+  cluster of one worker per core.
 * ``scheduler="tcp://host:port"``: the same sweep on an existing Dask cluster;
   its workers must be able to import ``rmpp`` (same code, same environment).
 * ``serial=True``: no Dask, tasks one after the other in this process.
@@ -42,6 +45,7 @@ from rmpp.evaluation.batching import (
     RunPlan,
     batches,
     cost_from_which_cluster_pays,
+    next_batch_size,
     parallel_gain,
     plan_run,
     plural,
@@ -141,7 +145,7 @@ class SweepResult:
     skipped: int  # stored before this call
     ran: int
     failed: int  # tasks run now with at least one error row
-    seconds: float  # from the first submission to the last stored result
+    seconds: float  # from the first task (or submission) to the last stored result
     startup_s: float  # starting (or connecting to) the cluster
     where: str
     figures: dict[str, Path] = field(default_factory=dict)
@@ -149,6 +153,7 @@ class SweepResult:
     stored_failed: int = 0  # tasks of this spec in the store with error rows, after the call
     retried: int = 0  # failed tasks forgotten by retry_failed before running
     plan: str = ""  # where the tasks ran and why (the header line)
+    startup_overlapped: bool = False  # tasks ran here while the cluster started
 
     @property
     def rows_dir(self) -> Path:
@@ -169,11 +174,14 @@ class SweepResult:
         if self.stored_failed:
             with_errors += "; --retry-failed runs them again"
         again = f", {self.retried} failed before and run again" if self.retried else ""
+        start = f"{self.startup_s:.1f} s cluster start"
+        if self.startup_overlapped:
+            start = f"the cluster up after {self.startup_s:.1f} s of them"
         lines = [
             f"rmpp sweep: {self.spec.name}: {self.tasks} tasks ({self.skipped} stored before"
             f"{again}, {self.ran} run now, {with_errors}) on {self.where}",
             f"  {len(rows)} rows in {self.rows_dir}/ (Parquet, one part per task); "
-            f"{self.seconds:.1f} s for the tasks, {self.startup_s:.1f} s cluster start",
+            f"{self.seconds:.1f} s for the tasks, {start}",
         ]
         if self.plan:
             lines.insert(1, f"  {self.plan}")
@@ -302,8 +310,9 @@ class _Runner:
     told to stop (then it ends after the task in hand).  Its first task is the probe.
 
     A thread, so that the sweep's main thread can measure the machine and decide
-    while the tasks already run: nothing waits for the decision, and when it says
-    "serial" the runner simply goes on.
+    while the tasks already run: nothing waits for the decision, and whatever it
+    says the runner goes on; cluster workers take batches from the front of the
+    same queue (:meth:`take`) once they are up.
     """
 
     def __init__(self, tasks: list[Task], sink: _Sink):
@@ -334,6 +343,11 @@ class _Runner:
                 self.sink.put(task, rows)
         finally:
             self.done.set()
+
+    def take(self, k: int) -> list[Task]:
+        """Up to ``k`` tasks from the front of the queue (for a cluster worker)."""
+        with self._lock:
+            return [self.queue.popleft() for _ in range(min(k, len(self.queue)))]
 
     def take_rest(self) -> list[Task]:
         """Stop after the task in hand; the tasks it has not started."""
@@ -424,13 +438,71 @@ def _run_batch(tasks: list[Task]) -> list[list[dict]]:
     return [run_task(t) for t in tasks]
 
 
+def _feed_cluster(
+    client: Any, queue: _Runner, sink: _Sink, cap: int, workers: int | None, sharing: bool
+) -> None:
+    """Run ``queue``'s tasks on the cluster's workers in batches, storing each batch's rows.
+
+    ``sharing`` (the runner goes on in this process): the workers take batches of
+    :func:`rmpp.evaluation.batching.next_batch_size` from the queue's front, at
+    most two in flight per worker (one running, one waiting at the worker, so it
+    never waits for a round trip), one when few tasks are left; the loop ends
+    when the queue is empty and every batch is back.  Otherwise (the runner is not
+    running) the whole queue goes in batches of ``cap`` at once, which an external
+    cluster of any size shares out itself.  A batch whose worker dies is run again
+    task by task, so that only the task that kills its worker gets error rows.
+    """
+    from distributed import as_completed
+
+    pending = as_completed()
+    futures: dict[Any, list[Task]] = {}
+
+    def submit(group: list[Task], key: str) -> None:
+        fut = client.submit(_run_batch, group, key=key, pure=False, retries=0)
+        futures[fut] = group
+        pending.add(fut)
+
+    def top_up() -> None:
+        n = max(1, workers or 1)
+        while True:
+            left = queue.left()
+            if sharing:
+                depth = 2 if left > 2 * (n + 1) * cap else 1
+                if len(futures) >= depth * n:
+                    return
+                group = queue.take(next_batch_size(left, cap, n + 1))
+            else:
+                group = queue.take(cap)
+            if not group:
+                return
+            submit(group, f"rmpp-{group[0].task_id}-{len(group)}")
+
+    top_up()
+    for fut in pending:
+        group = futures.pop(fut)
+        try:
+            results = fut.result()
+        except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error...
+            fut.release()
+            if len(group) > 1:  # run its tasks apart: only the culprit fails
+                for t in group:
+                    submit([t], f"rmpp-{t.task_id}-alone")
+                continue
+            results = [error_rows(group[0], exc)]
+        for t, rows in zip(group, results):
+            sink.put(t, rows)
+        fut.release()
+        top_up()
+
+
 def _decide(
     todo: list[Task], sink: _Sink, n_workers: int, force: bool, size: int | None
 ) -> tuple[RunPlan, _Runner | None, list[Task]]:
     """Start running ``todo`` here, measure, decide serial or cluster (see batching).
 
     Returns the plan, the runner (None with a given ``size``: no probe) and the
-    tasks for the cluster (none when serial: the runner does them all).
+    tasks for the cluster alone: all of them with a given ``size``, none otherwise
+    (the runner goes on, alone or beside the cluster's workers).
     """
     if size is not None:  # the batch size is given: no probe
         plan = RunPlan(False, len(todo), n_workers, size, 0.0, 0.0, "")
@@ -471,10 +543,7 @@ def _decide(
         force_cluster=force,
         parallelism=gain,
     )
-    if plan.serial:
-        return plan, runner, []
-    rest = runner.take_rest()
-    return dataclasses.replace(plan, tasks=len(rest)), runner, rest
+    return plan, runner, []
 
 
 def run_sweep(
@@ -533,6 +602,7 @@ def run_sweep(
     t_start = time.perf_counter()
     t0 = t_start
     startup = 0.0
+    overlapped = False  # the tasks ran here while the cluster started
     where = "this process"
     header = ""
     client: Any = None
@@ -548,17 +618,17 @@ def run_sweep(
     try:
         rest = todo
         use_cluster = not serial
+        n = workers or _cores()
         if serial:
             say(f"serial: {plural(len(todo), 'task')} in this process (--serial)")
         elif scheduler is None:
-            n = workers or _cores()
             if batch_size is None and not todo:
                 use_cluster = False
                 say("serial: no task left")
             else:
                 plan, probe, rest = _decide(todo, sink, n, cluster, batch_size)
                 say(plan.why)
-                use_cluster = not plan.serial and bool(rest)
+                use_cluster = not plan.serial
                 size = plan.batch
         else:
             size = batch_size or 1
@@ -570,8 +640,10 @@ def run_sweep(
                 for t in rest:
                     sink.put(t, _run_task(t))
         else:
-            from distributed import Client, LocalCluster, as_completed
+            from distributed import Client, LocalCluster
 
+            sharing = probe is not None  # the runner goes on beside the workers
+            n_dask = max(1, n - 1) if sharing else n
             if scheduler:
                 client = _connect(scheduler, connect_timeout_s)
                 where = f"the Dask cluster at {scheduler}"
@@ -584,6 +656,8 @@ def run_sweep(
             else:
                 import dask
 
+                if sharing:
+                    bar.start()  # tasks go on here while the workers start
                 # the workers' statistical profiler samples every thread each 10 ms: about
                 # 10 % of a run's CPU time here, for a profile nobody reads
                 with (
@@ -595,48 +669,32 @@ def run_sweep(
                     # server takes another port, nobody needs to be told
                     warnings.filterwarnings("ignore", "Port .* is already in use", UserWarning)
                     local = LocalCluster(
-                        n_workers=n,
+                        n_workers=n_dask,
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
                         silence_logs=logging.ERROR,
                     )
                 client = Client(local)
-                where = f"a local Dask cluster of {n} worker process(es)"
-            kinds = tuple(sorted({t.kind for t in rest}))
+                where = f"a local Dask cluster of {n_dask} worker process(es)"
+                if sharing:
+                    where = f"this process and {where}"
+            kinds = tuple(sorted({t.kind for t in todo}))
             client.run(_warm, kinds)
             startup = time.perf_counter() - t_start
-            t0 = time.perf_counter()
+            overlapped = sharing
+            if not sharing:
+                t0 = time.perf_counter()
             bar.start()
-            futures: dict[Any, list[Task]] = {}
-            for b in batches(len(rest), size):
-                group = [rest[i] for i in b]
-                key = f"rmpp-{group[0].task_id}-{len(group)}"
-                futures[client.submit(_run_batch, group, key=key, pure=False, retries=0)] = group
-            pending = as_completed(futures)
-            for fut in pending:
-                group = futures[fut]
-                try:
-                    results = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error...
-                    if len(group) > 1:  # run its tasks apart: only the culprit fails
-                        for t in group:
-                            one = client.submit(
-                                _run_batch, [t], key=f"rmpp-{t.task_id}-alone", pure=False
-                            )
-                            futures[one] = [t]
-                            pending.add(one)
-                        fut.release()
-                        continue
-                    results = [error_rows(group[0], exc)]
-                for t, rows in zip(group, results):
-                    sink.put(t, rows)
-                fut.release()
+            queue = probe if probe is not None else _Runner(rest, sink)  # not started: a queue
+            _feed_cluster(client, queue, sink, size, n_dask if scheduler is None else None, sharing)
             if probe is not None:
-                probe.wait(None)  # the task it had in hand when the cluster took the rest
+                probe.wait(None)  # the runner's last task
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        if probe is not None:
+            probe.take_rest()  # interrupted: it stops after the task in hand
         bar.close()
         if client is not None:
             client.close()
@@ -652,6 +710,7 @@ def run_sweep(
         failed=sink.failed,
         seconds=seconds,
         startup_s=startup,
+        startup_overlapped=overlapped,
         where=where,
         interrupted=interrupted,
         stored_failed=len(store.failed() & set(every)),
