@@ -177,10 +177,12 @@ def test_move_polylines_join_the_waypoints(path):
 
 @given(walks(allow_wait=True), st.sampled_from(["arcs", "spline"]), st.floats(0.0, 0.1))
 def test_a_move_polyline_reaching_back_starts_on_the_curve_before_the_move(path, kind, back):
-    from rmpp.metrics import distance_to_polyline
+    from scipy.spatial import cKDTree
 
     traj = build_trajectory(ARENA, path, 3, kind=kind)
-    whole = traj.curve.dense(0.001)
+    # the nearest of the curve's points 0.5 mm apart: an upper bound of the distance
+    # to the curve (within 0.25 mm of it), found in log time
+    whole = cKDTree(traj.curve.dense(0.0005).T)
     for k in range(len(traj.moves)):
         s0, s1 = traj.move_spans[k]
         own = traj.move_polyline(k, 0.002)
@@ -191,7 +193,7 @@ def test_a_move_polyline_reaching_back_starts_on_the_curve_before_the_move(path,
             continue
         # Every point of it is on the curve, and it is longer by what lies before the
         # move (back, or the whole curve before it near the start).
-        assert distance_to_polyline(reach, whole).max() < 1e-3
+        assert whole.query(reach.T)[0].max() < 1e-3
         extra = np.linalg.norm(np.diff(reach), axis=0).sum()
         extra -= np.linalg.norm(np.diff(own), axis=0).sum()
         assert extra == pytest.approx(min(back, s0), abs=2e-3)
