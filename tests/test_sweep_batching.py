@@ -85,6 +85,61 @@ def test_the_decision_is_the_documented_rule(n, c, w, s, g):
         assert f"this process and {max(1, w - 1)} worker" in plan.why
 
 
+@given(st.lists(st.floats(0.0, 1e9, allow_nan=False), max_size=60))
+def test_largest_first_is_a_stable_descending_order(estimates):
+    order = batching.largest_first(estimates)
+    assert sorted(order) == list(range(len(estimates)))
+    for a, b in zip(order, order[1:]):
+        assert estimates[a] > estimates[b] or (estimates[a] == estimates[b] and a < b)
+
+
+def test_work_estimates_grow_with_runs_robots_and_cells(tmp_path):
+    from rmpp.evaluation.tasks import work_estimate
+
+    spec = load_spec(ROOT / "sweeps" / "calibration.toml")
+    by = {}
+    for t in spec.tasks():
+        by.setdefault(t.label.split()[0], set()).add(work_estimate(t))
+    # one estimate per generator: 200 worlds x 2 loops x robots x cells of its grid
+    assert by == {
+        "grid-10x8": {200 * 2 * 2 * 80.0},
+        "room-32-32-4": {200 * 2 * 3 * 1024.0},
+        "random-32-32-20": {200 * 2 * 3 * 1024.0},
+    }
+    one = spec.tasks()[0]
+    assert work_estimate(dataclasses.replace(one, params={"robots": 4})) == 200 * 2 * 4 * 80.0
+    # a scenario path: its robots and grid (thesis 5.1: 2 robots on 7 x 5)
+    sc = _spec(tmp_path, grid={}, seeds=[0], worlds=5).tasks()[0]
+    assert work_estimate(sc) == 5 * 2 * 2 * 35.0
+    # a source that cannot be read counts its runs alone (its run reports the error)
+    bad = dataclasses.replace(sc, source={"path": str(tmp_path / "missing.toml")})
+    assert work_estimate(bad) == 5 * 2
+
+
+def test_a_worker_batch_holds_at_most_the_target_of_predicted_work(tmp_path):
+    from rmpp.evaluation.runner import _Progress, _Runner, _Sink
+
+    spec = _spec(tmp_path, grid={"robots": [2]}, seeds=list(range(8)), worlds=1)
+    tasks = spec.tasks()
+    sink = _Sink(ResultStore(rows_dir(tmp_path / "res")), _Progress(8, 0, False))
+    runner = _Runner(tasks, sink)  # not started: a queue whose first task is the probe
+    probe = runner.take(1)[0]
+    size = {t.task_id: (3.0 if t is tasks[1] else 1.0) for t in tasks}
+    runner.largest_first(lambda t: size[t.task_id])
+    assert runner.queue[0] is tasks[1]  # the largest first, then the others in order
+    assert list(runner.queue)[1:] == tasks[2:] and probe is tasks[0]
+    assert runner.predicted_s(tasks[2]) is None  # the probe has not finished
+    assert len(runner.take(2, 0.1)) == 2  # so no budget holds yet
+    runner.queue.extendleft([tasks[2], tasks[1]])
+    runner.costs.append(0.5)  # the probe took 0.5 s for 1.0 unit of estimate
+    assert runner.predicted_s(tasks[1]) == 1.5
+    assert runner.take(8, 1.0) == [tasks[1]]  # 1.5 s: one task at least, whatever the budget
+    assert runner.take(8, 1.9) == tasks[2:5]  # 3 x 0.5 s; a fourth would make 2.0 s
+    assert runner.take(1, 2.0) == [tasks[5]]  # the size bound first
+    assert runner.take(8, 2.0) == tasks[6:8]
+    assert runner.take(8, 2.0) == []
+
+
 @settings(max_examples=300, deadline=None)
 @given(n=st.integers(1, 500), cap=st.integers(1, 50), p=st.integers(2, 16))
 def test_worker_batches_shrink_as_the_queue_empties_and_take_every_task(n, cap, p):
@@ -255,8 +310,8 @@ def test_this_process_and_the_cluster_share_the_tasks(tmp_path, monkeypatch):
     taken = threading.Event()
     take = runner._Runner.take
 
-    def take_and_tell(self, k):
-        out = take(self, k)
+    def take_and_tell(self, k, budget_s=None):
+        out = take(self, k, budget_s)
         taken.set()
         return out
 

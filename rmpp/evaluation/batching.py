@@ -23,13 +23,15 @@ measured cost of one task, is:
   small sweep, a wrong "cluster" the workers' start-up CPU, and the promise is
   that the cluster is never much slower than serial.
 
-The workers get batches of consecutive tasks (one Dask task each) of at most
-about ``BATCH_TARGET_S`` seconds of work, smaller as the queue empties (a batch is
-at most the tasks left over ``BATCHES_PER_WORKER`` times the processes), so that
-no process idles long while another finishes a batch; this process takes the
-tasks one at a time.
+Shared, the tasks left are taken largest first (:func:`largest_first`, by the
+runner's estimate of each task's work), so that no large one starts last; alone,
+they run in the spec's order.  The workers get batches of consecutive tasks (one
+Dask task each) of at most about ``BATCH_TARGET_S`` seconds of work, smaller as
+the queue empties (a batch is at most the tasks left over ``BATCHES_PER_WORKER``
+times the processes), so that no process idles long while another finishes a
+batch; this process takes the tasks one at a time.
 
-Everything here is arithmetic on measured figures: the runner
+Everything here is arithmetic on measured figures and estimates: the runner
 (:mod:`rmpp.evaluation.runner`) measures, this module decides and words the
 decision for the sweep's header.
 """
@@ -51,6 +53,7 @@ __all__ = [
     "batch_size",
     "cost_from_which_cluster_pays",
     "batches",
+    "largest_first",
     "next_batch_size",
     "plan_run",
     "plural",
@@ -170,6 +173,16 @@ def batches(n_tasks: int, size: int) -> list[range]:
     if size < 1:
         raise ValueError(f"batch size must be >= 1, got {size}")
     return [range(i, min(i + size, n_tasks)) for i in range(0, n_tasks, size)]
+
+
+def largest_first(estimates: list[float]) -> list[int]:
+    """Indices of the tasks from the largest estimated work down, ties in their order.
+
+    A queue shared by several processes ends when its last task does: a large
+    task taken last leaves the others idle while it runs, so the large ones go
+    first (the longest-processing-time rule) and the small ones fill in at the end.
+    """
+    return sorted(range(len(estimates)), key=lambda i: -estimates[i])
 
 
 def next_batch_size(left: int, cap: int, processes: int) -> int:

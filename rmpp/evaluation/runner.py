@@ -42,9 +42,11 @@ from typing import TYPE_CHECKING, Any
 
 from rmpp.errors import ClusterError
 from rmpp.evaluation.batching import (
+    BATCH_TARGET_S,
     RunPlan,
     batches,
     cost_from_which_cluster_pays,
+    largest_first,
     next_batch_size,
     parallel_gain,
     plan_run,
@@ -53,7 +55,7 @@ from rmpp.evaluation.batching import (
 )
 from rmpp.evaluation.spec import SweepSpec, Task
 from rmpp.evaluation.store import ResultStore
-from rmpp.evaluation.tasks import error_rows, run_task
+from rmpp.evaluation.tasks import error_rows, run_task, work_estimate
 
 if TYPE_CHECKING:
     from rmpp.evaluation.stats import Interval
@@ -317,6 +319,9 @@ class _Runner:
 
     def __init__(self, tasks: list[Task], sink: _Sink):
         self.queue = deque(tasks)
+        self.first = tasks[0] if tasks else None  # the probe: its cost is costs[0]
+        self.sizes: dict[str, float] = {}  # work estimates, by task id (largest_first)
+        self._first_size = 0.0
         self.sink = sink
         self.done = threading.Event()
         self.costs: list[float] = []  # wall time of each finished task, s
@@ -344,10 +349,42 @@ class _Runner:
         finally:
             self.done.set()
 
-    def take(self, k: int) -> list[Task]:
-        """Up to ``k`` tasks from the front of the queue (for a cluster worker)."""
+    def take(self, k: int, budget_s: float | None = None) -> list[Task]:
+        """Up to ``k`` tasks from the front of the queue (for a cluster worker); with
+        ``budget_s``, no more than their predicted seconds allow (at least one)."""
         with self._lock:
-            return [self.queue.popleft() for _ in range(min(k, len(self.queue)))]
+            out: list[Task] = []
+            work = 0.0
+            while self.queue and len(out) < k:
+                more = self.predicted_s(self.queue[0])
+                if out and budget_s is not None and more is not None and work + more > budget_s:
+                    break
+                out.append(self.queue.popleft())
+                work += more or 0.0
+            return out
+
+    def predicted_s(self, task: Task) -> float | None:
+        """A task's predicted seconds: its work estimate at the first finished task's
+        seconds per unit of estimate (None before :meth:`largest_first`)."""
+        size = self.sizes.get(task.task_id)
+        if size is None or not self.costs or self._first_size <= 0:
+            return None
+        return self.costs[0] * size / self._first_size
+
+    def largest_first(self, estimate: Callable[[Task], float]) -> None:
+        """Reorder the tasks not started yet, the largest ``estimate`` first (ties in
+        their order): shared by several processes, a large task taken last would end
+        the sweep alone."""
+        with self._lock:
+            waiting = list(self.queue)
+        # reads scenario files: outside the lock
+        sizes = {t.task_id: estimate(t) for t in waiting}
+        self._first_size = estimate(self.first) if self.first is not None else 0.0
+        with self._lock:
+            self.sizes = sizes
+            now = list(self.queue)  # the runner may have taken some meanwhile
+            order = largest_first([sizes.get(t.task_id, 0.0) for t in now])
+            self.queue = deque(now[i] for i in order)
 
     def take_rest(self) -> list[Task]:
         """Stop after the task in hand; the tasks it has not started."""
@@ -444,9 +481,11 @@ def _feed_cluster(
     """Run ``queue``'s tasks on the cluster's workers in batches, storing each batch's rows.
 
     ``sharing`` (the runner goes on in this process): the workers take batches of
-    :func:`rmpp.evaluation.batching.next_batch_size` from the queue's front, at
-    most two in flight per worker (one running, one waiting at the worker, so it
-    never waits for a round trip), one when few tasks are left; the loop ends
+    :func:`rmpp.evaluation.batching.next_batch_size` from the queue's front, no
+    more than :data:`rmpp.evaluation.batching.BATCH_TARGET_S` of predicted work
+    (:meth:`_Runner.predicted_s`; one task at least), at most two in flight per
+    worker (one running, one waiting at the worker, so it never waits for a round
+    trip), one when few tasks are left; the loop ends
     when the queue is empty and every batch is back.  Otherwise (the runner is not
     running) the whole queue goes in batches of ``cap`` at once, which an external
     cluster of any size shares out itself.  A batch whose worker dies is run again
@@ -470,7 +509,7 @@ def _feed_cluster(
                 depth = 2 if left > 2 * (n + 1) * cap else 1
                 if len(futures) >= depth * n:
                     return
-                group = queue.take(next_batch_size(left, cap, n + 1))
+                group = queue.take(next_batch_size(left, cap, n + 1), BATCH_TARGET_S)
             else:
                 group = queue.take(cap)
             if not group:
@@ -656,7 +695,8 @@ def run_sweep(
             else:
                 import dask
 
-                if sharing:
+                if probe is not None:
+                    probe.largest_first(work_estimate)
                     bar.start()  # tasks go on here while the workers start
                 # the workers' statistical profiler samples every thread each 10 ms: about
                 # 10 % of a run's CPU time here, for a profile nobody reads

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import io
 import os
 import socket
@@ -20,7 +21,7 @@ from typing import Any
 
 from rmpp.evaluation.spec import GRID_KEYS, Task
 
-__all__ = ["COLUMNS", "run_task", "configure_scenario", "error_rows"]
+__all__ = ["COLUMNS", "run_task", "configure_scenario", "error_rows", "work_estimate"]
 
 #: Every column of a results row, with its Arrow type (the store's schema).
 COLUMNS: dict[str, str] = {
@@ -314,6 +315,49 @@ def _tracking_rows(task: Task) -> list[dict]:
         wall_s=time.perf_counter() - t0,
     )
     return [row]
+
+
+def work_estimate(task: Task) -> float:
+    """A rough measure of a task's work (no unit), to start the large tasks first.
+
+    Runs (worlds x loops) times, for a mission, its robots times its grid's cells
+    (planning grows with the grid, execution with the robots).  It only orders
+    tasks: a sweep shared with a cluster takes the largest first so that none
+    starts last (:mod:`rmpp.evaluation.runner`).  A task whose size cannot be read
+    counts its runs alone; it fails in its own run, with its reason.
+    """
+    runs = float(max(1, task.worlds) * max(1, len(task.loops)))
+    if task.kind != "mission":
+        return runs
+    import json
+
+    robots = task.params.get("robots")
+    try:
+        team, cells = _mission_size(json.dumps(task.source, sort_keys=True, default=str))
+    except Exception:  # noqa: BLE001 - sized by its runs; its own run reports the error
+        return runs
+    return runs * float(robots if robots is not None else team) * cells
+
+
+@functools.lru_cache(maxsize=256)
+def _mission_size(source: str) -> tuple[int, int]:
+    """(robots, grid cells) of a mission source given as JSON (cached: one read a source)."""
+    import json
+
+    src = json.loads(source)
+    if "path" in src:
+        from rmpp.scenario import load_scenario
+
+        sc = load_scenario(src["path"])
+        return len(sc.robots), sc.environment.width * sc.environment.height
+    from rmpp.evaluation.generator import spec_from_dict
+
+    g = spec_from_dict(dict(src["generator"]))
+    if g.map is not None:
+        from rmpp.movingai import read_map
+
+        return g.robots, int(read_map(g.map).size)
+    return g.robots, g.width * g.height
 
 
 def run_task(task: Task) -> list[dict]:
