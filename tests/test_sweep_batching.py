@@ -249,10 +249,57 @@ def test_a_task_that_kills_its_worker_loses_only_its_own_rows(tmp_path, monkeypa
     assert res.ran == 4 and res.failed == 1
     bad = [r for r in rows if r["outcome"] == "error"]
     assert {r["task_id"] for r in bad} == {doomed} and len(bad) == 2  # one per loop
-    assert all(r["reason"] for r in bad)
+    assert all(r["reason"].startswith("KilledWorker") for r in bad)  # the worker died of it
     # its batch mate ran again on its own and gave its full rows
     good = [r for r in rows if r["task_id"] != doomed]
     assert len(good) == 3 * 3 * 2 and all(r["outcome"] != "error" for r in good)
+
+
+def test_a_worker_killed_while_sharing_loses_only_its_own_task(tmp_path, monkeypatch):
+    """The default shared run: the worker dies on a task; its batch mates run again,
+    this process goes on, and only the culprit gets error rows."""
+    dask = pytest.importorskip("dask")
+    import threading
+
+    from worker_killer import DiesInWorker
+
+    from rmpp.evaluation import runner
+
+    spec = _spec(tmp_path, grid={"robots": [2]}, seeds=list(range(6)), worlds=4)
+    tasks = spec.tasks()
+    doomed = tasks[3].task_id
+    tasks[3] = dataclasses.replace(tasks[3], params={**tasks[3].params, "boom": DiesInWorker()})
+    monkeypatch.setattr(SweepSpec, "tasks", lambda self: list(tasks))
+    # largest first: task 1, which this process takes after the probe (in spec order or
+    # not) and holds until a worker has taken a batch, then the doomed one, which the
+    # worker's first batch starts with
+    size = {tasks[1].task_id: 20.0, doomed: 10.0}
+    monkeypatch.setattr(runner, "work_estimate", lambda t: size.get(t.task_id, 1.0))
+    taken = threading.Event()
+    take = runner._Runner.take
+
+    def take_and_tell(self, k, budget_s=None):
+        out = take(self, k, budget_s)
+        taken.set()
+        return out
+
+    def here_after_the_worker_took_some(task):
+        if task.task_id != tasks[0].task_id:
+            taken.wait(120)
+        return runner.run_task(task)
+
+    monkeypatch.setattr(runner._Runner, "take", take_and_tell)
+    monkeypatch.setattr(runner, "_run_task", here_after_the_worker_took_some)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # fail at once
+        res = run_sweep(spec, workers=2, cluster=True, progress=False, plots=False)
+    assert res.where.startswith("this process and a local Dask cluster")
+    rows = ResultStore(res.rows_dir).rows()
+    assert res.ran == 6 and res.failed == 1
+    bad = [r for r in rows if r["outcome"] == "error"]
+    assert {r["task_id"] for r in bad} == {doomed} and len(bad) == 2  # one per loop
+    assert all(r["reason"].startswith("KilledWorker") for r in bad)  # the worker died of it
+    good = [r for r in rows if r["task_id"] != doomed]
+    assert len(good) == 5 * 4 * 2 and all(r["outcome"] != "error" for r in good)
 
 
 def test_an_interrupted_batched_sweep_resumes_without_losing_or_repeating_a_row(tmp_path):

@@ -19,9 +19,9 @@ Tasks already in the store are skipped (resume); ``retry_failed=True`` first
 forgets the stored tasks that have error rows, so they run again.  Rows are stored as each task
 finishes.  A task that raises on the worker (it should not: :func:`run_task`
 turns crashes into rows) or whose worker dies is stored as error rows; the sweep
-goes on; a batch whose worker dies is run again task by task, so only the task
-that kills its worker gets error rows.  The progress bar (tqdm) shows completed /
-failed / remaining and the ETA.
+goes on; the tasks of a batch whose worker dies are run again one at a time, each
+alone on the cluster, so only the task that kills its worker gets error rows.  The
+progress bar (tqdm) shows completed / failed / remaining and the ETA.
 """
 
 from __future__ import annotations
@@ -485,23 +485,37 @@ def _feed_cluster(
     more than :data:`rmpp.evaluation.batching.BATCH_TARGET_S` of predicted work
     (:meth:`_Runner.predicted_s`; one task at least), at most two in flight per
     worker (one running, one waiting at the worker, so it never waits for a round
-    trip), one when few tasks are left; the loop ends
-    when the queue is empty and every batch is back.  Otherwise (the runner is not
-    running) the whole queue goes in batches of ``cap`` at once, which an external
-    cluster of any size shares out itself.  A batch whose worker dies is run again
-    task by task, so that only the task that kills its worker gets error rows.
+    trip), one when few tasks are left; the loop ends when the queue is empty and
+    every batch is back.  Otherwise (the runner is not running) the whole queue
+    goes in batches of ``cap`` at once, which an external cluster of any size
+    shares out itself.
+
+    A batch that does not come back (its worker died, it could not be sent) makes
+    its tasks suspects: no new batch is sent until nothing is in flight, then each
+    suspect runs alone on the cluster, one at a time, and only one that fails alone
+    gets error rows.  A worker's death takes every task it held with it, the
+    culprit's batch mates and whatever batch waited there, so a task is judged
+    only when it was the only one on the cluster.
     """
     from distributed import as_completed
 
     pending = as_completed()
     futures: dict[Any, list[Task]] = {}
+    suspects: deque[Task] = deque()
+    alone: set[Any] = set()  # futures of a suspect run with nothing else on the cluster
 
-    def submit(group: list[Task], key: str) -> None:
+    def submit(group: list[Task], key: str) -> Any:
         fut = client.submit(_run_batch, group, key=key, pure=False, retries=0)
         futures[fut] = group
         pending.add(fut)
+        return fut
 
     def top_up() -> None:
+        if suspects:
+            if not futures:  # the cluster is empty: the next suspect on its own
+                t = suspects.popleft()
+                alone.add(submit([t], f"rmpp-{t.task_id}-alone"))
+            return
         n = max(1, workers or 1)
         while True:
             left = queue.left()
@@ -523,11 +537,14 @@ def _feed_cluster(
             results = fut.result()
         except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error...
             fut.release()
-            if len(group) > 1:  # run its tasks apart: only the culprit fails
-                for t in group:
-                    submit([t], f"rmpp-{t.task_id}-alone")
-                continue
-            results = [error_rows(group[0], exc)]
+            if fut in alone:  # it failed with nothing beside it: its own failure
+                alone.discard(fut)
+                sink.put(group[0], error_rows(group[0], exc))
+            else:
+                suspects.extend(group)
+            top_up()
+            continue
+        alone.discard(fut)
         for t, rows in zip(group, results):
             sink.put(t, rows)
         fut.release()
