@@ -98,13 +98,22 @@ def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float, presolve: b
     ``status`` is one of optimal / feasible / infeasible / time_limit / error.
     ``presolve=False`` skips HiGHS's presolve (the restricted models of
     :func:`rmpp.milp.solve._raw` are small flows where it costs more than it
-    saves: measured 0.7 s instead of 1.7-2.7 s CPU on 1,581 columns).
+    saves: measured 0.7 s instead of 1.7-2.7 s CPU on 1,581 columns), and
+    with it the analytic centre HiGHS computes at the root (an interior-point
+    solve racing the root simplex on the same two cores) and the
+    feasibility-jump heuristic: on these models the root LP with a few cuts
+    proves the optimum, and the two took 40 % of the time (7,121 columns of
+    rnd-256: 1.3-1.7 s instead of 2.6-3.6 s).  Neither changes what is
+    proved, only how the search gets there.
     """
     t0 = time.perf_counter()
     h = _highs(model, time_limit_s, integer=True)
     h.setOptionValue("mip_rel_gap", float(mip_gap))
     if not presolve:
         h.setOptionValue("presolve", "off")
+        # options unknown to an older HiGHS return an error status and change nothing
+        h.setOptionValue("mip_find_analytic_centre", False)
+        h.setOptionValue("mip_heuristic_run_feasibility_jump", False)
     h.run()
     info = h.getInfo()
     has_sol = info.primal_solution_status == 2  # kSolutionStatusFeasible
