@@ -45,9 +45,11 @@ from rmpp.environment import Cell, Environment
 from rmpp.errors import PlanningError
 from rmpp.logic import Formula, evaluate, variables
 from rmpp.milp import (
+    Incumbent,
     MilpResult,
     ModelStructure,
     build_model,
+    columns_inside,
     model_structure_key,
     resolve_backend,
     solve_model,
@@ -306,6 +308,9 @@ def decompose(net: RMPN, sigma: np.ndarray, starts: Sequence[Cell]) -> tuple[lis
     return paths, removed
 
 
+#: Words added to a plan's reason when a larger region's LP proved the first region's plan.
+INCUMBENT_NOTE = "optimal over the larger region too by its LP bound (no second MILP)"
+
 # First move budget tried; a plan then says how large the budget must be.
 _FIRST_BUDGET = 24
 
@@ -347,7 +352,11 @@ def _solve_in_region(
     at least as good by ``M' = C - L`` (:func:`_budget_needed`); when
     ``M' <= M`` the region's plan is optimal for the whole grid, otherwise
     the region for ``M'`` is solved, and that plan is (it holds every plan
-    costing at most ``C``).  With congestion ``"lexicographic"`` the smallest
+    costing at most ``C``).  The first round's plan goes to the second solve
+    as an incumbent (:mod:`rmpp.milp.incumbent`): when the larger model's LP
+    shows that every plan cheaper than ``C`` would move only inside the first
+    region, the first plan is kept without a second MILP (it is optimal for
+    the larger region, so for the whole grid).  With congestion ``"lexicographic"`` the smallest
     ``b`` comes first, which a move budget does not bound: a region plan with
     ``b > 1`` is followed by the complete region.  No plan on a region
     (infeasible) quadruples ``M`` until the region is complete (holds every
@@ -426,6 +435,7 @@ def _solve_in_region(
         )
         budget = max(budget, bound.total + _FIRST_BUDGET // 2)
     build_s = solve_s = 0.0
+    prev = None  # the last round's (net, model, res, reused, region) when its plan is optimal
     while True:
         tb = time.perf_counter()
         region: Region | None = None
@@ -471,8 +481,27 @@ def _solve_in_region(
             _remember(model.structure)
         build_s += time.perf_counter() - tb
         left = max(params.time_limit_s - (time.perf_counter() - t0), 1e-3)
-        res = solve_model(model, net, backend=backend, time_limit_s=left, mip_gap=params.mip_gap)
+        offer = None
+        if prev is not None:
+            cells_1 = np.zeros(env.width * env.height, dtype=bool)
+            cells_1[prev[0].place_cells] = True
+            offer = Incumbent(
+                prev[2].objective, int(prev[2].b), columns_inside(net, model, cells_1)
+            )
+        res = solve_model(
+            model,
+            net,
+            backend=backend,
+            time_limit_s=left,
+            mip_gap=params.mip_gap,
+            incumbent=offer,
+        )
         solve_s += res.solve_time_s
+        if res.status == "incumbent" and prev is not None:  # the last round's plan holds
+            net, model, res, reused, region = prev
+            res.build_time_s, res.solve_time_s = build_s, solve_s
+            res.reason += f"; {INCUMBENT_NOTE} for a budget of {budget} moves"
+            return net, model, res, reused, region
         res.build_time_s, res.solve_time_s = build_s, solve_s
         if region is None or region.complete or res.status in ("time_limit", "error"):
             return net, model, res, reused, region
@@ -488,6 +517,8 @@ def _solve_in_region(
             if need is not None and need <= budget:
                 return net, model, res, reused, region
             budget = full_budget if need is None else need
+            if need is not None and res.status == "optimal" and res.b is not None:
+                prev = (net, model, res, reused, region)
         else:
             budget = min(max(budget * 4, 1), full_budget)
 

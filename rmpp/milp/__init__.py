@@ -5,6 +5,7 @@
 returns a :class:`MilpResult`.  Neither backend is imported at module import.
 """
 
+from rmpp.milp.incumbent import Incumbent, columns_inside
 from rmpp.milp.model import (
     MilpModel,
     ModelStructure,
@@ -18,11 +19,13 @@ from rmpp.milp.solve import BACKEND_ENV, resolve_backend, solve_model
 
 __all__ = [
     "BACKEND_ENV",
+    "Incumbent",
     "MilpModel",
     "MilpResult",
     "MilpStatus",
     "ModelStructure",
     "build_model",
+    "columns_inside",
     "jp_tangents",
     "log_weights",
     "model_structure_key",

@@ -9,7 +9,7 @@ import numpy as np
 
 __all__ = ["MilpResult", "MilpStatus"]
 
-MilpStatus = Literal["optimal", "feasible", "infeasible", "time_limit", "error"]
+MilpStatus = Literal["optimal", "feasible", "infeasible", "time_limit", "error", "incumbent"]
 
 
 @dataclass
@@ -20,7 +20,10 @@ class MilpResult:
     ----------
     status:
         ``"optimal"``; ``"feasible"`` (time limit reached with an incumbent);
-        ``"infeasible"``; ``"time_limit"`` (no incumbent); ``"error"``.
+        ``"infeasible"``; ``"time_limit"`` (no incumbent); ``"error"``;
+        ``"incumbent"`` only when :func:`rmpp.milp.solve_model` was given a
+        smaller region's plan and proved it optimal for this model (no
+        solution of this model then: the caller keeps that plan).
     reason:
         Words for a user (why infeasible, which congestion level was used, ...).
     objective:

@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from rmpp.errors import PlanningError
 from rmpp.milp.colgen import colgen_applies, colgen_lp
+from rmpp.milp.incumbent import Incumbent, incumbent_proved
 from rmpp.milp.model import MilpModel, _robot_count
 from rmpp.milp.result import MilpResult
 from rmpp.petri import RMPN
@@ -175,7 +176,12 @@ _DELTAS = (0.5, 2.0, 8.0)
 
 
 def _split(
-    model: MilpModel, backend: str, time_limit_s: float, mip_gap: float, stats: dict | None = None
+    model: MilpModel,
+    backend: str,
+    time_limit_s: float,
+    mip_gap: float,
+    stats: dict | None = None,
+    incumbent: Incumbent | None = None,
 ):
     """:func:`_raw`, with one MILP per entry of ``model.implicant_splits`` when needed.
 
@@ -187,9 +193,11 @@ def _split(
     relaxation favours, each skipped when its LP bound cannot beat the best
     cost found (the joint incumbent included).  With highspy the LPs share
     one warm-started :class:`rmpp.milp.highs_backend.LpSession`.
+    ``incumbent`` goes to the joint model's :func:`_raw` (the joint model is
+    the model; the entries only split its MILP).
     """
     if not model.implicant_splits:
-        return _raw(model, backend, time_limit_s, mip_gap, stats)
+        return _raw(model, backend, time_limit_s, mip_gap, stats, incumbent=incumbent)
     stats = {} if stats is None else stats
     t0 = time.perf_counter()
 
@@ -208,7 +216,9 @@ def _split(
         return lambda _m, limit: session.solve(m.col_lo, m.col_hi, limit)
 
     st_j: dict = {}
-    joint = _raw(model, backend, left(), mip_gap, st_j, lp=lp_for(model), quick=True)
+    joint = _raw(
+        model, backend, left(), mip_gap, st_j, lp=lp_for(model), quick=True, incumbent=incumbent
+    )
     if joint[0] != "unproven":
         stats.update(st_j)
         return joint
@@ -246,6 +256,7 @@ def _raw(
     cutoff: float | None = None,
     lp=None,
     quick: bool = False,
+    incumbent: Incumbent | None = None,
 ):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
@@ -279,6 +290,10 @@ def _raw(
     :func:`rmpp.milp.colgen.colgen_applies`) is solved by column generation,
     which returns the same optimum with reduced costs of every column that
     are dual feasible for the whole model, all this argument needs.
+    ``incumbent``: a smaller region's optimal plan; when the LP's path reduced
+    costs prove it optimal here too (:func:`rmpp.milp.incumbent.incumbent_proved`,
+    the argument is that module's docstring), no MILP is solved and the
+    status is ``"incumbent"`` (no ``z``; the objective is the incumbent's).
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
@@ -313,6 +328,9 @@ def _raw(
     # columns that may be fixed at 0: integer, at their lower bound 0 in the LP
     fixable = n_int & (z_lp <= 1e-9) & (model.col_lo == 0.0)
     dj = _path_reduced_costs(model, fixable, dj)
+    if incumbent is not None and incumbent_proved(fixable, dj, obj_lp, incumbent):
+        stats["columns"] = 0
+        return done("incumbent", None, incumbent.objective, 0.0)
     tol = 1e-7 * max(1.0, abs(obj_lp))
     for delta in _DELTAS:
         keep = ~(fixable & (dj > delta + tol))
@@ -338,8 +356,17 @@ def _raw(
     return done(*mod.solve_raw(model, left(), mip_gap)[:4])
 
 
-def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_gap: float):
-    """Solve over ``b``; returns ``(status, z, objective, gap, note, stats)``."""
+def _congestion_search(
+    model: MilpModel,
+    backend: str,
+    time_limit_s: float,
+    mip_gap: float,
+    incumbent: Incumbent | None = None,
+):
+    """Solve over ``b``; returns ``(status, z, objective, gap, note, stats)``.
+
+    ``incumbent`` is offered to the solve at its own ``b`` only.
+    """
     t0 = time.perf_counter()
     cache: dict[int, tuple] = {}
     stats: dict[int, dict] = {}
@@ -350,8 +377,9 @@ def _congestion_search(model: MilpModel, backend: str, time_limit_s: float, mip_
     def at(b: int):
         if b not in cache:
             stats[b] = {}
+            offer = incumbent if incumbent is not None and incumbent.b == b else None
             cache[b] = _split(
-                model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b]
+                model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b], offer
             )[:4]
         return cache[b]
 
@@ -407,6 +435,7 @@ def solve_model(
     backend: str = "auto",
     time_limit_s: float = 60.0,
     mip_gap: float = 1e-6,
+    incumbent: Incumbent | None = None,
 ) -> MilpResult:
     """Solve a built model and decode the solution.
 
@@ -424,6 +453,12 @@ def solve_model(
 
     The objective always includes ``J_col = lambda_b * b``.
 
+    ``incumbent`` (:class:`rmpp.milp.incumbent.Incumbent`): the optimal plan of
+    a smaller region whose moves all lie in this model.  When this model's LP
+    proves it optimal here too, the status is ``"incumbent"``: no solution of
+    this model is returned (``objective`` and ``b`` are the incumbent's), the
+    caller keeps the smaller region's plan.
+
     Returns
     -------
     MilpResult
@@ -435,7 +470,9 @@ def solve_model(
         base.reason = model.precheck
         return base
     t0 = time.perf_counter()
-    status, z, obj, gap, note, stats = _congestion_search(model, name, time_limit_s, mip_gap)
+    status, z, obj, gap, note, stats = _congestion_search(
+        model, name, time_limit_s, mip_gap, incumbent
+    )
     total = time.perf_counter() - t0
     res = MilpResult(
         status=status,
@@ -447,6 +484,10 @@ def solve_model(
         lp_bound=float(stats.get("lp_bound", float("nan"))),
         milp_columns=int(stats.get("columns", -1)),
     )
+    if status == "incumbent":
+        res.b = None if incumbent is None else incumbent.b
+        res.reason = note + "; the smaller region's plan is optimal here too (LP bound)"
+        return res
     if z is None:
         if status == "infeasible" and model.b_fixed is not None:
             res.reason = note + (
