@@ -40,10 +40,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmpp.boolean import parse_boolean, to_cnf, zone_polarity
+from rmpp.boolean import parse_boolean, to_cnf, to_nnf, zone_polarity
 from rmpp.environment import Cell, Environment
 from rmpp.errors import PlanningError
-from rmpp.logic import Formula, evaluate, variables
+from rmpp.logic import And, Const, Formula, Not, Or, Var, evaluate, variables
 from rmpp.milp import (
     Incumbent,
     MilpResult,
@@ -63,7 +63,7 @@ from rmpp.reachability import (
     Region,
     budget_region,
     count_transitions,
-    zone_reach_distance,
+    zone_distances,
     zone_support,
 )
 from rmpp.region_floor import region_floor
@@ -341,6 +341,40 @@ def _budget_needed(model, res: MilpResult, params: PlannerParams) -> int | None:
     return max(int(np.floor(res.objective - lower + slack)), 0)
 
 
+def _reach_moves(goal: Formula, dist: dict[str, int]) -> int:
+    """Fewest moves after which the goal could hold, judging zones by distance alone.
+
+    The least ``d`` for which the goal's NNF is true when a positive literal
+    ``k`` counts as true iff zone ``k`` lies within ``d`` moves of some robot
+    (``dist[k]``; absent: unreachable) and every negative literal as true (a
+    zone can be left inactive).  For a conjunction of positive zones that is
+    the farthest zone's distance; for a disjunction, the cheapest disjunct's.
+    Only the first move budget (any budget gives the exact plan: the rounds
+    of :func:`_solve_in_region` grow it until the plan proves it).  When no
+    ``d`` makes the goal true this way, the farthest reachable zone's
+    distance (the region then holds every zone a robot can reach).
+    """
+    nnf = to_nnf(goal)
+
+    def holds(f: Formula, d: int) -> bool:
+        if isinstance(f, Const):
+            return f.value
+        if isinstance(f, Var):
+            return dist.get(f.name, d + 1) <= d
+        if isinstance(f, Not):  # NNF: directly above a Var
+            return True
+        if isinstance(f, And):
+            return all(holds(a, d) for a in f.args)
+        if isinstance(f, Or):
+            return any(holds(a, d) for a in f.args)
+        raise TypeError(f"not a propositional formula: {f!r}")
+
+    for d in sorted({0, *dist.values()}):
+        if holds(nnf, d):
+            return d
+    return max(dist.values(), default=0)
+
+
 def _solve_in_region(
     env, starts, goal, cnf, params, backend, avoid_cells, pinned_cells, restrict, corridors
 ):
@@ -409,10 +443,10 @@ def _solve_in_region(
                 what=f"{what}; a lower bound from the shortest paths of {near}",
                 at_least=True,
             )
-    if restrict:  # robots far from a zone the goal may need active: that many moves
+    if restrict:  # robots far from the zones the goal needs active: that many moves
         polarity = zone_polarity(goal)
         wanted = [ord(z) - ord("b") for z, how in polarity.items() if how != "neg"]
-        far = zone_reach_distance(
+        dist = zone_distances(
             env,
             starts,
             wanted,
@@ -421,6 +455,7 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
             support=support,
         )
+        far = _reach_moves(goal, {chr(ord("b") + k): d for k, d in dist.items()})
         budget = max(budget, far + budget // 2)
         # the other paths' moves (rmpp.move_bound): a path through a cell has the rest
         bound = goal_move_bound(

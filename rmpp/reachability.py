@@ -90,6 +90,7 @@ __all__ = [
     "move_distances",
     "budget_region",
     "zone_reach_distance",
+    "zone_distances",
     "count_transitions",
     "ZoneSupport",
     "zone_support",
@@ -398,10 +399,44 @@ def zone_reach_distance(
     that many moves, so smaller budgets would be tried in vain.  The search
     stops once every zone is reached.
     """
+    dist = zone_distances(
+        env,
+        starts,
+        zones,
+        tau_obs=tau_obs,
+        avoid_cells=avoid_cells,
+        pinned_cells=pinned_cells,
+        support=support,
+    )
+    return max(dist.values(), default=0)
+
+
+def zone_distances(
+    env: Environment,
+    starts: Sequence[Cell],
+    zones: Collection[int],
+    *,
+    tau_obs: float,
+    avoid_cells: Collection[Cell] = (),
+    pinned_cells: Collection[Cell] = (),
+    support: ZoneSupport | None = None,
+) -> dict[int, int]:
+    """Moves from the robots to each zone: ``min_{x in zone k} d_S(x)`` per zone ``k``.
+
+    Parameters are those of :func:`zone_reach_distance`.
+
+    Returns
+    -------
+    dict
+        Zone index -> moves (cells, 4-connected) from the nearest robot that may
+        move to the nearest cell where the zone has a positive probability;
+        zones no robot can reach (or absent) are left out.  The search stops
+        once every zone is reached.
+    """
     w, h = env.width, env.height
     cols = sorted(int(k) for k in zones)
     if not cols:
-        return 0
+        return {}
     passable = passable_cells(env, tau_obs, avoid_cells=avoid_cells, pinned_cells=pinned_cells)
     movable = np.setdiff1d(_flat(env, starts), _flat(env, pinned_cells))
     support = zone_support(env) if support is None else support
@@ -411,18 +446,21 @@ def zone_reach_distance(
     standable = passable.copy()
     standable[movable] = True
     wanted = int(np.bitwise_or.reduce(bits[standable]))
+    out: dict[int, int] = {}
     if movable.size == 0 or wanted == 0:
-        return 0
+        return out
     seen = np.zeros(w * h, dtype=bool)
     front = movable
     seen[front] = True
-    hit, d, last = 0, 0, 0
+    hit, d = 0, 0
     n = w * h
     while front.size:
         found = int(np.bitwise_or.reduce(bits[front])) & ~hit
         if found:
             hit |= found
-            last = d
+            for i, k in enumerate(cols):
+                if found >> i & 1:
+                    out[k] = d
             if hit == wanted:
                 break
         nxt: list[np.ndarray] = []
@@ -432,4 +470,4 @@ def zone_reach_distance(
             nxt.append(nb)
         front = np.concatenate(nxt)
         d += 1
-    return last
+    return out

@@ -149,7 +149,7 @@ def test_an_oversize_model_is_refused_before_any_search(monkeypatch):
     def no_search(*a, **k):
         raise AssertionError("searched before refusing")
 
-    for name in ("zone_reach_distance", "goal_move_bound", "budget_region"):
+    for name in ("zone_distances", "goal_move_bound", "budget_region"):
         monkeypatch.setattr(planner, name, no_search)
     env, starts = _far_zones(600)
     with pytest.raises(ModelTooLarge) as err:
