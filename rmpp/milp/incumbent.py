@@ -11,10 +11,12 @@ Why that is exact (the argument relied on)
 ------------------------------------------
 Let ``z_LP`` be the optimum of ``R2``'s LP relaxation and ``d`` the path reduced
 costs of its moves (:func:`rmpp.milp.solve._path_reduced_costs`): LP duality
-gives ``c.z - z_LP >= d_j`` for every solution ``z`` that fires a column ``j``
-the LP leaves at 0 (a "fixable" column).  So a plan ``z`` of ``R2`` with
-``c.z < C`` fires only columns that are not fixable or have
-``d_j < C - z_LP``: the set ``K`` of :func:`incumbent_proved`.  When every move
+gives ``c.z - z_LP >= d_j`` for every optimal solution ``z`` that fires a
+column ``j`` the LP leaves at 0 (a "fixable" column; optimal, so that every
+move it fires lies on a robot's path, as the path bound needs).  Suppose some
+plan of ``R2`` costs less than ``C``; then so does an optimal one, ``z``, and it
+fires only columns that are not fixable or have ``d_j < C - z_LP``: the set
+``K`` of :func:`incumbent_proved`.  When every move
 column of ``K`` lies inside ``R1`` (each of its RMPN transitions goes between
 cells of ``R1``: :func:`columns_inside`), ``z`` moves only inside ``R1`` and is a
 plan of ``R1``'s model of the same cost: both models price a plan as the whole
