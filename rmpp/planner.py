@@ -40,14 +40,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmpp.boolean import parse_boolean, to_cnf, zone_polarity
+from rmpp.boolean import parse_boolean, to_cnf, to_nnf, zone_polarity
 from rmpp.environment import Cell, Environment
 from rmpp.errors import PlanningError
-from rmpp.logic import Formula, evaluate, variables
+from rmpp.logic import And, Const, Formula, Not, Or, Var, evaluate, variables
 from rmpp.milp import (
+    Incumbent,
     MilpResult,
     ModelStructure,
     build_model,
+    columns_inside,
     model_structure_key,
     resolve_backend,
     solve_model,
@@ -61,7 +63,7 @@ from rmpp.reachability import (
     Region,
     budget_region,
     count_transitions,
-    zone_reach_distance,
+    zone_distances,
     zone_support,
 )
 from rmpp.region_floor import region_floor
@@ -306,6 +308,9 @@ def decompose(net: RMPN, sigma: np.ndarray, starts: Sequence[Cell]) -> tuple[lis
     return paths, removed
 
 
+#: Words added to a plan's reason when a larger region's LP proved the first region's plan.
+INCUMBENT_NOTE = "optimal over the larger region too by its LP bound (no second MILP)"
+
 # First move budget tried; a plan then says how large the budget must be.
 _FIRST_BUDGET = 24
 
@@ -336,6 +341,40 @@ def _budget_needed(model, res: MilpResult, params: PlannerParams) -> int | None:
     return max(int(np.floor(res.objective - lower + slack)), 0)
 
 
+def _reach_moves(goal: Formula, dist: dict[str, int]) -> int:
+    """Fewest moves after which the goal could hold, judging zones by distance alone.
+
+    The least ``d`` for which the goal's NNF is true when a positive literal
+    ``k`` counts as true iff zone ``k`` lies within ``d`` moves of some robot
+    (``dist[k]``; absent: unreachable) and every negative literal as true (a
+    zone can be left inactive).  For a conjunction of positive zones that is
+    the farthest zone's distance; for a disjunction, the cheapest disjunct's.
+    Only the first move budget (any budget gives the exact plan: the rounds
+    of :func:`_solve_in_region` grow it until the plan proves it).  When no
+    ``d`` makes the goal true this way, the farthest reachable zone's
+    distance (the region then holds every zone a robot can reach).
+    """
+    nnf = to_nnf(goal)
+
+    def holds(f: Formula, d: int) -> bool:
+        if isinstance(f, Const):
+            return f.value
+        if isinstance(f, Var):
+            return dist.get(f.name, d + 1) <= d
+        if isinstance(f, Not):  # NNF: directly above a Var
+            return True
+        if isinstance(f, And):
+            return all(holds(a, d) for a in f.args)
+        if isinstance(f, Or):
+            return any(holds(a, d) for a in f.args)
+        raise TypeError(f"not a propositional formula: {f!r}")
+
+    for d in sorted({0, *dist.values()}):
+        if holds(nnf, d):
+            return d
+    return max(dist.values(), default=0)
+
+
 def _solve_in_region(
     env, starts, goal, cnf, params, backend, avoid_cells, pinned_cells, restrict, corridors
 ):
@@ -347,7 +386,11 @@ def _solve_in_region(
     at least as good by ``M' = C - L`` (:func:`_budget_needed`); when
     ``M' <= M`` the region's plan is optimal for the whole grid, otherwise
     the region for ``M'`` is solved, and that plan is (it holds every plan
-    costing at most ``C``).  With congestion ``"lexicographic"`` the smallest
+    costing at most ``C``).  The first round's plan goes to the second solve
+    as an incumbent (:mod:`rmpp.milp.incumbent`): when the larger model's LP
+    shows that every plan cheaper than ``C`` would move only inside the first
+    region, the first plan is kept without a second MILP (it is optimal for
+    the larger region, so for the whole grid).  With congestion ``"lexicographic"`` the smallest
     ``b`` comes first, which a move budget does not bound: a region plan with
     ``b > 1`` is followed by the complete region.  No plan on a region
     (infeasible) quadruples ``M`` until the region is complete (holds every
@@ -400,10 +443,10 @@ def _solve_in_region(
                 what=f"{what}; a lower bound from the shortest paths of {near}",
                 at_least=True,
             )
-    if restrict:  # robots far from a zone the goal may need active: that many moves
+    if restrict:  # robots far from the zones the goal needs active: that many moves
         polarity = zone_polarity(goal)
         wanted = [ord(z) - ord("b") for z, how in polarity.items() if how != "neg"]
-        far = zone_reach_distance(
+        dist = zone_distances(
             env,
             starts,
             wanted,
@@ -412,6 +455,7 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
             support=support,
         )
+        far = _reach_moves(goal, {chr(ord("b") + k): d for k, d in dist.items()})
         budget = max(budget, far + budget // 2)
         # the other paths' moves (rmpp.move_bound): a path through a cell has the rest
         bound = goal_move_bound(
@@ -426,6 +470,7 @@ def _solve_in_region(
         )
         budget = max(budget, bound.total + _FIRST_BUDGET // 2)
     build_s = solve_s = 0.0
+    prev = None  # the last round's (net, model, res, reused, region) when its plan is optimal
     while True:
         tb = time.perf_counter()
         region: Region | None = None
@@ -471,8 +516,27 @@ def _solve_in_region(
             _remember(model.structure)
         build_s += time.perf_counter() - tb
         left = max(params.time_limit_s - (time.perf_counter() - t0), 1e-3)
-        res = solve_model(model, net, backend=backend, time_limit_s=left, mip_gap=params.mip_gap)
+        offer = None
+        if prev is not None:
+            cells_1 = np.zeros(env.width * env.height, dtype=bool)
+            cells_1[prev[0].place_cells] = True
+            offer = Incumbent(
+                prev[2].objective, int(prev[2].b), columns_inside(net, model, cells_1)
+            )
+        res = solve_model(
+            model,
+            net,
+            backend=backend,
+            time_limit_s=left,
+            mip_gap=params.mip_gap,
+            incumbent=offer,
+        )
         solve_s += res.solve_time_s
+        if res.status == "incumbent" and prev is not None:  # the last round's plan holds
+            net, model, res, reused, region = prev
+            res.build_time_s, res.solve_time_s = build_s, solve_s
+            res.reason += f"; {INCUMBENT_NOTE} for a budget of {budget} moves"
+            return net, model, res, reused, region
         res.build_time_s, res.solve_time_s = build_s, solve_s
         if region is None or region.complete or res.status in ("time_limit", "error"):
             return net, model, res, reused, region
@@ -488,6 +552,8 @@ def _solve_in_region(
             if need is not None and need <= budget:
                 return net, model, res, reused, region
             budget = full_budget if need is None else need
+            if need is not None and res.status == "optimal" and res.b is not None:
+                prev = (net, model, res, reused, region)
         else:
             budget = min(max(budget * 4, 1), full_budget)
 
