@@ -13,12 +13,15 @@ no figures), timed end to end: process start, imports, cluster start, every task
 the rows stored; that is what a user waits for.  The variants are interleaved per
 spec, and the 1-minute load average is printed before each run, with a control
 per spec (two CPU-bound processes against one: 2 means two free cores, 1 means
-the machine gives this job one process's worth of CPU whatever it runs).
+the machine gives this job one process's worth of CPU whatever it runs).  A
+spinning loop does not feel what the spec's tasks do to each other (memory
+bandwidth, caches): ``--workload-control`` also runs the spec's own tasks in one,
+then two plain processes at once, which bounds what any parallel run of them gets.
 ``--seeds NAME=N`` and ``--max-tasks NAME=N`` make a spec smaller (a loaded
 machine cannot afford the calibration spec's 24 tasks three times).
 
 Run: ``python bench/bench_sweep_cluster.py [SPEC ...] [--baseline DIR]
-[--seeds NAME=N] [--max-tasks NAME=N] [--repeat N]``.
+[--seeds NAME=N] [--max-tasks NAME=N] [--repeat N] [--workload-control]``.
 """
 
 from __future__ import annotations
@@ -78,6 +81,50 @@ def parallel_control() -> float:
     return serial / par
 
 
+#: Every task of a spec in this process, no Dask and no store, in the spec's order or
+#: reversed (argv: spec, "fwd"/"rev", max tasks or 0); prints the wall time of the tasks.
+_TASKS = (
+    "import sys, time\n"
+    "from rmpp.evaluation.runner import _warm\n"
+    "from rmpp.evaluation.spec import load_spec\n"
+    "from rmpp.evaluation.tasks import run_task\n"
+    "ts = load_spec(sys.argv[1]).tasks()\n"
+    "ts = ts[: int(sys.argv[3])] if int(sys.argv[3]) else ts\n"
+    "_warm(tuple(sorted({t.kind for t in ts})))\n"
+    "t = time.perf_counter()\n"
+    "for task in ts if sys.argv[2] == 'fwd' else ts[::-1]:\n"
+    "    run_task(task)\n"
+    "print(time.perf_counter() - t)\n"
+)
+
+
+def workload_control(spec: Path, most: int) -> tuple[float, float, float]:
+    """What two processes get on the spec's own tasks: (alone s, together s, speed-up).
+
+    The tasks run in one plain process (no Dask), then in two at once, one in the
+    spec's order and one reversed (different tasks side by side, as on a cluster);
+    the speed-up is twice the time alone over the longer of the two.  Tasks that
+    share memory bandwidth and caches slow each other down, which a spinning
+    control does not show.
+    """
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+
+    def start(order: str) -> subprocess.Popen:
+        cmd = [sys.executable, "-c", _TASKS, str(spec), order, str(most)]
+        return subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE, text=True)
+
+    def seconds(proc: subprocess.Popen) -> float:
+        out, _ = proc.communicate()
+        if proc.returncode != 0:
+            raise SystemExit(f"workload control failed ({proc.returncode})")
+        return float(out.strip().splitlines()[-1])
+
+    alone = seconds(start("fwd"))
+    a, b = start("fwd"), start("rev")
+    together = max(seconds(a), seconds(b))
+    return alone, together, 2.0 * alone / together
+
+
 def _run(code: Path, spec: Path, out: Path, serial: bool, most: int) -> tuple[float, list[str]]:
     """Wall time (s) of one sweep process run from checkout ``code``; its stdout."""
     env = {**os.environ, "PYTHONPATH": str(code), "MPLBACKEND": "Agg"}
@@ -110,6 +157,11 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1, help="repetitions of each pair")
     ap.add_argument("--baseline", type=Path, default=None, help="another checkout to time too")
     ap.add_argument("--skip", action="append", default=[], help="spec name to leave out")
+    ap.add_argument(
+        "--workload-control",
+        action="store_true",
+        help="also run each spec's tasks in one, then two plain processes (3x its serial work)",
+    )
     ap.add_argument(
         "--max-tasks",
         action="append",
@@ -161,6 +213,15 @@ def main() -> None:
                 ratios = "  ".join(
                     f"{n}/serial {times[n] / times['serial']:.2f}" for n in times if n != "serial"
                 )
+                if args.workload_control:
+                    alone, together, gain = workload_control(spec, k)
+                    print(
+                        f"{spec.stem:13s} workload control: its tasks alone {alone:.1f} s, two "
+                        f"processes at once (spec order, reversed) {together:.1f} s: {gain:.2f}x "
+                        f"(load now {_load()})",
+                        flush=True,
+                    )
+                    ratios += f"  workload control {gain:.2f}x"
                 summary.append(f"{spec.stem:13s} serial {times['serial']:7.1f} s  {ratios}")
                 print(f"{spec.stem:13s} time ratio  {ratios}  (load now {_load()})", flush=True)
     finally:
