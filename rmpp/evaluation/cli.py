@@ -98,7 +98,13 @@ def add_parsers(sub) -> None:
     sw = sub.add_parser("sweep", help="run a sweep spec (TOML) on Dask; results in Parquet")
     sw.add_argument("spec", help="sweep spec (.toml), see docs/evaluation.md")
     sw.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
-    sw.add_argument("--workers", type=_int(1), default=None, help="local cluster workers")
+    sw.add_argument(
+        "--workers",
+        type=_int(1),
+        default=None,
+        help="processes sharing the tasks, this one included (default: the cores); with "
+        "--batch-size, the local cluster's workers",
+    )
     sw.add_argument("--serial", action="store_true", help="no Dask: run tasks in this process")
     sw.add_argument(
         "--cluster",
