@@ -15,26 +15,16 @@ from hypothesis import strategies as st
 
 from rmpp.boolean import parse_boolean, zone_polarity
 from rmpp.environment import Environment
-from rmpp.logic import FALSE, TRUE, And, Not, Or, Var, evaluate, variables
+from rmpp.logic import evaluate, variables
 from rmpp.planner import _reach_moves, clear_model_cache, plan
 from rmpp.reachability import zone_distances
 from rmpp.scenario import PlannerParams
 
 sys.path.insert(0, str(Path(__file__).parent))
 from planner_oracles import check_paths  # noqa: E402
+from test_boolean import formulas, letters  # noqa: E402  (random formulas over b..e)
 from test_move_bound import family_instances  # noqa: E402
 from test_planner_size import _bfs_oracle  # noqa: E402
-
-letters = st.sampled_from(["b", "c", "d", "e"])
-formulas = st.recursive(
-    st.one_of(letters.map(Var), st.sampled_from([TRUE, FALSE])),
-    lambda inner: st.one_of(
-        inner.map(lambda f: Not(f)),
-        st.lists(inner, min_size=2, max_size=3).map(lambda xs: And(tuple(xs))),
-        st.lists(inner, min_size=2, max_size=3).map(lambda xs: Or(tuple(xs))),
-    ),
-    max_leaves=10,
-)
 
 
 def _brute(goal, dist: dict[str, int]) -> int | None:

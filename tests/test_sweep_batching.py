@@ -255,12 +255,35 @@ def test_a_task_that_kills_its_worker_loses_only_its_own_rows(tmp_path, monkeypa
     assert len(good) == 3 * 3 * 2 and all(r["outcome"] != "error" for r in good)
 
 
+def _hold_here_until_a_worker_takes_a_batch(monkeypatch, probe_id: str) -> None:
+    """Tasks of this process after the probe wait (up to 120 s) until a cluster worker
+    has taken a batch from the queue, so that however slowly the worker starts, both
+    sides get tasks."""
+    import threading
+
+    from rmpp.evaluation import runner
+
+    taken = threading.Event()
+    take = runner._Runner.take
+
+    def take_and_tell(self, k, budget_s=None):
+        out = take(self, k, budget_s)
+        taken.set()
+        return out
+
+    def here_after_the_worker_took_some(task):
+        if task.task_id != probe_id:
+            taken.wait(120)
+        return runner.run_task(task)
+
+    monkeypatch.setattr(runner._Runner, "take", take_and_tell)
+    monkeypatch.setattr(runner, "_run_task", here_after_the_worker_took_some)
+
+
 def test_a_worker_killed_while_sharing_loses_only_its_own_task(tmp_path, monkeypatch):
     """The default shared run: the worker dies on a task; its batch mates run again,
     this process goes on, and only the culprit gets error rows."""
     dask = pytest.importorskip("dask")
-    import threading
-
     from worker_killer import DiesInWorker
 
     from rmpp.evaluation import runner
@@ -275,21 +298,7 @@ def test_a_worker_killed_while_sharing_loses_only_its_own_task(tmp_path, monkeyp
     # worker's first batch starts with
     size = {tasks[1].task_id: 20.0, doomed: 10.0}
     monkeypatch.setattr(runner, "work_estimate", lambda t: size.get(t.task_id, 1.0))
-    taken = threading.Event()
-    take = runner._Runner.take
-
-    def take_and_tell(self, k, budget_s=None):
-        out = take(self, k, budget_s)
-        taken.set()
-        return out
-
-    def here_after_the_worker_took_some(task):
-        if task.task_id != tasks[0].task_id:
-            taken.wait(120)
-        return runner.run_task(task)
-
-    monkeypatch.setattr(runner._Runner, "take", take_and_tell)
-    monkeypatch.setattr(runner, "_run_task", here_after_the_worker_took_some)
+    _hold_here_until_a_worker_takes_a_batch(monkeypatch, tasks[0].task_id)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # fail at once
         res = run_sweep(spec, workers=2, cluster=True, progress=False, plots=False)
     assert res.where.startswith("this process and a local Dask cluster")
@@ -349,29 +358,9 @@ def test_this_process_and_the_cluster_share_the_tasks(tmp_path, monkeypatch):
     """--cluster without a batch size: tasks start here and go on here while the
     worker starts, then the worker takes batches from the same queue; every task is
     stored once, with the serial rows."""
-    import threading
-
-    from rmpp.evaluation import runner
-
     spec = _spec(tmp_path, grid={"robots": [2, 3]}, seeds=[0, 1, 2], worlds=12)
-    taken = threading.Event()
-    take = runner._Runner.take
-
-    def take_and_tell(self, k, budget_s=None):
-        out = take(self, k, budget_s)
-        taken.set()
-        return out
-
-    def here_after_the_worker_took_some(task):
-        # the probe runs at once; later tasks here wait until a worker has taken a
-        # batch, so that however slowly it starts, both sides get tasks
-        if task.task_id != first.task_id:
-            taken.wait(120)
-        return runner.run_task(task)
-
     first = spec.tasks()[0]
-    monkeypatch.setattr(runner._Runner, "take", take_and_tell)
-    monkeypatch.setattr(runner, "_run_task", here_after_the_worker_took_some)
+    _hold_here_until_a_worker_takes_a_batch(monkeypatch, first.task_id)
     said: list[str] = []
     res = run_sweep(
         spec, workers=2, cluster=True, progress=False, plots=False, announce=said.append
