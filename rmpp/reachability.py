@@ -89,7 +89,6 @@ __all__ = [
     "passable_cells",
     "move_distances",
     "budget_region",
-    "zone_reach_distance",
     "zone_distances",
     "count_transitions",
     "ZoneSupport",
@@ -381,36 +380,6 @@ def count_transitions(width: int, height: int, cells: np.ndarray) -> int:
     return 2 * int(pairs)
 
 
-def zone_reach_distance(
-    env: Environment,
-    starts: Sequence[Cell],
-    zones: Collection[int],
-    *,
-    tau_obs: float,
-    avoid_cells: Collection[Cell] = (),
-    pinned_cells: Collection[Cell] = (),
-    support: ZoneSupport | None = None,
-) -> int:
-    """Moves from the robots to the farthest goal zone: ``max_k min_{x in zone k} d_S(x)``.
-
-    Zones no robot can reach are left out (0 when none is reachable).  Only a
-    starting point for the move budget (any budget gives the exact plan, see
-    :mod:`rmpp.planner`): a goal that needs zone ``k`` active needs at least
-    that many moves, so smaller budgets would be tried in vain.  The search
-    stops once every zone is reached.
-    """
-    dist = zone_distances(
-        env,
-        starts,
-        zones,
-        tau_obs=tau_obs,
-        avoid_cells=avoid_cells,
-        pinned_cells=pinned_cells,
-        support=support,
-    )
-    return max(dist.values(), default=0)
-
-
 def zone_distances(
     env: Environment,
     starts: Sequence[Cell],
@@ -423,7 +392,11 @@ def zone_distances(
 ) -> dict[int, int]:
     """Moves from the robots to each zone: ``min_{x in zone k} d_S(x)`` per zone ``k``.
 
-    Parameters are those of :func:`zone_reach_distance`.
+    The planner's first move budget starts from these (:mod:`rmpp.planner`): a
+    goal that needs zone ``k`` active needs at least that many moves, so smaller
+    budgets would be tried in vain.  ``tau_obs``, ``avoid_cells`` and
+    ``pinned_cells`` say which cells a robot may enter (:func:`passable_cells`);
+    ``support`` is the zones' cells when already found (:func:`zone_support`).
 
     Returns
     -------
