@@ -375,6 +375,37 @@ def _reach_moves(goal: Formula, dist: dict[str, int]) -> int:
     return max(dist.values(), default=0)
 
 
+def _reward_moves(goal: Formula, env: Environment, support, lambda_p: float) -> float:
+    """A typical ``J_P`` of a plan for ``goal``, in moves (first budget only).
+
+    ``J_P = -lambda_p log P``: a positive literal counts ``-lambda_p log p``
+    with ``p`` the median probability of its zone's cells (a robot seldom ends
+    on the zone's best cell), a conjunction the sum, a disjunction its
+    cheapest side, a negated zone nothing.  Plans cost their moves plus
+    ``J_P``, and the region must hold every plan costing no more than the
+    optimum, so a first budget without it is too small by about this much
+    and takes a second round.  Any value gives the same plan.
+    """
+    if lambda_p <= 0.0:
+        return 0.0
+    probs = env.zone_prob.reshape(-1, env.zone_prob.shape[2])
+    cost = {}
+    for k in np.unique(support.zones):
+        p = probs[support.cells[support.zones == k], k]
+        cost[chr(ord("b") + int(k))] = -lambda_p * float(np.log(np.clip(np.median(p), 1e-9, 1.0)))
+
+    def est(f: Formula) -> float:
+        if isinstance(f, Var):
+            return cost.get(f.name, 0.0)
+        if isinstance(f, And):
+            return sum(est(a) for a in f.args)
+        if isinstance(f, Or):
+            return min(est(a) for a in f.args)
+        return 0.0  # constants, negated zones (NNF)
+
+    return est(to_nnf(goal))
+
+
 def _solve_in_region(
     env, starts, goal, cnf, params, backend, avoid_cells, pinned_cells, restrict, corridors
 ):
@@ -468,7 +499,8 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
             support=support,
         )
-        budget = max(budget, bound.total + _FIRST_BUDGET // 2)
+        reward = _reward_moves(goal, env, support, params.lambda_p)
+        budget = max(budget, bound.total + _FIRST_BUDGET // 4 + int(np.ceil(reward)))
     build_s = solve_s = 0.0
     prev = None  # the last round's (net, model, res, reused, region) when its plan is optimal
     while True:

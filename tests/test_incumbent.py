@@ -145,9 +145,13 @@ def _rounds_case(seed: int, aisle: int):
         (2, 3, "!b & (c | d) & !(e & f) & h"),
     ],
 )
-def test_plans_kept_by_the_incumbent_equal_the_plain_model(seed, aisle, goal):
+def test_plans_kept_by_the_incumbent_equal_the_plain_model(seed, aisle, goal, monkeypatch):
     """Over first budgets from 0 up, some round keeps its plan by the LP bound, and
-    every plan equals the plain model's (status, objective, b, valid paths)."""
+    every plan equals the plain model's (status, objective, b, valid paths).
+
+    The first budget's estimate of ``J_P`` is left out, so that small budgets
+    do take a second round (with it, one round is usually enough)."""
+    monkeypatch.setattr(planner, "_reward_moves", lambda *a, **k: 0.0)
     env, starts = _rounds_case(seed, aisle)
     params = PlannerParams()
     clear_model_cache()

@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from rmpp.errors import PlanningError
 from rmpp.milp.colgen import colgen_applies, colgen_lp
+from rmpp.milp.final_marking import FINAL_MARKING_NOTE, solve_by_final_marking
 from rmpp.milp.incumbent import Incumbent, incumbent_proved
 from rmpp.milp.model import MilpModel, _robot_count
 from rmpp.milp.result import MilpResult
@@ -196,9 +197,14 @@ def _split(
     ``incumbent`` goes to the joint model's :func:`_raw` (the joint model is
     the model; the entries only split its MILP).
     """
+    stats = {} if stats is None else stats
+    # few robots on a large model: the final marking's relaxation and a flow, when they
+    # prove the optimum (rmpp.milp.final_marking), spare the LPs over every move
+    proved = solve_by_final_marking(model, _module(backend), time_limit_s, mip_gap, stats)
+    if proved is not None:
+        return proved
     if not model.implicant_splits:
         return _raw(model, backend, time_limit_s, mip_gap, stats, incumbent=incumbent)
-    stats = {} if stats is None else stats
     t0 = time.perf_counter()
 
     def left() -> float:
@@ -518,4 +524,6 @@ def solve_model(
     res.x = {v: int(round(z[j])) for v, j in model.x_cols.items() if not v.startswith("_")}
     res.x.update({v: int(val) for v, val in model.units.items()})
     res.reason = note + ("" if status == "optimal" else "; time limit reached, best found")
+    if stats.get("final_marking"):
+        res.reason += f"; {FINAL_MARKING_NOTE}"
     return res
