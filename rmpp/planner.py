@@ -54,6 +54,7 @@ from rmpp.milp import (
     resolve_backend,
     solve_model,
 )
+from rmpp.milp.final_marking import final_marking_likely
 from rmpp.model_size import check_model_size
 from rmpp.move_bound import MoveBound, goal_move_bound
 from rmpp.params import PlannerParams
@@ -499,8 +500,15 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
             support=support,
         )
-        reward = _reward_moves(goal, env, support, params.lambda_p)
-        budget = max(budget, bound.total + _FIRST_BUDGET // 4 + int(np.ceil(reward)))
+        if final_marking_likely(len(starts), int(np.count_nonzero(support.mask(wanted)))):
+            # few robots: a round is mostly the region and the model's build (the
+            # final-marking proof is quick), so a second one would double the time.
+            # Otherwise the MILP's time grows with the region, which grows fast with
+            # the budget: there a second round is the cheaper risk
+            reward = _reward_moves(goal, env, support, params.lambda_p)
+            budget = max(budget, bound.total + _FIRST_BUDGET // 4 + int(np.ceil(reward)))
+        else:
+            budget = max(budget, bound.total + _FIRST_BUDGET // 2)
     build_s = solve_s = 0.0
     prev = None  # the last round's (net, model, res, reused, region) when its plan is optimal
     while True:

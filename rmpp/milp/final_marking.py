@@ -59,6 +59,7 @@ __all__ = [
     "FINAL_MARKING_NOTE",
     "disjoint_flow",
     "final_marking_applies",
+    "final_marking_likely",
     "marking_weights",
     "solve_by_final_marking",
 ]
@@ -73,9 +74,24 @@ FINAL_MARKING_NOTE = (
 FINAL_MARKING_MAX_ROBOTS = 40
 #: Move columns below which the relaxation is not tried (the MILP is quick there).
 FINAL_MARKING_MIN_MOVES = 3000
-#: Largest relaxation tried, in columns.
-_MAX_COLUMNS = 40_000
+#: The relaxation is tried with at most this many columns, or a tenth of the model's
+#: moves when more: HiGHS takes 0.05-0.1 s at 500-900 columns and 1-1.5 s at
+#: 5,500-6,400 (40 robots on 64 x 64), where the plain MILP takes 0.1-0.2 s.
+FINAL_MARKING_PAIRS_FLOOR = 2000
 _TOL = 1e-7
+
+
+def final_marking_likely(n_robots: int, n_zone_cells: int) -> bool:
+    """Whether a model with these robots and goal-zone cells will likely get the proof.
+
+    The relaxation has about ``n_robots * (n_zone_cells + n_robots)`` columns
+    (every zone cell and the nearest plain ones per robot); the planner reads
+    this before it builds anything, to choose its first budget.
+    """
+    return (
+        0 < n_robots <= FINAL_MARKING_MAX_ROBOTS
+        and n_robots * (n_zone_cells + n_robots) <= FINAL_MARKING_PAIRS_FLOOR
+    )
 
 
 def final_marking_applies(model: MilpModel) -> bool:
@@ -152,8 +168,8 @@ def marking_weights(model: MilpModel) -> tuple[np.ndarray, sp.csr_matrix] | None
     return rows + first, Wsp
 
 
-def _move_graph(model: MilpModel) -> sp.csr_matrix:
-    """Places x places: the cheapest move column's cost between each ordered pair."""
+def _move_graph(model: MilpModel) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Places x places: the cheapest move column's cost, and that column + 1."""
     st = model.structure
     assert st is not None
     n_s, n_p = st.kept.size, st.reach.size
@@ -162,15 +178,47 @@ def _move_graph(model: MilpModel) -> sp.csr_matrix:
     s_o, d_o = st.src[order], st.dst[order]
     keep = np.ones(order.size, dtype=bool)
     keep[1:] = (s_o[1:] != s_o[:-1]) | (d_o[1:] != d_o[:-1])
-    return sp.csr_matrix((c[order][keep], (s_o[keep], d_o[keep])), shape=(n_p, n_p))
+    o = order[keep]
+    g = sp.csr_matrix((c[o], (st.src[o], st.dst[o])), shape=(n_p, n_p))
+    col = sp.csr_matrix((o + 1, (st.src[o], st.dst[o])), shape=(n_p, n_p))
+    return g, col
 
 
-def _distances(model: MilpModel, g: sp.csr_matrix) -> np.ndarray:
-    """Cheapest move cost from each robot's place to every place (robots x places)."""
+def _distances(model: MilpModel, g: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """Cheapest move cost from each robot's place to every place, and the search trees."""
     from scipy.sparse.csgraph import dijkstra
 
     assert model.start_places is not None
-    return np.atleast_2d(dijkstra(g, directed=True, indices=model.start_places))
+    d, pred = dijkstra(g, directed=True, indices=model.start_places, return_predecessors=True)
+    return np.atleast_2d(d), np.atleast_2d(pred)
+
+
+def _tree_paths(model: MilpModel, pred: np.ndarray, col: sp.csr_matrix, ends: np.ndarray):
+    """Each robot's search-tree path to its end, when no place is entered twice.
+
+    The cheapest case of the flow: the assignment's own shortest paths are
+    already apart.  Returns the move columns' values, or ``None``.
+    """
+    st = model.structure
+    assert st is not None and model.start_places is not None
+    heads, tails = [], []
+    for r, t in enumerate(ends):
+        v = int(t)
+        while v != model.start_places[r]:
+            u = int(pred[r, v])
+            if u < 0:
+                return None
+            heads.append(v)
+            tails.append(u)
+            v = u
+    if not heads:
+        return np.zeros(st.kept.size)
+    h = np.asarray(heads)
+    if np.unique(h).size != h.size:
+        return None
+    out = np.zeros(st.kept.size)
+    out[np.asarray(col[np.asarray(tails), h]).ravel() - 1] = 1.0
+    return out
 
 
 def _near_paths(g: sp.csr_matrix, dist: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -362,15 +410,15 @@ def solve_by_final_marking(
     if found is None:
         return None
     rows, W = found
-    g = _move_graph(model)
-    dist = _distances(model, g)
+    g, col = _move_graph(model)
+    dist, pred = _distances(model, g)
     lo, hi = _marking_bounds(model)
     st = model.structure
     assert st is not None and model.start_places is not None
     if np.any(lo[st.touched] > _TOL):
         return None  # a place that must end occupied: its class argument does not hold
     pr, pp = _candidates(model, dist, W, hi)
-    if pr.size > _MAX_COLUMNS:
+    if pr.size > max(FINAL_MARKING_PAIRS_FLOOR, st.kept.size // 10):
         return None
     R = _relaxation(model, rows, W, dist, pr, pp, lo, hi)
     left = time_limit_s - (time.perf_counter() - t0)
@@ -386,10 +434,15 @@ def solve_by_final_marking(
         return None
     ends = np.empty(targets.size, dtype=np.int64)
     ends[pr[y]] = targets
-    # the flow first near the robots' shortest paths, then (rarely) on every place
+    # the assignment's own paths when they are apart; else the flow near the robots'
+    # shortest paths, then (rarely) on every place
     z = None
-    for places in (_near_paths(g, dist, ends), None):
-        moves = disjoint_flow(model, targets, places)
+    for places in ("tree", "near", None):
+        if places == "tree":
+            moves = _tree_paths(model, pred, col, ends)
+        else:
+            mask = _near_paths(g, dist, ends) if places == "near" else None
+            moves = disjoint_flow(model, targets, mask)
         if moves is None:
             continue
         z = np.concatenate([moves, zr[pr.size :]])
