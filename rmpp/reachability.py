@@ -193,6 +193,8 @@ def move_distances(
         ``limit`` (a larger limit would reach nothing more).
     """
     n = width * height
+    if n <= _WHOLE_SEARCH_CELLS and 4 * limit >= width + height:
+        return _whole_search(width, height, passable, sources, limit, targets, enough)
     dist = np.full(n, UNREACHED, dtype=np.int32)
     front = np.unique(np.asarray(sources, dtype=np.int64))
     dist[front] = 0
@@ -209,6 +211,87 @@ def move_distances(
             new.append(nb)
         front = np.concatenate(new)
     return dist, front.size == 0
+
+
+#: Grids up to this many cells, searched to a limit that reaches across much of them,
+#: are searched in one compiled breadth-first pass (0.5 ms on 256 x 256 instead of
+#: 13 ms for the level-by-level search, whose cost is its Python loop per level).
+_WHOLE_SEARCH_CELLS = 1 << 18
+_GRID_GRAPHS: dict[tuple, object] = {}
+
+
+def _grid_graph(width: int, height: int, passable: np.ndarray):
+    """CSR arrays (row-sorted) of the moves into passable cells, and a row for a super source."""
+    key = (width, height, passable.tobytes())
+    got = _GRID_GRAPHS.get(key)
+    if got is None:
+        n = width * height
+        idx = np.arange(n, dtype=np.int64)
+        v = np.concatenate(list(_shifts(idx, width, n)))
+        u = np.concatenate(list(_neighbours(idx, width, n)))
+        keep = passable[v]
+        u, v = u[keep], v[keep]
+        order = np.lexsort((v, u))
+        indptr = np.zeros(n + 2, dtype=np.int32)
+        np.cumsum(np.bincount(u, minlength=n), out=indptr[1 : n + 1])
+        indptr[n + 1] = indptr[n]
+        got = (indptr, v[order].astype(np.int32))
+        if len(_GRID_GRAPHS) >= 4:  # a plan's searches use a few masks of one map
+            _GRID_GRAPHS.pop(next(iter(_GRID_GRAPHS)))
+        _GRID_GRAPHS[key] = got
+    return got
+
+
+def _neighbours(front: np.ndarray, width: int, n: int):
+    """The cells :func:`_shifts` steps from, in the same order (the moves' tails)."""
+    x = front % width
+    yield front[x > 0]
+    yield front[x < width - 1]
+    yield front[front >= width]
+    yield front[front < n - width]
+
+
+def _whole_search(width, height, passable, sources, limit, targets, enough):
+    """:func:`move_distances` by one compiled breadth-first search.
+
+    The search's order lists the cells level by level, and a cell's parent
+    comes before it; so level ``k + 1`` starts at the first cell whose
+    parent lies at or after the start of level ``k``.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import breadth_first_order
+
+    n = width * height
+    indptr, indices = _grid_graph(width, height, passable)
+    src = np.unique(np.asarray(sources, dtype=np.int64)).astype(np.int32)
+    ptr = indptr.copy()
+    ptr[n + 1] = indptr[n] + src.size
+    g = sp.csr_matrix(
+        (np.ones(int(ptr[-1])), np.concatenate([indices, src]), ptr), shape=(n + 1, n + 1)
+    )
+    order, pred = breadth_first_order(g, n, directed=True, return_predecessors=True)
+    pos = np.empty(n + 1, dtype=np.int64)
+    pos[order] = np.arange(order.size)
+    parent_pos = pos[np.maximum(pred[order], 0)]
+    parent_pos[0] = -1  # the super source
+    starts = [0]
+    while starts[-1] < order.size:
+        nxt = int(np.searchsorted(parent_pos, starts[-1], side="left"))
+        if nxt <= starts[-1]:
+            break
+        starts.append(nxt)
+    level = np.searchsorted(np.asarray(starts), np.arange(order.size), side="right") - 1
+    dist = np.full(n, UNREACHED, dtype=np.int32)
+    dist[order[1:]] = (level[1:] - 1).astype(np.int32)
+    far = int(level[-1]) - 1 if order.size > 1 else 0
+    if targets is not None and enough > 0:
+        td = np.sort(dist[np.asarray(targets, dtype=np.int64)])
+        if td.size >= enough and td[enough - 1] < limit:
+            stop = int(td[enough - 1])  # the level-by-level search stops after this level
+            dist[dist > stop] = UNREACHED
+            return dist, False
+    dist[dist > limit] = UNREACHED
+    return dist, far < limit
 
 
 def _shifts(front: np.ndarray, width: int, n: int):

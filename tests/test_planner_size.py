@@ -125,6 +125,33 @@ def test_move_distances_match_a_plain_bfs(w, h, data):
     assert exhausted == (max(oracle.values()) < limit)
 
 
+@settings(max_examples=80, deadline=None)
+@given(st.integers(1, 14), st.integers(1, 14), st.data())
+def test_the_compiled_search_equals_the_level_by_level_one(w, h, data):
+    """``move_distances``' two searches agree, early stop on enough targets included."""
+    import rmpp.reachability as reachability
+
+    passable = np.array(data.draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h)))
+    sources = data.draw(st.lists(st.integers(0, w * h - 1), min_size=1, max_size=4, unique=True))
+    limit = data.draw(st.integers(0, 40))
+    targets, enough = None, 0
+    if data.draw(st.booleans()):
+        targets = np.array(data.draw(st.lists(st.integers(0, w * h - 1), min_size=1, max_size=5)))
+        enough = data.draw(st.integers(0, 6))
+    saved = reachability._WHOLE_SEARCH_CELLS
+    try:
+        reachability._WHOLE_SEARCH_CELLS = 0  # the level-by-level search
+        want = move_distances(
+            w, h, passable, np.array(sources), limit, targets=targets, enough=enough
+        )
+        reachability._WHOLE_SEARCH_CELLS = 1 << 30
+        got = reachability._whole_search(w, h, passable, np.array(sources), limit, targets, enough)
+    finally:
+        reachability._WHOLE_SEARCH_CELLS = saved
+    assert np.array_equal(got[0], want[0])
+    assert got[1] == want[1]
+
+
 def _far_apart(width: int, height: int) -> tuple[Environment, list]:
     """Zone b at the far end of the bottom rows, c in the far corner, two robots bottom left."""
     zp = np.zeros((height, width, 2))
