@@ -50,6 +50,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from rmpp.milp.model import MilpModel
+from rmpp.milp.move_graph import move_graph
 
 __all__ = ["COLGEN_MIN_COLUMNS", "colgen_applies", "colgen_lp", "initial_columns"]
 
@@ -76,22 +77,6 @@ def colgen_applies(model: MilpModel) -> bool:
         and st.kept.size >= COLGEN_MIN_COLUMNS
         and st.kept.size <= model.n_cols
     )
-
-
-def _cheapest_arcs(model: MilpModel) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """Place graph of the move columns: (cost matrix, column index + 1 of the cheapest arc)."""
-    st = model.structure
-    assert st is not None
-    n_s, n_p = st.kept.size, st.reach.size
-    c = model.c[:n_s]
-    order = np.lexsort((c, st.dst, st.src))
-    s_o, d_o = st.src[order], st.dst[order]
-    first = np.ones(n_s, dtype=bool)
-    first[1:] = (s_o[1:] != s_o[:-1]) | (d_o[1:] != d_o[:-1])
-    o = order[first]  # one column per ordered pair of places (corridors may be parallel)
-    g = sp.csr_matrix((c[o], (st.src[o], st.dst[o])), shape=(n_p, n_p))
-    col = sp.csr_matrix((o + 1, (st.src[o], st.dst[o])), shape=(n_p, n_p))
-    return g, col
 
 
 def _touched_places(model: MilpModel, keep: np.ndarray) -> np.ndarray:
@@ -127,8 +112,8 @@ def initial_columns(model: MilpModel) -> np.ndarray:
     n_s = st.kept.size
     keep = np.zeros(model.n_cols, dtype=bool)
     keep[n_s:] = True
-    g, col = _cheapest_arcs(model)
-    gt = g.T.tocsr()
+    graph = move_graph(model)
+    gt = graph.costs.T.tocsr()
     starts = model.start_places
     for places in model.zone_places.values():
         if places.size == 0:
@@ -139,7 +124,7 @@ def initial_columns(model: MilpModel) -> np.ndarray:
         cur = starts[pred[starts] >= 0]
         while cur.size:  # walk every robot one step toward the zone at a time
             nxt = pred[cur]
-            keep[np.asarray(col[cur, nxt]).ravel() - 1] = True
+            keep[graph.columns(cur, nxt)] = True
             cur = nxt[pred[nxt] >= 0]
     on = _touched_places(model, keep)
     on[starts] = True

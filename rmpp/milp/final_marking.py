@@ -53,6 +53,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from rmpp.milp.model import MilpModel
+from rmpp.milp.move_graph import MoveGraph, move_graph
 
 __all__ = [
     "FINAL_MARKING_MAX_ROBOTS",
@@ -168,22 +169,6 @@ def marking_weights(model: MilpModel) -> tuple[np.ndarray, sp.csr_matrix] | None
     return rows + first, Wsp
 
 
-def _move_graph(model: MilpModel) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """Places x places: the cheapest move column's cost, and that column + 1."""
-    st = model.structure
-    assert st is not None
-    n_s, n_p = st.kept.size, st.reach.size
-    c = model.c[:n_s]
-    order = np.lexsort((c, st.dst, st.src))
-    s_o, d_o = st.src[order], st.dst[order]
-    keep = np.ones(order.size, dtype=bool)
-    keep[1:] = (s_o[1:] != s_o[:-1]) | (d_o[1:] != d_o[:-1])
-    o = order[keep]
-    g = sp.csr_matrix((c[o], (st.src[o], st.dst[o])), shape=(n_p, n_p))
-    col = sp.csr_matrix((o + 1, (st.src[o], st.dst[o])), shape=(n_p, n_p))
-    return g, col
-
-
 def _distances(model: MilpModel, g: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
     """Cheapest move cost from each robot's place to every place, and the search trees."""
     from scipy.sparse.csgraph import dijkstra
@@ -193,7 +178,7 @@ def _distances(model: MilpModel, g: sp.csr_matrix) -> tuple[np.ndarray, np.ndarr
     return np.atleast_2d(d), np.atleast_2d(pred)
 
 
-def _tree_paths(model: MilpModel, pred: np.ndarray, col: sp.csr_matrix, ends: np.ndarray):
+def _tree_paths(model: MilpModel, pred: np.ndarray, graph: MoveGraph, ends: np.ndarray):
     """Each robot's search-tree path to its end, when no place is entered twice.
 
     The cheapest case of the flow: the assignment's own shortest paths are
@@ -217,7 +202,7 @@ def _tree_paths(model: MilpModel, pred: np.ndarray, col: sp.csr_matrix, ends: np
     if np.unique(h).size != h.size:
         return None
     out = np.zeros(st.kept.size)
-    out[np.asarray(col[np.asarray(tails), h]).ravel() - 1] = 1.0
+    out[graph.columns(np.asarray(tails), h)] = 1.0
     return out
 
 
@@ -410,7 +395,8 @@ def solve_by_final_marking(
     if found is None:
         return None
     rows, W = found
-    g, col = _move_graph(model)
+    graph = move_graph(model)
+    g = graph.costs
     dist, pred = _distances(model, g)
     lo, hi = _marking_bounds(model)
     st = model.structure
@@ -439,7 +425,7 @@ def solve_by_final_marking(
     z = None
     for places in ("tree", "near", None):
         if places == "tree":
-            moves = _tree_paths(model, pred, col, ends)
+            moves = _tree_paths(model, pred, graph, ends)
         else:
             mask = _near_paths(g, dist, ends) if places == "near" else None
             moves = disjoint_flow(model, targets, mask)
