@@ -277,3 +277,32 @@ def test_the_scipy_backend_proves_the_same_plans():
                 both += 1
                 assert b[2] == pytest.approx(a[2], rel=1e-6, abs=1e-6)
     assert both > 0
+
+
+def test_pinned_robots_and_avoided_cells_plan_as_the_plain_model(monkeypatch):
+    """Replanning pins robots that cannot move and avoids cells: same plans either way."""
+    proved = 0
+    for seed in range(5):
+        env, starts = _instance(300 + seed, "random", 6)
+        rng = np.random.default_rng(seed)
+        pinned = [starts[0]]
+        free = [
+            (int(x), int(y))
+            for y, x in np.argwhere(env.obstacle_prob == 0.0)
+            if (int(x), int(y)) not in starts
+        ]
+        avoid = [free[i] for i in rng.choice(len(free), size=3, replace=False)]
+        for goal in ("b & c", "(b | c) & !d"):
+            kw = {"avoid_cells": avoid, "pinned_cells": pinned}
+            clear_model_cache()
+            cut = plan(env, starts, goal, PlannerParams(), **kw)
+            with monkeypatch.context() as m:
+                m.setattr(solve_module, "solve_by_final_marking", lambda *a, **k: None)
+                clear_model_cache()
+                full = plan(env, starts, goal, PlannerParams(), restrict=False, **kw)
+            assert cut.status == full.status, (cut.reason, full.reason)
+            if full.ok:
+                assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
+                check_paths(env, starts, cut.paths, PlannerParams().tau_obs, avoid, pinned)
+                proved += fm.FINAL_MARKING_NOTE in cut.reason
+    assert proved > 0
