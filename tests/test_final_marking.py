@@ -33,15 +33,9 @@ from rmpp.scenario import PlannerParams
 sys.path.insert(0, str(Path(__file__).parent))
 from planner_oracles import check_paths  # noqa: E402
 from test_boolean import formulas  # noqa: E402  (random formulas over b..e)
-from test_move_bound import _zoned, warehouse  # noqa: E402
+from test_move_bound import ISSUE_GOALS, _zoned, warehouse  # noqa: E402
 
-GOALS = (
-    "b & c & d & e & f",
-    "!b & (c | d) & !(e & f) & h",
-    "b & c & !d",
-    "(b | c) & e & !f",
-    "(b & !c) | (d & e & !g)",
-)
+GOALS = tuple(ISSUE_GOALS)  # the five goal shapes of the issue
 
 
 @pytest.fixture(autouse=True, scope="module")
