@@ -146,9 +146,17 @@ def marking_weights(model: MilpModel) -> tuple[np.ndarray, sp.csr_matrix] | None
     # moves with an end in a zone: the only ones a weight can reach through
     near = np.flatnonzero(zone[src] | zone[dst])
     known = ~zone
-    W = np.zeros((rows.size, n_p))
+    cells = np.flatnonzero(zone)  # W is kept on the zone cells only (0 elsewhere)
+    col_of = np.full(n_p, -1, dtype=np.int64)
+    col_of[cells] = np.arange(cells.size)
+    Wz = np.zeros((rows.size, cells.size))
     coef = side[:, near].toarray() if near.size else np.zeros((rows.size, 0))
     s_n, d_n = src[near], dst[near]
+
+    def at(places: np.ndarray) -> np.ndarray:
+        c = col_of[places]
+        return np.where(c[None, :] >= 0, Wz[:, np.maximum(c, 0)], 0.0)
+
     while True:
         fwd = known[s_n] & ~known[d_n]  # W[dst] = W[src] + a
         bwd = known[d_n] & ~known[s_n] & ~fwd  # W[src] = W[dst] - a
@@ -156,11 +164,15 @@ def marking_weights(model: MilpModel) -> tuple[np.ndarray, sp.csr_matrix] | None
             break
         # one move per newly known place (any one: the check below covers the rest)
         tgt = np.concatenate([d_n[fwd], s_n[bwd]])
-        val = np.concatenate([W[:, s_n[fwd]] + coef[:, fwd], W[:, d_n[bwd]] - coef[:, bwd]], axis=1)
+        val = np.concatenate([at(s_n[fwd]) + coef[:, fwd], at(d_n[bwd]) - coef[:, bwd]], axis=1)
         tgt, pos = np.unique(tgt, return_index=True)
-        W[:, tgt] = val[:, pos]
+        Wz[:, col_of[tgt]] = val[:, pos]
         known[tgt] = True
-    Wsp = sp.csr_matrix(W)
+    Wsp = sp.csr_matrix(
+        (Wz.ravel(), (np.repeat(np.arange(rows.size), cells.size), np.tile(cells, rows.size))),
+        shape=(rows.size, n_p),
+    )
+    Wsp.eliminate_zeros()
     pred = (Wsp @ st.Cs).tocsr()
     diff = abs(pred - side)
     scale = max(1.0, float(np.abs(side.data).max(initial=0.0)))
