@@ -730,7 +730,12 @@ def run_sweep(
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
-                        silence_logs=logging.ERROR,
+                        # CRITICAL, not ERROR: a worker whose heartbeat meets the
+                        # scheduler already closed (a Ctrl-C, the end of a sweep) logs
+                        # an ERROR traceback (dask/distributed#7105, a shutdown race).
+                        # The sweep reports what matters itself: a task's failure is
+                        # its error rows, a lost worker its tasks' KilledWorker rows
+                        silence_logs=logging.CRITICAL,
                     )
                 client = Client(local)
                 where = f"a local Dask cluster of {n_dask} worker process(es)"
