@@ -227,8 +227,10 @@ def _grid_graph(width: int, height: int, passable: np.ndarray):
     if got is None:
         n = width * height
         idx = np.arange(n, dtype=np.int64)
-        v = np.concatenate(list(_shifts(idx, width, n)))
-        u = np.concatenate(list(_neighbours(idx, width, n)))
+        # each direction of _shifts moves a cell by one offset: the tails are heads - offset
+        heads = list(_shifts(idx, width, n))
+        v = np.concatenate(heads)
+        u = np.concatenate([h - off for h, off in zip(heads, (-1, 1, -width, width))])
         keep = passable[v]
         u, v = u[keep], v[keep]
         order = np.lexsort((v, u))
@@ -240,15 +242,6 @@ def _grid_graph(width: int, height: int, passable: np.ndarray):
             _GRID_GRAPHS.pop(next(iter(_GRID_GRAPHS)))
         _GRID_GRAPHS[key] = got
     return got
-
-
-def _neighbours(front: np.ndarray, width: int, n: int):
-    """The cells :func:`_shifts` steps from, in the same order (the moves' tails)."""
-    x = front % width
-    yield front[x > 0]
-    yield front[x < width - 1]
-    yield front[front >= width]
-    yield front[front < n - width]
 
 
 def _whole_search(width, height, passable, sources, limit, targets, enough):

@@ -47,12 +47,12 @@ def _every_size():
     fm.FINAL_MARKING_MIN_MOVES = saved
 
 
-def _plain_plan(env, starts, goal, monkeypatch):
+def _plain_plan(env, starts, goal, monkeypatch, **kw):
     """The whole grid's model solved by the MILP, without the final-marking proof."""
     with monkeypatch.context() as m:
         m.setattr(solve_module, "solve_by_final_marking", lambda *a, **k: None)
         clear_model_cache()
-        return plan(env, starts, goal, PlannerParams(), restrict=False, corridors=False)
+        return plan(env, starts, goal, PlannerParams(), restrict=False, corridors=False, **kw)
 
 
 def _instance(seed: int, kind: str, n_robots: int):
@@ -290,10 +290,7 @@ def test_pinned_robots_and_avoided_cells_plan_as_the_plain_model(monkeypatch):
             kw = {"avoid_cells": avoid, "pinned_cells": pinned}
             clear_model_cache()
             cut = plan(env, starts, goal, PlannerParams(), **kw)
-            with monkeypatch.context() as m:
-                m.setattr(solve_module, "solve_by_final_marking", lambda *a, **k: None)
-                clear_model_cache()
-                full = plan(env, starts, goal, PlannerParams(), restrict=False, **kw)
+            full = _plain_plan(env, starts, goal, monkeypatch, **kw)
             assert cut.status == full.status, (cut.reason, full.reason)
             if full.ok:
                 assert cut.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)

@@ -108,7 +108,7 @@ def final_marking_applies(model: MilpModel) -> bool:
     n_s = st.kept.size
     b = model.b_col
     return (
-        FINAL_MARKING_MIN_MOVES <= n_s <= model.n_cols
+        n_s >= FINAL_MARKING_MIN_MOVES
         and 0 < model.start_places.size <= FINAL_MARKING_MAX_ROBOTS
         and model.col_lo[b] == 1.0
         and model.col_hi[b] == 1.0
