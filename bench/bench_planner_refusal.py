@@ -1,7 +1,9 @@
 """How long the planner takes to refuse a model too large for memory (issue 21, 1).
 
 Case: the ``open-5000`` map of ``bench_planner_scale.py`` (5000 x 5000 open
-cells, 4 zone discs, 5 % uncertain cells, 10 robots, seeded) with the
+cells, 4 zone discs, 5 % uncertain cells, 10 robots, seeded), or with
+``--map random-5000`` the same with 10 % of the cells blocked at random
+(``--robots`` changes the team), with the
 memory the planner allows itself set by ``RMPP_MODEL_MEMORY_MB``
 (``--limit-mb``, default 500; the first region of these goals needs about
 2 GB).  Each line is one ``plan()`` call in a fresh subprocess: wall and
@@ -10,7 +12,8 @@ the exception's first words, and ``uptime``'s load average.  ``--before DIR``
 runs every case also with the ``rmpp`` package found in ``DIR``, right after
 the current one (same load).
 
-Usage: ``python bench/bench_planner_refusal.py [--limit-mb 500] [--seeds 2] [--before DIR]``
+Usage: ``python bench/bench_planner_refusal.py [--limit-mb 500] [--seeds 2] [--first-seed 0]
+[--map open-5000|random-5000] [--robots 10] [--before DIR]``
 """
 
 from __future__ import annotations
@@ -27,9 +30,19 @@ import numpy as np
 GOALS = ("b & c & d & !e", "(b | c) & d & !e", "(b & !c) | (d & e)")
 
 
-def one(goal: str, seed: int, time_limit: float) -> dict:
+def blocked_map(name: str, seed: int) -> np.ndarray:
+    """The map's blocked cells: ``open-N`` none, ``random-N`` 10 % (seeded)."""
+    from bench_planner_scale import blocked_of
+
+    kind, n = name.split("-")
+    if kind == "random":
+        return np.random.default_rng(10_000 + seed).random((int(n), int(n))) < 0.1
+    return blocked_of(name)
+
+
+def one(goal: str, seed: int, time_limit: float, map_name: str, robots: int) -> dict:
     """One ``plan()`` on the 5000 x 5000 map in this process."""
-    from bench_planner_scale import blocked_of, make_env
+    from bench_planner_scale import make_env
 
     from rmpp.errors import RmppError
     from rmpp.planner import plan
@@ -37,9 +50,9 @@ def one(goal: str, seed: int, time_limit: float) -> dict:
     from rmpp.seeding import make_rng
 
     rng = make_rng(seed)
-    env = make_env(blocked_of("open-5000"), rng)
+    env = make_env(blocked_map(map_name, seed), rng)
     free_flat = np.flatnonzero(env.obstacle_prob.reshape(-1) < 1.0)
-    pick = rng.choice(free_flat.size, size=10, replace=False)
+    pick = rng.choice(free_flat.size, size=robots, replace=False)
     starts = [(int(f % env.width), int(f // env.width)) for f in free_flat[pick]]
     t0, c0 = time.perf_counter(), time.process_time()
     try:
@@ -57,7 +70,8 @@ def _run(src: str, goal: str, seed: int, args) -> dict:
         "PYTHONPATH": src + os.pathsep + here,
         "RMPP_MODEL_MEMORY_MB": str(args.limit_mb),
     }
-    cmd = [sys.executable, __file__, "--one", json.dumps([goal, seed, args.time_limit])]
+    what = [goal, seed, args.time_limit, args.map, args.robots]
+    cmd = [sys.executable, __file__, "--one", json.dumps(what)]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -70,17 +84,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--limit-mb", type=float, default=500.0)
     ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--map", default="open-5000", help="open-N or random-N")
+    ap.add_argument("--robots", type=int, default=10)
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--before", metavar="DIR")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        goal, seed, limit = json.loads(args.one)
-        print(json.dumps(one(goal, int(seed), float(limit))))
+        goal, seed, limit, map_name, robots = json.loads(args.one)
+        print(json.dumps(one(goal, int(seed), float(limit), map_name, int(robots))))
         return
     now_src = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    print(f"# RMPP_MODEL_MEMORY_MB={args.limit_mb:g} {load()}", flush=True)
-    for seed in range(args.seeds):
+    print(
+        f"# {args.map}, {args.robots} robots, RMPP_MODEL_MEMORY_MB={args.limit_mb:g} {load()}",
+        flush=True,
+    )
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
         for goal in GOALS:
             runs = [("now", now_src)] + ([("before", args.before)] if args.before else [])
             for label, src in runs:

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict, deque
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,7 +55,7 @@ from rmpp.milp import (
     solve_model,
 )
 from rmpp.milp.final_marking import final_marking_likely
-from rmpp.model_size import check_model_size
+from rmpp.model_size import check_model_size, estimate_bytes, memory_limit_bytes
 from rmpp.move_bound import MoveBound, goal_move_bound
 from rmpp.params import PlannerParams
 from rmpp.petri import RMPN, build_rmpn
@@ -342,36 +342,55 @@ def _budget_needed(model, res: MilpResult, params: PlannerParams) -> int | None:
     return max(int(np.floor(res.objective - lower + slack)), 0)
 
 
-def _reach_moves(goal: Formula, dist: dict[str, int]) -> int:
+def _first_budget(far: int) -> int:
+    """The first move budget from ``far`` (:func:`_reach_moves`), before the move bound.
+
+    Nondecreasing in ``far``: :mod:`rmpp.region_floor` relies on it, with a
+    lower bound of ``far``, to claim cells before any whole-grid search.
+    """
+    return max(_FIRST_BUDGET, far + _FIRST_BUDGET // 2)
+
+
+def _refused_at(limit_bytes: int | None):
+    """``enough(cells, transitions)`` for :func:`region_floor`: a model that large is refused."""
+    if limit_bytes is None:
+        return None
+    return lambda cells, transitions: estimate_bytes(cells, transitions) > limit_bytes
+
+
+def _goal_within(nnf: Formula, dist: Mapping[str, int], d: int) -> bool:
+    """Whether the NNF goal holds when the zones within ``d`` moves count as active.
+
+    A positive literal ``k`` is true iff ``dist[k] <= d`` (absent: unreachable),
+    every negative literal is true (a zone can be left inactive).
+    """
+    if isinstance(nnf, Const):
+        return nnf.value
+    if isinstance(nnf, Var):
+        return dist.get(nnf.name, d + 1) <= d
+    if isinstance(nnf, Not):  # NNF: directly above a Var
+        return True
+    if isinstance(nnf, And):
+        return all(_goal_within(a, dist, d) for a in nnf.args)
+    if isinstance(nnf, Or):
+        return any(_goal_within(a, dist, d) for a in nnf.args)
+    raise TypeError(f"not a propositional formula: {nnf!r}")
+
+
+def _reach_moves(goal: Formula, dist: Mapping[str, int]) -> int:
     """Fewest moves after which the goal could hold, judging zones by distance alone.
 
-    The least ``d`` for which the goal's NNF is true when a positive literal
-    ``k`` counts as true iff zone ``k`` lies within ``d`` moves of some robot
-    (``dist[k]``; absent: unreachable) and every negative literal as true (a
-    zone can be left inactive).  For a conjunction of positive zones that is
-    the farthest zone's distance; for a disjunction, the cheapest disjunct's.
-    Only the first move budget (any budget gives the exact plan: the rounds
-    of :func:`_solve_in_region` grow it until the plan proves it).  When no
-    ``d`` makes the goal true this way, the farthest reachable zone's
-    distance (the region then holds every zone a robot can reach).
+    The least ``d`` for which :func:`_goal_within` holds: for a conjunction
+    of positive zones that is the farthest zone's distance; for a
+    disjunction, the cheapest disjunct's.  Only the first move budget (any
+    budget gives the exact plan: the rounds of :func:`_solve_in_region` grow
+    it until the plan proves it).  When no ``d`` makes the goal true this
+    way, the farthest reachable zone's distance (the region then holds every
+    zone a robot can reach).
     """
     nnf = to_nnf(goal)
-
-    def holds(f: Formula, d: int) -> bool:
-        if isinstance(f, Const):
-            return f.value
-        if isinstance(f, Var):
-            return dist.get(f.name, d + 1) <= d
-        if isinstance(f, Not):  # NNF: directly above a Var
-            return True
-        if isinstance(f, And):
-            return all(holds(a, d) for a in f.args)
-        if isinstance(f, Or):
-            return any(holds(a, d) for a in f.args)
-        raise TypeError(f"not a propositional formula: {f!r}")
-
     for d in sorted({0, *dist.values()}):
-        if holds(nnf, d):
+        if _goal_within(nnf, dist, d):
             return d
     return max(dist.values(), default=0)
 
@@ -456,6 +475,25 @@ def _solve_in_region(
     bound = MoveBound()
     what = f"{len(starts)} robot(s) on a {env.width} x {env.height} grid"
     if restrict:
+        nnf = to_nnf(goal)
+        polarity = zone_polarity(goal)
+        wanted = [ord(z) - ord("b") for z, how in polarity.items() if how != "neg"]
+
+        def named(dist: Mapping[int, int]) -> dict[str, int]:
+            return {chr(ord("b") + k): d for k, d in dist.items()}
+
+        # the first budget's moves over the move bound (rmpp.move_bound)
+        wanted_cells = np.unique(support.cells[np.isin(support.zones, wanted)]).size
+        if final_marking_likely(len(starts), wanted_cells):
+            # few robots: a round is mostly the region and the model's build (the
+            # final-marking proof is quick), so a second one would double the time.
+            # Otherwise the MILP's time grows with the region, which grows fast with
+            # the budget: there a second round is the cheaper risk
+            reward = _reward_moves(goal, env, support, params.lambda_p)
+            over_bound = _FIRST_BUDGET // 4 + int(np.ceil(reward))
+        else:
+            over_bound = _FIRST_BUDGET // 2
+
         # cells every region below is sure to hold (rmpp.region_floor): when they alone
         # are too many, the first model would be refused; say so before the searches
         floor = region_floor(
@@ -466,18 +504,22 @@ def _solve_in_region(
             tau_obs=params.tau_obs,
             avoid_cells=avoid_cells,
             pinned_cells=pinned_cells,
+            wanted=wanted,
+            first_budget=lambda man: _first_budget(_reach_moves(goal, named(man))),
+            clause_slack=over_bound,
+            enough=_refused_at(memory_limit_bytes()),
         )
         if floor.cells:
-            near = "the robots nearest to " + ", ".join(floor.zones)
+            zones = ", ".join(floor.zones)
             check_model_size(
                 floor.cells,
                 floor.transitions,
-                what=f"{what}; a lower bound from the shortest paths of {near}",
+                what=f"{what}; a lower bound: the cells of the robots' paths to {zones} "
+                "that fit the first move budget",
                 at_least=True,
             )
-    if restrict:  # robots far from the zones the goal needs active: that many moves
-        polarity = zone_polarity(goal)
-        wanted = [ord(z) - ord("b") for z, how in polarity.items() if how != "neg"]
+        # robots far from the zones the goal needs active: that many moves.  The search
+        # stops once the goal could hold (the zones farther out do not change far)
         dist = zone_distances(
             env,
             starts,
@@ -486,9 +528,10 @@ def _solve_in_region(
             avoid_cells=avoid_cells,
             pinned_cells=pinned_cells,
             support=support,
+            enough=lambda found, d: _goal_within(nnf, named(found), d),
         )
-        far = _reach_moves(goal, {chr(ord("b") + k): d for k, d in dist.items()})
-        budget = max(budget, far + budget // 2)
+        far = _reach_moves(goal, named(dist))
+        budget = _first_budget(far)
         # the other paths' moves (rmpp.move_bound): a path through a cell has the rest
         bound = goal_move_bound(
             env,
@@ -500,15 +543,7 @@ def _solve_in_region(
             pinned_cells=pinned_cells,
             support=support,
         )
-        if final_marking_likely(len(starts), int(np.count_nonzero(support.mask(wanted)))):
-            # few robots: a round is mostly the region and the model's build (the
-            # final-marking proof is quick), so a second one would double the time.
-            # Otherwise the MILP's time grows with the region, which grows fast with
-            # the budget: there a second round is the cheaper risk
-            reward = _reward_moves(goal, env, support, params.lambda_p)
-            budget = max(budget, bound.total + _FIRST_BUDGET // 4 + int(np.ceil(reward)))
-        else:
-            budget = max(budget, bound.total + _FIRST_BUDGET // 2)
+        budget = max(budget, bound.total + over_bound)
     build_s = solve_s = 0.0
     prev = None  # the last round's (net, model, res, reused, region) when its plan is optimal
     while True:

@@ -73,7 +73,7 @@ calls, so Ctrl-C acts at once.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -132,11 +132,22 @@ class ZoneSupport:
         return out
 
 
+#: Zone probabilities read per block by :func:`zone_support`.
+_SUPPORT_BLOCK = 1 << 22
+
+
 def zone_support(env: Environment) -> ZoneSupport:
     """The :class:`ZoneSupport` of ``env``'s zone probabilities (one pass over them)."""
     nz = max(env.zone_prob.shape[2], 1)
-    flat = np.flatnonzero(env.zone_prob)
-    flat = flat[env.zone_prob.reshape(-1)[flat] > 0.0]
+    values = env.zone_prob.reshape(-1)
+    # in blocks: most of a large map has no zone, and a block with none costs one any();
+    # a flatnonzero of the whole float array was 4x slower (0.8 s on 5000 x 5000 x 4)
+    found = []
+    for lo in range(0, values.size, _SUPPORT_BLOCK):
+        block = values[lo : lo + _SUPPORT_BLOCK]
+        if block.any():
+            found.append(np.flatnonzero(block > 0.0) + lo)
+    flat = np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
     return ZoneSupport(n_cells=env.width * env.height, cells=flat // nz, zones=flat % nz)
 
 
@@ -226,18 +237,17 @@ def _grid_graph(width: int, height: int, passable: np.ndarray):
     got = _GRID_GRAPHS.get(key)
     if got is None:
         n = width * height
-        idx = np.arange(n, dtype=np.int64)
-        # each direction of _shifts moves a cell by one offset: the tails are heads - offset
-        heads = list(_shifts(idx, width, n))
-        v = np.concatenate(heads)
-        u = np.concatenate([h - off for h, off in zip(heads, (-1, 1, -width, width))])
-        keep = passable[v]
-        u, v = u[keep], v[keep]
-        order = np.lexsort((v, u))
+        idx = np.arange(n, dtype=np.int32)
+        x = idx % width
+        # each cell's neighbours in ascending order (down, left, right, up): the rows of
+        # the CSR come out sorted, with no sort of the arcs (a lexsort was 4x slower)
+        nb = np.stack([idx - width, idx - 1, idx + 1, idx + width], axis=1)
+        ok = np.stack([idx >= width, x > 0, x < width - 1, idx < n - width], axis=1)
+        ok[ok] = passable[nb[ok]]
         indptr = np.zeros(n + 2, dtype=np.int32)
-        np.cumsum(np.bincount(u, minlength=n), out=indptr[1 : n + 1])
+        np.cumsum(ok.sum(axis=1), out=indptr[1 : n + 1])
         indptr[n + 1] = indptr[n]
-        got = (indptr, v[order].astype(np.int32))
+        got = (indptr, nb[ok])
         if len(_GRID_GRAPHS) >= 4:  # a plan's searches use a few masks of one map
             _GRID_GRAPHS.pop(next(iter(_GRID_GRAPHS)))
         _GRID_GRAPHS[key] = got
@@ -465,6 +475,7 @@ def zone_distances(
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
     support: ZoneSupport | None = None,
+    enough: Callable[[dict[int, int], int], bool] | None = None,
 ) -> dict[int, int]:
     """Moves from the robots to each zone: ``min_{x in zone k} d_S(x)`` per zone ``k``.
 
@@ -473,14 +484,18 @@ def zone_distances(
     budgets would be tried in vain.  ``tau_obs``, ``avoid_cells`` and
     ``pinned_cells`` say which cells a robot may enter (:func:`passable_cells`);
     ``support`` is the zones' cells when already found (:func:`zone_support`).
+    ``enough(found, d)``, when given, is asked at distance 0 and whenever a
+    zone is first reached (at distance ``d``, ``found`` the zones within
+    ``d``); True stops the search there.
 
     Returns
     -------
     dict
         Zone index -> moves (cells, 4-connected) from the nearest robot that may
         move to the nearest cell where the zone has a positive probability;
-        zones no robot can reach (or absent) are left out.  The search stops
-        once every zone is reached.
+        zones no robot can reach (or absent) are left out, and so are the
+        zones beyond the distance where ``enough`` stopped the search.  The
+        search stops once every zone is reached.
     """
     w, h = env.width, env.height
     cols = sorted(int(k) for k in zones)
@@ -512,6 +527,8 @@ def zone_distances(
                     out[k] = d
             if hit == wanted:
                 break
+        if (found or d == 0) and enough is not None and enough(dict(out), d):
+            break
         nxt: list[np.ndarray] = []
         for nb in _shifts(front, w, n):
             nb = nb[passable[nb] & ~seen[nb]]

@@ -1,72 +1,104 @@
-"""Cells the planner's first region is sure to hold, found without a search.
+"""Cells the planner's first region is sure to hold, found with small searches only.
 
 The planner refuses a model too large for memory (:mod:`rmpp.model_size`)
 on the size of the region it would be built over (:mod:`rmpp.reachability`);
 on a very large map the searches that find that region take seconds.  This
-module finds, with no search, a set of cells the first region holds whatever
-the searches find: when that set alone is too large, the model would be
-refused anyway, and the refusal comes at once.
+module finds, with searches confined to small windows, a set of cells the
+first region holds whatever the whole-grid searches find: when that set
+alone is too large, the model would be refused anyway, and the refusal comes
+at once.
 
-Why the staircase cells are in the region (the argument relied on)
-------------------------------------------------------------------
+Why the claimed cells are in the region (the argument relied on)
+----------------------------------------------------------------
 Distances here are the region's: moves on the undirected grid of cells a
 robot may enter (passable cells and the robots' own), and no robot is pinned
 (with pinned robots nothing is claimed).  A move distance is never shorter
-than the Manhattan distance; along a *staircase* (a path whose every step
-goes the same way in x, or in y, as the one from its start to its end) it
-equals it.
+than the Manhattan distance, and a path found inside a window of the grid is
+a path of the grid, so a distance inside a window is never shorter than the
+grid's.  Hence for a robot ``s``, a cell set ``U`` and a limit ``L``, every
+cell ``x`` with ``d^W_s(x) + d^W_U(x) <= L`` (distances inside a window
+``W``) has ``d_s(x) + d_U(x) <= L``: it lies on a path from ``s`` to ``U`` of
+at most ``L`` moves.  Such cells are claimed in two cases.
 
-Take a clause ``C`` of positive zones in the goal's CNF (none of them fixed
-inactive by a unit ``!k``), its cells ``U_C`` (passable, some zone of ``C``
-with ``P > 0``), and the pair (robot ``s``, cell ``u`` of ``U_C``) of least
-Manhattan distance.  When a staircase of passable cells joins ``s`` to
-``u``, ``d(S, U_C) = |s - u|_1`` (no pair is closer by Manhattan, and this
-one is that close by moves), and every cell ``x`` on such a staircase has
-``d_s(x) + d_u(x) = |s - u|_1`` (its two parts are staircases).  Those cells
-(a dynamic programme over the box of ``s`` and ``u``: reachable from ``s``
-by staircase, and reaching ``u``) are in the region of every budget the
-planner tries:
+* **No two positive clauses have disjoint cells** (a positive clause has
+  only positive zone literals, its cells ``U_C`` are those a robot may end on
+  with ``P > 0`` for one of its zones).  The move bound (:mod:`rmpp.move_bound`)
+  then counts one clause at most, its ``rest`` is 0, and the planner builds
+  the plain region ``d_S(x) + d_R(x) <= M`` plus ``d_SR(x) <= M``, with ``R``
+  the cells of every zone of the goal not fixed inactive.  Its first budget
+  is ``M >= B(far)``, increasing in ``far``, the distance after which the
+  goal could hold judging zones by their distance from the robots
+  (``_reach_moves`` in :mod:`rmpp.planner`); ``B`` is the caller's
+  ``first_budget``.  With every distance replaced by its Manhattan lower
+  bound, ``far`` can only shrink, provided the same zones count as reachable
+  (``far``'s rule reads which zones are within ``d``, and which zones are
+  reachable at all): so each zone the goal wants active must be reached by
+  a window search first, and otherwise nothing is claimed this way.  Then
+  ``L = B(far_Manhattan) <= M`` and, for every zone ``k`` of ``R`` and any
+  robot ``s``, the cells with ``d^W_s(x) + d^W_{U_k}(x) <= L`` are in the
+  region (``d_S <= d_s``, ``d_R <= d_{U_k}``), and so are the cells with
+  ``d^W_s(x) <= L`` for a robot standing in ``R``.
+* **A positive clause ``C`` shares no cell with any other positive clause's.**
+  Then the bound counts ``C`` (it is reachable and disjoint from every other
+  counted clause) and the region holds ``d_{S_C}(x) + d_{U_C}(x) <= M - A_C``,
+  ``S_C`` the robots that reach ``U_C`` within that many moves.  The first
+  budget is at least ``A + clause_slack`` (the caller's), and ``A - A_C >=
+  d(S, U_C)`` (the assignment's robot for ``C`` makes at least that many
+  moves, the others cost at least ``A_C``).  So ``M - A_C >= L`` with ``L``
+  the least Manhattan distance from a robot to ``U_C`` plus the slack; a
+  cell with ``d^W_s(x) + d^W_{U_C}(x) <= L`` has ``d_s(U_C) <= L``, so ``s``
+  is in ``S_C`` and the cell is in the region.
 
-* without a move bound passed (:mod:`rmpp.move_bound`), the region holds
-  ``d_S(x) + d_R(x) <= M``, the zones of ``C`` are zones of ``R`` (they occur
-  positively and are not fixed inactive), and the first budget is at least
-  ``far``, the distance to the farthest needed zone, ``>= d(S, U_C)``;
-* with one, when ``C`` is counted, the region holds
-  ``d_{S_C}(x) + d_{U_C}(x) <= M - A_C``; the budget is at least the bound
-  ``A`` and ``A - A_C >= d(S, U_C)`` (the assignment's robot for ``C`` makes
-  at least that many moves, and the others cost at least ``A_C``); ``s`` is in
-  ``S_C`` (it reaches ``U_C`` within that many moves).
+Without ``first_budget`` the first case claims, per positive clause, the
+cells with ``d^W_s(x) + d^W_{U_C}(x) <= |s - u|_1`` for the pair (robot
+``s``, cell ``u``) of least Manhattan distance (the cells on a *staircase*,
+a path whose every step goes the same way in x, or in y, as the one from
+its start to its end): the first budget is at least ``far``, which is at
+least ``d(S, U_C)``, equal to ``|s - u|_1`` when such a path exists.
 
-So the cells are claimed for ``C`` when either case holds whatever the
-searches find: ``U_C`` shares no cell with any other positive clause's (the
-bound then counts ``C``: it is reachable and disjoint from every other
-counted clause), or no two positive clauses have disjoint cells (the bound
-then counts one clause at most, its ``rest`` is 0, and the planner builds
-the region without it).
+Each window is the box of the robot and its nearest cell of the set, widened
+by half the slack ``L - |s - u|_1`` (a cell farther out is more than ``L``
+moves from the two), and shrunk to at most ``_WINDOW_CELLS`` cells: a
+smaller window claims fewer cells, never a wrong one.  A box larger than that
+on its own keeps the staircase cells only (a dynamic programme over the box,
+no search).
 
 Budgets only grow from the first, and so do regions.  The union of these
-cells (with the robots' own) is therefore a lower bound on the cells (and its adjacent pairs on the
-moves) of every model the planner would build: a model estimate from it is
-an optimistic one, and over the limit the real one is too.
+cells (with the robots' own) is therefore a lower bound on the cells (and its
+adjacent pairs on the moves) of every model the planner would build: a model
+estimate from it is an optimistic one, and over the limit the real one is too.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from rmpp.boolean import CNF
 from rmpp.environment import Cell, Environment
-from rmpp.reachability import ZoneSupport, count_transitions, passable_cells
+from rmpp.reachability import (
+    UNREACHED,
+    ZoneSupport,
+    move_distances,
+)
 
 __all__ = ["RegionFloor", "region_floor"]
 
 #: Robot-by-zone-cell pairs compared per zone at most; a zone beyond it adds no box
 #: (the floor stays a lower bound, only a weaker one).
 _MAX_PAIRS = 4_000_000
+
+#: Robots searched at most to measure a set's distance (:func:`_measured`).
+_MEASURED_ROBOTS = 8
+#: Moves beyond the Manhattan distance the first robot's search allows for detours.
+_DETOUR = 32
+
+#: Largest window searched for one claim (cells): one compiled search of
+#: :func:`rmpp.reachability.move_distances`, a few milliseconds.
+_WINDOW_CELLS = 1 << 18
 
 
 @dataclass(frozen=True)
@@ -80,15 +112,54 @@ class RegionFloor:
     transitions:
         Transitions of the RMPN over those cells (two per adjacent pair).
     zones:
-        The clauses whose staircases were counted (``"b"``, ``"(b | c)"``).
-    mask:
-        ``(W * H,)`` bool, the cells; ``None`` when there are none.
+        The clauses or zones whose cells were counted (``"b"``, ``"(b | c)"``).
+    flat:
+        The cells' flat indices (``y * W + x``), sorted; ``None`` when there
+        are none.
     """
 
     cells: int = 0
     transitions: int = 0
     zones: tuple[str, ...] = ()
-    mask: np.ndarray | None = field(default=None, repr=False)
+    flat: np.ndarray | None = field(default=None, repr=False)
+
+
+class _Passable:
+    """The cells a robot may enter (and the robots' own), read per window or per cell.
+
+    What :func:`rmpp.reachability.passable_cells` gives with the robots'
+    cells set, without a pass over the whole grid: indexing with two slices
+    gives that window as a 2-D bool array, :meth:`of` the value of flat cells.
+    """
+
+    def __init__(self, env: Environment, tau_obs: float, avoid: np.ndarray, robots: np.ndarray):
+        self.obst = env.obstacle_prob
+        self.shape = self.obst.shape
+        self.tau_obs = tau_obs
+        self.avoid = avoid
+        self.robots = robots
+
+    def of(self, flat: np.ndarray) -> np.ndarray:
+        o = self.obst.reshape(-1)[flat]
+        ok = (o < 1.0) & (o <= self.tau_obs) & ~np.isin(flat, self.avoid)
+        return ok | np.isin(flat, self.robots)
+
+    def __getitem__(self, where: tuple[slice, slice]) -> np.ndarray:
+        rows, cols = where
+        h, w = self.shape
+        y0, y1, _ = rows.indices(h)
+        x0, x1, _ = cols.indices(w)
+        o = self.obst[y0:y1, x0:x1]
+        ok = (o < 1.0) & (o <= self.tau_obs)
+        for flat, value in ((self.avoid, False), (self.robots, True)):
+            fy, fx = np.divmod(flat, w)
+            inside = (fy >= y0) & (fy < y1) & (fx >= x0) & (fx < x1)
+            ok[fy[inside] - y0, fx[inside] - x0] = value
+        return ok
+
+
+#: A grid of cells a robot may enter: a 2-D bool array, or read per window.
+_Grid = np.ndarray | _Passable
 
 
 def _forward(free: np.ndarray) -> np.ndarray:
@@ -109,7 +180,7 @@ def _forward(free: np.ndarray) -> np.ndarray:
     return out
 
 
-def _staircase_cells(grid: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> np.ndarray | None:
+def _staircase_cells(grid: _Grid, a: tuple[int, int], b: tuple[int, int]) -> np.ndarray | None:
     """Cells of the box of ``a`` and ``b`` (``(x, y)``) on a monotone path between them.
 
     ``None`` when no path from ``a`` to ``b`` of ``|a - b|_1`` steps through
@@ -133,6 +204,175 @@ def _staircase_cells(grid: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -
     return (fwd & back)[fy, fx]
 
 
+@dataclass(frozen=True)
+class _Nearest:
+    """A robot, a cell of a set near it, and a lower bound of the set's distance.
+
+    ``manhattan`` is the pair's Manhattan distance; ``bound`` a lower bound
+    of ``d(S, U)`` (the least move distance from a robot to the set): the
+    least Manhattan distance, or with ``exact`` the distance itself, which
+    the pair's robot attains.
+    """
+
+    robot: tuple[int, int]
+    cell: tuple[int, int]
+    manhattan: int
+    bound: int = 0
+    exact: bool = False
+
+
+def _nearest(rx: np.ndarray, ry: np.ndarray, cells: np.ndarray, w: int) -> _Nearest | None:
+    """The (robot, cell) pair of least Manhattan distance; None when too many pairs."""
+    if cells.size == 0 or cells.size * rx.size > _MAX_PAIRS:
+        return None
+    ux, uy = cells % w, cells // w
+    man = np.abs(rx[:, None] - ux[None, :]) + np.abs(ry[:, None] - uy[None, :])
+    i, j = np.unravel_index(int(np.argmin(man)), man.shape)
+    m = int(man[i, j])
+    return _Nearest((int(rx[i]), int(ry[i])), (int(ux[j]), int(uy[j])), m, bound=m)
+
+
+def _measured(grid: _Grid, rx: np.ndarray, ry: np.ndarray, cells: np.ndarray) -> _Nearest | None:
+    """:func:`_nearest` with ``d(S, U)`` itself when small windows can prove it.
+
+    A path of ``l`` moves from ``s`` to ``u`` never leaves the box of the two
+    widened by ``(l - |s - u|_1) / 2``.  So, with ``UB`` the distance found
+    from the nearest robot in a slightly widened box, a search from each
+    robot within ``UB`` (Manhattan) of ``U``, in its box with the cells of
+    ``U`` within ``UB`` of it widened by ``(UB - its Manhattan distance) /
+    2``, finds its distance exactly when it is at most ``UB``: the least of
+    them is ``d(S, U)``.  Falls back to the Manhattan pair when a box is too
+    large or there are too many robots to search.
+    """
+    h, w = grid.shape
+    near = _nearest(rx, ry, cells, w)
+    if near is None:
+        return None
+    ux, uy = cells % w, cells // w
+    man = np.abs(rx[:, None] - ux[None, :]) + np.abs(ry[:, None] - uy[None, :])
+    per_robot = man.min(axis=1)
+    best: _Nearest | None = None
+    upper = None
+    for i in np.argsort(per_robot, kind="stable")[:_MEASURED_ROBOTS]:
+        m_s = int(per_robot[i])
+        if upper is not None and m_s >= upper:
+            break  # no farther robot (by Manhattan) can be nearer by moves
+        ell = upper if upper is not None else m_s + 2 * _DETOUR
+        close = man[i] <= ell
+        xs = np.concatenate([[rx[i]], ux[close]])
+        ys = np.concatenate([[ry[i]], uy[close]])
+        pad = (ell - m_s + 1) // 2
+        box = (
+            max(int(xs.min()) - pad, 0),
+            min(int(xs.max()) + pad, w - 1),
+            max(int(ys.min()) - pad, 0),
+            min(int(ys.max()) + pad, h - 1),
+        )
+        if (box[1] - box[0] + 1) * (box[3] - box[2] + 1) > _WINDOW_CELLS:
+            return near  # a robot that could be nearer is not searched: unknown
+        robot = np.asarray([ry[i] * w + rx[i]], dtype=np.int64)
+        d, flat = _window_distances(grid, box, robot, ell)
+        hit = np.flatnonzero(np.isin(flat, cells) & (d != UNREACHED))
+        if hit.size == 0:
+            if upper is None:
+                return near  # the first robot's path detours more: unknown
+            continue  # this robot is farther than the best one
+        k = hit[np.argmin(d[hit])]
+        if upper is None or int(d[k]) < upper:
+            upper = int(d[k])
+            cx, cy = int(flat[k] % w), int(flat[k] // w)
+            pair = (int(rx[i]), int(ry[i])), (cx, cy)
+            m_pair = abs(pair[0][0] - cx) + abs(pair[0][1] - cy)
+            best = _Nearest(pair[0], pair[1], m_pair, bound=upper, exact=True)
+    else:
+        if per_robot.size > _MEASURED_ROBOTS and upper is not None:
+            if int(np.sort(per_robot)[_MEASURED_ROBOTS]) < upper:
+                return near  # robots left unsearched could be nearer
+    return best or near
+
+
+def _window(near: _Nearest, limit: int, w: int, h: int) -> tuple[int, int, int, int] | None:
+    """``(x0, x1, y0, y1)`` inclusive: the pair's box widened by half the slack, capped.
+
+    ``None`` when the box alone has more than ``_WINDOW_CELLS`` cells.
+    """
+    (ax, ay), (bx, by) = near.robot, near.cell
+    x0, x1 = sorted((ax, bx))
+    y0, y1 = sorted((ay, by))
+    side_x, side_y = x1 - x0 + 1, y1 - y0 + 1
+    if side_x * side_y > _WINDOW_CELLS:
+        return None
+    # the largest pad with (side_x + 2 pad) (side_y + 2 pad) <= _WINDOW_CELLS
+    fit = (np.sqrt((side_x - side_y) ** 2 + 4 * _WINDOW_CELLS) - side_x - side_y) / 4
+    pad = max(min((limit - near.manhattan + 1) // 2, int(np.floor(fit))), 0)
+    return (max(x0 - pad, 0), min(x1 + pad, w - 1), max(y0 - pad, 0), min(y1 + pad, h - 1))
+
+
+def _window_distances(
+    grid: _Grid, box: tuple[int, int, int, int], sources: np.ndarray, limit: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Move distances inside ``box`` from the flat grid cells ``sources`` (those in it).
+
+    Returns ``(dist, flat)``: the window's distances (:data:`UNREACHED`
+    beyond ``limit``) and the grid's flat index of each window cell.
+    """
+    h, w = grid.shape
+    x0, x1, y0, y1 = box
+    ww, wh = x1 - x0 + 1, y1 - y0 + 1
+    sub = grid[y0 : y1 + 1, x0 : x1 + 1].reshape(-1)
+    sx, sy = sources % w, sources // w
+    inside = (sx >= x0) & (sx <= x1) & (sy >= y0) & (sy <= y1)
+    local = (sy[inside] - y0) * ww + (sx[inside] - x0)
+    dist, _ = move_distances(ww, wh, sub, local, limit)
+    ly, lx = np.divmod(np.arange(ww * wh, dtype=np.int64), ww)
+    return dist, (ly + y0) * w + (lx + x0)
+
+
+def _claim(
+    grid: _Grid, near: _Nearest, cells: np.ndarray, limit: int
+) -> tuple[np.ndarray, bool] | None:
+    """Cells with ``d^W_s(x) + d^W_U(x) <= limit`` in the pair's window (module docstring).
+
+    ``grid`` is the 2-D bool of cells a robot may enter (the robot's own
+    included), ``cells`` the flat indices of ``U``.  Returns ``(flat cells,
+    reached)``, ``reached`` True when the window holds a path from the robot
+    to ``U`` of at most ``limit`` moves; ``None`` when ``limit`` is below the
+    pair's Manhattan distance (no such path anywhere).
+    """
+    h, w = grid.shape
+    if limit < near.manhattan:
+        return None
+    box = _window(near, limit, w, h)
+    if box is None:  # too large to search: the staircase cells only
+        on = _staircase_cells(grid, near.robot, near.cell)
+        if on is None:
+            return np.zeros(0, dtype=np.int64), False
+        x0, y0 = min(near.robot[0], near.cell[0]), min(near.robot[1], near.cell[1])
+        ys, xs = np.nonzero(on)
+        return (ys + y0) * w + (xs + x0), True
+    robot = np.asarray([near.robot[1] * w + near.robot[0]], dtype=np.int64)
+    d_s, flat = _window_distances(grid, box, robot, limit)
+    d_u, _ = _window_distances(grid, box, cells, limit)
+    both = (d_s != UNREACHED) & (d_u != UNREACHED)
+    within = both & (np.where(both, d_s.astype(np.int64) + d_u, limit + 1) <= limit)
+    got = flat[within]
+    return got, bool(got.size)
+
+
+def _diamond(grid: _Grid, robot: tuple[int, int], limit: int) -> np.ndarray:
+    """Flat cells within ``limit`` moves of ``robot``, searched in a capped window."""
+    h, w = grid.shape
+    box = _window(_Nearest(robot, robot, 0), 2 * limit, w, h)
+    assert box is not None  # a one-cell box always fits
+    d, flat = _window_distances(grid, box, np.asarray([robot[1] * w + robot[0]]), limit)
+    return flat[d != UNREACHED]
+
+
+def _name(zones: Sequence[int]) -> str:
+    names = [chr(ord("b") + k) for k in zones]
+    return names[0] if len(names) == 1 else "(" + " | ".join(names) + ")"
+
+
 def region_floor(
     env: Environment,
     starts: Sequence[Cell],
@@ -142,8 +382,12 @@ def region_floor(
     tau_obs: float,
     avoid_cells: Collection[Cell] = (),
     pinned_cells: Collection[Cell] = (),
+    wanted: Collection[int] = (),
+    first_budget: Callable[[Mapping[int, int]], int] | None = None,
+    clause_slack: int = 0,
+    enough: Callable[[int, int], bool] | None = None,
 ) -> RegionFloor:
-    """A lower bound on the planner's region for ``cnf``, without a search.
+    """A lower bound on the planner's region for ``cnf``, without a whole-grid search.
 
     Parameters
     ----------
@@ -157,13 +401,28 @@ def region_floor(
         ``rmpp.reachability.zone_support(env)``.
     tau_obs, avoid_cells, pinned_cells:
         As for :func:`rmpp.planner.plan`; with pinned cells nothing is claimed.
+    wanted:
+        The zones (0-based) whose distances the planner's first budget reads
+        (those the goal does not only negate).
+    first_budget:
+        The planner's first budget, a lower bound of it, from lower bounds of
+        the distances of the ``wanted`` zones (zone -> moves; zones with no
+        cell a robot may stand on left out); nondecreasing in each.  ``None``:
+        the budget is only known to be at least the distance to every
+        positive clause.
+    clause_slack:
+        The first budget exceeds the move bound's ``total`` by at least this.
+    enough:
+        ``enough(cells, transitions)`` True stops the claims there (the
+        floor is already large enough for the caller: a model that large
+        would be refused).
 
     Returns
     -------
     RegionFloor
-        All zero when no box qualifies (see the module docstring).
+        All zero when nothing qualifies (see the module docstring).
     """
-    w, h = env.width, env.height
+    w = env.width
     if pinned_cells or not starts:
         return RegionFloor()
     positive = sorted(
@@ -174,58 +433,140 @@ def region_floor(
         }
     )
     off = {ord(v) - ord("b") for v, pos in cnf.unit_values().items() if pos is False}
-    if not positive:
-        return RegionFloor()
-    step = passable_cells(env, tau_obs, avoid_cells=avoid_cells)
-    robots = np.asarray([y * w + x for x, y in starts], dtype=np.int64)
-    step[robots] = True
-    grid = step.reshape(h, w)
-    # U_C of each clause, as the move bound has it (zone cells a robot may stand on)
-    cells_of = {
-        c: np.unique(support.cells[np.isin(support.zones, c) & step[support.cells]])
-        for c in positive
-    }
-    disjoint_from_all = {
-        c: all(
-            np.intersect1d(cells_of[c], cells_of[o], assume_unique=True).size == 0
-            for o in positive
-            if o != c
-        )
-        for c in positive
-    }
+    robots = np.unique(np.asarray([y * w + x for x, y in starts], dtype=np.int64))
+    avoid = np.unique(np.asarray([y * w + x for x, y in avoid_cells], dtype=np.int64))
+    grid = _Passable(env, tau_obs, avoid, robots)
+    floor = _Floor(w, robots, enough)
+    memo: dict[tuple[int, ...], np.ndarray] = {}
+
+    def cells_of(zones: Collection[int]) -> np.ndarray:
+        # U of zones as the move bound and the region have it (cells a robot may stand on)
+        key = tuple(sorted(zones))
+        if key not in memo:
+            found = np.unique(support.cells[np.isin(support.zones, np.asarray(key))])
+            memo[key] = found[grid.of(found)]
+        return memo[key]
+
+    clause_cells = {c: cells_of(c) for c in positive}
+
+    def disjoint(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
+        return np.intersect1d(clause_cells[a], clause_cells[b], assume_unique=True).size == 0
+
     # no two clauses with disjoint cells: the move bound counts one clause at most, so
     # its rest is 0 and the region is the plain one (module docstring)
-    plain_only = not any(
-        np.intersect1d(cells_of[c], cells_of[o], assume_unique=True).size == 0
-        for c, o in itertools.combinations(positive, 2)
-    )
+    plain_only = not any(disjoint(c, o) for c, o in itertools.combinations(positive, 2))
     rx, ry = robots % w, robots // w
-    floor = np.zeros((h, w), dtype=bool)
-    counted = []
+    if plain_only and first_budget is not None:
+        _claim_plain(grid, rx, ry, cnf, off, wanted, first_budget, cells_of, floor)
     for c in positive:
-        mine = cells_of[c]
-        if off & set(c) or mine.size == 0 or mine.size * robots.size > _MAX_PAIRS:
+        mine = clause_cells[c]
+        if floor.full or off & set(c) or mine.size == 0:
             continue
-        if not (plain_only or disjoint_from_all[c]):
+        alone = all(disjoint(c, o) for o in positive if o != c)
+        if not (plain_only or alone):
             continue  # the move bound may count it or not: nothing is sure
-        ux, uy = mine % w, mine // w
-        man = np.abs(rx[:, None] - ux[None, :]) + np.abs(ry[:, None] - uy[None, :])
-        i, j = np.unravel_index(int(np.argmin(man)), man.shape)
-        on = _staircase_cells(grid, (int(rx[i]), int(ry[i])), (int(ux[j]), int(uy[j])))
-        if on is None:
-            continue  # no monotone path: the move distance may exceed the Manhattan one
-        x0, x1 = sorted((int(rx[i]), int(ux[j])))
-        y0, y1 = sorted((int(ry[i]), int(uy[j])))
-        floor[y0 : y1 + 1, x0 : x1 + 1] |= on
-        names = [chr(ord("b") + k) for k in c]
-        counted.append(names[0] if len(names) == 1 else "(" + " | ".join(names) + ")")
-    box_mask = floor.reshape(-1)
-    if not counted:
-        return RegionFloor()
-    box_mask[robots] = True
-    return RegionFloor(
-        cells=int(np.count_nonzero(box_mask)),
-        transitions=count_transitions(w, h, box_mask),
-        zones=tuple(counted),
-        mask=box_mask,
+        near = _measured(grid, rx, ry, mine)
+        if near is None:
+            continue
+        # counted by the bound: the budget is clause_slack above it; otherwise above far
+        limit = near.bound + (clause_slack if alone and not plain_only else 0)
+        got = _claim(grid, near, mine, limit)
+        if got is not None and got[1]:
+            floor.add(got[0], _name(c))
+    return floor.result()
+
+
+class _Floor:
+    """The claimed cells so far, kept sparse (a sorted array of flat indices)."""
+
+    def __init__(self, width: int, robots: np.ndarray, enough: Callable[[int, int], bool] | None):
+        self.width = width
+        self.cells = robots
+        self.names: list[str] = []
+        self.enough = enough
+        self.full = False
+
+    def add(self, cells: np.ndarray, name: str) -> None:
+        # both sorted: a stable sort of the two runs is a merge (np.union1d hashes, 10x slower)
+        both = np.concatenate([self.cells, np.asarray(cells, dtype=np.int64)])
+        both.sort(kind="stable")
+        self.cells = both[np.concatenate([[True], both[1:] != both[:-1]])]
+        if name not in self.names:
+            self.names.append(name)
+        if self.enough is not None and self.enough(self.cells.size, self.transitions()):
+            self.full = True
+
+    def transitions(self) -> int:
+        """Two per pair of claimed cells side by side (:func:`count_transitions`)."""
+        c, w = self.cells, self.width
+        pairs = 0
+        for nb in (c[(c % w) < w - 1] + 1, c + w):  # the right and the upper neighbour
+            at = np.minimum(np.searchsorted(c, nb), c.size - 1)
+            pairs += int(np.count_nonzero(c[at] == nb))
+        return 2 * pairs
+
+    def result(self) -> RegionFloor:
+        if not self.names:
+            return RegionFloor()
+        return RegionFloor(
+            cells=int(self.cells.size),
+            transitions=self.transitions(),
+            zones=tuple(self.names),
+            flat=self.cells,
+        )
+
+
+def _claim_plain(
+    grid: _Grid,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    cnf: CNF,
+    off: set[int],
+    wanted: Collection[int],
+    first_budget: Callable[[Mapping[int, int]], int],
+    cells_of: Callable[[Collection[int]], np.ndarray],
+    floor: _Floor,
+) -> None:
+    """The plain region's cells for the first budget's lower bound (module docstring, case 1)."""
+    h, w = grid.shape
+    goal_zones = sorted({ord(v) - ord("b") for v in cnf.zones})
+    zones = sorted(set(goal_zones) | {int(k) for k in wanted})
+    pairs = {k: _measured(grid, rx, ry, cells_of([k])) for k in zones}
+    near = {k: p for k, p in pairs.items() if p is not None}
+    wanted_here = [int(k) for k in wanted if cells_of([k]).size]
+    if any(k not in near for k in wanted_here):
+        return  # a wanted zone too large to measure: its distance is unknown
+    limit = int(first_budget({k: near[k].bound for k in wanted_here}))
+    # far's rule reads which zones are reachable: each wanted one must be, by a real
+    # path: a measured distance, a staircase beyond the limit, the others by their claim
+    for k in wanted_here:
+        pair = near[k]
+        if pair.exact or pair.manhattan <= limit:
+            continue
+        if _staircase_cells(grid, pair.robot, pair.cell) is None:
+            return
+    # every wanted zone must be reached before any claim holds; the nearest first
+    mine = [k for k in goal_zones if k not in off and k in near]
+    first = sorted(
+        (k for k in wanted_here if near[k].manhattan <= limit), key=lambda k: near[k].manhattan
     )
+    claims: dict[int, np.ndarray] = {}
+    for k in first:
+        got = _claim(grid, near[k], cells_of([k]), limit)
+        if got is None or not got[1]:
+            return  # not shown reachable: nothing of this case holds
+        claims[k] = got[0]
+    for k in first:
+        if k in mine:
+            floor.add(claims[k], _name([k]))
+    for k in sorted((k for k in mine if k not in claims), key=lambda k: near[k].manhattan):
+        if floor.full:
+            return
+        got = _claim(grid, near[k], cells_of([k]), limit)
+        if got is not None and got[1]:
+            floor.add(got[0], _name([k]))
+    for x, y in zip(rx, ry):  # a robot in R: every cell within the budget of it
+        for k in mine:
+            if not floor.full and np.isin(y * w + x, cells_of([k])):
+                floor.add(_diamond(grid, (int(x), int(y)), limit), _name([k]))
+                break

@@ -13,10 +13,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rmpp.boolean import parse_boolean, zone_polarity
+from rmpp.boolean import parse_boolean, to_nnf, zone_polarity
 from rmpp.environment import Environment
 from rmpp.logic import evaluate, variables
-from rmpp.planner import _reach_moves, clear_model_cache, plan
+from rmpp.planner import _goal_within, _reach_moves, clear_model_cache, plan
 from rmpp.reachability import zone_distances
 from rmpp.scenario import PlannerParams
 
@@ -92,6 +92,31 @@ def test_zone_distances_match_a_plain_bfs(case):
             assert got[k] == min(ds)
         else:
             assert k not in got
+
+
+@settings(max_examples=60, deadline=None)
+@given(family_instances())
+def test_the_early_stop_keeps_far(case):
+    """zone_distances stopped once the goal could hold gives the planner the same far as
+    the full search, and every distance it does return is the full search's."""
+    env, starts, goal = case
+    nnf = to_nnf(parse_boolean(goal))
+    wanted = [ord(z) - ord("b") for z, how in zone_polarity(nnf).items() if how != "neg"]
+    full = zone_distances(env, starts, wanted, tau_obs=0.5)
+    named = {chr(ord("b") + k): d for k, d in full.items()}
+    calls = []
+
+    def enough(found, d):
+        calls.append((dict(found), d))
+        return _goal_within(nnf, {chr(ord("b") + k): v for k, v in found.items()}, d)
+
+    early = zone_distances(env, starts, wanted, tau_obs=0.5, enough=enough)
+    assert all(full[k] == d for k, d in early.items())
+    assert _reach_moves(nnf, {chr(ord("b") + k): d for k, d in early.items()}) == _reach_moves(
+        nnf, named
+    )
+    for found, d in calls:  # asked with the zones within d, all at their distance
+        assert found == {k: v for k, v in full.items() if v <= d}
 
 
 def _two_ends(width: int) -> tuple[Environment, list]:

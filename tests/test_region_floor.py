@@ -13,12 +13,20 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import rmpp.planner as planner
+import rmpp.reachability as reachability
+import rmpp.region_floor as region_floor_module
 from rmpp.boolean import to_cnf
 from rmpp.environment import Environment
 from rmpp.errors import ModelTooLarge
 from rmpp.planner import clear_model_cache, goal_formula, plan
-from rmpp.reachability import zone_support
-from rmpp.region_floor import _staircase_cells, region_floor
+from rmpp.reachability import (
+    UNREACHED,
+    count_transitions,
+    move_distances,
+    passable_cells,
+    zone_support,
+)
+from rmpp.region_floor import _measured, _Passable, _staircase_cells, region_floor
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_move_bound import _zoned, family_instances  # noqa: E402
@@ -84,38 +92,102 @@ def open_instances(draw):
 
 
 def _first_region(env, starts, goal, monkeypatch):
-    """The mask of the first region the planner builds (``None``: it builds none)."""
-    seen = []
-    real = planner.budget_region
+    """The first region the planner builds (mask; ``None``: it builds none) and the floor
+    the planner found (a :class:`RegionFloor`)."""
+    seen, floors = [], []
+    real, real_floor = planner.budget_region, planner.region_floor
 
     def spy(*a, **k):
         r = real(*a, **k)
         seen.append(r.mask.copy())
         return r
 
+    def spy_floor(*a, **k):
+        f = real_floor(*a, **k)
+        floors.append(f)
+        return f
+
     monkeypatch.setattr(planner, "budget_region", spy)
+    monkeypatch.setattr(planner, "region_floor", spy_floor)
     clear_model_cache()
     plan(env, starts, goal)
-    return seen[0] if seen else None
+    return (seen[0] if seen else None), (floors[0] if floors else None)
 
 
-@settings(max_examples=60, deadline=None)
+def _assert_inside(floor, region, env, starts):
+    assert floor.flat is not None and floor.cells == floor.flat.size
+    mask = np.zeros(env.width * env.height, dtype=bool)
+    mask[floor.flat] = True
+    assert np.all(region[mask]), np.argwhere(mask & ~region)
+    assert mask[[y * env.width + x for x, y in starts]].all()
+    assert floor.transitions == count_transitions(env.width, env.height, mask)
+
+
+@settings(max_examples=80, deadline=None)
 @given(st.one_of(open_instances(), family_instances()))
 def test_the_floor_is_inside_the_first_region(case):
     """Every cell the floor counts is in the first region the planner builds (so in every
-    later one), on open maps with scattered obstacles, warehouses and random maps."""
+    later one), on open maps with scattered obstacles, warehouses and random maps: the
+    floor of the shortest paths alone, and the one the planner finds with its first
+    budget's lower bound (paths with slack, robots standing in zones).  Its transitions
+    are those of its cells."""
     env, starts, goal = case
     cnf = to_cnf(goal_formula(goal, env))
     support = zone_support(env)
-    floor = region_floor(env, starts, cnf, support, tau_obs=0.5)
-    assume(floor.cells > 0)
+    bare = region_floor(env, starts, cnf, support, tau_obs=0.5)
     with pytest.MonkeyPatch.context() as mp:
-        region = _first_region(env, starts, goal, mp)
+        region, floor = _first_region(env, starts, goal, mp)
+    assume(bare.cells > 0 or (floor is not None and floor.cells > 0))
     assert region is not None
-    assert floor.mask is not None and floor.cells == int(floor.mask.sum())
-    assert np.all(region[floor.mask]), np.argwhere(floor.mask & ~region)
-    for x, y in starts:
-        assert floor.mask[y * env.width + x]
+    for f in (bare, floor):
+        if f is not None and f.cells:
+            _assert_inside(f, region, env, starts)
+    if bare.cells and floor is not None:  # the budget's bound only adds cells
+        assert floor.cells >= bare.cells
+
+
+@settings(max_examples=60, deadline=None)
+@given(open_instances(), st.integers(0, 40))
+def test_a_window_of_the_passable_cells_is_the_whole_grids(case, seed):
+    """_Passable per window and per cell agrees with passable_cells plus the robots' cells,
+    with avoided cells and robots standing on cells nobody may enter."""
+    env, starts, _ = case
+    rng = np.random.default_rng(seed)
+    w, h = env.width, env.height
+    avoid = [(int(x), int(y)) for x, y in zip(rng.integers(0, w, 4), rng.integers(0, h, 4))]
+    env.obstacle_prob[starts[0][1], starts[0][0]] = 0.9  # a robot on a cell nobody may enter
+    want = passable_cells(env, 0.5, avoid_cells=avoid)
+    robots = np.unique([y * w + x for x, y in starts])
+    want[robots] = True
+    grid = _Passable(env, 0.5, np.unique([y * w + x for x, y in avoid]), robots)
+    x0, x1 = sorted(rng.integers(0, w + 1, 2))
+    y0, y1 = sorted(rng.integers(0, h + 1, 2))
+    assert np.array_equal(grid[y0:y1, x0:x1], want.reshape(h, w)[y0:y1, x0:x1])
+    cells = rng.integers(0, w * h, 20)
+    assert np.array_equal(grid.of(cells), want[cells])
+
+
+def test_the_budgets_slack_claims_the_cells_around_the_nearer_zone():
+    """``b | (c & d)``: far is d's distance (30, b is 50 away), the first budget 42, so the
+    region holds c's ellipse with slack 32: every x with ``|x - s| + |x - c| <= 42``, where
+    the shortest paths alone give c's row."""
+    n = 60
+    env = Environment(n, n, np.zeros((n, n, 3)), np.zeros((n, n)))
+    env.zone_prob[30, 50, 0] = 0.9  # b: 50 moves along the robot's row
+    env.zone_prob[30, 10, 1] = 0.9  # c: 10 moves
+    env.zone_prob[0, 0, 2] = 0.9  # d: 30 moves
+    starts = [(0, 30)]
+    with pytest.MonkeyPatch.context() as mp:
+        region, floor = _first_region(env, starts, "b | (c & d)", mp)
+    assert floor is not None and region is not None
+    _assert_inside(floor, region, env, starts)
+    mask = np.zeros(n * n, dtype=bool)
+    mask[floor.flat] = True
+    g = mask.reshape(n, n)
+    ys, xs = np.mgrid[0:n, 0:n]
+    ellipse = xs + np.abs(ys - 30) + np.abs(xs - 10) + np.abs(ys - 30) <= 42
+    assert np.all(g[ellipse]) and g[30 + 16, 5] and not g[30 + 17, 5]  # d lies above
+    assert not g[30, 50]  # b is beyond the budget
 
 
 def test_pinned_robots_or_no_positive_clause_give_no_floor():
@@ -141,9 +213,23 @@ def _far_zones(n: int):
     return env, [(0, 0), (1, 0)]
 
 
+def _planners_floors(mp) -> list:
+    """The floors ``plan`` finds from now on (region_floor spied on)."""
+    floors: list = []
+    real = planner.region_floor
+
+    def spy(*a, **k):
+        floors.append(real(*a, **k))
+        return floors[-1]
+
+    mp.setattr(planner, "region_floor", spy)
+    return floors
+
+
 def test_an_oversize_model_is_refused_before_any_search(monkeypatch):
     """The floor alone is over the limit: refused with "at least", the estimate and the
-    limit in the message, and none of the searches run (they would raise here)."""
+    limit in the message, and none of the searches run (they would raise here).  The
+    floor stops claiming once over the limit."""
     monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "300")
 
     def no_search(*a, **k):
@@ -152,18 +238,27 @@ def test_an_oversize_model_is_refused_before_any_search(monkeypatch):
     for name in ("zone_distances", "goal_move_bound", "budget_region"):
         monkeypatch.setattr(planner, name, no_search)
     env, starts = _far_zones(600)
+    floors = _planners_floors(monkeypatch)
     with pytest.raises(ModelTooLarge) as err:
         plan(env, starts, "b & c")
     msg = str(err.value)
-    floor = region_floor(
+    floor = floors[-1]
+    assert f"at least {floor.cells:,} cells" in msg and f"{floor.transitions:,} moves" in msg
+    assert "300 MB allowed" in msg and "RMPP_MODEL_MEMORY_MB" in msg
+    assert err.value.needed_bytes > err.value.limit_bytes == 300 * 2**20
+    # b's box alone is over 300 MB: c is not claimed
+    assert floor.zones == ("b",)
+    bare = region_floor(
         env, starts, to_cnf(goal_formula("b & c", env)), zone_support(env), tau_obs=0.5
     )
     # robot (1, 0) to b's corner (597, 597): a full 597 x 598 box; robot (0, 0) to c's
     # (0, 597): the column x = 0 beside it
-    assert floor.cells == 597 * 598 + 598 and floor.zones == ("b", "c")
-    assert f"at least {floor.cells:,} cells" in msg and f"{floor.transitions:,} moves" in msg
-    assert "300 MB allowed" in msg and "RMPP_MODEL_MEMORY_MB" in msg
-    assert err.value.needed_bytes > err.value.limit_bytes == 300 * 2**20
+    assert bare.cells == 597 * 598 + 598 and bare.zones == ("b", "c")
+    # with no limit to stop at, the planner's floor also has the bound's slack: more cells
+    monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "100000")
+    with pytest.raises(AssertionError, match="searched before refusing"):
+        plan(env, starts, "b & c")
+    assert floors[-1].cells > bare.cells and floors[-1].zones == ("b", "c")
 
 
 def test_a_large_map_the_region_makes_small_is_planned_under_a_small_limit(monkeypatch):
@@ -176,3 +271,50 @@ def test_a_large_map_the_region_makes_small_is_planned_under_a_small_limit(monke
     assert p.ok and p.n_moves == 2 and p.final_cells[0] == (12, 10)
     with pytest.raises(ModelTooLarge):
         plan(env, [(10, 10), (2000, 2000)], "b", restrict=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.one_of(open_instances(), family_instances()), st.sampled_from([1, 7, 64, 1 << 22]))
+def test_zone_support_read_in_blocks_is_the_whole_arrays(case, block):
+    """zone_support's blocks (any size, a zone cell on a block's edge) give the cells and
+    zones of every positive probability, in flat order."""
+    env, _, _ = case
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(reachability, "_SUPPORT_BLOCK", block)
+        sup = zone_support(env)
+    nz = env.zone_prob.shape[2]
+    flat = np.flatnonzero(env.zone_prob.reshape(-1) > 0.0)
+    assert np.array_equal(sup.cells, flat // nz) and np.array_equal(sup.zones, flat % nz)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.one_of(open_instances(), family_instances()), st.sampled_from([0, 2, 32]))
+def test_a_measured_distance_is_a_lower_bound_and_exact_when_it_says_so(case, detour):
+    """_measured against a whole-grid search from every robot: its bound never exceeds the
+    least move distance to the zone, equals it when marked exact, and the pair's robot
+    attains it; with a small detour allowance too (the first robot's path may not fit)."""
+    env, starts, _ = case
+    w, h = env.width, env.height
+    robots = np.unique([y * w + x for x, y in starts])
+    grid = _Passable(env, 0.5, np.zeros(0, dtype=np.int64), robots)
+    step = grid[0:h, 0:w].reshape(-1)
+    sup = zone_support(env)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(region_floor_module, "_DETOUR", detour)
+        for k in np.unique(sup.zones):
+            cells = np.unique(sup.cells[sup.zones == k])
+            cells = cells[step[cells]]
+            near = _measured(grid, robots % w, robots // w, cells)
+            if near is None:
+                continue
+            d, _ = move_distances(w, h, step, robots, w * h)
+            reach = d[cells][d[cells] != UNREACHED]
+            if reach.size == 0:
+                assert not near.exact
+                continue
+            assert near.bound <= int(reach.min())
+            if near.exact:
+                assert near.bound == int(reach.min())
+                rx, ry = near.robot
+                d_r, _ = move_distances(w, h, step, np.array([ry * w + rx]), w * h)
+                assert int(d_r[cells].min()) == near.bound
