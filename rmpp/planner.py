@@ -67,7 +67,7 @@ from rmpp.reachability import (
     zone_distances,
     zone_support,
 )
-from rmpp.region_floor import region_floor
+from rmpp.region_floor import RegionFloor, region_floor
 
 __all__ = ["Plan", "plan", "decompose", "goal_formula", "clear_model_cache"]
 
@@ -351,6 +351,14 @@ def _first_budget(far: int) -> int:
     return max(_FIRST_BUDGET, far + _FIRST_BUDGET // 2)
 
 
+def _floor_needed(free_cells: int, limit_bytes: int | None) -> bool:
+    """Whether a model over ``free_cells`` cells might be refused (else no floor is needed).
+
+    A grid's model has at most four transitions per cell.
+    """
+    return limit_bytes is None or estimate_bytes(free_cells, 4 * free_cells) > limit_bytes
+
+
 def _refused_at(limit_bytes: int | None):
     """``enough(cells, transitions)`` for :func:`region_floor`: a model that large is refused."""
     if limit_bytes is None:
@@ -495,20 +503,26 @@ def _solve_in_region(
             over_bound = _FIRST_BUDGET // 2
 
         # cells every region below is sure to hold (rmpp.region_floor): when they alone
-        # are too many, the first model would be refused; say so before the searches
-        floor = region_floor(
-            env,
-            starts,
-            cnf,
-            support,
-            tau_obs=params.tau_obs,
-            avoid_cells=avoid_cells,
-            pinned_cells=pinned_cells,
-            wanted=wanted,
-            first_budget=lambda man: _first_budget(_reach_moves(goal, named(man))),
-            clause_slack=over_bound,
-            enough=_refused_at(memory_limit_bytes()),
-        )
+        # are too many, the first model would be refused; say so before the searches.
+        # Not needed when even the whole grid's model would fit
+        limit_bytes = memory_limit_bytes()
+        floor = RegionFloor()
+        if _floor_needed(int(np.count_nonzero(placed)), limit_bytes):
+            floor = region_floor(
+                env,
+                starts,
+                cnf,
+                support,
+                tau_obs=params.tau_obs,
+                avoid_cells=avoid_cells,
+                pinned_cells=pinned_cells,
+                wanted=wanted,
+                first_budget=lambda man: _first_budget(_reach_moves(goal, named(man))),
+                # a clause's cells lie within far + FIRST/2 too when the bound is empty
+                # (fewer robots than clauses, tau <= 0): the smaller margin holds in both
+                clause_slack=min(over_bound, _FIRST_BUDGET // 2),
+                enough=_refused_at(limit_bytes),
+            )
         if floor.cells:
             zones = ", ".join(floor.zones)
             check_model_size(

@@ -39,15 +39,21 @@ at most ``L`` moves.  Such cells are claimed in two cases.
   region (``d_S <= d_s``, ``d_R <= d_{U_k}``), and so are the cells with
   ``d^W_s(x) <= L`` for a robot standing in ``R``.
 * **A positive clause ``C`` shares no cell with any other positive clause's.**
-  Then the bound counts ``C`` (it is reachable and disjoint from every other
-  counted clause) and the region holds ``d_{S_C}(x) + d_{U_C}(x) <= M - A_C``,
-  ``S_C`` the robots that reach ``U_C`` within that many moves.  The first
-  budget is at least ``A + clause_slack`` (the caller's), and ``A - A_C >=
-  d(S, U_C)`` (the assignment's robot for ``C`` makes at least that many
-  moves, the others cost at least ``A_C``).  So ``M - A_C >= L`` with ``L``
-  the least Manhattan distance from a robot to ``U_C`` plus the slack; a
-  cell with ``d^W_s(x) + d^W_{U_C}(x) <= L`` has ``d_s(U_C) <= L``, so ``s``
-  is in ``S_C`` and the cell is in the region.
+  When the bound counts ``C`` (it is reachable and disjoint from every other
+  counted clause) and its ``rest`` is positive, the region holds
+  ``d_{S_C}(x) + d_{U_C}(x) <= M - A_C``, ``S_C`` the robots that reach
+  ``U_C`` within that many moves.  The first budget is at least ``A`` plus
+  the caller's margin, and ``A - A_C >= d(S, U_C)`` (the assignment's robot
+  for ``C`` makes at least that many moves, the others cost at least
+  ``A_C``), so ``M - A_C >= d(S, U_C) + clause_slack``.  When the bound is
+  empty (fewer robots than clauses, ``tau <= 0``) or its ``rest`` is 0, the
+  plain region is built, with ``M`` at least ``far`` (``>= d(S, U_C)``,
+  ``C`` is a positive clause) plus the first budget's own margin, and at
+  least ``A + margin >= d(S, U_C) + margin`` with a bound; ``clause_slack``
+  is the smaller of the margins.  Either way the region holds every ``x``
+  with ``d_s(x) + d_{U_C}(x) <= L`` for ``L = d(S, U_C) + clause_slack``
+  (a lower bound of ``d`` in its place): such a cell has ``d_s(U_C) <= L``,
+  so ``s`` is in ``S_C``.
 
 Without ``first_budget`` the first case claims, per positive clause, the
 cells with ``d^W_s(x) + d^W_{U_C}(x) <= |s - u|_1`` for the pair (robot
@@ -411,7 +417,8 @@ def region_floor(
         the budget is only known to be at least the distance to every
         positive clause.
     clause_slack:
-        The first budget exceeds the move bound's ``total`` by at least this.
+        The first budget exceeds the distance of a clause sharing no cell
+        with another by at least this (module docstring, case 2).
     enough:
         ``enough(cells, transitions)`` True stops the claims there (the
         floor is already large enough for the caller: a model that large
@@ -473,7 +480,41 @@ def region_floor(
         got = _claim(grid, near, mine, limit)
         if got is not None and got[1]:
             floor.add(got[0], _name(c))
+            _claim_others(grid, rx, ry, mine, limit, near, floor, _name(c))
     return floor.result()
+
+
+def _claim_others(
+    grid: _Grid,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    cells: np.ndarray,
+    limit: int,
+    near: _Nearest,
+    floor: _Floor,
+    name: str,
+) -> None:
+    """The claims of the other robots within ``limit`` (Manhattan) of ``cells``, nearest first.
+
+    Whatever robot a cell's path starts from, ``d_S(x) <= d_s(x)``; a few robots
+    only (a search each).
+    """
+    w = grid.shape[1]
+    ux, uy = cells % w, cells // w
+    others = [i for i in range(rx.size) if (int(rx[i]), int(ry[i])) != near.robot]
+    if not others or cells.size * len(others) > _MAX_PAIRS:
+        return
+    sel = np.asarray(others)
+    man = np.abs(rx[sel, None] - ux[None, :]) + np.abs(ry[sel, None] - uy[None, :])
+    best = man.min(axis=1)
+    for j in np.argsort(best, kind="stable")[: _MEASURED_ROBOTS - 1]:
+        if floor.full or best[j] > limit:
+            return
+        i, u = int(sel[j]), int(np.argmin(man[j]))
+        pair = _Nearest((int(rx[i]), int(ry[i])), (int(ux[u]), int(uy[u])), int(best[j]))
+        got = _claim(grid, pair, cells, limit)
+        if got is not None and got[1]:
+            floor.add(got[0], name)
 
 
 class _Floor:
@@ -565,8 +606,13 @@ def _claim_plain(
         got = _claim(grid, near[k], cells_of([k]), limit)
         if got is not None and got[1]:
             floor.add(got[0], _name([k]))
-    for x, y in zip(rx, ry):  # a robot in R: every cell within the budget of it
-        for k in mine:
-            if not floor.full and np.isin(y * w + x, cells_of([k])):
-                floor.add(_diamond(grid, (int(x), int(y)), limit), _name([k]))
-                break
+    for k in sorted(mine, key=lambda k: near[k].manhattan):
+        if near[k].manhattan <= limit:
+            _claim_others(grid, rx, ry, cells_of([k]), limit, near[k], floor, _name([k]))
+    # a robot in R: every cell within the budget of it (a search each: a few robots only)
+    in_zone = {int(c): k for k in mine for c in cells_of([k])}
+    inside = [(x, y) for x, y in zip(rx, ry) if int(y * w + x) in in_zone]
+    for x, y in inside[:_MEASURED_ROBOTS]:
+        if floor.full:
+            return
+        floor.add(_diamond(grid, (int(x), int(y)), limit), _name([in_zone[int(y * w + x)]]))

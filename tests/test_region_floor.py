@@ -109,6 +109,7 @@ def _first_region(env, starts, goal, monkeypatch):
 
     monkeypatch.setattr(planner, "budget_region", spy)
     monkeypatch.setattr(planner, "region_floor", spy_floor)
+    monkeypatch.setattr(planner, "_floor_needed", lambda *a: True)  # small maps fit whole
     clear_model_cache()
     plan(env, starts, goal)
     return (seen[0] if seen else None), (floors[0] if floors else None)
@@ -256,6 +257,7 @@ def test_an_oversize_model_is_refused_before_any_search(monkeypatch):
     assert bare.cells == 597 * 598 + 598 and bare.zones == ("b", "c")
     # with no limit to stop at, the planner's floor also has the bound's slack: more cells
     monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "100000")
+    monkeypatch.setattr(planner, "_floor_needed", lambda *a: True)  # the grid fits whole
     with pytest.raises(AssertionError, match="searched before refusing"):
         plan(env, starts, "b & c")
     assert floors[-1].cells > bare.cells and floors[-1].zones == ("b", "c")
@@ -318,3 +320,17 @@ def test_a_measured_distance_is_a_lower_bound_and_exact_when_it_says_so(case, de
                 rx, ry = near.robot
                 d_r, _ = move_distances(w, h, step, np.array([ry * w + rx]), w * h)
                 assert int(d_r[cells].min()) == near.bound
+
+
+def test_no_floor_is_sought_when_the_whole_grids_model_fits(monkeypatch):
+    """A map whose whole model fits in the limit plans without the floor's searches; one
+    that does not seeks it (and plans: the region is small)."""
+    n = 60
+    env = Environment(n, n, np.zeros((n, n, 1)), np.zeros((n, n)))
+    env.zone_prob[0, 5, 0] = 0.9
+    floors = _planners_floors(monkeypatch)
+    monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "1000")
+    assert plan(env, [(0, 0)], "b").ok and floors == []
+    # 3,600 cells: 64 MB + 3,600 x (4 x 1,600 B + 400 B) = 87 MB for the whole grid
+    monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "80")
+    assert plan(env, [(0, 0)], "b").ok and len(floors) == 1 and 0 < floors[0].cells < 3600
