@@ -80,8 +80,11 @@ _cache_lock = threading.Lock()
 
 def clear_model_cache() -> None:
     """Forget every cached :class:`rmpp.milp.ModelStructure` (the next plans build afresh)."""
+    from rmpp.milp import colgen
+
     with _cache_lock:
         _structures.clear()
+    colgen.clear_path_columns()
 
 
 def _cached_structure(key: tuple) -> ModelStructure | None:

@@ -44,7 +44,9 @@ model's LP is solved as before; the answer is the same, only slower.
 
 from __future__ import annotations
 
+import threading
 import time
+from collections import OrderedDict
 
 import numpy as np
 import scipy.sparse as sp
@@ -105,13 +107,50 @@ def initial_columns(model: MilpModel) -> np.ndarray:
     place (room to keep paths apart when ``b = 1``).  Any set gives the same
     answer (module docstring); this one only makes the first LP close.
     """
-    from scipy.sparse.csgraph import dijkstra
-
     st = model.structure
     assert st is not None and model.start_places is not None
     n_s = st.kept.size
     keep = np.zeros(model.n_cols, dtype=bool)
     keep[n_s:] = True
+    keep[:n_s] = _path_columns(model)
+    # a row whose constant is outside its bounds needs some of its columns: a restricted
+    # LP without them would leave it out and miss that the whole model is infeasible
+    need = np.flatnonzero((model.row_lo > _TOL) | (model.row_hi < -_TOL))
+    if need.size:
+        keep[np.unique(model.A[need].indices)] = True
+    return keep
+
+
+#: The last models' path columns (:func:`_path_columns`): a goal's implicant splits
+#: share the moves, costs, zones and robots and differ in their rows only.
+_PATHS: OrderedDict = OrderedDict()
+_PATHS_LOCK = threading.Lock()
+
+
+def clear_path_columns() -> None:
+    """Forget the cached path columns (with the planner's structures)."""
+    with _PATHS_LOCK:
+        _PATHS.clear()
+
+
+def _path_columns(model: MilpModel) -> np.ndarray:
+    """The move part of :func:`initial_columns`: the zones' cheapest paths and their ring."""
+    from scipy.sparse.csgraph import dijkstra
+
+    st = model.structure
+    assert st is not None and model.start_places is not None
+    n_s = st.kept.size
+    key = (
+        id(st),
+        model.c[:n_s].tobytes(),
+        model.start_places.tobytes(),
+        tuple((k, v.tobytes()) for k, v in sorted(model.zone_places.items())),
+    )
+    with _PATHS_LOCK:
+        got = _PATHS.get(key)
+    if got is not None and got[0] is st:
+        return got[1]
+    keep = np.zeros(model.n_cols, dtype=bool)
     graph = move_graph(model)
     gt = graph.costs.T.tocsr()
     starts = model.start_places
@@ -122,19 +161,24 @@ def initial_columns(model: MilpModel) -> np.ndarray:
             gt, directed=True, indices=places, min_only=True, return_predecessors=True
         )
         cur = starts[pred[starts] >= 0]
+        tails, heads = [], []
         while cur.size:  # walk every robot one step toward the zone at a time
             nxt = pred[cur]
-            keep[graph.columns(cur, nxt)] = True
+            tails.append(cur)
+            heads.append(nxt)
             cur = nxt[pred[nxt] >= 0]
+        if tails:  # one column lookup for every step of every walk
+            keep[graph.columns(np.concatenate(tails), np.concatenate(heads))] = True
     on = _touched_places(model, keep)
     on[starts] = True
     keep[:n_s] |= on[st.src] | on[st.dst]
-    # a row whose constant is outside its bounds needs some of its columns: a restricted
-    # LP without them would leave it out and miss that the whole model is infeasible
-    need = np.flatnonzero((model.row_lo > _TOL) | (model.row_hi < -_TOL))
-    if need.size:
-        keep[np.unique(model.A[need].indices)] = True
-    return keep
+    out = keep[:n_s].copy()
+    out.setflags(write=False)
+    with _PATHS_LOCK:
+        _PATHS[key] = (st, out)
+        while len(_PATHS) > 4:
+            _PATHS.popitem(last=False)
+    return out
 
 
 def _price(model: MilpModel, keep: np.ndarray, row_dual: np.ndarray):
