@@ -140,6 +140,70 @@ def test_a_worker_batch_holds_at_most_the_target_of_predicted_work(tmp_path):
     assert runner.take(8, 2.0) == []
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.sampled_from("abc"), st.floats(0.1, 100.0), st.floats(0.0, 50.0)),
+        max_size=30,
+    )
+)
+def test_the_cost_model_is_each_groups_mean_rate(finished):
+    """Per group the mean of seconds / size; a group not seen yet gets UNSEEN_FACTOR times
+    the costliest mean; record says "reorder" at a group's first figure and when its mean
+    moves by more than REORDER_CHANGE; nothing measured: no prediction."""
+    m = batching.CostModel()
+    assert m.predict("a", 1.0) is None
+    seen: dict[str, list[float]] = {}
+    for g, size, sec in finished:
+        before = sum(seen[g]) / len(seen[g]) if g in seen else None
+        seen.setdefault(g, []).append(sec / size)
+        after = sum(seen[g]) / len(seen[g])
+        want = before is None or abs(after - before) > batching.REORDER_CHANGE * max(before, 1e-12)
+        assert m.record(g, size, sec) == want
+    means = {g: sum(v) / len(v) for g, v in seen.items()}
+    for g in "abc":
+        if g in means:
+            assert m.rate(g) == pytest.approx(means[g])
+            assert m.predict(g, 3.0) == pytest.approx(3.0 * means[g])
+        elif means:
+            assert m.rate(g) == pytest.approx(batching.UNSEEN_FACTOR * max(means.values()))
+        else:
+            assert m.rate(g) is None
+    assert not m.record("a", 0.0, 1.0) and not m.record("a", 1.0, float("nan"))
+
+
+def test_a_costly_group_measured_goes_first(tmp_path):
+    """Two generators with the same work estimates: once a task of one proves costlier
+    per unit, its waiting tasks move ahead of the other's; a group not measured yet goes
+    ahead of the measured ones (it may be the costliest)."""
+    from rmpp.evaluation.runner import _Progress, _Runner, _Sink
+
+    g = {"zones": 1, "cells_per_zone": 2, "goal": "all", "robots": 1, "width": 5, "height": 5}
+    spec = spec_from_dict(
+        {
+            "name": "g",
+            "out": str(tmp_path / "res"),
+            "worlds": 1,
+            "seeds": [0, 1, 2],
+            "generators": [{**g, "name": "cheap"}, {**g, "name": "dear"}, {**g, "name": "new"}],
+        }
+    )
+    tasks = spec.tasks()  # cheap 0-2, dear 0-2, new 0-2: equal estimates
+    sink = _Sink(ResultStore(rows_dir(tmp_path / "res")), _Progress(9, 0, False))
+    runner = _Runner(tasks, sink)  # not started: a queue
+    first = runner.take(1)[0]
+    runner.record(first, 1.0)  # the probe (cheap seed 0): 1 s, kept for largest_first
+    runner.largest_first(lambda t: 10.0)
+    # cheap measured at 0.1 s / unit; dear and new unseen, so ahead of cheap, in order
+    assert [t.label for t in runner.queue][:2] == [tasks[3].label, tasks[4].label]
+    assert runner.predicted_s(tasks[1]) == pytest.approx(1.0)
+    dear = runner.take(1)[0]
+    runner.record(dear, 5.0)  # dear: 0.5 s / unit; new is unseen: 1.5 x 0.5
+    order = [t.label.split()[0] for t in runner.queue]
+    assert order == ["new"] * 3 + ["dear"] * 2 + ["cheap"] * 2
+    assert runner.predicted_s(tasks[6]) == pytest.approx(10.0 * 0.75)
+
+
 @settings(max_examples=300, deadline=None)
 @given(n=st.integers(1, 500), cap=st.integers(1, 50), p=st.integers(2, 16))
 def test_worker_batches_shrink_as_the_queue_empties_and_take_every_task(n, cap, p):

@@ -24,8 +24,9 @@ measured cost of one task, is:
   that the cluster is never much slower than serial.
 
 Shared, the tasks left are taken largest first (:func:`largest_first`, by the
-runner's estimate of each task's work), so that no large one starts last; alone,
-they run in the spec's order.  The workers get batches of consecutive tasks (one
+runner's estimate of each task's work, scaled by the seconds per unit measured
+so far for its group of tasks, :class:`CostModel`), so that no large one starts
+last; alone, they run in the spec's order.  The workers get batches of consecutive tasks (one
 Dask task each) of at most about ``BATCH_TARGET_S`` seconds of work, smaller as
 the queue empties (a batch is at most the tasks left over ``BATCHES_PER_WORKER``
 times the processes), so that no process idles long while another finishes a
@@ -45,9 +46,11 @@ from dataclasses import dataclass
 __all__ = [
     "BATCHES_PER_WORKER",
     "BATCH_TARGET_S",
+    "CostModel",
     "EFFICIENCY",
     "MARGIN",
     "STARTUP_QUIET_S",
+    "UNSEEN_FACTOR",
     "parallel_gain",
     "RunPlan",
     "batch_size",
@@ -183,6 +186,54 @@ def largest_first(estimates: list[float]) -> list[int]:
     first (the longest-processing-time rule) and the small ones fill in at the end.
     """
     return sorted(range(len(estimates)), key=lambda i: -estimates[i])
+
+
+#: A group of tasks not measured yet is assumed this much costlier per unit of
+#: estimate than the costliest group measured, so that it starts early (and gets
+#: measured) rather than last.
+UNSEEN_FACTOR = 1.5
+#: A group's mean rate moving by more than this share reorders the queue.
+REORDER_CHANGE = 0.2
+
+
+class CostModel:
+    """Seconds per unit of work estimate, learned per group of tasks as they finish.
+
+    A work estimate (:func:`rmpp.evaluation.tasks.work_estimate`) ranks the tasks
+    of one kind of scenario, but two generators of the same size can differ
+    several times over in cost per unit (obstacles that make the closed loop
+    replan).  The tasks of a group (the same source and grid point, any seed)
+    share a rate; a group not measured yet gets :data:`UNSEEN_FACTOR` times the
+    costliest measured rate.  Predictions order a shared queue largest first.
+    """
+
+    def __init__(self) -> None:
+        self._sum: dict[str, float] = {}
+        self._n: dict[str, int] = {}
+
+    def rate(self, group: str) -> float | None:
+        """Seconds per unit for ``group``; None before any measurement at all."""
+        if group in self._n:
+            return self._sum[group] / self._n[group]
+        if not self._n:
+            return None
+        return UNSEEN_FACTOR * max(self._sum[g] / self._n[g] for g in self._n)
+
+    def record(self, group: str, size: float, seconds: float) -> bool:
+        """Add one finished task; True when the queue's order should be computed again
+        (a group's first measurement, or its mean moving by :data:`REORDER_CHANGE`)."""
+        if not size > 0 or not seconds >= 0:
+            return False
+        before = self._sum[group] / self._n[group] if group in self._n else None
+        self._sum[group] = self._sum.get(group, 0.0) + seconds / size
+        self._n[group] = self._n.get(group, 0) + 1
+        after = self._sum[group] / self._n[group]
+        return before is None or abs(after - before) > REORDER_CHANGE * max(before, 1e-12)
+
+    def predict(self, group: str, size: float) -> float | None:
+        """Predicted seconds of a task of ``size`` in ``group`` (None: nothing measured)."""
+        r = self.rate(group)
+        return None if r is None else r * size
 
 
 def next_batch_size(left: int, cap: int, processes: int) -> int:

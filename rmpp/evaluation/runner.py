@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Any
 from rmpp.errors import ClusterError
 from rmpp.evaluation.batching import (
     BATCH_TARGET_S,
+    CostModel,
     RunPlan,
     batches,
     cost_from_which_cluster_pays,
@@ -321,13 +322,15 @@ class _Runner:
         self.queue = deque(tasks)
         self.first = tasks[0] if tasks else None  # the probe: its cost is costs[0]
         self.sizes: dict[str, float] = {}  # work estimates, by task id (largest_first)
+        self.model = CostModel()  # seconds per unit of estimate, by group of tasks
+        self.finished: list[tuple[Task, float]] = []  # before largest_first: to learn from
         self._first_size = 0.0
         self.sink = sink
         self.done = threading.Event()
         self.costs: list[float] = []  # wall time of each finished task, s
         self._started = 0.0  # when the task in hand started
         self._stop = False
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # take() reads predicted_s() under it
         self._thread = threading.Thread(target=self._run, name="rmpp-serial", daemon=True)
 
     def start(self) -> None:
@@ -345,6 +348,7 @@ class _Runner:
             while (task := self._next()) is not None:
                 rows = _run_task(task)
                 self.costs.append(time.perf_counter() - self._started)
+                self.record(task, self.costs[-1])
                 self.sink.put(task, rows)
         finally:
             self.done.set()
@@ -364,27 +368,63 @@ class _Runner:
             return out
 
     def predicted_s(self, task: Task) -> float | None:
-        """A task's predicted seconds: its work estimate at the first finished task's
-        seconds per unit of estimate (None before :meth:`largest_first`)."""
+        """A task's predicted seconds: its work estimate at its group's seconds per unit
+        of estimate (:class:`CostModel`), or at the first finished task's before any
+        group is measured (None before :meth:`largest_first`)."""
         size = self.sizes.get(task.task_id)
-        if size is None or not self.costs or self._first_size <= 0:
+        if size is None:
+            return None
+        with self._lock:
+            got = self.model.predict(_group(task), size)
+        if got is not None:
+            return got
+        if not self.costs or self._first_size <= 0:
             return None
         return self.costs[0] * size / self._first_size
 
+    def record(self, task: Task, seconds: float) -> None:
+        """A finished task's seconds (here or on a worker): they teach the cost model,
+        and a changed rate reorders the waiting tasks."""
+        with self._lock:
+            if not self.sizes:  # before largest_first: kept for it
+                self.finished.append((task, seconds))
+                return
+            size = self.sizes.get(task.task_id, self._size_of_first(task))
+            if self.model.record(_group(task), size, seconds):
+                self._reorder()
+
+    def _size_of_first(self, task: Task) -> float:
+        return self._first_size if task is self.first else 0.0
+
+    def _reorder(self) -> None:
+        """The waiting tasks, largest predicted first (under the lock)."""
+        now = list(self.queue)
+        keys = []
+        for t in now:
+            size = self.sizes.get(t.task_id, 0.0)
+            got = self.model.predict(_group(t), size)
+            keys.append(size if got is None else got)
+        self.queue = deque(now[i] for i in largest_first(keys))
+
     def largest_first(self, estimate: Callable[[Task], float]) -> None:
         """Reorder the tasks not started yet, the largest ``estimate`` first (ties in
-        their order): shared by several processes, a large task taken last would end
-        the sweep alone."""
+        their order), scaled by the seconds per unit learnt from the tasks already
+        finished: shared by several processes, a large task taken last would end the
+        sweep alone."""
         with self._lock:
             waiting = list(self.queue)
+            done = list(self.finished)
         # reads scenario files: outside the lock
         sizes = {t.task_id: estimate(t) for t in waiting}
         self._first_size = estimate(self.first) if self.first is not None else 0.0
+        done_sizes = {t.task_id: estimate(t) for t, _ in done}
         with self._lock:
             self.sizes = sizes
-            now = list(self.queue)  # the runner may have taken some meanwhile
-            order = largest_first([sizes.get(t.task_id, 0.0) for t in now])
-            self.queue = deque(now[i] for i in order)
+            for t, sec in self.finished:  # one finished meanwhile is measured no more
+                if t.task_id in done_sizes:
+                    self.model.record(_group(t), done_sizes[t.task_id], sec)
+            self.finished.clear()
+            self._reorder()  # the runner may have taken some meanwhile
 
     def take_rest(self) -> list[Task]:
         """Stop after the task in hand; the tasks it has not started."""
@@ -466,13 +506,25 @@ def _run_task(task: Task) -> list[dict]:
     return run_task(task)
 
 
-def _run_batch(tasks: list[Task]) -> list[list[dict]]:
-    """Several tasks on one worker, as one Dask task: each task's rows, in order.
+def _group(task: Task) -> str:
+    """The tasks whose costs per unit of estimate go together: one source and grid point."""
+    import json
+
+    return json.dumps([task.kind, task.source, task.params], sort_keys=True, default=str)
+
+
+def _run_batch(tasks: list[Task]) -> list[tuple[list[dict], float]]:
+    """Several tasks on one worker, as one Dask task: each task's rows and seconds.
 
     :func:`run_task` turns every crash of a task into that task's error rows, so a
     failing task never spoils the rows of the others in its batch.
     """
-    return [run_task(t) for t in tasks]
+    out = []
+    for t in tasks:
+        t0 = time.perf_counter()
+        rows = run_task(t)
+        out.append((rows, time.perf_counter() - t0))
+    return out
 
 
 def _feed_cluster(
@@ -545,7 +597,8 @@ def _feed_cluster(
             top_up()
             continue
         alone.discard(fut)
-        for t, rows in zip(group, results):
+        for t, (rows, seconds) in zip(group, results):
+            queue.record(t, seconds)
             sink.put(t, rows)
         fut.release()
         top_up()
