@@ -151,6 +151,11 @@ def zone_support(env: Environment) -> ZoneSupport:
     return ZoneSupport(n_cells=env.width * env.height, cells=flat // nz, zones=flat % nz)
 
 
+def enterable(obstacle_prob: np.ndarray, tau_obs: float) -> np.ndarray:
+    """Where a robot may enter by the obstacle rule: not certain, probability <= ``tau_obs``."""
+    return (obstacle_prob < 1.0) & (obstacle_prob <= tau_obs)
+
+
 def passable_cells(
     env: Environment,
     tau_obs: float,
@@ -163,8 +168,7 @@ def passable_cells(
     Not a certain obstacle, obstacle probability at most ``tau_obs``, not
     avoided and not pinned (the MILP's rule for kept transitions).
     """
-    obst = env.obstacle_prob.reshape(-1)
-    ok = (obst < 1.0) & (obst <= tau_obs)
+    ok = enterable(env.obstacle_prob.reshape(-1), tau_obs)
     ok[_flat(env, avoid_cells)] = False
     ok[_flat(env, pinned_cells)] = False
     return ok

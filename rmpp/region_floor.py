@@ -88,6 +88,7 @@ from rmpp.environment import Cell, Environment
 from rmpp.reachability import (
     UNREACHED,
     ZoneSupport,
+    enterable,
     move_distances,
 )
 
@@ -146,8 +147,7 @@ class _Passable:
         self.robots = robots
 
     def of(self, flat: np.ndarray) -> np.ndarray:
-        o = self.obst.reshape(-1)[flat]
-        ok = (o < 1.0) & (o <= self.tau_obs) & ~np.isin(flat, self.avoid)
+        ok = enterable(self.obst.reshape(-1)[flat], self.tau_obs) & ~np.isin(flat, self.avoid)
         return ok | np.isin(flat, self.robots)
 
     def __getitem__(self, where: tuple[slice, slice]) -> np.ndarray:
@@ -155,8 +155,7 @@ class _Passable:
         h, w = self.shape
         y0, y1, _ = rows.indices(h)
         x0, x1, _ = cols.indices(w)
-        o = self.obst[y0:y1, x0:x1]
-        ok = (o < 1.0) & (o <= self.tau_obs)
+        ok = enterable(self.obst[y0:y1, x0:x1], self.tau_obs)
         for flat, value in ((self.avoid, False), (self.robots, True)):
             fy, fx = np.divmod(flat, w)
             inside = (fy >= y0) & (fy < y1) & (fx >= x0) & (fx < x1)
@@ -227,12 +226,22 @@ class _Nearest:
     exact: bool = False
 
 
-def _nearest(rx: np.ndarray, ry: np.ndarray, cells: np.ndarray, w: int) -> _Nearest | None:
-    """The (robot, cell) pair of least Manhattan distance; None when too many pairs."""
+def _manhattan(rx: np.ndarray, ry: np.ndarray, cells: np.ndarray, w: int) -> np.ndarray | None:
+    """Robots x cells Manhattan distances; None when empty or more than ``_MAX_PAIRS``."""
     if cells.size == 0 or cells.size * rx.size > _MAX_PAIRS:
         return None
     ux, uy = cells % w, cells // w
-    man = np.abs(rx[:, None] - ux[None, :]) + np.abs(ry[:, None] - uy[None, :])
+    return np.abs(rx[:, None] - ux[None, :]) + np.abs(ry[:, None] - uy[None, :])
+
+
+def _nearest(
+    rx: np.ndarray, ry: np.ndarray, cells: np.ndarray, w: int, man: np.ndarray | None = None
+) -> _Nearest | None:
+    """The (robot, cell) pair of least Manhattan distance; None when too many pairs."""
+    man = _manhattan(rx, ry, cells, w) if man is None else man
+    if man is None:
+        return None
+    ux, uy = cells % w, cells // w
     i, j = np.unravel_index(int(np.argmin(man)), man.shape)
     m = int(man[i, j])
     return _Nearest((int(rx[i]), int(ry[i])), (int(ux[j]), int(uy[j])), m, bound=m)
@@ -251,11 +260,11 @@ def _measured(grid: _Grid, rx: np.ndarray, ry: np.ndarray, cells: np.ndarray) ->
     large or there are too many robots to search.
     """
     h, w = grid.shape
-    near = _nearest(rx, ry, cells, w)
-    if near is None:
+    man = _manhattan(rx, ry, cells, w)
+    near = _nearest(rx, ry, cells, w, man)
+    if man is None or near is None:
         return None
     ux, uy = cells % w, cells // w
-    man = np.abs(rx[:, None] - ux[None, :]) + np.abs(ry[:, None] - uy[None, :])
     per_robot = man.min(axis=1)
     best: _Nearest | None = None
     upper = None
@@ -502,10 +511,10 @@ def _claim_others(
     w = grid.shape[1]
     ux, uy = cells % w, cells // w
     others = [i for i in range(rx.size) if (int(rx[i]), int(ry[i])) != near.robot]
-    if not others or cells.size * len(others) > _MAX_PAIRS:
+    sel = np.asarray(others, dtype=np.int64)
+    man = _manhattan(rx[sel], ry[sel], cells, w)
+    if man is None:
         return
-    sel = np.asarray(others)
-    man = np.abs(rx[sel, None] - ux[None, :]) + np.abs(ry[sel, None] - uy[None, :])
     best = man.min(axis=1)
     for j in np.argsort(best, kind="stable")[: _MEASURED_ROBOTS - 1]:
         if floor.full or best[j] > limit:
@@ -526,6 +535,7 @@ class _Floor:
         self.names: list[str] = []
         self.enough = enough
         self.full = False
+        self._transitions: int | None = None  # counted when asked, once per add
 
     def add(self, cells: np.ndarray, name: str) -> None:
         # both sorted: a stable sort of the two runs is a merge (np.union1d hashes, 10x slower)
@@ -534,11 +544,17 @@ class _Floor:
         self.cells = both[np.concatenate([[True], both[1:] != both[:-1]])]
         if name not in self.names:
             self.names.append(name)
+        self._transitions = None
         if self.enough is not None and self.enough(self.cells.size, self.transitions()):
             self.full = True
 
     def transitions(self) -> int:
-        """Two per pair of claimed cells side by side (:func:`count_transitions`)."""
+        """Two per pair of claimed cells side by side (as ``count_transitions``)."""
+        if self._transitions is None:
+            self._transitions = self._count()
+        return self._transitions
+
+    def _count(self) -> int:
         c, w = self.cells, self.width
         pairs = 0
         for nb in (c[(c % w) < w - 1] + 1, c + w):  # the right and the upper neighbour
