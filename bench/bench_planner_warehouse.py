@@ -25,7 +25,7 @@ in a subprocess right after the current run (same load), and checks that the
 objectives agree where both runs are optimal (a run that hit the time limit has none).
 
 Usage: ``python bench/bench_planner_warehouse.py [--maps wh1-164x340,...]
-[--robots 10,100,1000] [--seeds 2] [--goals ...] [--before DIR]``
+[--robots 10,100,1000] [--seeds 2] [--first-seed 0] [--goals ...] [--before DIR]``
 """
 
 from __future__ import annotations
@@ -165,6 +165,7 @@ def main() -> None:
     ap.add_argument("--maps", default=MAPS)
     ap.add_argument("--robots", default=ROBOTS)
     ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1")
     ap.add_argument("--goals", default=";".join(GOALS), help="goals separated by ';'")
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--before", metavar="DIR", help="also time the rmpp package in DIR")
@@ -181,7 +182,7 @@ def main() -> None:
             worst = {"now": 0.0, "before": 0.0}
             worst_cpu = {"now": 0.0, "before": 0.0}
             mismatch = 0
-            for seed in range(args.seeds):
+            for seed in range(args.first_seed, args.first_seed + args.seeds):
                 for goal in goals:
                     r = run_one(name, n, seed, goal, args.time_limit)
                     worst["now"] = max(worst["now"], r["wall"])

@@ -55,6 +55,7 @@ from rmpp.milp import (
     solve_model,
 )
 from rmpp.milp.final_marking import final_marking_likely
+from rmpp.milp.warm_start import LpBasis, carry_basis, model_keys
 from rmpp.model_size import check_model_size, estimate_bytes, memory_limit_bytes
 from rmpp.move_bound import MoveBound, goal_move_bound
 from rmpp.params import PlannerParams
@@ -345,6 +346,18 @@ def _budget_needed(model, res: MilpResult, params: PlannerParams) -> int | None:
     return max(int(np.floor(res.objective - lower + slack)), 0)
 
 
+def _carried_basis(prev, net, model) -> tuple[np.ndarray, np.ndarray] | None:
+    """The last round's LP basis read on this round's model (:mod:`rmpp.milp.warm_start`)."""
+    net_1, model_1, res_1 = prev[0], prev[1], prev[2]
+    if res_1.lp_basis is None:
+        return None
+    keys_1, keys = model_keys(net_1, model_1), model_keys(net, model)
+    if keys_1 is None or keys is None:
+        return None
+    cols, rows = res_1.lp_basis()
+    return carry_basis(LpBasis(keys_1, cols, rows), keys)
+
+
 def _first_budget(far: int) -> int:
     """The first move budget from ``far`` (:func:`_reach_moves`), before the move bound.
 
@@ -613,7 +626,10 @@ def _solve_in_region(
             cells_1 = np.zeros(env.width * env.height, dtype=bool)
             cells_1[prev[0].place_cells] = True
             offer = Incumbent(
-                prev[2].objective, int(prev[2].b), columns_inside(net, model, cells_1)
+                prev[2].objective,
+                int(prev[2].b),
+                columns_inside(net, model, cells_1),
+                lp_start=_carried_basis(prev, net, model),
             )
         res = solve_model(
             model,
@@ -622,6 +638,8 @@ def _solve_in_region(
             time_limit_s=left,
             mip_gap=params.mip_gap,
             incumbent=offer,
+            # a next round may come: its LP starts from this one's basis
+            keep_lp_basis=region is not None and not region.complete,
         )
         solve_s += res.solve_time_s
         if res.status == "incumbent" and prev is not None:  # the last round's plan holds
@@ -738,6 +756,7 @@ def plan(
     net, model, res, reused, region = _solve_in_region(
         env, starts, f, to_cnf(f), params, name, avoid_cells, pinned_cells, restrict, corridors
     )
+    res.lp_basis = None  # the rounds are over: let the LP's solver instance go
     st = model.structure
     sized = {
         "model_places": net.n_places,

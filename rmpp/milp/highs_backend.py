@@ -123,13 +123,51 @@ def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float, presolve: b
     return _status(h, has_sol), z, obj, gap, time.perf_counter() - t0
 
 
-def solve_lp(model: MilpModel, time_limit_s: float):
-    """Solve the LP relaxation; returns ``(status, z, objective, reduced_costs, seconds)``."""
+def solve_lp(
+    model: MilpModel,
+    time_limit_s: float,
+    *,
+    start: tuple[np.ndarray, np.ndarray] | None = None,
+    basis_out: list | None = None,
+):
+    """Solve the LP relaxation; returns ``(status, z, objective, reduced_costs, seconds)``.
+
+    ``start``: HiGHS basis statuses ``(per column, per row)`` (small integers,
+    :mod:`rmpp.milp.warm_start`) to start from, with the primal simplex: a
+    basis carried over from a smaller model is primal feasible here.  A
+    start HiGHS rejects is dropped (a cold solve, the same optimum).
+    ``basis_out``: when given and the LP is optimal, receives a function
+    returning the optimal basis's statuses ``(per column, per row)`` (int8
+    arrays); read only when needed, since reading a basis costs ~1 us per
+    entry.
+    """
+    import highspy
+
     t0 = time.perf_counter()
     h = _highs(model, time_limit_s, integer=False)
     # presolve costs more than it saves on these flow LPs (measured: 2-3x slower)
     h.setOptionValue("presolve", "off")
-    return _run_lp(h, t0)
+    if start is not None:
+        table = sorted(highspy.HighsBasisStatus.__members__.values(), key=int)
+        basis = highspy.HighsBasis()
+        basis.col_status = [table[v] for v in np.asarray(start[0]).tolist()]
+        basis.row_status = [table[v] for v in np.asarray(start[1]).tolist()]
+        basis.valid = True
+        if h.setBasis(basis) == highspy.HighsStatus.kOk:
+            h.setOptionValue("simplex_strategy", 4)  # primal: the start is primal feasible
+    out = _run_lp(h, t0)
+    if basis_out is not None and out[0] == "optimal":
+        basis_out.append(lambda: _basis_of(h))
+    return out
+
+
+def _basis_of(h) -> tuple[np.ndarray, np.ndarray]:
+    """The instance's basis statuses, ``(per column, per row)`` as int8 arrays."""
+    basis = h.getBasis()
+    return (
+        np.fromiter(map(int, basis.col_status), dtype=np.int8),
+        np.fromiter(map(int, basis.row_status), dtype=np.int8),
+    )
 
 
 def _run_lp(h, t0: float):

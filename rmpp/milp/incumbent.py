@@ -58,11 +58,16 @@ class Incumbent:
     inside:
         ``(n_cols,)`` bool over the larger model's columns: True where the
         column is a move between cells of the smaller region, or not a move.
+    lp_start:
+        The smaller model's optimal LP basis read on the larger model
+        (:func:`rmpp.milp.warm_start.carry_basis`), where its LP starts;
+        ``None``: a cold start.
     """
 
     objective: float
     b: int
     inside: np.ndarray
+    lp_start: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def columns_inside(net: RMPN, model: MilpModel, cells: np.ndarray) -> np.ndarray:

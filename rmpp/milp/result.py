@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -52,6 +53,11 @@ class MilpResult:
         relaxation was integral, a few hundred when reduced-cost fixing
         proved the restriction optimal, all of them when it could not
         (-1 when unknown).
+    lp_basis:
+        Asked for (:func:`rmpp.milp.solve_model`'s ``keep_lp_basis``): a
+        function returning the LP's optimal basis statuses ``(per column,
+        per row)``; it keeps the LP's solver instance alive, so the planner
+        drops it once its rounds are over.
     """
 
     status: MilpStatus
@@ -67,6 +73,9 @@ class MilpResult:
     mip_gap: float = float("nan")
     lp_bound: float = float("nan")
     milp_columns: int = -1
+    lp_basis: Callable[[], tuple[np.ndarray, np.ndarray]] | None = field(
+        default=None, repr=False, compare=False
+    )
 
     @property
     def ok(self) -> bool:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from types import ModuleType
 
@@ -183,6 +184,7 @@ def _split(
     mip_gap: float,
     stats: dict | None = None,
     incumbent: Incumbent | None = None,
+    keep_basis: bool = False,
 ):
     """:func:`_raw`, with one MILP per entry of ``model.implicant_splits`` when needed.
 
@@ -204,7 +206,9 @@ def _split(
     if proved is not None:
         return proved
     if not model.implicant_splits:
-        return _raw(model, backend, time_limit_s, mip_gap, stats, incumbent=incumbent)
+        return _raw(
+            model, backend, time_limit_s, mip_gap, stats, incumbent=incumbent, keep_basis=keep_basis
+        )
     t0 = time.perf_counter()
 
     def left() -> float:
@@ -263,6 +267,7 @@ def _raw(
     lp=None,
     quick: bool = False,
     incumbent: Incumbent | None = None,
+    keep_basis: bool = False,
 ):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
@@ -300,6 +305,10 @@ def _raw(
     costs prove it optimal here too (:func:`rmpp.milp.incumbent.incumbent_proved`,
     the argument is that module's docstring), no MILP is solved and the
     status is ``"incumbent"`` (no ``z``; the objective is the incumbent's).
+    Its ``lp_start`` (a basis carried over from the smaller model,
+    :mod:`rmpp.milp.warm_start`) starts the LP.  ``keep_basis``: ``stats``
+    gets ``lp_basis``, a function reading the LP's optimal basis, when the
+    LP is a plain highspy solve (the planner carries it to a next round).
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
@@ -312,9 +321,18 @@ def _raw(
         return status, z, obj, gap, time.perf_counter() - t0
 
     solve_lp = lp or mod.solve_lp
-    if lp is None and backend == "highs" and colgen_applies(model):
-        solve_lp = colgen_lp  # the same LP optimum and reduced costs, over fewer columns
+    start = None if incumbent is None else incumbent.lp_start
+    readers: list = []
+    if lp is None and backend == "highs":
+        if start is not None:  # next to the optimum already: no column generation
+            solve_lp = functools.partial(mod.solve_lp, start=start, basis_out=readers)
+        elif colgen_applies(model):
+            solve_lp = colgen_lp  # the same LP optimum and reduced costs, over fewer columns
+        elif keep_basis:
+            solve_lp = functools.partial(mod.solve_lp, basis_out=readers)
     st, z_lp, obj_lp, dj, _ = solve_lp(model, left())
+    if keep_basis and readers:
+        stats["lp_basis"] = readers[-1]
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
     if quick:
         stats["z_lp"] = z_lp
@@ -368,6 +386,7 @@ def _congestion_search(
     time_limit_s: float,
     mip_gap: float,
     incumbent: Incumbent | None = None,
+    keep_basis: bool = False,
 ):
     """Solve over ``b``; returns ``(status, z, objective, gap, note, stats)``.
 
@@ -385,7 +404,13 @@ def _congestion_search(
             stats[b] = {}
             offer = incumbent if incumbent is not None and incumbent.b == b else None
             cache[b] = _split(
-                model.with_b(b, b, model.lambda_b), backend, left(), mip_gap, stats[b], offer
+                model.with_b(b, b, model.lambda_b),
+                backend,
+                left(),
+                mip_gap,
+                stats[b],
+                offer,
+                keep_basis=keep_basis,
             )[:4]
         return cache[b]
 
@@ -442,6 +467,7 @@ def solve_model(
     time_limit_s: float = 60.0,
     mip_gap: float = 1e-6,
     incumbent: Incumbent | None = None,
+    keep_lp_basis: bool = False,
 ) -> MilpResult:
     """Solve a built model and decode the solution.
 
@@ -465,6 +491,10 @@ def solve_model(
     this model is returned (``objective`` and ``b`` are the incumbent's), the
     caller keeps the smaller region's plan.
 
+    ``keep_lp_basis``: the result's ``lp_basis`` reads the LP's optimal basis
+    at the chosen ``b`` (when that LP was a plain highspy solve), for the
+    next region's model (:mod:`rmpp.milp.warm_start`).
+
     Returns
     -------
     MilpResult
@@ -477,7 +507,7 @@ def solve_model(
         return base
     t0 = time.perf_counter()
     status, z, obj, gap, note, stats = _congestion_search(
-        model, name, time_limit_s, mip_gap, incumbent
+        model, name, time_limit_s, mip_gap, incumbent, keep_basis=keep_lp_basis
     )
     total = time.perf_counter() - t0
     res = MilpResult(
@@ -489,6 +519,7 @@ def solve_model(
         mip_gap=gap,
         lp_bound=float(stats.get("lp_bound", float("nan"))),
         milp_columns=int(stats.get("columns", -1)),
+        lp_basis=stats.get("lp_basis"),
     )
     if status == "incumbent":
         res.b = None if incumbent is None else incumbent.b
