@@ -51,7 +51,7 @@ from rmpp.reachability import (
     zone_support,
 )
 
-__all__ = ["MoveBound", "goal_move_bound"]
+__all__ = ["MoveBound", "assignment_cost", "goal_move_bound"]
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def _flat(env: Environment, cells: Collection[Cell]) -> np.ndarray:
 _DP_ROWS = 8
 
 
-def _assignment(cost: np.ndarray) -> float:
+def assignment_cost(cost: np.ndarray) -> float:
     """Least cost of giving each row its own column (``inf`` when impossible)."""
     k, n_col = cost.shape
     if k == 0:
@@ -202,10 +202,10 @@ def goal_move_bound(
     # an optimal assignment gives each row one of its k cheapest columns
     keep = np.unique(np.argsort(cost, axis=1, kind="stable")[:, :k])
     cost = cost[:, keep]
-    total = _assignment(cost)
+    total = assignment_cost(cost)
     if not np.isfinite(total):
         return MoveBound()
-    without = [_assignment(np.delete(cost, i, axis=0)) if k > 1 else 0.0 for i in range(k)]
+    without = [assignment_cost(np.delete(cost, i, axis=0)) if k > 1 else 0.0 for i in range(k)]
     return MoveBound(
         total=int(total),
         rest=int(min(without)),

@@ -538,6 +538,7 @@ def _solve_in_region(
                 # (fewer robots than clauses, tau <= 0): the smaller margin holds in both
                 clause_slack=min(over_bound, _FIRST_BUDGET // 2),
                 enough=_refused_at(limit_bytes),
+                bounded=params.tau > 0.0,  # goal_move_bound computes a bound
             )
         if floor.cells:
             zones = ", ".join(floor.zones)

@@ -53,7 +53,15 @@ at most ``L`` moves.  Such cells are claimed in two cases.
   is the smaller of the margins.  Either way the region holds every ``x``
   with ``d_s(x) + d_{U_C}(x) <= L`` for ``L = d(S, U_C) + clause_slack``
   (a lower bound of ``d`` in its place): such a cell has ``d_s(U_C) <= L``,
-  so ``s`` is in ``S_C``.
+  so ``s`` is in ``S_C``.  When one robot is nearest to two clauses, the
+  assignment gives one of them a farther robot and ``A - A_C`` is well
+  above ``d(S, U_C)``; so, when every positive clause is disjoint from the
+  others, ``tau > 0`` and paths to them all were found for distinct robots
+  (then the bound counts every positive clause and is not empty, and the
+  plain region, when built, holds ``M >= A + margin`` too), ``L`` is also
+  at least ``A_lo - A_C_hi + clause_slack``: ``A_lo`` the assignment over
+  lower bounds of the robots' distances, ``A_C_hi`` the assignment of the
+  other clauses over the path lengths found (:func:`_served_apart`).
 
 Without ``first_budget`` the first case claims, per positive clause, the
 cells with ``d^W_s(x) + d^W_{U_C}(x) <= |s - u|_1`` for the pair (robot
@@ -64,7 +72,8 @@ least ``d(S, U_C)``, equal to ``|s - u|_1`` when such a path exists.
 
 Each window is the box of the robot and its nearest cell of the set, widened
 by half the slack ``L - |s - u|_1`` (a cell farther out is more than ``L``
-moves from the two), and shrunk to at most ``_WINDOW_CELLS`` cells: a
+moves from the two), and shrunk to at most ``_WINDOW_CELLS`` cells (a box
+over that alone to ``_BOX_CELLS``): a
 smaller window claims fewer cells, never a wrong one.  A box larger than that
 on its own keeps the staircase cells only (a dynamic programme over the box,
 no search).
@@ -79,12 +88,13 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from rmpp.boolean import CNF
 from rmpp.environment import Cell, Environment
+from rmpp.move_bound import assignment_cost
 from rmpp.reachability import (
     UNREACHED,
     ZoneSupport,
@@ -103,9 +113,13 @@ _MEASURED_ROBOTS = 8
 #: Moves beyond the Manhattan distance the first robot's search allows for detours.
 _DETOUR = 32
 
-#: Largest window searched for one claim (cells): one compiled search of
-#: :func:`rmpp.reachability.move_distances`, a few milliseconds.
+#: Cells a claim's window is widened to at most: one search of
+#: :func:`rmpp.reachability.move_distances`, tens of milliseconds.
 _WINDOW_CELLS = 1 << 18
+#: Largest box searched at all (a pair's own box, or a distance's proof), when the
+#: pair alone needs more than ``_WINDOW_CELLS``: a long thin box between a robot and a
+#: far zone (204 x 1,563 cells on a 5000 x 5000 map), 0.1-0.2 s a search.
+_BOX_CELLS = 1 << 19
 
 
 @dataclass(frozen=True)
@@ -224,6 +238,10 @@ class _Nearest:
     manhattan: int
     bound: int = 0
     exact: bool = False
+    #: per robot (in the caller's robot order), bounds ``lo <= d(s, U) <= hi`` (``hi``
+    #: infinite where no path was found); set by :func:`_measured`
+    lo: np.ndarray | None = field(default=None, repr=False, compare=False)
+    hi: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def _manhattan(rx: np.ndarray, ry: np.ndarray, cells: np.ndarray, w: int) -> np.ndarray | None:
@@ -251,21 +269,32 @@ def _measured(grid: _Grid, rx: np.ndarray, ry: np.ndarray, cells: np.ndarray) ->
     """:func:`_nearest` with ``d(S, U)`` itself when small windows can prove it.
 
     A path of ``l`` moves from ``s`` to ``u`` never leaves the box of the two
-    widened by ``(l - |s - u|_1) / 2``.  So, with ``UB`` the distance found
-    from the nearest robot in a slightly widened box, a search from each
-    robot within ``UB`` (Manhattan) of ``U``, in its box with the cells of
-    ``U`` within ``UB`` of it widened by ``(UB - its Manhattan distance) /
-    2``, finds its distance exactly when it is at most ``UB``: the least of
-    them is ``d(S, U)``.  Falls back to the Manhattan pair when a box is too
-    large or there are too many robots to search.
+    widened by ``(l - |s - u|_1) / 2``.  So a search from robot ``s`` within
+    ``ell`` moves, in its box with the cells of ``U`` within ``ell``
+    (Manhattan) of it widened by ``(ell - its Manhattan distance) / 2``,
+    holds every path of ``s`` to ``U`` of at most ``ell`` moves: it finds
+    ``d(s, U)`` exactly when that is at most ``ell``, and otherwise shows it
+    is more.  With ``UB`` the distance found from the nearest robot (``ell``
+    a little over its Manhattan distance), a search within ``UB`` from each
+    robot within ``UB`` (Manhattan) of ``U`` decides which is nearest: the
+    least of them is ``d(S, U)``.  Falls back to the Manhattan pair when a
+    box is too large or there are too many robots to search.  Either way the
+    result's ``lo`` and ``hi`` bound each robot's own distance: exact for a
+    robot whose search found ``U``, above ``ell`` for one whose search did
+    not, the Manhattan distance (and no upper bound) for the others.
     """
     h, w = grid.shape
     man = _manhattan(rx, ry, cells, w)
     near = _nearest(rx, ry, cells, w, man)
     if man is None or near is None:
         return None
-    ux, uy = cells % w, cells // w
     per_robot = man.min(axis=1)
+    lo = per_robot.astype(np.int64)
+    hi = np.full(rx.size, np.inf)
+
+    def out(found: _Nearest) -> _Nearest:
+        return replace(found, lo=lo, hi=hi)
+
     best: _Nearest | None = None
     upper = None
     for i in np.argsort(per_robot, kind="stable")[:_MEASURED_ROBOTS]:
@@ -273,52 +302,73 @@ def _measured(grid: _Grid, rx: np.ndarray, ry: np.ndarray, cells: np.ndarray) ->
         if upper is not None and m_s >= upper:
             break  # no farther robot (by Manhattan) can be nearer by moves
         ell = upper if upper is not None else m_s + 2 * _DETOUR
-        close = man[i] <= ell
-        xs = np.concatenate([[rx[i]], ux[close]])
-        ys = np.concatenate([[ry[i]], uy[close]])
-        pad = (ell - m_s + 1) // 2
-        box = (
-            max(int(xs.min()) - pad, 0),
-            min(int(xs.max()) + pad, w - 1),
-            max(int(ys.min()) - pad, 0),
-            min(int(ys.max()) + pad, h - 1),
-        )
-        if (box[1] - box[0] + 1) * (box[3] - box[2] + 1) > _WINDOW_CELLS:
-            return near  # a robot that could be nearer is not searched: unknown
-        robot = np.asarray([ry[i] * w + rx[i]], dtype=np.int64)
-        d, flat = _window_distances(grid, box, robot, ell)
-        hit = np.flatnonzero(np.isin(flat, cells) & (d != UNREACHED))
-        if hit.size == 0:
+        found = _robot_search(grid, (int(rx[i]), int(ry[i])), cells, man[i], ell)
+        if found is None:
+            return out(near)  # a robot that could be nearer is not searched: unknown
+        dist, cell = found
+        if dist < 0:
+            lo[i] = max(int(lo[i]), ell + 1)  # every path within ell lies in the box
             if upper is None:
-                return near  # the first robot's path detours more: unknown
+                return out(near)  # the first robot's path detours more: unknown
             continue  # this robot is farther than the best one
-        k = hit[np.argmin(d[hit])]
-        if upper is None or int(d[k]) < upper:
-            upper = int(d[k])
-            cx, cy = int(flat[k] % w), int(flat[k] // w)
-            pair = (int(rx[i]), int(ry[i])), (cx, cy)
-            m_pair = abs(pair[0][0] - cx) + abs(pair[0][1] - cy)
-            best = _Nearest(pair[0], pair[1], m_pair, bound=upper, exact=True)
+        lo[i] = hi[i] = dist
+        if upper is None or dist < upper:
+            upper = dist
+            m_pair = abs(int(rx[i]) - cell[0]) + abs(int(ry[i]) - cell[1])
+            best = _Nearest((int(rx[i]), int(ry[i])), cell, m_pair, bound=upper, exact=True)
     else:
         if per_robot.size > _MEASURED_ROBOTS and upper is not None:
             if int(np.sort(per_robot)[_MEASURED_ROBOTS]) < upper:
-                return near  # robots left unsearched could be nearer
-    return best or near
+                return out(near)  # robots left unsearched could be nearer
+    return out(best or near)
+
+
+def _robot_search(
+    grid: _Grid, robot: tuple[int, int], cells: np.ndarray, man: np.ndarray, ell: int
+) -> tuple[int, tuple[int, int]] | None:
+    """``(d(robot, U), a nearest cell)`` when at most ``ell`` (:func:`_measured`'s box).
+
+    ``man``: the robot's Manhattan distance to each cell of ``U``.  The
+    distance is ``-1`` when it is over ``ell`` (the box holds every shorter
+    path); ``None`` when the box is over ``_BOX_CELLS`` (not searched).
+    """
+    h, w = grid.shape
+    close = man <= ell
+    xs = np.concatenate([[robot[0]], cells[close] % w])
+    ys = np.concatenate([[robot[1]], cells[close] // w])
+    pad = (ell - int(man.min()) + 1) // 2
+    box = (
+        max(int(xs.min()) - pad, 0),
+        min(int(xs.max()) + pad, w - 1),
+        max(int(ys.min()) - pad, 0),
+        min(int(ys.max()) + pad, h - 1),
+    )
+    if (box[1] - box[0] + 1) * (box[3] - box[2] + 1) > _BOX_CELLS:
+        return None
+    start = np.asarray([robot[1] * w + robot[0]], dtype=np.int64)
+    d, flat = _window_distances(grid, box, start, ell)
+    hit = np.flatnonzero(np.isin(flat, cells) & (d != UNREACHED))
+    if hit.size == 0:
+        return -1, robot
+    k = hit[np.argmin(d[hit])]
+    return int(d[k]), (int(flat[k] % w), int(flat[k] // w))
 
 
 def _window(near: _Nearest, limit: int, w: int, h: int) -> tuple[int, int, int, int] | None:
     """``(x0, x1, y0, y1)`` inclusive: the pair's box widened by half the slack, capped.
 
-    ``None`` when the box alone has more than ``_WINDOW_CELLS`` cells.
+    ``None`` when the box alone has more than ``_BOX_CELLS`` cells; a box
+    over ``_WINDOW_CELLS`` is widened up to ``_BOX_CELLS``.
     """
     (ax, ay), (bx, by) = near.robot, near.cell
     x0, x1 = sorted((ax, bx))
     y0, y1 = sorted((ay, by))
     side_x, side_y = x1 - x0 + 1, y1 - y0 + 1
-    if side_x * side_y > _WINDOW_CELLS:
+    if side_x * side_y > _BOX_CELLS:
         return None
-    # the largest pad with (side_x + 2 pad) (side_y + 2 pad) <= _WINDOW_CELLS
-    fit = (np.sqrt((side_x - side_y) ** 2 + 4 * _WINDOW_CELLS) - side_x - side_y) / 4
+    cap = _WINDOW_CELLS if side_x * side_y <= _WINDOW_CELLS else _BOX_CELLS
+    # the largest pad with (side_x + 2 pad) (side_y + 2 pad) <= cap
+    fit = (np.sqrt((side_x - side_y) ** 2 + 4 * cap) - side_x - side_y) / 4
     pad = max(min((limit - near.manhattan + 1) // 2, int(np.floor(fit))), 0)
     return (max(x0 - pad, 0), min(x1 + pad, w - 1), max(y0 - pad, 0), min(y1 + pad, h - 1))
 
@@ -357,14 +407,17 @@ def _claim(
     h, w = grid.shape
     if limit < near.manhattan:
         return None
-    box = _window(near, limit, w, h)
-    if box is None:  # too large to search: the staircase cells only
+    (ax, ay), (bx, by) = near.robot, near.cell
+    if (abs(ax - bx) + 1) * (abs(ay - by) + 1) > _WINDOW_CELLS:
+        # a large box: its staircase cells (no search) when there are any, since a
+        # search of it costs a tenth of a second or more
         on = _staircase_cells(grid, near.robot, near.cell)
-        if on is None:
-            return np.zeros(0, dtype=np.int64), False
-        x0, y0 = min(near.robot[0], near.cell[0]), min(near.robot[1], near.cell[1])
-        ys, xs = np.nonzero(on)
-        return (ys + y0) * w + (xs + x0), True
+        if on is not None:
+            ys, xs = np.nonzero(on)
+            return (ys + min(ay, by)) * w + (xs + min(ax, bx)), True
+    box = _window(near, limit, w, h)
+    if box is None:  # too large to search, and no staircase
+        return np.zeros(0, dtype=np.int64), False
     robot = np.asarray([near.robot[1] * w + near.robot[0]], dtype=np.int64)
     d_s, flat = _window_distances(grid, box, robot, limit)
     d_u, _ = _window_distances(grid, box, cells, limit)
@@ -401,6 +454,7 @@ def region_floor(
     first_budget: Callable[[Mapping[int, int]], int] | None = None,
     clause_slack: int = 0,
     enough: Callable[[int, int], bool] | None = None,
+    bounded: bool = False,
 ) -> RegionFloor:
     """A lower bound on the planner's region for ``cnf``, without a whole-grid search.
 
@@ -432,6 +486,9 @@ def region_floor(
         ``enough(cells, transitions)`` True stops the claims there (the
         floor is already large enough for the caller: a model that large
         would be refused).
+    bounded:
+        The planner computes the move bound (:mod:`rmpp.move_bound`: ``tau >
+        0``); case 2 may then use its assignment (:func:`_served_apart`).
 
     Returns
     -------
@@ -474,23 +531,95 @@ def region_floor(
     rx, ry = robots % w, robots // w
     if plain_only and first_budget is not None:
         _claim_plain(grid, rx, ry, cnf, off, wanted, first_budget, cells_of, floor)
-    for c in positive:
-        mine = clause_cells[c]
-        if floor.full or off & set(c) or mine.size == 0:
-            continue
-        alone = all(disjoint(c, o) for o in positive if o != c)
-        if not (plain_only or alone):
-            continue  # the move bound may count it or not: nothing is sure
-        near = _measured(grid, rx, ry, mine)
-        if near is None:
-            continue
-        # counted by the bound: the budget is clause_slack above it; otherwise above far
-        limit = near.bound + (clause_slack if alone and not plain_only else 0)
-        got = _claim(grid, near, mine, limit)
+    alone = {c: all(disjoint(c, o) for o in positive if o != c) for c in positive}
+    measured: dict[tuple[int, ...], _Nearest | None] = {}
+
+    def measure(c: tuple[int, ...]) -> _Nearest | None:
+        if c not in measured:
+            found = clause_cells[c].size and (plain_only or alone[c])
+            measured[c] = _measured(grid, rx, ry, clause_cells[c]) if found else None
+        return measured[c]
+
+    def claim(c: tuple[int, ...], limit: int) -> None:
+        near = measure(c)
+        assert near is not None
+        got = _claim(grid, near, clause_cells[c], limit)
         if got is not None and got[1]:
             floor.add(got[0], _name(c))
-            _claim_others(grid, rx, ry, mine, limit, near, floor, _name(c))
+            _claim_others(grid, rx, ry, clause_cells[c], limit, near, floor, _name(c))
+
+    # with an off zone, or neither alone nor plain, nothing is sure about a clause
+    mine = [c for c in positive if not off & set(c)]
+    for c in mine:
+        near = None if floor.full else measure(c)
+        if near is not None:
+            # counted by the bound: the budget is clause_slack above it; else above far
+            claim(c, near.bound + (clause_slack if alone[c] and not plain_only else 0))
+    # not enough yet: the move bound's assignment may give larger limits (case 2)
+    if floor.full or not (bounded and not plain_only and all(alone.values())):
+        return floor.result()
+    for c in positive:
+        measure(c)
+    served = _served_apart(grid, rx, ry, clause_cells, positive, measured)
+    for c in mine:
+        near = measured[c]
+        if floor.full or near is None or served.get(c, 0) <= near.bound:
+            continue
+        claim(c, served[c] + clause_slack)
     return floor.result()
+
+
+def _served_apart(
+    grid: _Grid,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    clause_cells: Mapping[tuple[int, ...], np.ndarray],
+    positive: Sequence[tuple[int, ...]],
+    measured: Mapping[tuple[int, ...], _Nearest | None],
+) -> dict[tuple[int, ...], int]:
+    """Per positive clause ``C``, a lower bound of ``A - A_C`` (module docstring, case 2).
+
+    Called when every positive clause is disjoint from the others.  Then the
+    move bound counts them all once distinct robots are shown to reach them
+    (paths found: when one robot is the nearest to several clauses, the
+    nearest robot-clause pairs not searched yet are searched too, a few at
+    most), ``A`` (its
+    ``total``) is at least the assignment over the robots' lower bounds and
+    ``A_C`` (its ``without``) at most the assignment of the other clauses
+    over the distances found.  Empty when that cannot be shown.
+    """
+    found = [measured.get(c) for c in positive]
+    if len(positive) < 2 or any(f is None or f.lo is None or f.hi is None for f in found):
+        return {}
+    lo = np.stack([np.asarray(f.lo) for f in found if f is not None]).astype(float)
+    hi = np.stack([np.asarray(f.hi) for f in found if f is not None])
+    w = grid.shape[1]
+    searched = np.isfinite(hi)
+    for _ in range(_MEASURED_ROBOTS):
+        if np.isfinite(assignment_cost(hi)):
+            break
+        # the nearest robot-clause pair not searched yet (the smallest window)
+        if searched.all():
+            return {}
+        j, i = (
+            int(v) for v in np.unravel_index(np.argmin(np.where(searched, np.inf, lo)), lo.shape)
+        )
+        searched[j, i] = True
+        cells = clause_cells[positive[j]]
+        man = np.abs(rx[i] - cells % w) + np.abs(ry[i] - cells // w)
+        got = _robot_search(grid, (int(rx[i]), int(ry[i])), cells, man, int(lo[j, i]) + 2 * _DETOUR)
+        if got is None:
+            continue  # too large a box to search
+        if got[0] < 0:
+            lo[j, i] += 2 * _DETOUR + 1  # every path within that many moves is in the box
+            continue
+        lo[j, i] = hi[j, i] = got[0]
+    if not np.isfinite(assignment_cost(hi)):
+        return {}  # the bound could be empty (no distinct robots shown to reach them all)
+    least = assignment_cost(lo)
+    return {
+        c: int(least - assignment_cost(np.delete(hi, i, axis=0))) for i, c in enumerate(positive)
+    }
 
 
 def _claim_others(

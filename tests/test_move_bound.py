@@ -239,10 +239,10 @@ def test_the_assignment_is_the_least_over_every_injection(data):
         ),
         default=math.inf,
     )
-    assert mb._assignment(cost) == want
+    assert mb.assignment_cost(cost) == want
     saved = mb._DP_ROWS
     mb._DP_ROWS = 0
     try:
-        assert mb._assignment(cost) == want
+        assert mb.assignment_cost(cost) == want
     finally:
         mb._DP_ROWS = saved

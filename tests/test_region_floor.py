@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
 
 import rmpp.planner as planner
@@ -334,3 +334,74 @@ def test_no_floor_is_sought_when_the_whole_grids_model_fits(monkeypatch):
     # 3,600 cells: 64 MB + 3,600 x (4 x 1,600 B + 400 B) = 87 MB for the whole grid
     monkeypatch.setenv("RMPP_MODEL_MEMORY_MB", "80")
     assert plan(env, [(0, 0)], "b").ok and len(floors) == 1 and 0 < floors[0].cells < 3600
+
+
+def _one_robot_near_two_zones(n: int = 40):
+    """Zones b and c 3 moves from robot 0, robot 1 30 moves away: the move bound gives
+    one of them the far robot, so ``A - A_C`` is about 30 where ``d(S, U_C)`` is 3."""
+    env = Environment(n, 12, np.zeros((12, n, 2)), np.zeros((12, n)))
+    env.zone_prob[3, 33, 0] = 0.9  # b
+    env.zone_prob[9, 33, 1] = 0.9  # c
+    return env, [(33, 6), (3, 6)]
+
+
+def test_a_robot_nearest_to_two_clauses_lets_the_assignment_claim_more():
+    """The assignment's limit (module docstring, case 2) claims more than the nearest
+    distance does, and every cell it claims is in the planner's first region."""
+    env, starts = _one_robot_near_two_zones()
+    with pytest.MonkeyPatch.context() as mp:
+        region, floor = _first_region(env, starts, "b & c", mp)
+    assert floor is not None and region is not None
+    _assert_inside(floor, region, env, starts)
+    cnf, sup = to_cnf(goal_formula("b & c", env)), zone_support(env)
+    kw = dict(tau_obs=0.5, wanted=[0, 1], clause_slack=planner._FIRST_BUDGET // 4)
+    without = region_floor(env, starts, cnf, sup, **kw)
+    assert floor.cells > 2 * without.cells
+    # the far robot's 30 moves to b or c bound them from below: its row is claimed
+    mask = np.zeros(env.width * env.height, dtype=bool)
+    mask[floor.flat] = True
+    assert mask.reshape(12, -1)[6, 3:34].all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 6), st.sampled_from([0.0, 0.05]))
+def test_the_assignment_bound_is_below_the_move_bounds(seed, n_robots, density):
+    """``_served_apart`` never exceeds the move bound's ``total - without_C`` (the limit
+    the planner's region uses), on open and sparse maps with two or three disjoint
+    clauses and robots placed to share their nearest one."""
+    from rmpp.move_bound import goal_move_bound
+    from rmpp.region_floor import _served_apart
+
+    rng = np.random.default_rng(seed)
+    w, h = 30, 16
+    n_zones = int(rng.integers(2, 4))
+    blocked = rng.random((h, w)) < density
+    env = Environment(w, h, np.zeros((h, w, n_zones)), blocked.astype(float))
+    free = np.argwhere(~blocked)
+    for k in range(n_zones):
+        y, x = free[rng.integers(len(free))]
+        env.zone_prob[y, x, k] = 0.8
+    idx = rng.choice(len(free), size=min(n_robots, len(free)), replace=False)
+    starts = sorted({(int(free[i, 1]), int(free[i, 0])) for i in idx})
+    goal = " & ".join(chr(ord("b") + k) for k in range(n_zones))
+    cnf, sup = to_cnf(goal_formula(goal, env)), zone_support(env)
+    bound = goal_move_bound(env, starts, cnf, tau=0.5, tau_obs=0.5, support=sup)
+    w_ = env.width
+    robots = np.unique(np.asarray([y * w_ + x for x, y in starts], dtype=np.int64))
+    grid = _Passable(env, 0.5, np.zeros(0, dtype=np.int64), robots)
+    positive = [(k,) for k in range(n_zones)]
+    cells = {}
+    for c in positive:
+        found = np.unique(sup.cells[np.isin(sup.zones, np.asarray(c))])
+        cells[c] = found[grid.of(found)]
+    rx, ry = robots % w_, robots // w_
+    measured = {c: _measured(grid, rx, ry, cells[c]) for c in positive}
+    served = _served_apart(grid, rx, ry, cells, positive, measured)
+    event("bounded" if served else "not bounded")
+    if not served:
+        return
+    assert bound.clauses == n_zones  # the bound counts every clause
+    chosen = {tuple(np.sort(u)): i for i, u in enumerate(bound.cells)}
+    for c in positive:
+        i = chosen[tuple(np.sort(cells[c]))]
+        assert served[c] <= bound.total - bound.without[i]
