@@ -47,10 +47,10 @@ def _model(env, starts, goal, params, b: int = 1):
     return m.with_b(b, b, m.lambda_b)
 
 
-def _check_lp(m) -> dict:
+def _check_lp(m, start=None) -> dict:
     """colgen_lp vs HiGHS on the whole LP: same optimum, feasible z, valid reduced costs."""
     stats: dict = {}
-    got = colgen.colgen_lp(m, 60.0, stats)
+    got = colgen.colgen_lp(m, 60.0, stats, start=start)
     want = highs_backend.solve_lp(m, 60.0)
     assert got[0] == want[0]
     if want[0] != "optimal":
@@ -82,6 +82,23 @@ def test_colgen_lp_is_the_whole_lp(case):
     m = _model(env, starts, goal, PlannerParams())
     assume(m.precheck is None and m.structure is not None and m.structure.kept.size > 0)
     _check_lp(m)
+
+
+@settings(max_examples=25, deadline=None)
+@given(family_instances(), st.integers(0, 2**31 - 1), st.sampled_from([0.0, 0.1, 0.5]))
+def test_colgen_from_any_start_is_the_whole_lp(case, seed, share):
+    """Started from any column set (an implicant split starts from its joint model's),
+    and with each implicant's bounds fixed, the answer is the whole LP's; the set the
+    proof ends with holds the start."""
+    env, starts, goal = case
+    m = _model(env, starts, goal, PlannerParams())
+    assume(m.precheck is None and m.structure is not None and m.structure.kept.size > 0)
+    start = np.random.default_rng(seed).random(m.n_cols) < share
+    stats = _check_lp(m, start)
+    if stats.get("proved"):
+        assert np.all(stats["keep"][start])
+    for cols, vals in m.implicant_splits[:2]:
+        _check_lp(m.with_fixed(cols, vals), start)
 
 
 def test_colgen_proves_on_an_open_map_with_fewer_columns():

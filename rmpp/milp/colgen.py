@@ -348,7 +348,13 @@ class _Restricted:
         return z
 
 
-def colgen_lp(model: MilpModel, time_limit_s: float, stats: dict | None = None):
+def colgen_lp(
+    model: MilpModel,
+    time_limit_s: float,
+    stats: dict | None = None,
+    *,
+    start: np.ndarray | None = None,
+):
     """The whole model's LP relaxation, solved over a growing column set.
 
     Parameters
@@ -359,7 +365,14 @@ def colgen_lp(model: MilpModel, time_limit_s: float, stats: dict | None = None):
         Seconds for the whole computation, fallback included.
     stats:
         When given, receives ``rounds``, ``columns`` (of the last restricted
-        LP) and ``proved`` (False when the whole LP was solved instead).
+        LP), ``proved`` (False when the whole LP was solved instead) and,
+        when proved, ``keep`` (the last column set, bool over the columns).
+    start:
+        Columns to keep from the first round on, besides
+        :func:`initial_columns` (bool over the columns): the last set of a
+        model with the same columns and other bounds (an implicant split of
+        the same goal), which the pricing then rarely has to grow.  Any set
+        gives the same answer (module docstring).
 
     Returns
     -------
@@ -374,6 +387,8 @@ def colgen_lp(model: MilpModel, time_limit_s: float, stats: dict | None = None):
     stats = {} if stats is None else stats
     t0 = time.perf_counter()
     keep = initial_columns(model)
+    if start is not None and start.shape == keep.shape:
+        keep |= start
     lp = _Restricted(model, np.flatnonzero(keep), time_limit_s)
     S = highspy.HighsModelStatus
     growth = 0
@@ -401,6 +416,7 @@ def colgen_lp(model: MilpModel, time_limit_s: float, stats: dict | None = None):
             d, add = _price(model, keep, lp.row_dual())
             if not np.any(add):
                 stats["proved"] = True
+                stats["keep"] = keep.copy()
                 obj = float(info.objective_function_value)
                 return "optimal", lp.col_value(), obj, d, time.perf_counter() - t0
             new = np.flatnonzero(add)

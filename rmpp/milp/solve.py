@@ -242,7 +242,16 @@ def _split(
         cutoff = None if best is None else best[2]
         st_i: dict = {}
         fixed = model.with_fixed(cols, vals)
-        out = _raw(fixed, backend, left(), mip_gap, st_i, cutoff=cutoff, lp=lp_for(fixed))
+        out = _raw(
+            fixed,
+            backend,
+            left(),
+            mip_gap,
+            st_i,
+            cutoff=cutoff,
+            lp=lp_for(fixed),
+            colgen_start=st_j.get("colgen_keep"),  # the joint LP's columns: a close start
+        )
         statuses.append(out[0])
         if out[1] is not None and (best is None or out[2] < best[2]):
             best, best_stats = out, st_i
@@ -268,6 +277,7 @@ def _raw(
     quick: bool = False,
     incumbent: Incumbent | None = None,
     keep_basis: bool = False,
+    colgen_start: np.ndarray | None = None,
 ):
     """Exact MILP solve with reduced-cost fixing around the LP relaxation.
 
@@ -309,6 +319,9 @@ def _raw(
     :mod:`rmpp.milp.warm_start`) starts the LP.  ``keep_basis``: ``stats``
     gets ``lp_basis``, a function reading the LP's optimal basis, when the
     LP is a plain highspy solve (the planner carries it to a next round).
+    When the LP is solved by column generation, ``stats`` gets its last
+    column set (``colgen_keep``), and ``colgen_start`` is a set to start
+    from (:func:`rmpp.milp.colgen.colgen_lp`'s ``start``).
     """
     stats = {} if stats is None else stats
     mod = _module(backend)
@@ -323,16 +336,20 @@ def _raw(
     solve_lp = lp or mod.solve_lp
     start = None if incumbent is None else incumbent.lp_start
     readers: list = []
+    colgen_stats: dict = {}
     if lp is None and backend == "highs":
         if start is not None:  # next to the optimum already: no column generation
             solve_lp = functools.partial(mod.solve_lp, start=start, basis_out=readers)
         elif colgen_applies(model):
-            solve_lp = colgen_lp  # the same LP optimum and reduced costs, over fewer columns
+            # the same LP optimum and reduced costs, over fewer columns
+            solve_lp = functools.partial(colgen_lp, stats=colgen_stats, start=colgen_start)
         elif keep_basis:
             solve_lp = functools.partial(mod.solve_lp, basis_out=readers)
     st, z_lp, obj_lp, dj, _ = solve_lp(model, left())
     if keep_basis and readers:
         stats["lp_basis"] = readers[-1]
+    if "keep" in colgen_stats:
+        stats["colgen_keep"] = colgen_stats["keep"]
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
     if quick:
         stats["z_lp"] = z_lp
