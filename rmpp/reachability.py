@@ -230,8 +230,10 @@ def move_distances(
 
 #: Grids up to this many cells, searched to a limit that reaches across much of them,
 #: are searched in one compiled breadth-first pass (0.5 ms on 256 x 256 instead of
-#: 13 ms for the level-by-level search, whose cost is its Python loop per level).
-_WHOLE_SEARCH_CELLS = 1 << 18
+#: 13 ms for the level-by-level search, whose cost is its Python loop per level; on a
+#: long thin window of 200 x 1,700 cells, 0.11 s instead of 0.14-0.22 s; on a square
+#: of 2^19 cells the two cost the same).
+_WHOLE_SEARCH_CELLS = 1 << 19
 _GRID_GRAPHS: dict[tuple, object] = {}
 
 

@@ -120,6 +120,9 @@ _WINDOW_CELLS = 1 << 18
 #: pair alone needs more than ``_WINDOW_CELLS``: a long thin box between a robot and a
 #: far zone (204 x 1,563 cells on a 5000 x 5000 map), 0.1-0.2 s a search.
 _BOX_CELLS = 1 << 19
+#: Largest box whose monotone paths are looked for in one pass (a row at a time, some
+#: 40 ms at this size) to prove a distance equals the Manhattan one.
+_STAIRCASE_CELLS = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -184,6 +187,8 @@ _Grid = np.ndarray | _Passable
 def _forward(free: np.ndarray) -> np.ndarray:
     """Cells of ``free`` (2-D bool) reachable from ``[0, 0]`` by steps of +1 row or column."""
     n_r, n_c = free.shape
+    if n_r > n_c:  # the same steps on the transpose: a Python pass per row, so fewer rows
+        return _forward(free.T).T
     out = np.zeros_like(free)
     idx = np.arange(n_c)
     prev = np.zeros(n_c, dtype=bool)
@@ -199,6 +204,22 @@ def _forward(free: np.ndarray) -> np.ndarray:
     return out
 
 
+def _oriented_box(grid: _Grid, a: tuple[int, int], b: tuple[int, int]):
+    """The box of ``a`` and ``b`` (``(x, y)``) turned so that ``a`` is its first corner.
+
+    Returns ``(oriented, (fy, fx))``: indexing ``oriented`` with the slices turns it back.
+    """
+    (ax, ay), (bx, by) = a, b
+    x0, x1 = sorted((ax, bx))
+    y0, y1 = sorted((ay, by))
+    box = grid[y0 : y1 + 1, x0 : x1 + 1]
+    fx, fy = (
+        (slice(None, None, -1) if ax > bx else slice(None)),
+        (slice(None, None, -1) if ay > by else slice(None)),
+    )
+    return box[fy, fx], (fy, fx)
+
+
 def _staircase_cells(grid: _Grid, a: tuple[int, int], b: tuple[int, int]) -> np.ndarray | None:
     """Cells of the box of ``a`` and ``b`` (``(x, y)``) on a monotone path between them.
 
@@ -206,21 +227,17 @@ def _staircase_cells(grid: _Grid, a: tuple[int, int], b: tuple[int, int]) -> np.
     ``grid``'s True cells exists; otherwise a bool array over the box (rows
     ``min y..max y``, columns ``min x..max x``).
     """
-    (ax, ay), (bx, by) = a, b
-    x0, x1 = sorted((ax, bx))
-    y0, y1 = sorted((ay, by))
-    box = grid[y0 : y1 + 1, x0 : x1 + 1]
-    # orient the box so that a is its first corner and b its last
-    fx, fy = (
-        (slice(None, None, -1) if ax > bx else slice(None)),
-        (slice(None, None, -1) if ay > by else slice(None)),
-    )
-    oriented = box[fy, fx]
+    oriented, (fy, fx) = _oriented_box(grid, a, b)
     fwd = _forward(oriented)
     if not fwd[-1, -1]:
         return None
     back = _forward(oriented[::-1, ::-1])[::-1, ::-1]
     return (fwd & back)[fy, fx]
+
+
+def _staircase_exists(grid: _Grid, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether a path of ``|a - b|_1`` steps joins ``a`` and ``b`` (half the DP above)."""
+    return bool(_forward(_oriented_box(grid, a, b)[0])[-1, -1])
 
 
 @dataclass(frozen=True)
@@ -336,14 +353,24 @@ def _robot_search(
     close = man <= ell
     xs = np.concatenate([[robot[0]], cells[close] % w])
     ys = np.concatenate([[robot[1]], cells[close] // w])
-    pad = (ell - int(man.min()) + 1) // 2
+    m = int(man.min())
+    pad = (ell - m + 1) // 2
     box = (
         max(int(xs.min()) - pad, 0),
         min(int(xs.max()) + pad, w - 1),
         max(int(ys.min()) - pad, 0),
         min(int(ys.max()) + pad, h - 1),
     )
-    if (box[1] - box[0] + 1) * (box[3] - box[2] + 1) > _BOX_CELLS:
+    area = (box[1] - box[0] + 1) * (box[3] - box[2] + 1)
+    if area > _WINDOW_CELLS:
+        # a costly search: a monotone path to the nearest cell proves the Manhattan
+        # distance (a lower bound) is the distance, with a pass over the pair's box only
+        j = int(np.argmin(man))
+        cell = (int(cells[j] % w), int(cells[j] // w))
+        pair = (abs(cell[0] - robot[0]) + 1) * (abs(cell[1] - robot[1]) + 1)
+        if pair <= _STAIRCASE_CELLS and _staircase_exists(grid, robot, cell):
+            return m, cell
+    if area > _BOX_CELLS:
         return None
     start = np.asarray([robot[1] * w + robot[0]], dtype=np.int64)
     d, flat = _window_distances(grid, box, start, ell)

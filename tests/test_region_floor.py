@@ -125,18 +125,25 @@ def _assert_inside(floor, region, env, starts):
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.one_of(open_instances(), family_instances()))
-def test_the_floor_is_inside_the_first_region(case):
+@given(
+    st.one_of(open_instances(), family_instances()),
+    st.sampled_from([(1 << 18, 1 << 19), (1 << 18, 1 << 19), (8, 40)]),
+)
+def test_the_floor_is_inside_the_first_region(case, caps):
     """Every cell the floor counts is in the first region the planner builds (so in every
     later one), on open maps with scattered obstacles, warehouses and random maps: the
     floor of the shortest paths alone, and the one the planner finds with its first
-    budget's lower bound (paths with slack, robots standing in zones).  Its transitions
-    are those of its cells."""
+    budget's lower bound (paths with slack, robots standing in zones, the move bound's
+    assignment).  Its transitions are those of its cells.  With small window caps too,
+    so that large boxes are claimed by their monotone paths or searched up to the box
+    cap."""
     env, starts, goal = case
     cnf = to_cnf(goal_formula(goal, env))
     support = zone_support(env)
-    bare = region_floor(env, starts, cnf, support, tau_obs=0.5)
     with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(region_floor_module, "_WINDOW_CELLS", caps[0])
+        mp.setattr(region_floor_module, "_BOX_CELLS", caps[1])
+        bare = region_floor(env, starts, cnf, support, tau_obs=0.5)
         region, floor = _first_region(env, starts, goal, mp)
     assume(bare.cells > 0 or (floor is not None and floor.cells > 0))
     assert region is not None
@@ -290,11 +297,17 @@ def test_zone_support_read_in_blocks_is_the_whole_arrays(case, block):
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.one_of(open_instances(), family_instances()), st.sampled_from([0, 2, 32]))
-def test_a_measured_distance_is_a_lower_bound_and_exact_when_it_says_so(case, detour):
+@given(
+    st.one_of(open_instances(), family_instances()),
+    st.sampled_from([0, 2, 32]),
+    st.sampled_from([(1 << 18, 1 << 19), (8, 40), (8, 8)]),
+)
+def test_a_measured_distance_is_a_lower_bound_and_exact_when_it_says_so(case, detour, caps):
     """_measured against a whole-grid search from every robot: its bound never exceeds the
     least move distance to the zone, equals it when marked exact, and the pair's robot
-    attains it; with a small detour allowance too (the first robot's path may not fit)."""
+    attains it; its per-robot bounds hold each robot's own distance; with a small detour
+    allowance too (the first robot's path may not fit), and with small window caps (a
+    large box proved by a monotone path, or not searched at all)."""
     env, starts, _ = case
     w, h = env.width, env.height
     robots = np.unique([y * w + x for x, y in starts])
@@ -303,6 +316,8 @@ def test_a_measured_distance_is_a_lower_bound_and_exact_when_it_says_so(case, de
     sup = zone_support(env)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(region_floor_module, "_DETOUR", detour)
+        mp.setattr(region_floor_module, "_WINDOW_CELLS", caps[0])
+        mp.setattr(region_floor_module, "_BOX_CELLS", caps[1])
         for k in np.unique(sup.zones):
             cells = np.unique(sup.cells[sup.zones == k])
             cells = cells[step[cells]]
@@ -320,6 +335,12 @@ def test_a_measured_distance_is_a_lower_bound_and_exact_when_it_says_so(case, de
                 rx, ry = near.robot
                 d_r, _ = move_distances(w, h, step, np.array([ry * w + rx]), w * h)
                 assert int(d_r[cells].min()) == near.bound
+            assert near.lo is not None and near.hi is not None
+            for i, r in enumerate(robots):
+                d_i, _ = move_distances(w, h, step, np.array([r]), w * h)
+                got = d_i[cells][d_i[cells] != UNREACHED]
+                own = int(got.min()) if got.size else np.inf
+                assert near.lo[i] <= own <= near.hi[i]
 
 
 def test_no_floor_is_sought_when_the_whole_grids_model_fits(monkeypatch):
