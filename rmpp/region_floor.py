@@ -228,6 +228,8 @@ def _staircase_cells(grid: _Grid, a: tuple[int, int], b: tuple[int, int]) -> np.
     ``min y..max y``, columns ``min x..max x``).
     """
     oriented, (fy, fx) = _oriented_box(grid, a, b)
+    if oriented.all():  # an open box: every cell is on a monotone path (one pass)
+        return np.ones(oriented.shape, dtype=bool)
     fwd = _forward(oriented)
     if not fwd[-1, -1]:
         return None
@@ -237,7 +239,8 @@ def _staircase_cells(grid: _Grid, a: tuple[int, int], b: tuple[int, int]) -> np.
 
 def _staircase_exists(grid: _Grid, a: tuple[int, int], b: tuple[int, int]) -> bool:
     """Whether a path of ``|a - b|_1`` steps joins ``a`` and ``b`` (half the DP above)."""
-    return bool(_forward(_oriented_box(grid, a, b)[0])[-1, -1])
+    oriented = _oriented_box(grid, a, b)[0]
+    return bool(oriented.all() or _forward(oriented)[-1, -1])
 
 
 @dataclass(frozen=True)
@@ -536,7 +539,7 @@ def region_floor(
     robots = np.unique(np.asarray([y * w + x for x, y in starts], dtype=np.int64))
     avoid = np.unique(np.asarray([y * w + x for x, y in avoid_cells], dtype=np.int64))
     grid = _Passable(env, tau_obs, avoid, robots)
-    floor = _Floor(w, robots, enough)
+    floor = _Floor(w, w * env.height, robots, enough)
     memo: dict[tuple[int, ...], np.ndarray] = {}
 
     def cells_of(zones: Collection[int]) -> np.ndarray:
@@ -683,49 +686,65 @@ def _claim_others(
 
 
 class _Floor:
-    """The claimed cells so far, kept sparse (a sorted array of flat indices)."""
+    """The claimed cells so far: a mask over the grid, with running counts.
 
-    def __init__(self, width: int, robots: np.ndarray, enough: Callable[[int, int], bool] | None):
+    Adding cells counts the side-by-side pairs they make with the cells already
+    claimed and among themselves, so no pass over all the claimed cells is needed
+    (a sorted-array count was 0.25 s per claim at 1.8 M cells).
+    """
+
+    def __init__(
+        self,
+        width: int,
+        n_cells: int,
+        robots: np.ndarray,
+        enough: Callable[[int, int], bool] | None,
+    ):
         self.width = width
-        self.cells = robots
+        self.mask = np.zeros(n_cells, dtype=bool)
+        self.count = 0
+        self.pairs = 0
         self.names: list[str] = []
         self.enough = enough
         self.full = False
-        self._transitions: int | None = None  # counted when asked, once per add
+        self._mark(robots)
+
+    def _mark(self, cells: np.ndarray) -> None:
+        m, w = self.mask, self.width
+        x = np.asarray(cells, dtype=np.int64)
+        x = x[~m[x]]
+        if x.size > 1 and not np.all(x[1:] > x[:-1]):
+            x = np.unique(x)  # claims come sorted; anything else is made so
+        n = m.size
+        # a pair with a cell claimed before: read before the new cells are marked
+        pairs = np.count_nonzero((x % w > 0) & m[np.maximum(x - 1, 0)])
+        pairs += np.count_nonzero((x >= w) & m[np.maximum(x - w, 0)])
+        m[x] = True
+        # a pair whose lower-left cell is new, with any claimed cell (new ones once)
+        pairs += np.count_nonzero((x % w < w - 1) & m[np.minimum(x + 1, n - 1)])
+        pairs += np.count_nonzero((x + w < n) & m[np.minimum(x + w, n - 1)])
+        self.pairs += int(pairs)
+        self.count += int(x.size)
 
     def add(self, cells: np.ndarray, name: str) -> None:
-        # both sorted: a stable sort of the two runs is a merge (np.union1d hashes, 10x slower)
-        both = np.concatenate([self.cells, np.asarray(cells, dtype=np.int64)])
-        both.sort(kind="stable")
-        self.cells = both[np.concatenate([[True], both[1:] != both[:-1]])]
+        self._mark(cells)
         if name not in self.names:
             self.names.append(name)
-        self._transitions = None
-        if self.enough is not None and self.enough(self.cells.size, self.transitions()):
+        if self.enough is not None and self.enough(self.count, self.transitions()):
             self.full = True
 
     def transitions(self) -> int:
         """Two per pair of claimed cells side by side (as ``count_transitions``)."""
-        if self._transitions is None:
-            self._transitions = self._count()
-        return self._transitions
-
-    def _count(self) -> int:
-        c, w = self.cells, self.width
-        pairs = 0
-        for nb in (c[(c % w) < w - 1] + 1, c + w):  # the right and the upper neighbour
-            at = np.minimum(np.searchsorted(c, nb), c.size - 1)
-            pairs += int(np.count_nonzero(c[at] == nb))
-        return 2 * pairs
+        return 2 * self.pairs
 
     def result(self) -> RegionFloor:
         if not self.names:
             return RegionFloor()
         return RegionFloor(
-            cells=int(self.cells.size),
+            cells=self.count,
             transitions=self.transitions(),
             zones=tuple(self.names),
-            flat=self.cells,
+            flat=np.flatnonzero(self.mask),
         )
 
 
@@ -756,7 +775,7 @@ def _claim_plain(
         pair = near[k]
         if pair.exact or pair.manhattan <= limit:
             continue
-        if _staircase_cells(grid, pair.robot, pair.cell) is None:
+        if not _staircase_exists(grid, pair.robot, pair.cell):
             return
     # every wanted zone must be reached before any claim holds; the nearest first
     mine = [k for k in goal_zones if k not in off and k in near]

@@ -399,8 +399,10 @@ def test_the_assignment_bound_is_below_the_move_bounds(seed, n_robots, density):
     blocked = rng.random((h, w)) < density
     env = Environment(w, h, np.zeros((h, w, n_zones)), blocked.astype(float))
     free = np.argwhere(~blocked)
-    for k in range(n_zones):
-        y, x = free[rng.integers(len(free))]
+    # one cell per zone, distinct: every clause apart from the others (as region_floor
+    # requires before it asks for the assignment)
+    for k, i in enumerate(rng.choice(len(free), size=n_zones, replace=False)):
+        y, x = free[i]
         env.zone_prob[y, x, k] = 0.8
     idx = rng.choice(len(free), size=min(n_robots, len(free)), replace=False)
     starts = sorted({(int(free[i, 1]), int(free[i, 0])) for i in idx})
