@@ -21,7 +21,8 @@ of the region's RMPN, arcs when contracted), status, moves and objective;
 then a summary per (map, robots): worst wall time over goals and seeds, with
 ``uptime``'s load average.  ``--before DIR`` also runs each case with the
 ``rmpp`` package found in ``DIR`` (``git archive REV rmpp | tar -x -C DIR``),
-in a subprocess right after the current run (same load), and checks that the
+in a subprocess right after the current run (same load; the subprocess plans a
+small case first, so that neither side pays first-call costs), and checks that the
 objectives agree where both runs are optimal (a run that hit the time limit has none).
 
 Usage: ``python bench/bench_planner_warehouse.py [--maps wh1-164x340,...]
@@ -173,6 +174,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.one:
         name, n, seed, goal = json.loads(args.one)
+        # a small plan first: the timed one then pays no first-call costs (imports,
+        # solver start-up), as the current code's runs in the long-lived process do not
+        run_one("rnd-64", 10, 0, goal, args.time_limit)
         print(json.dumps(run_one(name, int(n), int(seed), goal, args.time_limit)))
         return
     goals = args.goals.split(";")
