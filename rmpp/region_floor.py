@@ -370,8 +370,7 @@ def _robot_search(
         # distance (a lower bound) is the distance, with a pass over the pair's box only
         j = int(np.argmin(man))
         cell = (int(cells[j] % w), int(cells[j] // w))
-        pair = (abs(cell[0] - robot[0]) + 1) * (abs(cell[1] - robot[1]) + 1)
-        if pair <= _STAIRCASE_CELLS and _staircase_exists(grid, robot, cell):
+        if _box_cells(robot, cell) <= _STAIRCASE_CELLS and _staircase_exists(grid, robot, cell):
             return m, cell
     if area > _BOX_CELLS:
         return None
@@ -384,6 +383,11 @@ def _robot_search(
     return int(d[k]), (int(flat[k] % w), int(flat[k] // w))
 
 
+def _box_cells(a: tuple[int, int], b: tuple[int, int]) -> int:
+    """Cells of the box of ``a`` and ``b`` (``(x, y)``), both corners included."""
+    return (abs(a[0] - b[0]) + 1) * (abs(a[1] - b[1]) + 1)
+
+
 def _window(near: _Nearest, limit: int, w: int, h: int) -> tuple[int, int, int, int] | None:
     """``(x0, x1, y0, y1)`` inclusive: the pair's box widened by half the slack, capped.
 
@@ -394,9 +398,10 @@ def _window(near: _Nearest, limit: int, w: int, h: int) -> tuple[int, int, int, 
     x0, x1 = sorted((ax, bx))
     y0, y1 = sorted((ay, by))
     side_x, side_y = x1 - x0 + 1, y1 - y0 + 1
-    if side_x * side_y > _BOX_CELLS:
+    area = _box_cells(near.robot, near.cell)
+    if area > _BOX_CELLS:
         return None
-    cap = _WINDOW_CELLS if side_x * side_y <= _WINDOW_CELLS else _BOX_CELLS
+    cap = _WINDOW_CELLS if area <= _WINDOW_CELLS else _BOX_CELLS
     # the largest pad with (side_x + 2 pad) (side_y + 2 pad) <= cap
     fit = (np.sqrt((side_x - side_y) ** 2 + 4 * cap) - side_x - side_y) / 4
     pad = max(min((limit - near.manhattan + 1) // 2, int(np.floor(fit))), 0)
@@ -438,7 +443,7 @@ def _claim(
     if limit < near.manhattan:
         return None
     (ax, ay), (bx, by) = near.robot, near.cell
-    if (abs(ax - bx) + 1) * (abs(ay - by) + 1) > _WINDOW_CELLS:
+    if _box_cells(near.robot, near.cell) > _WINDOW_CELLS:
         # a large box: its staircase cells (no search) when there are any, since a
         # search of it costs a tenth of a second or more
         on = _staircase_cells(grid, near.robot, near.cell)

@@ -335,7 +335,7 @@ def _raw(
 
     solve_lp = lp or mod.solve_lp
     start = None if incumbent is None else incumbent.lp_start
-    readers: list = []
+    readers: list | None = [] if keep_basis else None
     colgen_stats: dict = {}
     if lp is None and backend == "highs":
         if start is not None:  # next to the optimum already: no column generation
@@ -346,7 +346,7 @@ def _raw(
         elif keep_basis:
             solve_lp = functools.partial(mod.solve_lp, basis_out=readers)
     st, z_lp, obj_lp, dj, _ = solve_lp(model, left())
-    if keep_basis and readers:
+    if readers:
         stats["lp_basis"] = readers[-1]
     if "keep" in colgen_stats:
         stats["colgen_keep"] = colgen_stats["keep"]
