@@ -60,7 +60,9 @@ def _check_lp(m, start=None) -> dict:
     assert float(m.c @ z) == pytest.approx(obj, rel=1e-7, abs=1e-7)
     act = m.A @ z
     assert np.all(act >= m.row_lo - 1e-7) and np.all(act <= m.row_hi + 1e-7)
-    assert np.all(z >= m.col_lo - 1e-9) and np.all(z <= m.col_hi + 1e-9)
+    # within HiGHS's primal feasibility tolerance (1e-7), as the rows above: a fixed
+    # implicant's LP leaves a J_P piece at -4.5e-8 against its bound 0
+    assert np.all(z >= m.col_lo - 1e-7) and np.all(z <= m.col_hi + 1e-7)
     # dual feasibility: a column at its lower bound has a reduced cost >= 0
     at_lo = (z <= m.col_lo + 1e-9) & (m.col_hi > m.col_lo)
     assert np.all(d[at_lo] >= -1e-6), d[at_lo].min()
