@@ -432,6 +432,12 @@ def solve_by_final_marking(
         return None
     ends = np.empty(targets.size, dtype=np.int64)
     ends[pr[y]] = targets
+    # R's other columns as the model's: HiGHS leaves an integer one within its
+    # feasibility tolerance (1e-6) of an integer, and a plan's are integers (the
+    # rows are checked below with the rounded values)
+    other = zr[pr.size :].copy()
+    whole = model.integrality[st.kept.size :] > 0
+    other[whole] = np.rint(other[whole])
     # the assignment's own paths when they are apart; else the flow near the robots'
     # shortest paths, then (rarely) on every place
     z = None
@@ -443,7 +449,7 @@ def solve_by_final_marking(
             moves = disjoint_flow(model, targets, mask)
         if moves is None:
             continue
-        z = np.concatenate([moves, zr[pr.size :]])
+        z = np.concatenate([moves, other])
         obj = float(model.c @ z)
         if obj <= obj_r + _TOL * max(1.0, abs(obj_r)):
             break
