@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import rmpp.planner as planner
 from rmpp.boolean import to_cnf
-from rmpp.milp import highs_backend
+from rmpp.milp import colgen, highs_backend
 from rmpp.milp.model import build_model
 from rmpp.milp.warm_start import BASIC, LpBasis, ModelKeys, carry_basis, model_keys
 from rmpp.petri import build_rmpn
@@ -91,6 +91,48 @@ def test_a_carried_basis_starts_the_same_lp(case, radius, grow):
         assert np.all(m2.A @ warm[1] <= m2.row_hi + 1e-7)
 
 
+@settings(max_examples=80, deadline=None)
+@given(family_instances(), st.integers(0, 5), st.integers(1, 4))
+def test_a_column_generation_basis_starts_the_same_lp(case, radius, grow):
+    """The basis column generation ends with, read as one of the whole model (left-out
+    columns at 0, left-out rows basic), has one basic entry per row and gives a primal
+    feasible point of it; the model's own LP and the larger region's, started from it,
+    end at the cold solves' optima with dual-feasible reduced costs."""
+    env, starts, goal = case
+    net1, m1 = _model(env, starts, goal, _ball(env, starts, radius))
+    net2, m2 = _model(env, starts, goal, _ball(env, starts, radius + grow))
+    if m1.precheck is not None or m2.precheck is not None or m1.structure is None:
+        event("precheck")
+        return
+    readers: list = []
+    stats: dict = {}
+    got = colgen.colgen_lp(m1, 30.0, stats, basis_out=readers)
+    if got[0] != "optimal" or not stats.get("proved"):
+        event(f"colgen {got[0]}, proved {stats.get('proved')}")
+        return
+    cols, rows = readers[0]()
+    assert cols.size == m1.n_cols and rows.size == m1.n_rows
+    assert np.count_nonzero(cols == BASIC) + np.count_nonzero(rows == BASIC) == m1.n_rows
+    assert np.all(cols[~stats["keep"]] != BASIC)  # left-out columns sit at 0
+    # the basis's own point is the restricted optimum: feasible for the whole model
+    act = m1.A @ got[1]
+    assert np.all(act >= m1.row_lo - 1e-7) and np.all(act <= m1.row_hi + 1e-7)
+    for m, start in ((m1, (cols, rows)), (m2, None)):
+        if start is None:
+            keys1, keys2 = model_keys(net1, m1), model_keys(net2, m2)
+            assert keys1 is not None and keys2 is not None
+            start = carry_basis(LpBasis(keys1, cols, rows), keys2)
+            event("carried" if start is not None else "not carried")
+            if start is None:
+                return
+        cold = highs_backend.solve_lp(m, 30.0)
+        warm = highs_backend.solve_lp(m, 30.0, start=start)
+        assert warm[0] == cold[0]
+        if cold[0] == "optimal":
+            assert warm[2] == pytest.approx(cold[2], rel=1e-7, abs=1e-7)
+            assert _dual_feasible(m, warm[1], warm[3])
+
+
 def test_the_smaller_models_columns_keep_their_status():
     """Each column and row of the smaller model keeps its status; new columns start at
     their lower bound and new rows basic."""
@@ -117,17 +159,25 @@ def test_a_basis_with_too_few_basic_entries_is_not_carried():
 
 
 @pytest.mark.parametrize(
-    ("seed", "aisle", "goal"),
+    ("seed", "aisle", "goal", "colgen_from"),
     [
-        (0, 3, "b & c & d & e & f"),
-        (3, 1, "b & c & !d"),
-        (1, 2, "b & c & d & e & f"),
+        (0, 3, "b & c & d & e & f", None),
+        (3, 1, "b & c & !d", None),
+        (1, 2, "b & c & d & e & f", None),
+        (0, 3, "b & c & d & e & f", 0),
+        (1, 2, "b & c & d & e & f", 0),
     ],
 )
-def test_rounds_plan_the_same_with_and_without_the_carried_basis(seed, aisle, goal, monkeypatch):
+def test_rounds_plan_the_same_with_and_without_the_carried_basis(
+    seed, aisle, goal, colgen_from, monkeypatch
+):
     """Over first budgets from 0 up, the plans with the carried basis equal those with
-    cold LPs (status, objective, b, valid paths), and some round did start warm."""
+    cold LPs (status, objective, b, valid paths), and some round did start warm; also
+    when every LP is solved by column generation (``colgen_from`` 0), whose basis is
+    the one carried."""
     monkeypatch.setattr(planner, "_reward_moves", lambda *a, **k: 0.0)
+    if colgen_from is not None:
+        monkeypatch.setattr(colgen, "COLGEN_MIN_COLUMNS", colgen_from)
     env, starts = _rounds_case(seed, aisle)
     params = PlannerParams()
     carried = 0

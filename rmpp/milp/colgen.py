@@ -51,14 +51,19 @@ from collections import OrderedDict
 import numpy as np
 import scipy.sparse as sp
 
+from rmpp.milp.highs_backend import basis_statuses
 from rmpp.milp.model import MilpModel
 from rmpp.milp.move_graph import move_graph
+from rmpp.milp.warm_start import BASIC, NONBASIC_LOWER
 
 __all__ = ["COLGEN_MIN_COLUMNS", "colgen_applies", "colgen_lp", "initial_columns"]
 
 #: Models with at least this many move columns get column generation; below it
-#: HiGHS solves the whole relaxation in well under a second.
-COLGEN_MIN_COLUMNS = 12_000
+#: HiGHS solves the whole relaxation in a few tens of ms.  Measured over 272 LPs of
+#: random maps (rnd-64 to rnd-256, 10-1000 robots): from 6,000 moves, column
+#: generation took 50-70 % of the whole LP's time in total with up to 100 robots
+#: (0.11-0.35 s instead of 0.23-0.92 s on the slowest), and about as long with 1,000.
+COLGEN_MIN_COLUMNS = 6_000
 #: Pricing rounds before giving up and solving the whole LP.
 _MAX_ROUNDS = 60
 #: Ring growths of an infeasible restricted LP before giving up.
@@ -68,6 +73,13 @@ _TOL = 1e-6
 #: From this round on, the re-solves use the primal simplex: after columns are added the
 #: last basis is still primal feasible (measured: half the LP time of the dual simplex).
 _PRIMAL_FROM = 1
+#: With the columns priced below zero, those priced below this (a fifth of a move) come
+#: in too, when they are no more than the columns kept: the next duals often price them
+#: below zero, and each round costs a re-solve (measured, 100 robots on rnd-192/256:
+#: 3-4 rounds instead of 11-19, the LP 0.11-0.19 s instead of 0.17-0.46 s).  On open
+#: maps with few robots the ties of equally short paths make that set several times
+#: the kept one, and it only makes the LPs larger (2x slower measured), so it is left.
+_NEAR = 0.2
 
 
 def colgen_applies(model: MilpModel) -> bool:
@@ -348,12 +360,31 @@ class _Restricted:
         return z
 
 
+def _whole_basis(lp: _Restricted) -> tuple[np.ndarray, np.ndarray]:
+    """The restricted LP's basis as one of the whole model.
+
+    A kept column touches only rows of the restricted LP, so with the
+    left-out rows basic the basis matrix is block diagonal (the restricted
+    basis and an identity): nonsingular.  The left-out columns sit at their
+    bound 0 and the left-out rows read 0, inside their bounds (those that do
+    not had their columns kept from the start), so it is primal feasible.
+    """
+    cols, rows = basis_statuses(lp.h)
+    m = lp.model
+    col_status = np.full(m.n_cols, NONBASIC_LOWER, dtype=np.int8)
+    col_status[lp.cols] = cols
+    row_status = np.full(m.n_rows, BASIC, dtype=np.int8)
+    row_status[lp.rows] = rows
+    return col_status, row_status
+
+
 def colgen_lp(
     model: MilpModel,
     time_limit_s: float,
     stats: dict | None = None,
     *,
     start: np.ndarray | None = None,
+    basis_out: list | None = None,
 ):
     """The whole model's LP relaxation, solved over a growing column set.
 
@@ -373,6 +404,13 @@ def colgen_lp(
         model with the same columns and other bounds (an implicant split of
         the same goal), which the pricing then rarely has to grow.  Any set
         gives the same answer (module docstring).
+    basis_out:
+        When given and the proof holds, receives a function returning a basis
+        of the whole model (HiGHS statuses per column and per row, int8): the
+        last restricted LP's, with every left-out column nonbasic at 0 and
+        every left-out row basic (:func:`_whole_basis`).  It is primal
+        feasible, not always dual feasible: a start for a larger region's LP
+        (:mod:`rmpp.milp.warm_start`).
 
     Returns
     -------
@@ -417,8 +455,13 @@ def colgen_lp(
             if not np.any(add):
                 stats["proved"] = True
                 stats["keep"] = keep.copy()
+                if basis_out is not None:
+                    basis_out.append(lambda: _whole_basis(lp))
                 obj = float(info.objective_function_value)
                 return "optimal", lp.col_value(), obj, d, time.perf_counter() - t0
+            near = ~keep & ~add & (d < _NEAR)
+            if np.count_nonzero(near) <= np.count_nonzero(keep):
+                add |= near
             new = np.flatnonzero(add)
             keep |= add
         lp.add(new)

@@ -13,7 +13,7 @@ import numpy as np
 
 from rmpp.milp.model import MilpModel
 
-__all__ = ["available", "solve_raw", "solve_lp", "LpSession"]
+__all__ = ["available", "basis_statuses", "solve_raw", "solve_lp", "LpSession"]
 
 
 def available() -> bool:
@@ -157,11 +157,11 @@ def solve_lp(
             h.setOptionValue("simplex_strategy", 4)  # primal: the start is primal feasible
     out = _run_lp(h, t0)
     if basis_out is not None and out[0] == "optimal":
-        basis_out.append(lambda: _basis_of(h))
+        basis_out.append(lambda: basis_statuses(h))
     return out
 
 
-def _basis_of(h) -> tuple[np.ndarray, np.ndarray]:
+def basis_statuses(h) -> tuple[np.ndarray, np.ndarray]:
     """The instance's basis statuses, ``(per column, per row)`` as int8 arrays."""
     basis = h.getBasis()
     return (

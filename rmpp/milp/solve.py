@@ -317,8 +317,10 @@ def _raw(
     status is ``"incumbent"`` (no ``z``; the objective is the incumbent's).
     Its ``lp_start`` (a basis carried over from the smaller model,
     :mod:`rmpp.milp.warm_start`) starts the LP.  ``keep_basis``: ``stats``
-    gets ``lp_basis``, a function reading the LP's optimal basis, when the
-    LP is a plain highspy solve (the planner carries it to a next round).
+    gets ``lp_basis``, a function reading the LP's basis, when the LP is a
+    highspy solve (the planner carries it to a next round): the optimal one,
+    or column generation's last one read on the whole model (primal
+    feasible, :func:`rmpp.milp.colgen.colgen_lp`'s ``basis_out``).
     When the LP is solved by column generation, ``stats`` gets its last
     column set (``colgen_keep``), and ``colgen_start`` is a set to start
     from (:func:`rmpp.milp.colgen.colgen_lp`'s ``start``).
@@ -342,7 +344,9 @@ def _raw(
             solve_lp = functools.partial(mod.solve_lp, start=start, basis_out=readers)
         elif colgen_applies(model):
             # the same LP optimum and reduced costs, over fewer columns
-            solve_lp = functools.partial(colgen_lp, stats=colgen_stats, start=colgen_start)
+            solve_lp = functools.partial(
+                colgen_lp, stats=colgen_stats, start=colgen_start, basis_out=readers
+            )
         elif keep_basis:
             solve_lp = functools.partial(mod.solve_lp, basis_out=readers)
     st, z_lp, obj_lp, dj, _ = solve_lp(model, left())
@@ -508,9 +512,9 @@ def solve_model(
     this model is returned (``objective`` and ``b`` are the incumbent's), the
     caller keeps the smaller region's plan.
 
-    ``keep_lp_basis``: the result's ``lp_basis`` reads the LP's optimal basis
-    at the chosen ``b`` (when that LP was a plain highspy solve), for the
-    next region's model (:mod:`rmpp.milp.warm_start`).
+    ``keep_lp_basis``: the result's ``lp_basis`` reads the LP's basis at the
+    chosen ``b`` (when that LP was a highspy solve), for the next region's
+    model (:mod:`rmpp.milp.warm_start`).
 
     Returns
     -------

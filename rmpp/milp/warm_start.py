@@ -14,7 +14,10 @@ the smaller LP's optimal basis, with every new column nonbasic at 0 and
 every new row basic, is a basis of the larger LP, and it is primal feasible
 there (a new row reads only new columns, which are 0).  The primal simplex
 from it only has to price the new columns in: 341 iterations (0.03 s) in
-that example.
+that example.  When the smaller LP was solved by column generation, its
+last restricted basis, read on the whole smaller model
+(:func:`rmpp.milp.colgen.colgen_lp`'s ``basis_out``), is carried the same
+way: primal feasible, though not always optimal there.
 
 Why the answer does not change (the argument relied on)
 -------------------------------------------------------
