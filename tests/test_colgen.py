@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 import rmpp.milp.colgen as colgen
 from rmpp.boolean import to_cnf
+from rmpp.environment import Environment
 from rmpp.milp import highs_backend
 from rmpp.milp.model import build_model
 from rmpp.milp.solve import _implied_rows
@@ -28,6 +29,16 @@ from planner_oracles import check_paths  # noqa: E402
 from test_move_bound import _zoned, family_instances, warehouse  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not highs_backend.available(), reason="needs highspy")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _rounds_whatever_the_first_set():
+    """The rounds run however many of the moves the first set holds: on these small
+    models it holds most of them, and colgen_lp would solve the whole LP at once
+    (test_a_first_set_of_most_moves_solves_the_whole_lp checks that shortcut)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(colgen, "COLGEN_MAX_START_SHARE", 1.0)
+        yield
 
 
 @contextlib.contextmanager
@@ -115,6 +126,45 @@ def test_colgen_proves_on_an_open_map_with_fewer_columns():
     stats = _check_lp(m)
     assert stats["proved"]
     assert stats["columns"] < m.n_cols / 2
+
+
+@settings(max_examples=25, deadline=None)
+@given(family_instances(), st.sampled_from([0.0, 0.3, 0.5]))
+def test_a_first_set_of_most_moves_solves_the_whole_lp(case, share):
+    """When the first set holds more than COLGEN_MAX_START_SHARE of the moves, the whole
+    LP is solved at once (no round), and the answer is the whole LP's as ever."""
+    env, starts, goal = case
+    m = _model(env, starts, goal, PlannerParams())
+    assume(m.precheck is None and m.structure is not None and m.structure.kept.size > 0)
+    first = colgen.initial_columns(m)[: m.structure.kept.size].mean()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(colgen, "COLGEN_MAX_START_SHARE", share)
+        stats = _check_lp(m)
+    assert (stats["rounds"] == 0) == (first > share)
+    if first > share:
+        assert not stats["proved"]
+
+
+def test_an_lp_infeasible_over_every_column_is_infeasible_without_the_whole_lp(monkeypatch):
+    """Two robots left of a one-cell gap and two zones right of it, no way round: with
+    no cell entered twice the LP is infeasible.  The rings grow to every column, and
+    then the restricted LP is the whole one with rows left out (fewer constraints), so
+    its infeasibility is the whole model's."""
+    blocked = np.zeros((3, 5), dtype=bool)
+    blocked[:, 2] = True
+    blocked[1, 2] = False  # the gap
+    zp = np.zeros((3, 5, 2))
+    zp[0, 4, 0] = 0.9  # zone b
+    zp[2, 4, 1] = 0.9  # zone c
+    env = Environment(5, 3, zp, blocked.astype(float))
+    m = _model(env, [(0, 0), (0, 2)], "b & c", PlannerParams())
+    assert highs_backend.solve_lp(m, 30.0)[0] == "infeasible"
+    whole = []
+    monkeypatch.setattr(highs_backend, "solve_lp", lambda *a, **k: whole.append(1))
+    stats: dict = {}
+    got = colgen.colgen_lp(m, 30.0, stats)
+    assert got[0] == "infeasible" and got[1] is None
+    assert stats["proved"] and stats["rounds"] >= 1 and not whole
 
 
 @settings(max_examples=30, deadline=None)

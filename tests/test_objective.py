@@ -240,3 +240,52 @@ def test_one_milp_per_prime_implicant_equals_the_joint_milp(backend):
         if a.ok:
             assert math.isclose(a.objective, b.objective, rel_tol=1e-7, abs_tol=1e-5)
     assert split >= 10
+
+
+def test_implicant_entries_are_solved_least_lp_bound_first(monkeypatch):
+    """When the joint model proves nothing, each entry's MILP comes in the order of the
+    entries' LP bounds, least first, and an entry whose bound cannot beat the best
+    cost found is pruned without a MILP; the optimum is the joint MILP's."""
+    from dataclasses import replace as dc_replace
+
+    import rmpp.milp.solve as solve
+    from rmpp.milp import solve_model
+
+    real = solve._raw
+    calls: list = []
+
+    def recording(model, *a, **k):
+        out = real(model, *a, **k)
+        if k.get("lp") is not None and not k.get("quick"):  # an entry, its LP solved before
+            calls[-1].append((k["lp"](model, 0.0)[2], out[0], k.get("cutoff")))
+        return out
+
+    real_split = solve._split
+
+    def one_list_per_split(*a, **k):  # the congestion search splits once per b it tries
+        calls.append([])
+        return real_split(*a, **k)
+
+    monkeypatch.setattr(solve, "_raw", recording)
+    monkeypatch.setattr(solve, "_split", one_list_per_split)
+    ordered = pruned = 0
+    for env, starts, goal, params in _cases(60, seed=12):
+        net = build_rmpn(env, starts)
+        model = build_model(net, to_cnf(goal), params)
+        if not model.implicant_splits or model.precheck:
+            continue
+        calls.clear()
+        a = solve_model(model, net, backend="highs", mip_gap=1e-9)
+        for entries in calls:
+            bounds = [b for b, _, _ in entries]
+            assert bounds == sorted(bounds)
+            ordered += len(entries) >= 2
+            for b, status, cutoff in entries:
+                if status == "pruned":
+                    pruned += 1
+                    assert cutoff is not None and b >= cutoff - 1e-9 * max(1.0, abs(cutoff))
+        b = solve_model(dc_replace(model, implicant_splits=[]), net, backend="highs", mip_gap=1e-9)
+        assert a.status == b.status
+        if a.ok:
+            assert math.isclose(a.objective, b.objective, rel_tol=1e-7, abs_tol=1e-5)
+    assert ordered >= 5 and pruned >= 1

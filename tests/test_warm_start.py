@@ -29,6 +29,15 @@ from test_move_bound import family_instances  # noqa: E402
 pytestmark = pytest.mark.skipif(not highs_backend.available(), reason="needs highspy")
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _rounds_whatever_the_first_set():
+    """Column generation runs its rounds on these small models, whose first set holds
+    most moves (else colgen_lp solves the whole LP, and its basis is a plain one)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(colgen, "COLGEN_MAX_START_SHARE", 1.0)
+        yield
+
+
 def _model(env, starts, goal, region):
     net = build_rmpn(env, starts, region=region)
     present = np.any(env.zone_prob[env.obstacle_prob < 1.0] > 0, axis=0)

@@ -51,12 +51,18 @@ from collections import OrderedDict
 import numpy as np
 import scipy.sparse as sp
 
-from rmpp.milp.highs_backend import basis_statuses
+from rmpp.milp import highs_backend as hb
 from rmpp.milp.model import MilpModel
 from rmpp.milp.move_graph import move_graph
 from rmpp.milp.warm_start import BASIC, NONBASIC_LOWER
 
-__all__ = ["COLGEN_MIN_COLUMNS", "colgen_applies", "colgen_lp", "initial_columns"]
+__all__ = [
+    "COLGEN_MAX_START_SHARE",
+    "COLGEN_MIN_COLUMNS",
+    "colgen_applies",
+    "colgen_lp",
+    "initial_columns",
+]
 
 #: Models with at least this many move columns get column generation; below it
 #: HiGHS solves the whole relaxation in a few tens of ms.  Measured over 272 LPs of
@@ -80,17 +86,30 @@ _PRIMAL_FROM = 1
 #: maps with few robots the ties of equally short paths make that set several times
 #: the kept one, and it only makes the LPs larger (2x slower measured), so it is left.
 _NEAR = 0.2
+#: When the first set already holds more than this share of the moves (many robots
+#: on a small map: every robot's path to every zone), the whole LP is solved instead:
+#: there is little to leave out, and the rounds would cost more than they save
+#: (rnd-64 with 1,000 robots: the first set held 97 % of the moves).
+COLGEN_MAX_START_SHARE = 0.5
 
 
 def colgen_applies(model: MilpModel) -> bool:
-    """True when ``model`` is large enough, and has the structure, for :func:`colgen_lp`."""
+    """True when ``model`` is large enough, has the structure, and leaves enough moves
+    out of its first set (:func:`initial_columns`) for :func:`colgen_lp`."""
     st = model.structure
     return (
         st is not None
         and model.start_places is not None
         and st.kept.size >= COLGEN_MIN_COLUMNS
         and st.kept.size <= model.n_cols
+        and not _first_set_holds_most(model, initial_columns(model))
     )
+
+
+def _first_set_holds_most(model: MilpModel, keep: np.ndarray) -> bool:
+    """Whether ``keep`` holds more than :data:`COLGEN_MAX_START_SHARE` of the moves."""
+    n_s = model.structure.kept.size if model.structure is not None else 0
+    return bool(np.count_nonzero(keep[:n_s]) > COLGEN_MAX_START_SHARE * n_s)
 
 
 def _touched_places(model: MilpModel, keep: np.ndarray) -> np.ndarray:
@@ -172,13 +191,19 @@ def _path_columns(model: MilpModel) -> np.ndarray:
         _, pred, _ = dijkstra(
             gt, directed=True, indices=places, min_only=True, return_predecessors=True
         )
-        cur = starts[pred[starts] >= 0]
+        cur = np.unique(starts[pred[starts] >= 0])
+        seen = np.zeros(pred.size, dtype=bool)
+        seen[cur] = True
         tails, heads = [], []
         while cur.size:  # walk every robot one step toward the zone at a time
             nxt = pred[cur]
             tails.append(cur)
             heads.append(nxt)
-            cur = nxt[pred[nxt] >= 0]
+            # a place another walk has passed is on the path tree already: each move
+            # of the tree is looked up once (1,000 robots share most of their walks)
+            nxt = np.unique(nxt[(pred[nxt] >= 0) & ~seen[nxt]])
+            seen[nxt] = True
+            cur = nxt
         if tails:  # one column lookup for every step of every walk
             keep[graph.columns(np.concatenate(tails), np.concatenate(heads))] = True
     on = _touched_places(model, keep)
@@ -298,8 +323,6 @@ class _Restricted:
     def __init__(self, model: MilpModel, cols: np.ndarray, time_limit_s: float) -> None:
         import highspy
 
-        from rmpp.milp import highs_backend as hb
-
         self.inf = highspy.kHighsInf
         self.model = model
         self.A_csc = model.A.tocsc()
@@ -369,7 +392,7 @@ def _whole_basis(lp: _Restricted) -> tuple[np.ndarray, np.ndarray]:
     bound 0 and the left-out rows read 0, inside their bounds (those that do
     not had their columns kept from the start), so it is primal feasible.
     """
-    cols, rows = basis_statuses(lp.h)
+    cols, rows = hb.basis_statuses(lp.h)
     m = lp.model
     col_status = np.full(m.n_cols, NONBASIC_LOWER, dtype=np.int8)
     col_status[lp.cols] = cols
@@ -396,8 +419,11 @@ def colgen_lp(
         Seconds for the whole computation, fallback included.
     stats:
         When given, receives ``rounds``, ``columns`` (of the last restricted
-        LP), ``proved`` (False when the whole LP was solved instead) and,
-        when proved, ``keep`` (the last column set, bool over the columns).
+        LP), ``proved`` (False when the whole LP was solved instead; ``rounds``
+        is 0 when the first set held more than :data:`COLGEN_MAX_START_SHARE`
+        of the moves) and, when proved, ``keep`` (the last column set, bool
+        over the columns).  An LP infeasible with every column in is proved
+        infeasible: the rows left out would only add constraints.
     start:
         Columns to keep from the first round on, besides
         :func:`initial_columns` (bool over the columns): the last set of a
@@ -420,13 +446,14 @@ def colgen_lp(
     """
     import highspy
 
-    from rmpp.milp import highs_backend as hb
-
     stats = {} if stats is None else stats
     t0 = time.perf_counter()
     keep = initial_columns(model)
     if start is not None and start.shape == keep.shape:
         keep |= start
+    if _first_set_holds_most(model, keep):
+        stats["rounds"], stats["columns"], stats["proved"] = 0, int(keep.sum()), False
+        return _whole(model, time_limit_s, t0, basis_out)
     lp = _Restricted(model, np.flatnonzero(keep), time_limit_s)
     S = highspy.HighsModelStatus
     growth = 0
@@ -440,11 +467,17 @@ def colgen_lp(
         lp.h.run()
         st = lp.h.getModelStatus()
         stats["rounds"], stats["columns"] = rnd + 1, int(keep.sum())
+        if st == S.kInfeasible and keep.all():
+            # every column is in, and the rows left out only add constraints
+            stats["proved"], stats["keep"] = True, keep.copy()
+            return "infeasible", None, float("nan"), None, time.perf_counter() - t0
         if st == S.kInfeasible and growth < _MAX_GROWTH:
             growth += 1
             before = keep.copy()
             _grow_ring(model, keep)
             new = np.flatnonzero(keep & ~before)
+            if new.size == 0:
+                break  # no ring left to add: the whole LP decides
         else:
             if st != S.kOptimal:
                 break
@@ -466,6 +499,11 @@ def colgen_lp(
             keep |= add
         lp.add(new)
     stats["proved"] = False
+    return _whole(model, time_limit_s, t0, basis_out)
+
+
+def _whole(model: MilpModel, time_limit_s: float, t0: float, basis_out: list | None):
+    """The whole model's LP, in what is left of ``time_limit_s`` since ``t0``."""
     left = max(time_limit_s - (time.perf_counter() - t0), 1e-3)
-    out = hb.solve_lp(model, left)
+    out = hb.solve_lp(model, left, basis_out=basis_out)
     return (*out[:4], time.perf_counter() - t0)

@@ -983,6 +983,21 @@ class _Rows:
         self.hi.append(np.array([rhi], dtype=float))
         self.n += 1
 
+    def add_rows(self, block: sp.csr_matrix, extra_col: int, extra_val: float, rhi) -> None:
+        """One row per row of ``block`` (over the model's columns), each with
+        ``extra_val`` in column ``extra_col`` too, ``-inf <= row <= rhi[i]``; the same
+        rows as one :meth:`add` each, in order."""
+        k = block.shape[0]
+        counts = np.diff(block.indptr)
+        ri = np.repeat(np.arange(k), counts)
+        nz = block.data != 0
+        self.ri.append(self.n + np.concatenate([ri[nz], np.arange(k)]))
+        self.ci.append(np.concatenate([block.indices[nz], np.full(k, extra_col)]).astype(np.int64))
+        self.vv.append(np.concatenate([block.data[nz], np.full(k, float(extra_val))]))
+        self.lo.append(np.full(k, -np.inf))
+        self.hi.append(np.asarray(rhi, dtype=float))
+        self.n += k
+
     def matrix(self, n_col: int):
         A = sp.csr_matrix(
             (np.concatenate(self.vv), (np.concatenate(self.ri), np.concatenate(self.ci))),
@@ -1048,15 +1063,8 @@ def _zone_rows(rows, z, net, params, st, zw, pre, cols, final_ok, n_r, tau_p, no
                 )
     else:
         xj = cols.x_cols[z]
-        for p in strong:
-            if row_of[p] >= 0 or net.m0[p] > 0:
-                row = Cs.getrow(p)
-                rows.add(
-                    np.append(row.indices, xj),
-                    np.append(row.data, -1.0),
-                    -np.inf,
-                    -float(net.m0[p]),
-                )
+        held = strong[(row_of[strong] >= 0) | (net.m0[strong] > 0)]
+        rows.add_rows(Cs[held], xj, -1.0, -net.m0[held].astype(float))
         for k, size, cidx, cval, m0s in cliques:
             slack = min(size, n_r) - (k - 1)  # no restriction when x = 1
             rows.add(np.append(cidx, xj), np.append(cval, -slack), -np.inf, (k - 1) - m0s)

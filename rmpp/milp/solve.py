@@ -192,9 +192,10 @@ def _split(
     (:func:`rmpp.milp.model._implicant_splits`); the least cost over the
     entries is the optimum of the model.  First the joint model gets the
     quick proof of :func:`_raw` (LP, then one small restricted MILP); when
-    that proves nothing, the entries are solved in the order the joint LP
-    relaxation favours, each skipped when its LP bound cannot beat the best
-    cost found (the joint incumbent included).  With highspy the LPs share
+    that proves nothing, every entry's LP relaxation is solved, and the
+    entries are solved in the order of their LP bounds, least first, each
+    skipped when its bound cannot beat the best cost found (the joint
+    incumbent included).  With highspy the LPs share
     one warm-started :class:`rmpp.milp.highs_backend.LpSession`.
     ``incumbent`` goes to the joint model's :func:`_raw` (the joint model is
     the model; the entries only split its MILP).
@@ -234,14 +235,22 @@ def _split(
         return joint
     best, best_stats = (joint, st_j) if joint[1] is not None else (None, {})
     statuses = []
-    z_lp = st_j.get("z_lp")
-    splits = list(model.implicant_splits)
-    if z_lp is not None:  # the split the relaxation leans to first: a good cutoff early
-        splits.sort(key=lambda cv: -float(z_lp[cv[0][cv[1] > 0.5]].sum()))
-    for cols, vals in splits:
+    # every entry's LP first (each entry's solve needs it anyway), then the entries by
+    # their LP bound, least first: the first incumbent is then often the optimum, and
+    # the others' bounds prune them with no MILP (rnd-64, 1,000 robots: the entry the
+    # joint LP leaned to had bound 55.4, a MILP of 0.7 s; the other's LP was integral
+    # at 31.0)
+    entries: list[tuple] = []
+    for cols, vals in model.implicant_splits:
+        fixed = model.with_fixed(cols, vals)
+        solved = _lp_solver(fixed, backend, lp_for(fixed), colgen_start=st_j.get("colgen_keep"))
+        lp_out = solved(fixed, left())
+        bound = lp_out[2] if lp_out[0] == "optimal" else float("inf")
+        entries.append((bound, len(entries), fixed, lp_out))
+    entries.sort(key=lambda e: e[:2])
+    for _, _, fixed, lp_out in entries:
         cutoff = None if best is None else best[2]
         st_i: dict = {}
-        fixed = model.with_fixed(cols, vals)
         out = _raw(
             fixed,
             backend,
@@ -249,8 +258,7 @@ def _split(
             mip_gap,
             st_i,
             cutoff=cutoff,
-            lp=lp_for(fixed),
-            colgen_start=st_j.get("colgen_keep"),  # the joint LP's columns: a close start
+            lp=lambda _m, _limit, lp_out=lp_out: lp_out,
         )
         statuses.append(out[0])
         if out[1] is not None and (best is None or out[2] < best[2]):
@@ -264,6 +272,39 @@ def _split(
         return bad[0], None, float("nan"), float("nan"), dt
     exact = all(s in ("optimal", "infeasible", "pruned") for s in statuses)
     return ("optimal" if exact else "feasible"), best[1], best[2], best[3], dt
+
+
+def _lp_solver(
+    model: MilpModel,
+    backend: str,
+    lp=None,
+    start: tuple[np.ndarray, np.ndarray] | None = None,
+    colgen_start: np.ndarray | None = None,
+    readers: list | None = None,
+    colgen_stats: dict | None = None,
+):
+    """The function :func:`_raw` solves ``model``'s LP relaxation with.
+
+    ``lp`` when given; with highspy, from ``start`` (a carried basis) when
+    there is one, else by column generation on a large model (from
+    ``colgen_start``; ``colgen_stats`` gets its statistics), else plainly.
+    ``readers`` (a list) receives a reader of the LP's basis.
+    """
+    if lp is not None:
+        return lp
+    mod = _module(backend)
+    if backend != "highs":
+        return mod.solve_lp
+    if start is not None:  # next to the optimum already: no column generation
+        return functools.partial(mod.solve_lp, start=start, basis_out=readers)
+    if colgen_applies(model):
+        # the same LP optimum and reduced costs, over fewer columns
+        return functools.partial(
+            colgen_lp, stats=colgen_stats, start=colgen_start, basis_out=readers
+        )
+    if readers is not None:
+        return functools.partial(mod.solve_lp, basis_out=readers)
+    return mod.solve_lp
 
 
 def _raw(
@@ -304,10 +345,11 @@ def _raw(
     ``stats`` (when given) receives ``lp_bound`` and ``columns`` (the
     columns of the MILP whose solution is returned).  With ``cutoff``, a
     model whose LP bound reaches it is not solved (status ``"pruned"``);
-    ``lp`` replaces the backend's ``solve_lp`` (a warm-started session).
+    ``lp`` replaces the backend's ``solve_lp`` (a warm-started session, or
+    a relaxation already solved).
     ``quick``: stop after the first restricted MILP when it proves nothing
-    (status ``"unproven"``, with its incumbent when it has one); ``stats``
-    then also holds the LP solution ``z_lp``.  A large model's LP (highspy,
+    (status ``"unproven"``, with its incumbent when it has one).  A large
+    model's LP (highspy,
     :func:`rmpp.milp.colgen.colgen_applies`) is solved by column generation,
     which returns the same optimum with reduced costs of every column that
     are dual feasible for the whole model, all this argument needs.
@@ -335,28 +377,16 @@ def _raw(
     def done(status, z, obj, gap):
         return status, z, obj, gap, time.perf_counter() - t0
 
-    solve_lp = lp or mod.solve_lp
     start = None if incumbent is None else incumbent.lp_start
     readers: list | None = [] if keep_basis else None
     colgen_stats: dict = {}
-    if lp is None and backend == "highs":
-        if start is not None:  # next to the optimum already: no column generation
-            solve_lp = functools.partial(mod.solve_lp, start=start, basis_out=readers)
-        elif colgen_applies(model):
-            # the same LP optimum and reduced costs, over fewer columns
-            solve_lp = functools.partial(
-                colgen_lp, stats=colgen_stats, start=colgen_start, basis_out=readers
-            )
-        elif keep_basis:
-            solve_lp = functools.partial(mod.solve_lp, basis_out=readers)
+    solve_lp = _lp_solver(model, backend, lp, start, colgen_start, readers, colgen_stats)
     st, z_lp, obj_lp, dj, _ = solve_lp(model, left())
     if readers:
         stats["lp_basis"] = readers[-1]
     if "keep" in colgen_stats:
         stats["colgen_keep"] = colgen_stats["keep"]
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
-    if quick:
-        stats["z_lp"] = z_lp
     if st == "infeasible":
         return done("infeasible", None, float("nan"), float("nan"))
     if cutoff is not None and st == "optimal" and obj_lp >= cutoff - 1e-9 * max(1.0, abs(cutoff)):
