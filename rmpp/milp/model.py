@@ -541,7 +541,12 @@ def _structure(
     else:  # the columns are the arcs of the contracted graph
         kept, src, dst = arcs.first, arcs.src, arcs.dst
     n_s = kept.size
-    touched = np.unique(np.concatenate([src, dst]))
+    # sorted distinct places by a mask: np.unique sorts or hashes 2 n_s entries (25 ms
+    # at 94,000 moves), a mask is one pass
+    on = np.zeros(n_p, dtype=bool)
+    on[src] = True
+    on[dst] = True
+    touched = np.flatnonzero(on)
     row_of = np.full(n_p, -1, dtype=np.int64)
     row_of[touched] = np.arange(touched.size)
     cols = np.arange(n_s)
@@ -549,7 +554,9 @@ def _structure(
         sp.csr_matrix((np.ones(n_s), (dst, cols)), shape=(n_p, n_s))
         - sp.csr_matrix((np.ones(n_s), (src, cols)), shape=(n_p, n_s))
     ).tocsr()
-    entered = np.unique(dst)
+    on[:] = False
+    on[dst] = True
+    entered = np.flatnonzero(on)
     crow = np.full(n_p, -1, dtype=np.int64)
     crow[entered] = touched.size + np.arange(entered.size)
     rows = [row_of[dst], row_of[src], crow[dst], crow[entered]]
@@ -1038,12 +1045,18 @@ def _zone_rows(rows, z, net, params, st, zw, pre, cols, final_ok, n_r, tau_p, no
     masks = (wk[:, None] < (tau_p + margin) / ks[None, :]) & final_ok[:, None]  # (P, 5)
     sizes = masks.sum(axis=0)
     if np.any(sizes >= ks):
-        rows_k = np.asarray(Cs.T @ masks.astype(float))  # (n_sigma, 5): sum of C rows
+        # the sum of C's rows over each mask, on the moves touching some mask (a move's
+        # column of C is +1 at its head and -1 at its tail, as for ``a`` above)
+        near = masks.any(axis=1)
+        touch = np.flatnonzero(near[dst] | near[src])
+        rows_k = masks[dst[touch]].astype(float) - masks[src[touch]].astype(float)
         m0_k = net.m0.astype(float) @ masks
         for i, k_cells in enumerate(ks):
             if sizes[i] >= k_cells:
-                nzr = np.flatnonzero(rows_k[:, i])
-                cliques.append((int(k_cells), int(sizes[i]), nzr, rows_k[nzr, i], float(m0_k[i])))
+                nz = np.flatnonzero(rows_k[:, i])
+                cliques.append(
+                    (int(k_cells), int(sizes[i]), touch[nz], rows_k[nz, i], float(m0_k[i]))
+                )
     u = pre.units.get(z)
     if u is True:
         rows.add(nzcc, acv, -np.inf, tau_p - c0c)
