@@ -649,8 +649,9 @@ def _glyphs(
     _, ref_y0, _, ref_y1 = _outline_box(TextPath((0.0, 0.0), "Hgy(|", size=size, prop=prop))
     out = []
     for text in strings:
-        tp = TextPath((0.0, 0.0), text or " ", size=size, prop=prop)
-        if len(tp.vertices) == 0:
+        # blank text has no outline (and matplotlib 3.11 fails to build its TextPath)
+        tp = TextPath((0.0, 0.0), text, size=size, prop=prop) if text.strip() else None
+        if tp is None or len(tp.vertices) == 0:
             out.append(MplPath(np.zeros((1, 2))))
             continue
         x0, _, x1, _ = _outline_box(tp)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from matplotlib.colors import to_rgb
@@ -369,9 +370,19 @@ def test_glyph_boxes_equal_matplotlibs_exact_extents(text, font):
     from rmpp.visual import _outline_box
 
     family, weight = font
+    assume(text.strip())  # blank text has no outline; matplotlib 3.11 cannot build one
     tp = TextPath((0.0, 0.0), text, size=9, prop=FontProperties(weight=weight, family=family))
     assume(len(tp.vertices) > 0)
     e = tp.get_extents()
     x0, y0, x1, y1 = _outline_box(tp)
     assert x0 <= e.x0 + 1e-9 and y0 <= e.y0 + 1e-9 and x1 >= e.x1 - 1e-9 and y1 >= e.y1 - 1e-9
     np.testing.assert_allclose([x0, y0, x1, y1], [e.x0, e.y0, e.x1, e.y1], atol=1e-6)
+
+
+@pytest.mark.parametrize("text", ["", " ", "   "])
+def test_blank_legend_text_has_an_empty_outline(text):
+    """Empty and blank strings give one point at the origin, no glyph (and no error)."""
+    from rmpp.visual import _glyphs
+
+    (path,) = _glyphs([text], 9.0)
+    assert np.array_equal(path.vertices, np.zeros((1, 2)))
