@@ -650,7 +650,7 @@ def _glyphs(
     out = []
     for text in strings:
         # blank text has no outline (and matplotlib 3.11 fails to build its TextPath)
-        tp = TextPath((0.0, 0.0), text, size=size, prop=prop) if text.strip() else None
+        tp = _literal_path(text, size, prop) if text.strip() else None
         if tp is None or len(tp.vertices) == 0:
             out.append(MplPath(np.zeros((1, 2))))
             continue
@@ -661,6 +661,16 @@ def _glyphs(
         dy = {"bottom": -ref_y0, "center": -(ref_y0 + ref_y1) / 2, "top": -ref_y1}[va]
         out.append(MplPath(tp.vertices + (dx, dy), tp.codes))
     return out
+
+
+def _literal_path(text: str, size: float, prop):
+    """``text``'s outline as written: a ``$`` is a dollar sign, not mathtext (a zone
+    named ``$$`` would not parse)."""
+    import matplotlib
+    from matplotlib.textpath import TextPath
+
+    with matplotlib.rc_context({"text.parse_math": False}):
+        return TextPath((0.0, 0.0), text, size=size, prop=prop)
 
 
 def _outline_box(path) -> tuple[float, float, float, float]:

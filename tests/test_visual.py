@@ -365,13 +365,12 @@ def test_glyph_boxes_equal_matplotlibs_exact_extents(text, font):
     Bezier segment's extrema): it always holds the outline, and for the shipped fonts
     it is the same box, so the text is placed where matplotlib would place it."""
     from matplotlib.font_manager import FontProperties
-    from matplotlib.textpath import TextPath
 
-    from rmpp.visual import _outline_box
+    from rmpp.visual import _literal_path, _outline_box
 
     family, weight = font
     assume(text.strip())  # blank text has no outline; matplotlib 3.11 cannot build one
-    tp = TextPath((0.0, 0.0), text, size=9, prop=FontProperties(weight=weight, family=family))
+    tp = _literal_path(text, 9, FontProperties(weight=weight, family=family))
     assume(len(tp.vertices) > 0)
     e = tp.get_extents()
     x0, y0, x1, y1 = _outline_box(tp)
@@ -386,3 +385,16 @@ def test_blank_legend_text_has_an_empty_outline(text):
 
     (path,) = _glyphs([text], 9.0)
     assert np.array_equal(path.vertices, np.zeros((1, 2)))
+
+
+@pytest.mark.parametrize("text", ["$$", "$x$", "a$b"])
+def test_dollar_signs_are_drawn_as_written(text):
+    """A ``$`` is a glyph, not mathtext (``$$`` does not parse as math): the outline
+    is wider than the text without its dollar signs."""
+    from rmpp.visual import _glyphs, _outline_box
+
+    (path,) = _glyphs([text], 9.0)
+    (plain,) = _glyphs([text.replace("$", "") or "a"], 9.0)
+    x0, _, x1, _ = _outline_box(path)
+    p0, _, p1, _ = _outline_box(plain)
+    assert len(path.vertices) > 1 and x1 - x0 > p1 - p0
