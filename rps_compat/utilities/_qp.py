@@ -148,7 +148,7 @@ def _osqp_settings(eps: float = EPS) -> dict[str, object]:
 
 
 def _solve(solver: _OsqpSolver) -> _OsqpResults:
-    if _OSQP_MAJOR is not None and _OSQP_MAJOR >= 1:
+    if _osqp_major() >= 1:  # read here too: a solver set up elsewhere may come first
         res = sigint_held(lambda: solver.solve(raise_error=False))
     else:
         res = sigint_held(solver.solve)
