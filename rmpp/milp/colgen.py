@@ -204,7 +204,7 @@ def _path_columns(model: MilpModel) -> np.ndarray:
             nxt = np.unique(nxt[(pred[nxt] >= 0) & ~seen[nxt]])
             seen[nxt] = True
             cur = nxt
-        if tails:  # one column lookup for every step of every walk
+        if tails:  # one column lookup for the whole tree
             keep[graph.columns(np.concatenate(tails), np.concatenate(heads))] = True
     on = _touched_places(model, keep)
     on[starts] = True
