@@ -208,7 +208,7 @@ def move_distances(
         ``limit`` (a larger limit would reach nothing more).
     """
     n = width * height
-    if n <= _WHOLE_SEARCH_CELLS and 4 * limit >= width + height:
+    if n <= _WHOLE_SEARCH_CELLS and limit * _CELLS_PER_LEVEL >= n:
         return _whole_search(width, height, passable, sources, limit, targets, enough)
     dist = np.full(n, UNREACHED, dtype=np.int32)
     front = np.unique(np.asarray(sources, dtype=np.int64))
@@ -228,12 +228,15 @@ def move_distances(
     return dist, front.size == 0
 
 
-#: Grids up to this many cells, searched to a limit that reaches across much of them,
-#: are searched in one compiled breadth-first pass (0.5 ms on 256 x 256 instead of
-#: 13 ms for the level-by-level search, whose cost is its Python loop per level; on a
-#: long thin window of 200 x 1,700 cells, 0.11 s instead of 0.14-0.22 s; on a square
-#: of 2^19 cells the two cost the same).
+#: Grids up to this many cells are searched in one compiled breadth-first pass
+#: when the limit is long enough (below); larger ones level by level, whose cost
+#: follows the cells reached, not the grid.
 _WHOLE_SEARCH_CELLS = 1 << 19
+#: The compiled pass costs about 70 ns per grid cell (4.5 ms on 256 x 256), a level
+#: of the level-by-level search 60-110 us whatever its front (its Python loop and
+#: four shifted copies): so the compiled pass is taken when ``limit`` times this
+#: reaches the grid's cells (from a limit of 44 on 256 x 256, 37 on 164 x 340).
+_CELLS_PER_LEVEL = 1500
 _GRID_GRAPHS: dict[tuple, object] = {}
 
 
@@ -263,9 +266,11 @@ def _grid_graph(width: int, height: int, passable: np.ndarray):
 def _whole_search(width, height, passable, sources, limit, targets, enough):
     """:func:`move_distances` by one compiled breadth-first search.
 
-    The search's order lists the cells level by level, and a cell's parent
-    comes before it; so level ``k + 1`` starts at the first cell whose
-    parent lies at or after the start of level ``k``.
+    The search's order lists the cells level by level, each cell's children in
+    one run and the runs in their parents' order.  So the children of the first
+    ``e`` cells of the order fill positions ``1 .. C[e - 1]`` (``C`` the running
+    count of children along the order), and the level after one ending before
+    position ``e`` ends before ``1 + C[e - 1]``: one scalar step per level.
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import breadth_first_order
@@ -279,20 +284,18 @@ def _whole_search(width, height, passable, sources, limit, targets, enough):
         (np.ones(int(ptr[-1])), np.concatenate([indices, src]), ptr), shape=(n + 1, n + 1)
     )
     order, pred = breadth_first_order(g, n, directed=True, return_predecessors=True)
-    pos = np.empty(n + 1, dtype=np.int64)
-    pos[order] = np.arange(order.size)
-    parent_pos = pos[np.maximum(pred[order], 0)]
-    parent_pos[0] = -1  # the super source
-    starts = [0]
-    while starts[-1] < order.size:
-        nxt = int(np.searchsorted(parent_pos, starts[-1], side="left"))
-        if nxt <= starts[-1]:
+    children = np.bincount(pred[order[1:]], minlength=n + 1)[order]
+    filled = np.cumsum(children)
+    ends = [1]  # level 0 is the super source alone, at position 0
+    while ends[-1] < order.size:
+        nxt = 1 + int(filled[ends[-1] - 1])
+        if nxt <= ends[-1]:
             break
-        starts.append(nxt)
-    level = np.searchsorted(np.asarray(starts), np.arange(order.size), side="right") - 1
+        ends.append(nxt)
+    level = np.repeat(np.arange(len(ends), dtype=np.int32), np.diff(ends, prepend=0))
     dist = np.full(n, UNREACHED, dtype=np.int32)
-    dist[order[1:]] = (level[1:] - 1).astype(np.int32)
-    far = int(level[-1]) - 1 if order.size > 1 else 0
+    dist[order[1:]] = level[1:] - 1
+    far = len(ends) - 2
     if targets is not None and enough > 0:
         td = np.sort(dist[np.asarray(targets, dtype=np.int64)])
         if td.size >= enough and td[enough - 1] < limit:
