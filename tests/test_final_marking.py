@@ -40,11 +40,12 @@ GOALS = tuple(ISSUE_GOALS)  # the five goal shapes of the issue
 
 @pytest.fixture(autouse=True, scope="module")
 def _every_size():
-    """Small test models count as large (the shortcut's size floor is for speed only)."""
-    saved = fm.FINAL_MARKING_MIN_MOVES
-    fm.FINAL_MARKING_MIN_MOVES = 0
+    """Small test models count as large (the shortcut's size floor and column share are
+    for speed only)."""
+    saved = fm.FINAL_MARKING_MIN_MOVES, fm.FINAL_MARKING_MAX_SHARE
+    fm.FINAL_MARKING_MIN_MOVES, fm.FINAL_MARKING_MAX_SHARE = 0, float("inf")
     yield
-    fm.FINAL_MARKING_MIN_MOVES = saved
+    fm.FINAL_MARKING_MIN_MOVES, fm.FINAL_MARKING_MAX_SHARE = saved
 
 
 def _plain_plan(env, starts, goal, monkeypatch, **kw):

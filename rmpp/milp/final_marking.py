@@ -57,6 +57,7 @@ from rmpp.milp.move_graph import MoveGraph, move_graph
 
 __all__ = [
     "FINAL_MARKING_MAX_ROBOTS",
+    "FINAL_MARKING_MAX_SHARE",
     "FINAL_MARKING_NOTE",
     "disjoint_flow",
     "final_marking_applies",
@@ -75,10 +76,15 @@ FINAL_MARKING_NOTE = (
 FINAL_MARKING_MAX_ROBOTS = 40
 #: Move columns below which the relaxation is not tried (the MILP is quick there).
 FINAL_MARKING_MIN_MOVES = 3000
-#: The relaxation is tried with at most this many columns, or a tenth of the model's
-#: moves when more: HiGHS takes 0.05-0.1 s at 500-900 columns and 1-1.5 s at
-#: 5,500-6,400 (40 robots on 64 x 64), where the plain MILP takes 0.1-0.2 s.
+#: Relaxation columns up to which :func:`final_marking_likely` expects the proof
+#: (the planner's first budget), before any model is built.
 FINAL_MARKING_PAIRS_FLOOR = 2000
+#: The relaxation is solved only when its columns are at most this share of the
+#: model's moves.  Over 144 random-map models (64 x 64 to 256 x 256, 10-40 robots)
+#: it paid at every share up to 0.12, by up to 5 s; from 0.14 the plain MILP, warm
+#: started, was as quick or quicker (by up to 0.24 s: 1,735 columns of 7,418 moves
+#: took HiGHS 0.28 s), and a relaxation plan leaves a next region round no LP basis.
+FINAL_MARKING_MAX_SHARE = 0.125
 _TOL = 1e-7
 
 
@@ -416,7 +422,7 @@ def solve_by_final_marking(
     if np.any(lo[st.touched] > _TOL):
         return None  # a place that must end occupied: its class argument does not hold
     pr, pp = _candidates(model, dist, W, hi)
-    if pr.size > max(FINAL_MARKING_PAIRS_FLOOR, st.kept.size // 10):
+    if pr.size > FINAL_MARKING_MAX_SHARE * st.kept.size:
         return None
     R = _relaxation(model, rows, W, dist, pr, pp, lo, hi)
     left = time_limit_s - (time.perf_counter() - t0)
