@@ -98,6 +98,21 @@ def test_a_carried_basis_starts_the_same_lp(case, radius, grow):
         assert _dual_feasible(m2, warm[1], warm[3])
         assert np.all(m2.A @ warm[1] >= m2.row_lo - 1e-7)
         assert np.all(m2.A @ warm[1] <= m2.row_hi + 1e-7)
+    _check_colgen_from(m2, start, cold)
+
+
+def _check_colgen_from(model, start, cold):
+    """Column generation started from the carried basis ends at the cold optimum, with
+    dual-feasible reduced costs of every column."""
+    if model.structure is None:
+        return
+    stats: dict = {}
+    got = colgen.colgen_lp(model, 30.0, stats, start_basis=start)
+    event(f"colgen from a basis: started {stats.get('started')}")
+    assert got[0] == cold[0]
+    if cold[0] == "optimal":
+        assert got[2] == pytest.approx(cold[2], rel=1e-7, abs=1e-7)
+        assert _dual_feasible(model, got[1], got[3])
 
 
 @settings(max_examples=80, deadline=None)
@@ -140,6 +155,7 @@ def test_a_column_generation_basis_starts_the_same_lp(case, radius, grow):
         if cold[0] == "optimal":
             assert warm[2] == pytest.approx(cold[2], rel=1e-7, abs=1e-7)
             assert _dual_feasible(m, warm[1], warm[3])
+        _check_colgen_from(m, start, cold)
 
 
 def test_the_smaller_models_columns_keep_their_status():

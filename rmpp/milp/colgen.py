@@ -35,7 +35,9 @@ is optimal for it and ``d`` are its reduced costs (dual feasible, so the
 fixing bound ``c.z' - z_LP >= sum d_j z'_j`` of :func:`rmpp.milp.solve._raw`
 holds).  Otherwise the columns with ``d < 0`` are added, each with the path
 of untouched places its potential came from (the detour the duals price
-below zero), and the LP is solved again, warm-started.
+below zero) and every move touching a place of theirs, and the LP is solved
+again, warm-started.  Which columns come in decides only how many rounds it
+takes: any set gives the same proof.
 
 Whenever this does not end with that proof (a restricted LP infeasible
 after the growth rounds, too many rounds, the time limit), the whole
@@ -91,6 +93,14 @@ _NEAR = 0.2
 #: there is little to leave out, and the rounds would cost more than they save
 #: (rnd-64 with 1,000 robots: the first set held 97 % of the moves).
 COLGEN_MAX_START_SHARE = 0.5
+#: When a round brings in at most this many columns, every move touching their places
+#: comes in too.  Those places had no row in the restricted LP (their duals read as
+#: potentials), and their other moves are the next ones priced below zero, one per
+#: round: chains of 6-16 rounds adding one move each were measured.  Over 52 LPs
+#: (rnd-128/192/256, 20-1000 robots) the rounds fell from 166 to 128 and the column
+#: generation time from 3.4 s to 3.1 s; after a large round (few robots on open maps,
+#: many equally short paths) the ring would only make the LPs larger.
+_RING_BELOW = 200
 
 
 def colgen_applies(model: MilpModel) -> bool:
@@ -401,6 +411,20 @@ def _whole_basis(lp: _Restricted) -> tuple[np.ndarray, np.ndarray]:
     return col_status, row_status
 
 
+def _restricted_start(lp: _Restricted, basis: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Start ``lp`` from a primal feasible basis of the whole model.
+
+    ``lp`` holds every column the basis has off its lower bound 0, so the
+    left-out columns are nonbasic at 0.  A row the basis has nonbasic is
+    touched by a basic column (else the basis matrix would have an empty row),
+    so it is in ``lp``: the left-out rows are all basic, and the statuses read
+    on ``lp``'s columns and rows are a basis of it (block diagonal with an
+    identity, as in :func:`_whole_basis`) at the same point, primal feasible.
+    """
+    cols, rows = np.asarray(basis[0]), np.asarray(basis[1])
+    return hb.start_from(lp.h, cols[lp.cols], rows[lp.rows])
+
+
 def colgen_lp(
     model: MilpModel,
     time_limit_s: float,
@@ -408,6 +432,7 @@ def colgen_lp(
     *,
     start: np.ndarray | None = None,
     basis_out: list | None = None,
+    start_basis: tuple[np.ndarray, np.ndarray] | None = None,
 ):
     """The whole model's LP relaxation, solved over a growing column set.
 
@@ -437,6 +462,12 @@ def colgen_lp(
         every left-out row basic (:func:`_whole_basis`).  It is primal
         feasible, not always dual feasible: a start for a larger region's LP
         (:mod:`rmpp.milp.warm_start`).
+    start_basis:
+        A primal feasible basis of the whole model (HiGHS statuses per column
+        and per row, a smaller region's carried over): its columns off their
+        lower bound join the first set, and the first restricted LP starts
+        from it with the primal simplex (:func:`_restricted_start`; ``stats``
+        gets ``started``, False when HiGHS rejected it).
 
     Returns
     -------
@@ -451,10 +482,14 @@ def colgen_lp(
     keep = initial_columns(model)
     if start is not None and start.shape == keep.shape:
         keep |= start
+    if start_basis is not None:
+        keep |= np.asarray(start_basis[0]) != NONBASIC_LOWER
     if _first_set_holds_most(model, keep):
         stats["rounds"], stats["columns"], stats["proved"] = 0, int(keep.sum()), False
-        return _whole(model, time_limit_s, t0, basis_out)
+        return _whole(model, time_limit_s, t0, basis_out, start_basis)
     lp = _Restricted(model, np.flatnonzero(keep), time_limit_s)
+    if start_basis is not None:
+        stats["started"] = _restricted_start(lp, start_basis)
     S = highspy.HighsModelStatus
     growth = 0
     for rnd in range(_MAX_ROUNDS):
@@ -495,6 +530,9 @@ def colgen_lp(
             near = ~keep & ~add & (d < _NEAR)
             if np.count_nonzero(near) <= np.count_nonzero(keep):
                 add |= near
+            if np.count_nonzero(add) <= _RING_BELOW:
+                _grow_ring(model, add)
+                add &= ~keep
             new = np.flatnonzero(add)
             keep |= add
         lp.add(new)
@@ -502,8 +540,8 @@ def colgen_lp(
     return _whole(model, time_limit_s, t0, basis_out)
 
 
-def _whole(model: MilpModel, time_limit_s: float, t0: float, basis_out: list | None):
+def _whole(model: MilpModel, time_limit_s: float, t0: float, basis_out: list | None, start=None):
     """The whole model's LP, in what is left of ``time_limit_s`` since ``t0``."""
     left = max(time_limit_s - (time.perf_counter() - t0), 1e-3)
-    out = hb.solve_lp(model, left, basis_out=basis_out)
+    out = hb.solve_lp(model, left, basis_out=basis_out, start=start)
     return (*out[:4], time.perf_counter() - t0)

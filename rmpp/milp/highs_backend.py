@@ -141,24 +141,33 @@ def solve_lp(
     arrays); read only when needed, since reading a basis costs ~1 us per
     entry.
     """
-    import highspy
-
     t0 = time.perf_counter()
     h = _highs(model, time_limit_s, integer=False)
     # presolve costs more than it saves on these flow LPs (measured: 2-3x slower)
     h.setOptionValue("presolve", "off")
     if start is not None:
-        table = sorted(highspy.HighsBasisStatus.__members__.values(), key=int)
-        basis = highspy.HighsBasis()
-        basis.col_status = [table[v] for v in np.asarray(start[0]).tolist()]
-        basis.row_status = [table[v] for v in np.asarray(start[1]).tolist()]
-        basis.valid = True
-        if h.setBasis(basis) == highspy.HighsStatus.kOk:
-            h.setOptionValue("simplex_strategy", 4)  # primal: the start is primal feasible
+        start_from(h, start[0], start[1])
     out = _run_lp(h, t0)
     if basis_out is not None and out[0] == "optimal":
         basis_out.append(lambda: basis_statuses(h))
     return out
+
+
+def start_from(h, col_status: np.ndarray, row_status: np.ndarray) -> bool:
+    """Give the instance ``h`` a primal feasible start basis (HiGHS statuses per column
+    and per row, small integers) and the primal simplex; False when HiGHS rejects it
+    (the solve then starts cold: the same optimum)."""
+    import highspy
+
+    table = sorted(highspy.HighsBasisStatus.__members__.values(), key=int)
+    basis = highspy.HighsBasis()
+    basis.col_status = [table[v] for v in np.asarray(col_status).tolist()]
+    basis.row_status = [table[v] for v in np.asarray(row_status).tolist()]
+    basis.valid = True
+    if h.setBasis(basis) != highspy.HighsStatus.kOk:
+        return False
+    h.setOptionValue("simplex_strategy", 4)  # primal: the start is primal feasible
+    return True
 
 
 def basis_statuses(h) -> tuple[np.ndarray, np.ndarray]:

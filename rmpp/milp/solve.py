@@ -285,9 +285,9 @@ def _lp_solver(
 ):
     """The function :func:`_raw` solves ``model``'s LP relaxation with.
 
-    ``lp`` when given; with highspy, from ``start`` (a carried basis) when
-    there is one, else by column generation on a large model (from
-    ``colgen_start``; ``colgen_stats`` gets its statistics), else plainly.
+    ``lp`` when given; with highspy, by column generation on a large model
+    (from ``colgen_start``, and from ``start``, a carried basis, when there is
+    one; ``colgen_stats`` gets its statistics), else plainly (from ``start``).
     ``readers`` (a list) receives a reader of the LP's basis.
     """
     if lp is not None:
@@ -295,12 +295,16 @@ def _lp_solver(
     mod = _module(backend)
     if backend != "highs":
         return mod.solve_lp
-    if start is not None:  # next to the optimum already: no column generation
+    if start is not None and not colgen_applies(model):
         return functools.partial(mod.solve_lp, start=start, basis_out=readers)
     if colgen_applies(model):
         # the same LP optimum and reduced costs, over fewer columns
         return functools.partial(
-            colgen_lp, stats=colgen_stats, start=colgen_start, basis_out=readers
+            colgen_lp,
+            stats=colgen_stats,
+            start=colgen_start,
+            basis_out=readers,
+            start_basis=start,
         )
     if readers is not None:
         return functools.partial(mod.solve_lp, basis_out=readers)
