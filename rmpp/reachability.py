@@ -264,7 +264,36 @@ def _grid_graph(width: int, height: int, passable: np.ndarray):
 
 
 def _whole_search(width, height, passable, sources, limit, targets, enough):
-    """:func:`move_distances` by one compiled breadth-first search.
+    """:func:`move_distances` by one compiled breadth-first search (:func:`_levels`).
+
+    The untruncated distances of a search are kept for the next few calls:
+    a plan searches from the same cells more than once (a clause's cells for
+    the move bound, then for its region), with other limits.
+    """
+    src = np.unique(np.asarray(sources, dtype=np.int64)).astype(np.int32)
+    key = (width, height, passable.tobytes(), src.tobytes())
+    got = _SEARCHES.get(key)
+    if got is None:
+        got = _levels(width, height, passable, src)
+        if len(_SEARCHES) >= 8:
+            _SEARCHES.pop(next(iter(_SEARCHES)))
+        _SEARCHES[key] = got
+    full, far = got
+    if targets is not None and enough > 0:
+        td = np.sort(full[np.asarray(targets, dtype=np.int64)])
+        if td.size >= enough and td[enough - 1] < limit:
+            stop = int(td[enough - 1])  # the level-by-level search stops after this level
+            return np.where(full > stop, UNREACHED, full).astype(np.int32, copy=False), False
+    return np.where(full > limit, UNREACHED, full).astype(np.int32, copy=False), far < limit
+
+
+#: Untruncated distances of recent compiled searches, by grid, mask and sources.
+_SEARCHES: dict[tuple, tuple[np.ndarray, int]] = {}
+
+
+def _levels(width: int, height: int, passable: np.ndarray, src: np.ndarray):
+    """Distances from the cells ``src`` over ``passable`` (:data:`UNREACHED` where none),
+    and the largest one.
 
     The search's order lists the cells level by level, each cell's children in
     one run and the runs in their parents' order.  So the children of the first
@@ -277,7 +306,6 @@ def _whole_search(width, height, passable, sources, limit, targets, enough):
 
     n = width * height
     indptr, indices = _grid_graph(width, height, passable)
-    src = np.unique(np.asarray(sources, dtype=np.int64)).astype(np.int32)
     ptr = indptr.copy()
     ptr[n + 1] = indptr[n] + src.size
     g = sp.csr_matrix(
@@ -295,15 +323,8 @@ def _whole_search(width, height, passable, sources, limit, targets, enough):
     level = np.repeat(np.arange(len(ends), dtype=np.int32), np.diff(ends, prepend=0))
     dist = np.full(n, UNREACHED, dtype=np.int32)
     dist[order[1:]] = level[1:] - 1
-    far = len(ends) - 2
-    if targets is not None and enough > 0:
-        td = np.sort(dist[np.asarray(targets, dtype=np.int64)])
-        if td.size >= enough and td[enough - 1] < limit:
-            stop = int(td[enough - 1])  # the level-by-level search stops after this level
-            dist[dist > stop] = UNREACHED
-            return dist, False
-    dist[dist > limit] = UNREACHED
-    return dist, far < limit
+    dist.setflags(write=False)  # shared by the calls that find it in _SEARCHES
+    return dist, len(ends) - 2
 
 
 def _shifts(front: np.ndarray, width: int, n: int):

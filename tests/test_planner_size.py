@@ -152,6 +152,26 @@ def test_the_compiled_search_equals_the_level_by_level_one(w, h, data):
     assert got[1] == want[1]
 
 
+def test_a_repeated_compiled_search_answers_each_limit_afresh():
+    """The compiled search keeps its untruncated distances for the next calls: a call
+    with another limit gets its own truncation, and changing a returned array changes
+    no later answer."""
+    import rmpp.reachability as reachability
+
+    rng = np.random.default_rng(5)
+    w, h = 30, 20
+    passable = rng.random(w * h) > 0.2
+    sources = np.flatnonzero(passable)[:3]
+    oracle = _bfs_oracle(w, h, passable, sources.tolist())
+    for limit in (40, 5, 12, 40):
+        dist, exhausted = reachability._whole_search(w, h, passable, sources, limit, None, 0)
+        for c in range(w * h):
+            want = oracle.get(c)
+            assert dist[c] == (want if want is not None and want <= limit else UNREACHED)
+        assert exhausted == (max(oracle.values()) < limit)
+        dist[:] = 0  # the caller's own array
+
+
 def _far_apart(width: int, height: int) -> tuple[Environment, list]:
     """Zone b at the far end of the bottom rows, c in the far corner, two robots bottom left."""
     zp = np.zeros((height, width, 2))
