@@ -76,15 +76,22 @@ FINAL_MARKING_NOTE = (
 FINAL_MARKING_MAX_ROBOTS = 40
 #: Move columns below which the relaxation is not tried (the MILP is quick there).
 FINAL_MARKING_MIN_MOVES = 3000
-#: Relaxation columns up to which :func:`final_marking_likely` expects the proof
-#: (the planner's first budget), before any model is built.
-FINAL_MARKING_PAIRS_FLOOR = 2000
-#: The relaxation is solved only when its columns are at most this share of the
-#: model's moves.  Over 144 random-map models (64 x 64 to 256 x 256, 10-40 robots)
-#: it paid at every share up to 0.12, by up to 5 s; from 0.14 the plain MILP, warm
+#: The relaxation is solved when its columns are at most this share of the model's
+#: moves, or at most :data:`FINAL_MARKING_PAIRS_FLOOR` on a model of at least
+#: :data:`FINAL_MARKING_LARGE_MOVES` moves.  Over 189 models (random maps of 64 x 64 to
+#: 256 x 256 and warehouses with aisles 1-3, 10-40 robots) it paid at every share up
+#: to 0.12, by up to 5 s; on models under 9,000 moves, from 0.13 the plain MILP, warm
 #: started, was as quick or quicker (by up to 0.24 s: 1,735 columns of 7,418 moves
 #: took HiGHS 0.28 s), and a relaxation plan leaves a next region round no LP basis.
+#: From 9,000 moves the plain model's LP alone costs about what the relaxation does,
+#: and every relaxation of up to 2,000 columns paid (10,196 moves with 1,396
+#: columns: 0.16 s saved).
 FINAL_MARKING_MAX_SHARE = 0.125
+FINAL_MARKING_LARGE_MOVES = 9000
+#: Relaxation columns allowed on large models (above), and up to which
+#: :func:`final_marking_likely` expects the proof (the planner's first budget,
+#: chosen before any model is built).
+FINAL_MARKING_PAIRS_FLOOR = 2000
 _TOL = 1e-7
 
 
@@ -99,6 +106,13 @@ def final_marking_likely(n_robots: int, n_zone_cells: int) -> bool:
         0 < n_robots <= FINAL_MARKING_MAX_ROBOTS
         and n_robots * (n_zone_cells + n_robots) <= FINAL_MARKING_PAIRS_FLOOR
     )
+
+
+def _relaxation_pays(n_pairs: int, n_moves: int) -> bool:
+    """Whether a relaxation of ``n_pairs`` columns is worth solving for ``n_moves`` moves."""
+    if n_pairs <= FINAL_MARKING_MAX_SHARE * n_moves:
+        return True
+    return n_moves >= FINAL_MARKING_LARGE_MOVES and n_pairs <= FINAL_MARKING_PAIRS_FLOOR
 
 
 def final_marking_applies(model: MilpModel) -> bool:
@@ -422,7 +436,7 @@ def solve_by_final_marking(
     if np.any(lo[st.touched] > _TOL):
         return None  # a place that must end occupied: its class argument does not hold
     pr, pp = _candidates(model, dist, W, hi)
-    if pr.size > FINAL_MARKING_MAX_SHARE * st.kept.size:
+    if not _relaxation_pays(pr.size, st.kept.size):
         return None
     R = _relaxation(model, rows, W, dist, pr, pp, lo, hi)
     left = time_limit_s - (time.perf_counter() - t0)
