@@ -318,6 +318,13 @@ INCUMBENT_NOTE = "optimal over the larger region too by its LP bound (no second 
 
 # First move budget tried; a plan then says how large the budget must be.
 _FIRST_BUDGET = 24
+#: A region holding at least this share of the grid's free cells is replaced by the
+#: complete one (every cell a plan can use): its model costs nearly the grid's, and a
+#: second round would pay for it twice.  With 1,000 robots on 64 x 64 random maps the
+#: first region held 77-92 % of the free cells and the second 86-99 %.  Small grids
+#: keep their region (a round there costs milliseconds).
+_WHOLE_REGION_SHARE = 0.75
+_WHOLE_REGION_MIN_CELLS = 2000
 
 
 def _budget_needed(model, res: MilpResult, params: PlannerParams) -> int | None:
@@ -491,6 +498,7 @@ def _solve_in_region(
     for x, y in list(starts) + list(pinned_cells):
         if env.in_grid((x, y)):
             placed[y * env.width + x] = True
+    n_placed = int(np.count_nonzero(placed))
     support = zone_support(env)  # sparse zone cells: no whole-grid pass per step below
     zones_present = (
         np.bincount(support.zones[placed[support.cells]], minlength=env.zone_prob.shape[2]) > 0
@@ -594,6 +602,23 @@ def _solve_in_region(
                 bound=bound if bound.rest > 0 else None,  # no other path bounded: plain
                 support=support,
             )
+            if (
+                not region.complete
+                and region.n_cells >= max(_WHOLE_REGION_SHARE * n_placed, _WHOLE_REGION_MIN_CELLS)
+                and not _floor_needed(n_placed, limit_bytes)  # the whole grid's model fits
+            ):
+                budget = full_budget
+                region = budget_region(
+                    env,
+                    starts,
+                    zone_ids,
+                    budget,
+                    tau_obs=params.tau_obs,
+                    avoid_cells=avoid_cells,
+                    pinned_cells=pinned_cells,
+                    inactive=off,
+                    support=support,
+                )
             mask = region.mask
         cells = env.obstacle_prob.reshape(-1) < 1.0
         if mask is not None:

@@ -172,6 +172,34 @@ def test_a_repeated_compiled_search_answers_each_limit_afresh():
         dist[:] = 0  # the caller's own array
 
 
+@pytest.mark.parametrize("goal", ["b & c", "b & !c"])
+def test_a_region_holding_most_of_the_grid_becomes_the_complete_one(monkeypatch, goal):
+    """1,000 robots on a 48 x 48 map: the first region holds over 3/4 of the free cells,
+    so the complete region is solved in its place (the whole grid's model), with the
+    optimum of the restricted rounds and of the plain model."""
+    rng = np.random.default_rng(1)
+    w = h = 48
+    zp = np.zeros((h, w, 2))
+    zp[2:5, 40:44, 0], zp[40:44, 3:6, 1] = 0.8, 0.7
+    obst = (rng.random((h, w)) < 0.1).astype(float)
+    obst[zp.sum(axis=2) > 0] = 0.0
+    env = Environment(w, h, zp, obst)
+    free = np.argwhere(obst == 0)
+    starts = [(int(free[i, 1]), int(free[i, 0])) for i in rng.choice(len(free), 1000, False)]
+    full = plan(env, starts, goal, restrict=False)
+    monkeypatch.setattr(planner, "_WHOLE_REGION_MIN_CELLS", 0)
+    clear_model_cache()
+    whole = plan(env, starts, goal)
+    monkeypatch.setattr(planner, "_WHOLE_REGION_SHARE", 2.0)  # never
+    clear_model_cache()
+    kept = plan(env, starts, goal)
+    assert full.ok and whole.ok and kept.ok
+    assert whole.model_places == full.model_places > kept.model_places
+    assert whole.objective == pytest.approx(full.objective, rel=1e-9)
+    assert kept.objective == pytest.approx(full.objective, rel=1e-9)
+    check_paths(env, starts, whole.paths, 0.5)
+
+
 def _far_apart(width: int, height: int) -> tuple[Environment, list]:
     """Zone b at the far end of the bottom rows, c in the far corner, two robots bottom left."""
     zp = np.zeros((height, width, 2))
