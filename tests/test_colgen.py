@@ -58,10 +58,10 @@ def _model(env, starts, goal, params, b: int = 1):
     return m.with_b(b, b, m.lambda_b)
 
 
-def _check_lp(m, start=None) -> dict:
+def _check_lp(m, start=None, reuse=None) -> dict:
     """colgen_lp vs HiGHS on the whole LP: same optimum, feasible z, valid reduced costs."""
     stats: dict = {}
-    got = colgen.colgen_lp(m, 60.0, stats, start=start)
+    got = colgen.colgen_lp(m, 60.0, stats, start=start, reuse=reuse)
     want = highs_backend.solve_lp(m, 60.0)
     assert got[0] == want[0]
     if want[0] != "optimal":
@@ -112,6 +112,26 @@ def test_colgen_from_any_start_is_the_whole_lp(case, seed, share):
         assert np.all(stats["keep"][start])
     for cols, vals in m.implicant_splits[:2]:
         _check_lp(m.with_fixed(cols, vals), start)
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    family_instances(),
+    st.sampled_from(["!b & (c | d) & !(e & f) & h", "(b & !c) | (d & e & !g)", "(b | c) & e"]),
+)
+def test_implicant_entries_re_solving_the_joint_restricted_lp_get_the_whole_lp(case, goal):
+    """Each implicant entry in turn re-solves the joint model's last restricted LP with
+    its own bounds (then grows it): every answer is that entry's whole LP."""
+    env, starts, _ = case
+    m = _model(env, starts, goal, PlannerParams())
+    assume(m.precheck is None and m.structure is not None and m.structure.kept.size > 0)
+    assume(m.implicant_splits)
+    joint = _check_lp(m)
+    lp = joint.get("restricted")
+    assume(lp is not None)
+    for cols, vals in m.implicant_splits:
+        stats = _check_lp(m.with_fixed(cols, vals), reuse=lp)
+        assert stats["rounds"] >= 1
 
 
 def test_colgen_proves_on_an_open_map_with_fewer_columns():

@@ -381,6 +381,18 @@ class _Restricted:
         )
         self.cols = np.concatenate([self.cols, cols])
 
+    def rebound(self, model: MilpModel) -> None:
+        """Take ``model``'s column bounds (a model with the same rows and columns).
+
+        HiGHS keeps the basis, which stays dual feasible (the costs and rows are
+        the same): the next solve is the dual simplex's, from there.
+        """
+        self.model = model
+        lo, hi = self._bounds(model.col_lo[self.cols], model.col_hi[self.cols])
+        every = np.arange(self.cols.size, dtype=np.int32)  # HiGHS columns, in model order
+        self.h.changeColsBounds(int(self.cols.size), every, lo, hi)
+        self.h.setOptionValue("simplex_strategy", 1)
+
     def row_dual(self) -> np.ndarray:
         """Duals of every model row: HiGHS's for present rows, 0 for the others."""
         y = np.zeros(self.model.n_rows)
@@ -433,6 +445,7 @@ def colgen_lp(
     start: np.ndarray | None = None,
     basis_out: list | None = None,
     start_basis: tuple[np.ndarray, np.ndarray] | None = None,
+    reuse: _Restricted | None = None,
 ):
     """The whole model's LP relaxation, solved over a growing column set.
 
@@ -468,6 +481,13 @@ def colgen_lp(
         lower bound join the first set, and the first restricted LP starts
         from it with the primal simplex (:func:`_restricted_start`; ``stats``
         gets ``started``, False when HiGHS rejected it).
+    reuse:
+        The restricted LP another model with the same rows and columns ended
+        with (``stats["restricted"]`` of that call: an implicant entry's
+        joint model); it is solved again with this model's bounds, from its
+        last basis by the dual simplex, and then grown as usual.  ``start``
+        and ``start_basis`` are then not read.  Any column set gives the
+        same answer (module docstring).
 
     Returns
     -------
@@ -479,17 +499,23 @@ def colgen_lp(
 
     stats = {} if stats is None else stats
     t0 = time.perf_counter()
-    keep = initial_columns(model)
-    if start is not None and start.shape == keep.shape:
-        keep |= start
-    if start_basis is not None:
-        keep |= np.asarray(start_basis[0]) != NONBASIC_LOWER
-    if _first_set_holds_most(model, keep):
-        stats["rounds"], stats["columns"], stats["proved"] = 0, int(keep.sum()), False
-        return _whole(model, time_limit_s, t0, basis_out, start_basis)
-    lp = _Restricted(model, np.flatnonzero(keep), time_limit_s)
-    if start_basis is not None:
-        stats["started"] = _restricted_start(lp, start_basis)
+    if reuse is not None and reuse.model.n_cols == model.n_cols:
+        lp = reuse
+        lp.rebound(model)
+        keep = np.zeros(model.n_cols, dtype=bool)
+        keep[lp.cols] = True
+    else:
+        keep = initial_columns(model)
+        if start is not None and start.shape == keep.shape:
+            keep |= start
+        if start_basis is not None:
+            keep |= np.asarray(start_basis[0]) != NONBASIC_LOWER
+        if _first_set_holds_most(model, keep):
+            stats["rounds"], stats["columns"], stats["proved"] = 0, int(keep.sum()), False
+            return _whole(model, time_limit_s, t0, basis_out, start_basis)
+        lp = _Restricted(model, np.flatnonzero(keep), time_limit_s)
+        if start_basis is not None:
+            stats["started"] = _restricted_start(lp, start_basis)
     S = highspy.HighsModelStatus
     growth = 0
     for rnd in range(_MAX_ROUNDS):
@@ -523,6 +549,7 @@ def colgen_lp(
             if not np.any(add):
                 stats["proved"] = True
                 stats["keep"] = keep.copy()
+                stats["restricted"] = lp
                 if basis_out is not None:
                     basis_out.append(lambda: _whole_basis(lp))
                 obj = float(info.objective_function_value)

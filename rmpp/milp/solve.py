@@ -243,7 +243,15 @@ def _split(
     entries: list[tuple] = []
     for cols, vals in model.implicant_splits:
         fixed = model.with_fixed(cols, vals)
-        solved = _lp_solver(fixed, backend, lp_for(fixed), colgen_start=st_j.get("colgen_keep"))
+        # with column generation, each entry re-solves the joint model's last restricted
+        # LP with its own bounds (the dual simplex from that basis), in turn
+        solved = _lp_solver(
+            fixed,
+            backend,
+            lp_for(fixed),
+            colgen_start=st_j.get("colgen_keep"),
+            colgen_reuse=st_j.get("colgen_lp"),
+        )
         lp_out = solved(fixed, left())
         bound = lp_out[2] if lp_out[0] == "optimal" else float("inf")
         entries.append((bound, len(entries), fixed, lp_out))
@@ -282,12 +290,15 @@ def _lp_solver(
     colgen_start: np.ndarray | None = None,
     readers: list | None = None,
     colgen_stats: dict | None = None,
+    colgen_reuse=None,
 ):
     """The function :func:`_raw` solves ``model``'s LP relaxation with.
 
     ``lp`` when given; with highspy, by column generation on a large model
     (from ``colgen_start``, and from ``start``, a carried basis, when there is
-    one; ``colgen_stats`` gets its statistics), else plainly (from ``start``).
+    one, or re-solving ``colgen_reuse``, the restricted LP of a model with the
+    same rows and columns; ``colgen_stats`` gets its statistics), else plainly
+    (from ``start``).
     ``readers`` (a list) receives a reader of the LP's basis.
     """
     if lp is not None:
@@ -305,6 +316,7 @@ def _lp_solver(
             start=colgen_start,
             basis_out=readers,
             start_basis=start,
+            reuse=colgen_reuse,
         )
     if readers is not None:
         return functools.partial(mod.solve_lp, basis_out=readers)
@@ -368,7 +380,8 @@ def _raw(
     or column generation's last one read on the whole model (primal
     feasible, :func:`rmpp.milp.colgen.colgen_lp`'s ``basis_out``).
     When the LP is solved by column generation, ``stats`` gets its last
-    column set (``colgen_keep``), and ``colgen_start`` is a set to start
+    column set (``colgen_keep``) and restricted LP (``colgen_lp``, for a model
+    with other bounds to re-solve), and ``colgen_start`` is a set to start
     from (:func:`rmpp.milp.colgen.colgen_lp`'s ``start``).
     """
     stats = {} if stats is None else stats
@@ -390,6 +403,7 @@ def _raw(
         stats["lp_basis"] = readers[-1]
     if "keep" in colgen_stats:
         stats["colgen_keep"] = colgen_stats["keep"]
+        stats["colgen_lp"] = colgen_stats.get("restricted")
     stats["lp_bound"], stats["columns"] = obj_lp, model.n_cols
     if st == "infeasible":
         return done("infeasible", None, float("nan"), float("nan"))
