@@ -208,8 +208,11 @@ def move_distances(
         ``limit`` (a larger limit would reach nothing more).
     """
     n = width * height
-    if n <= _WHOLE_SEARCH_CELLS and limit * _CELLS_PER_LEVEL >= n:
-        return _whole_search(width, height, passable, sources, limit, targets, enough)
+    if n <= _WHOLE_SEARCH_CELLS:
+        key = _search_key(width, height, passable, sources)
+        got = _SEARCHES.get(key)  # a search from the same cells, with another limit
+        if got is not None or limit * _CELLS_PER_LEVEL >= n:
+            return _whole_search(width, height, passable, sources, limit, targets, enough, key)
     dist = np.full(n, UNREACHED, dtype=np.int32)
     front = np.unique(np.asarray(sources, dtype=np.int64))
     dist[front] = 0
@@ -263,18 +266,23 @@ def _grid_graph(width: int, height: int, passable: np.ndarray):
     return got
 
 
-def _whole_search(width, height, passable, sources, limit, targets, enough):
+def _search_key(width: int, height: int, passable: np.ndarray, sources) -> tuple:
+    src = np.unique(np.asarray(sources, dtype=np.int64)).astype(np.int32)
+    return (width, height, passable.tobytes(), src.tobytes())
+
+
+def _whole_search(width, height, passable, sources, limit, targets, enough, key=None):
     """:func:`move_distances` by one compiled breadth-first search (:func:`_levels`).
 
     The untruncated distances of a search are kept for the next few calls:
     a plan searches from the same cells more than once (a clause's cells for
-    the move bound, then for its region), with other limits.
+    the move bound, then for its region, with each region round's limits),
+    and a kept search answers any limit.
     """
-    src = np.unique(np.asarray(sources, dtype=np.int64)).astype(np.int32)
-    key = (width, height, passable.tobytes(), src.tobytes())
+    key = _search_key(width, height, passable, sources) if key is None else key
     got = _SEARCHES.get(key)
     if got is None:
-        got = _levels(width, height, passable, src)
+        got = _levels(width, height, passable, np.frombuffer(key[3], dtype=np.int32))
         if len(_SEARCHES) >= 8:
             _SEARCHES.pop(next(iter(_SEARCHES)))
         _SEARCHES[key] = got
