@@ -24,9 +24,12 @@ then a summary per (map, robots): worst wall time over goals and seeds, with
 in a subprocess right after the current run (same load; the subprocess plans a
 small case first, so that neither side pays first-call costs), and checks that the
 objectives agree where both runs are optimal (a run that hit the time limit has none).
+``--repeat N`` times each case N times, cold each time, and keeps the quickest run
+(for both sides): on a shared machine other work only slows a run down.
 
 Usage: ``python bench/bench_planner_warehouse.py [--maps wh1-164x340,...]
-[--robots 10,100,1000] [--seeds 2] [--first-seed 0] [--goals ...] [--before DIR]``
+[--robots 10,100,1000] [--seeds 2] [--first-seed 0] [--goals ...] [--before DIR]
+[--repeat N]``
 """
 
 from __future__ import annotations
@@ -138,10 +141,17 @@ def run_one(name: str, n: int, seed: int, goal: str, time_limit: float) -> dict:
     }
 
 
-def _before(src: str, case: tuple, time_limit: float) -> dict:
+def best_of(repeat: int, name: str, n: int, seed: int, goal: str, time_limit: float) -> dict:
+    """The quickest of ``repeat`` cold runs of one case (the machine's noise is one-sided:
+    other work only ever slows a run down)."""
+    runs = [run_one(name, n, seed, goal, time_limit) for _ in range(max(1, repeat))]
+    return min(runs, key=lambda r: r["wall"])
+
+
+def _before(src: str, case: tuple, time_limit: float, repeat: int = 1) -> dict:
     env = {**os.environ, "PYTHONPATH": src + os.pathsep + os.path.dirname(__file__)}
     cmd = [sys.executable, __file__, "--one", json.dumps(list(case)), "--time-limit"]
-    cmd.append(str(time_limit))
+    cmd += [str(time_limit), "--repeat", str(repeat)]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -170,6 +180,7 @@ def main() -> None:
     ap.add_argument("--goals", default=";".join(GOALS), help="goals separated by ';'")
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--before", metavar="DIR", help="also time the rmpp package in DIR")
+    ap.add_argument("--repeat", type=int, default=1, help="cold runs per case; the quickest counts")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # JSON [map, robots, seed, goal]
     args = ap.parse_args()
     if args.one:
@@ -177,7 +188,7 @@ def main() -> None:
         # a small plan first: the timed one then pays no first-call costs (imports,
         # solver start-up), as the current code's runs in the long-lived process do not
         run_one("rnd-64", 10, 0, goal, args.time_limit)
-        print(json.dumps(run_one(name, int(n), int(seed), goal, args.time_limit)))
+        print(json.dumps(best_of(args.repeat, name, int(n), int(seed), goal, args.time_limit)))
         return
     goals = args.goals.split(";")
     print(f"# start {load()}", flush=True)
@@ -188,12 +199,13 @@ def main() -> None:
             mismatch = 0
             for seed in range(args.first_seed, args.first_seed + args.seeds):
                 for goal in goals:
-                    r = run_one(name, n, seed, goal, args.time_limit)
+                    r = best_of(args.repeat, name, n, seed, goal, args.time_limit)
                     worst["now"] = max(worst["now"], r["wall"])
                     worst_cpu["now"] = max(worst_cpu["now"], r["cpu"])
                     line = f"{name:12s} robots={n:5d} seed={seed} {goal:28s} {_fmt(r)}"
                     if args.before:
-                        b = _before(args.before, (name, n, seed, goal), args.time_limit)
+                        case = (name, n, seed, goal)
+                        b = _before(args.before, case, args.time_limit, args.repeat)
                         worst["before"] = max(worst["before"], b["wall"])
                         worst_cpu["before"] = max(worst_cpu["before"], b["cpu"])
                         line += f"\n{'':12s} {'before':>41s} {_fmt(b)}"

@@ -80,12 +80,15 @@ _cache_lock = threading.Lock()
 
 
 def clear_model_cache() -> None:
-    """Forget every cached :class:`rmpp.milp.ModelStructure` (the next plans build afresh)."""
+    """Forget every cached :class:`rmpp.milp.ModelStructure` and search (the next plans
+    build and search afresh)."""
+    from rmpp import reachability
     from rmpp.milp import colgen
 
     with _cache_lock:
         _structures.clear()
     colgen.clear_path_columns()
+    reachability.clear_searches()
 
 
 def _cached_structure(key: tuple) -> ModelStructure | None:

@@ -91,6 +91,7 @@ __all__ = [
     "budget_region",
     "zone_distances",
     "count_transitions",
+    "clear_searches",
     "ZoneSupport",
     "zone_support",
 ]
@@ -297,6 +298,12 @@ def _whole_search(width, height, passable, sources, limit, targets, enough, key=
 
 #: Untruncated distances of recent compiled searches, by grid, mask and sources.
 _SEARCHES: dict[tuple, tuple[np.ndarray, int]] = {}
+
+
+def clear_searches() -> None:
+    """Forget the kept searches and grid graphs (:func:`rmpp.planner.clear_model_cache`)."""
+    _SEARCHES.clear()
+    _GRID_GRAPHS.clear()
 
 
 def _levels(width: int, height: int, passable: np.ndarray, src: np.ndarray):
