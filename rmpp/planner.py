@@ -588,40 +588,35 @@ def _solve_in_region(
         budget = max(budget, bound.total + over_bound)
     build_s = solve_s = 0.0
     prev = None  # the last round's (net, model, res, reused, region) when its plan is optimal
+
+    def region_for(moves: int, bounded: MoveBound | None) -> Region:
+        return budget_region(
+            env,
+            starts,
+            zone_ids,
+            moves,
+            tau_obs=params.tau_obs,
+            avoid_cells=avoid_cells,
+            pinned_cells=pinned_cells,
+            inactive=off,
+            bound=bounded,
+            support=support,
+        )
+
     while True:
         tb = time.perf_counter()
         region: Region | None = None
         mask = None
         if restrict:
-            region = budget_region(
-                env,
-                starts,
-                zone_ids,
-                budget,
-                tau_obs=params.tau_obs,
-                avoid_cells=avoid_cells,
-                pinned_cells=pinned_cells,
-                inactive=off,
-                bound=bound if bound.rest > 0 else None,  # no other path bounded: plain
-                support=support,
-            )
+            # no other path bounded: the plain region
+            region = region_for(budget, bound if bound.rest > 0 else None)
             if (
                 not region.complete
                 and region.n_cells >= max(_WHOLE_REGION_SHARE * n_placed, _WHOLE_REGION_MIN_CELLS)
                 and not _floor_needed(n_placed, limit_bytes)  # the whole grid's model fits
             ):
                 budget = full_budget
-                region = budget_region(
-                    env,
-                    starts,
-                    zone_ids,
-                    budget,
-                    tau_obs=params.tau_obs,
-                    avoid_cells=avoid_cells,
-                    pinned_cells=pinned_cells,
-                    inactive=off,
-                    support=support,
-                )
+                region = region_for(budget, None)
             mask = region.mask
         cells = env.obstacle_prob.reshape(-1) < 1.0
         if mask is not None:
