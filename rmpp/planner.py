@@ -662,8 +662,10 @@ def _solve_in_region(
             time_limit_s=left,
             mip_gap=params.mip_gap,
             incumbent=offer,
-            # a next round may come: its LP starts from this one's basis
+            # a next round may come: its LP starts from this one's basis, and an
+            # infeasible region grows before larger b are searched
             keep_lp_basis=region is not None and not region.complete,
+            partial_region=region is not None and not region.complete,
         )
         solve_s += res.solve_time_s
         if res.status == "incumbent" and prev is not None:  # the last round's plan holds

@@ -208,6 +208,35 @@ def _far_apart(width: int, height: int) -> tuple[Environment, list]:
     return Environment(width, height, zp, np.zeros((height, width))), [(0, 0), (1, 0)]
 
 
+def test_a_region_too_small_grows_without_searching_larger_congestion_bounds(monkeypatch):
+    """The bench's rnd-128 map with 10 robots (seed 12) and `(b & c) | (d & e)`: the first
+    region cannot hold the goal, and is infeasible at b = 1 and 2; it grows then, with
+    no solve at a larger b (there were five before), and the plan is the plain model's."""
+    sys.path.insert(0, str(Path(__file__).parents[1] / "bench"))
+    from bench_planner_warehouse import scenario
+
+    from rmpp.milp import solve as solve_module
+
+    env, starts = scenario("rnd-128", 10, 12)
+    goal = "(b & c) | (d & e)"
+    full = plan(env, starts, goal, restrict=False)
+    tried: list[tuple[int, float]] = []
+    split = solve_module._split
+
+    def counting(model, *a, **k):
+        out = split(model, *a, **k)
+        tried.append((model.n_cols, float(model.col_lo[model.b_col])))
+        return out
+
+    monkeypatch.setattr(solve_module, "_split", counting)
+    clear_model_cache()
+    p = plan(env, starts, goal)
+    assert p.ok and p.objective == pytest.approx(full.objective, rel=1e-9)
+    first = [b for cols, b in tried if cols == tried[0][0]]
+    assert first == [1.0, 2.0]  # the first region: b = 1, then b = 2, then it grew
+    assert len(tried) > len(first)
+
+
 def test_a_large_map_with_few_robots_plans_over_a_small_region():
     env, starts = _far_apart(1200, 500)  # 600,000 cells
     p = plan(env, starts, "b & !c")

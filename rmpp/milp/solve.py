@@ -456,10 +456,14 @@ def _congestion_search(
     mip_gap: float,
     incumbent: Incumbent | None = None,
     keep_basis: bool = False,
+    partial: bool = False,
 ):
     """Solve over ``b``; returns ``(status, z, objective, gap, note, stats)``.
 
-    ``incumbent`` is offered to the solve at its own ``b`` only.
+    ``incumbent`` is offered to the solve at its own ``b`` only.  ``partial``:
+    the model is a region that may be too small; infeasible at ``b = 1`` and
+    ``b = 2``, it is reported infeasible with no search over larger ``b`` (the
+    caller grows the region, and the complete one gets the whole search).
     """
     t0 = time.perf_counter()
     cache: dict[int, tuple] = {}
@@ -499,6 +503,10 @@ def _congestion_search(
         # feasibility is monotone in b: exponential search up from 2, then binary
         # search (a blocked corridor usually needs b = 2: one extra solve)
         lo, step = 1, 1
+        if partial and 2 <= hi and not feasible(2):
+            # a region too small for the goal is infeasible at every b: on rnd-128 with
+            # 10 robots, five infeasible solves of 0.3 s each before the region grew
+            return (*at(2), "infeasible at b = 1 and 2 in this region", {})
         while lo + step < hi and not feasible(lo + step):
             lo, step = lo + step, step * 2
         hi = min(lo + step, hi)
@@ -537,6 +545,7 @@ def solve_model(
     mip_gap: float = 1e-6,
     incumbent: Incumbent | None = None,
     keep_lp_basis: bool = False,
+    partial_region: bool = False,
 ) -> MilpResult:
     """Solve a built model and decode the solution.
 
@@ -564,6 +573,11 @@ def solve_model(
     chosen ``b`` (when that LP was a highspy solve), for the next region's
     model (:mod:`rmpp.milp.warm_start`).
 
+    ``partial_region``: the model is a region the planner grows when it is
+    infeasible; with ``"lexicographic"`` or ``"weighted"`` congestion, a model
+    infeasible at ``b = 1`` and ``b = 2`` is then reported infeasible without
+    the search over larger ``b``.
+
     Returns
     -------
     MilpResult
@@ -576,7 +590,13 @@ def solve_model(
         return base
     t0 = time.perf_counter()
     status, z, obj, gap, note, stats = _congestion_search(
-        model, name, time_limit_s, mip_gap, incumbent, keep_basis=keep_lp_basis
+        model,
+        name,
+        time_limit_s,
+        mip_gap,
+        incumbent,
+        keep_basis=keep_lp_basis,
+        partial=partial_region,
     )
     total = time.perf_counter() - t0
     res = MilpResult(
