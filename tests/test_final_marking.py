@@ -190,10 +190,15 @@ def test_a_proved_plan_is_feasible_and_as_good_as_the_plain_milp(case):
     stats: dict = {}
     got = fm.solve_by_final_marking(model, highs_backend, 30.0, 1e-7, stats)
     plain = highs_backend.solve_raw(model, 60.0, 1e-7)
-    event("proved" if got is not None else "not proved")
+    event("not proved" if got is None else got[0])
     if got is None:
         return
     status, z, obj, gap, _ = got
+    if status == "infeasible":  # the relaxation is: so is the model, at every b
+        assert stats["infeasible_every_b"] and plain[0] == "infeasible"
+        loose = model.with_b(2, 2, model.lambda_b)
+        assert highs_backend.solve_raw(loose, 60.0, 1e-7)[0] == "infeasible"
+        return
     assert status == "optimal" and stats["final_marking"]
     assert plain[0] == "optimal"
     act = model.A @ z
@@ -270,7 +275,9 @@ def test_the_scipy_backend_proves_the_same_plans():
             assert (a is None) == (b is None)
             if a is not None:
                 both += 1
-                assert b[2] == pytest.approx(a[2], rel=1e-6, abs=1e-6)
+                assert b[0] == a[0]
+                if a[0] == "optimal":
+                    assert b[2] == pytest.approx(a[2], rel=1e-6, abs=1e-6)
     assert both > 0
 
 

@@ -208,10 +208,15 @@ def _far_apart(width: int, height: int) -> tuple[Environment, list]:
     return Environment(width, height, zp, np.zeros((height, width))), [(0, 0), (1, 0)]
 
 
-def test_a_region_too_small_grows_without_searching_larger_congestion_bounds(monkeypatch):
+@pytest.mark.parametrize("relaxation", [True, False])
+def test_a_region_too_small_grows_without_searching_larger_congestion_bounds(
+    monkeypatch, relaxation
+):
     """The bench's rnd-128 map with 10 robots (seed 12) and `(b & c) | (d & e)`: the first
-    region cannot hold the goal, and is infeasible at b = 1 and 2; it grows then, with
-    no solve at a larger b (there were five before), and the plan is the plain model's."""
+    region cannot hold the goal.  The final-marking relaxation proves it infeasible at
+    every b in one solve; without it, the region is infeasible at b = 1 and 2 and grows
+    then, with no solve at a larger b (there were five before).  Either way the plan is
+    the plain model's."""
     sys.path.insert(0, str(Path(__file__).parents[1] / "bench"))
     from bench_planner_warehouse import scenario
 
@@ -229,11 +234,13 @@ def test_a_region_too_small_grows_without_searching_larger_congestion_bounds(mon
         return out
 
     monkeypatch.setattr(solve_module, "_split", counting)
+    if not relaxation:
+        monkeypatch.setattr(solve_module, "solve_by_final_marking", lambda *a, **k: None)
     clear_model_cache()
     p = plan(env, starts, goal)
     assert p.ok and p.objective == pytest.approx(full.objective, rel=1e-9)
     first = [b for cols, b in tried if cols == tried[0][0]]
-    assert first == [1.0, 2.0]  # the first region: b = 1, then b = 2, then it grew
+    assert first == ([1.0] if relaxation else [1.0, 2.0])  # then the region grew
     assert len(tried) > len(first)
 
 

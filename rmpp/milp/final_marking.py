@@ -418,7 +418,10 @@ def solve_by_final_marking(
     Returns what :func:`rmpp.milp.solve._raw` returns (``(status, z,
     objective, gap, seconds)``) when the proof of the module docstring
     holds; ``stats`` then receives ``lp_bound`` (``R``'s bound), ``columns``
-    (``R``'s columns) and ``final_marking = True``.
+    (``R``'s columns) and ``final_marking = True``.  When ``R`` is
+    infeasible, so is the model at every ``b`` (``R`` has a point for each
+    of its plans, and no congestion rows): the status is ``"infeasible"`` and
+    ``stats`` gets ``infeasible_every_b = True``.
     """
     t0 = time.perf_counter()
     if not final_marking_applies(model):
@@ -444,6 +447,11 @@ def solve_by_final_marking(
         return None
     # presolve off: it costs more than the whole solve on these small dense models
     status, zr, obj_r, gap_r, _ = backend_module.solve_raw(R, left, mip_gap, False)
+    if status == "infeasible":
+        # R holds a point for every plan of the model (the class argument), and it has
+        # no congestion rows: no plan exists, whatever b
+        stats["infeasible_every_b"] = True
+        return "infeasible", None, float("nan"), float("nan"), time.perf_counter() - t0
     if status != "optimal" or zr is None:
         return None
     y = zr[: pr.size] > 0.5

@@ -499,6 +499,9 @@ def _congestion_search(
     hi = model.b_max
     if at(1)[0] in ("time_limit", "error") or feasible(1):
         b_min = 1
+    elif stats[1].get("infeasible_every_b"):
+        note = "infeasible at every b (the final-marking relaxation, which has no congestion rows)"
+        return (*at(1), note, {})
     else:
         # feasibility is monotone in b: exponential search up from 2, then binary
         # search (a blocked corridor usually needs b = 2: one extra solve)
