@@ -73,6 +73,7 @@ calls, so Ctrl-C acts at once.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -261,10 +262,20 @@ def _grid_graph(width: int, height: int, passable: np.ndarray):
         np.cumsum(ok.sum(axis=1), out=indptr[1 : n + 1])
         indptr[n + 1] = indptr[n]
         got = (indptr, nb[ok])
-        if len(_GRID_GRAPHS) >= 4:  # a plan's searches use a few masks of one map
-            _GRID_GRAPHS.pop(next(iter(_GRID_GRAPHS)))
-        _GRID_GRAPHS[key] = got
+        _keep(_GRID_GRAPHS, key, got, 4)  # a plan's searches use a few masks of one map
     return got
+
+
+_CACHE_LOCK = threading.Lock()
+
+
+def _keep(cache: dict, key: tuple, value, size: int) -> None:
+    """Store ``value`` in ``cache``, dropping the oldest entries beyond ``size`` (plans
+    may run in threads: the eviction must not race another thread's)."""
+    with _CACHE_LOCK:
+        cache[key] = value
+        while len(cache) > size:
+            cache.pop(next(iter(cache)))
 
 
 def _search_key(width: int, height: int, passable: np.ndarray, sources) -> tuple:
@@ -284,9 +295,7 @@ def _whole_search(width, height, passable, sources, limit, targets, enough, key=
     got = _SEARCHES.get(key)
     if got is None:
         got = _levels(width, height, passable, np.frombuffer(key[3], dtype=np.int32))
-        if len(_SEARCHES) >= 8:
-            _SEARCHES.pop(next(iter(_SEARCHES)))
-        _SEARCHES[key] = got
+        _keep(_SEARCHES, key, got, 8)
     full, far = got
     if targets is not None and enough > 0:
         td = np.sort(full[np.asarray(targets, dtype=np.int64)])
@@ -302,8 +311,9 @@ _SEARCHES: dict[tuple, tuple[np.ndarray, int]] = {}
 
 def clear_searches() -> None:
     """Forget the kept searches and grid graphs (:func:`rmpp.planner.clear_model_cache`)."""
-    _SEARCHES.clear()
-    _GRID_GRAPHS.clear()
+    with _CACHE_LOCK:
+        _SEARCHES.clear()
+        _GRID_GRAPHS.clear()
 
 
 def _levels(width: int, height: int, passable: np.ndarray, src: np.ndarray):

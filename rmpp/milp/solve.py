@@ -216,7 +216,10 @@ def _split(
         return max(time_limit_s - (time.perf_counter() - t0), 1e-3)
 
     session = None
-    if backend == "highs" and not colgen_applies(model):  # large ones: _raw's colgen_lp
+    # the entries have the joint model's columns and rows: column generation applies to
+    # all or none (colgen_applies reads no column bound)
+    large = backend == "highs" and colgen_applies(model)
+    if backend == "highs" and not large:  # large ones: _raw's colgen_lp
         from rmpp.milp.highs_backend import LpSession
 
         session = LpSession(model, time_limit_s)
@@ -251,6 +254,7 @@ def _split(
             lp_for(fixed),
             colgen_start=st_j.get("colgen_keep"),
             colgen_reuse=st_j.get("colgen_lp"),
+            colgen=large,
         )
         lp_out = solved(fixed, left())
         bound = lp_out[2] if lp_out[0] == "optimal" else float("inf")
@@ -291,6 +295,7 @@ def _lp_solver(
     readers: list | None = None,
     colgen_stats: dict | None = None,
     colgen_reuse=None,
+    colgen: bool | None = None,
 ):
     """The function :func:`_raw` solves ``model``'s LP relaxation with.
 
@@ -299,16 +304,17 @@ def _lp_solver(
     one, or re-solving ``colgen_reuse``, the restricted LP of a model with the
     same rows and columns; ``colgen_stats`` gets its statistics), else plainly
     (from ``start``).
-    ``readers`` (a list) receives a reader of the LP's basis.
+    ``readers`` (a list) receives a reader of the LP's basis.  ``colgen``:
+    :func:`rmpp.milp.colgen.colgen_applies` when the caller knows it already.
     """
     if lp is not None:
         return lp
     mod = _module(backend)
     if backend != "highs":
         return mod.solve_lp
-    if start is not None and not colgen_applies(model):
-        return functools.partial(mod.solve_lp, start=start, basis_out=readers)
-    if colgen_applies(model):
+    if colgen is None:
+        colgen = colgen_applies(model)
+    if colgen:
         # the same LP optimum and reduced costs, over fewer columns
         return functools.partial(
             colgen_lp,
@@ -318,8 +324,8 @@ def _lp_solver(
             start_basis=start,
             reuse=colgen_reuse,
         )
-    if readers is not None:
-        return functools.partial(mod.solve_lp, basis_out=readers)
+    if start is not None or readers is not None:
+        return functools.partial(mod.solve_lp, start=start, basis_out=readers)
     return mod.solve_lp
 
 
