@@ -338,3 +338,27 @@ def test_path_reduced_costs_on_fractional_relaxations():
         fired_total += int(fired.sum())
         stronger += int(np.sum(pd[fired] > dj[fired] + 1e-9))
     assert fired_total > 0 and stronger > 0
+
+
+@pytest.mark.skipif(not highs_backend.available(), reason="highspy not installed")
+@settings(max_examples=30)
+@given(instances(), st.sampled_from([10.0, 100.0]))
+def test_a_start_solution_changes_no_optimum(inst, lambda_p):
+    """A MILP started from a solution (the second restricted solve of the fast path
+    starts from the first one's) ends at the cold solve's optimum; so does one given
+    an infeasible start, which HiGHS sets aside."""
+    env, starts, goal, params = inst
+    net = build_rmpn(env, starts)
+    model = build_model(net, to_cnf(parse_boolean(goal)), replace(params, lambda_p=lambda_p))
+    if model.precheck:
+        return
+    plain = model.with_b(1, 1, params.lambda_b)
+    st_cold, z, obj, _, _ = highs_backend.solve_raw(plain, 30, 1e-9, False)
+    if st_cold != "optimal":
+        return
+    tol = 1e-6 * max(1.0, abs(obj))
+    for start in (z, np.ones(plain.n_cols), np.zeros(plain.n_cols)):
+        st_w, z_w, obj_w, _, _ = highs_backend.solve_raw(plain, 30, 1e-9, False, start)
+        assert st_w == "optimal" and math.isclose(obj_w, obj, rel_tol=0, abs_tol=tol)
+        assert np.all(plain.A @ z_w >= plain.row_lo - 1e-6)
+        assert np.all(plain.A @ z_w <= plain.row_hi + 1e-6)

@@ -17,8 +17,17 @@ from rmpp.milp.model import MilpModel
 __all__ = ["solve_raw", "solve_lp"]
 
 
-def solve_raw(model: MilpModel, time_limit_s: float, mip_gap: float, presolve: bool = True):
-    """Solve the MILP; returns ``(status, z, objective, gap, seconds)`` (``presolve``: HiGHS's)."""
+def solve_raw(
+    model: MilpModel,
+    time_limit_s: float,
+    mip_gap: float,
+    presolve: bool = True,
+    start: np.ndarray | None = None,
+):
+    """Solve the MILP; returns ``(status, z, objective, gap, seconds)`` (``presolve``: HiGHS's).
+
+    ``start`` (a feasible solution) is not used: ``scipy.optimize.milp`` takes none.
+    """
     t0 = time.perf_counter()
     cons = [LinearConstraint(model.A, model.row_lo, model.row_hi)] if model.n_rows else []
     res = milp(

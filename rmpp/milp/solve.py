@@ -126,8 +126,18 @@ def _columns(model: MilpModel, keep: np.ndarray) -> MilpModel:
     )
 
 
-def _solve_columns(mod, model: MilpModel, keep: np.ndarray, time_limit_s: float, gap: float):
-    status, z, obj, g, dt = mod.solve_raw(_columns(model, keep), time_limit_s, gap, False)
+def _solve_columns(
+    mod,
+    model: MilpModel,
+    keep: np.ndarray,
+    time_limit_s: float,
+    gap: float,
+    start: np.ndarray | None = None,
+):
+    """The MILP over the columns in ``keep``; ``start``: a solution of ``model`` (0 off
+    ``keep``) to start from."""
+    first = None if start is None else start[keep]
+    status, z, obj, g, dt = mod.solve_raw(_columns(model, keep), time_limit_s, gap, False, first)
     if z is not None:
         full = np.zeros(model.n_cols)
         full[keep] = z
@@ -447,7 +457,8 @@ def _raw(
         if quick:
             return done("unproven", z, obj, gap)
         keep2 = ~(fixable & (dj > limit))
-        s2, z2, o2, g2, _ = _solve_columns(mod, model, keep2, left(), mip_gap)
+        # keep2 holds keep (limit > delta), so z is a solution of it: its first incumbent
+        s2, z2, o2, g2, _ = _solve_columns(mod, model, keep2, left(), mip_gap, start=z)
         if z2 is not None and o2 <= obj + tol:
             stats["columns"] = int(keep2.sum())
             return done(s2, z2, o2, g2)
