@@ -318,6 +318,10 @@ def decompose(net: RMPN, sigma: np.ndarray, starts: Sequence[Cell]) -> tuple[lis
 
 #: Words added to a plan's reason when a larger region's LP proved the first region's plan.
 INCUMBENT_NOTE = "optimal over the larger region too by its LP bound (no second MILP)"
+#: ... and when a MILP over the moves that could beat it found no cheaper plan there.
+INCUMBENT_MILP_NOTE = (
+    "optimal over the larger region too: no plan there that leaves the first region is cheaper"
+)
 
 # First move budget tried; a plan then says how large the budget must be.
 _FIRST_BUDGET = 24
@@ -669,9 +673,11 @@ def _solve_in_region(
         )
         solve_s += res.solve_time_s
         if res.status == "incumbent" and prev is not None:  # the last round's plan holds
+            proof = res
             net, model, res, reused, region = prev
             res.build_time_s, res.solve_time_s = build_s, solve_s
-            res.reason += f"; {INCUMBENT_NOTE} for a budget of {budget} moves"
+            how = INCUMBENT_MILP_NOTE if proof.incumbent_milp else INCUMBENT_NOTE
+            res.reason += f"; {how} for a budget of {budget} moves"
             return net, model, res, reused, region
         res.build_time_s, res.solve_time_s = build_s, solve_s
         if region is None or region.complete or res.status in ("time_limit", "error"):

@@ -64,7 +64,7 @@ def test_a_proved_incumbent_is_the_larger_models_optimum(case, radius):
     inside_cells[net1.place_cells] = True
     offer = Incumbent(small.objective, int(small.b), columns_inside(net2, model2, inside_cells))
     got = solve_model(model2, net2, backend="highs", incumbent=offer)
-    event(f"status {got.status}")
+    event(f"status {got.status}, by a MILP: {got.incumbent_milp}")
     if got.status == "incumbent":
         assert full.objective == pytest.approx(small.objective, rel=1e-6, abs=1e-6)
         assert got.b == small.b
@@ -172,3 +172,49 @@ def test_plans_kept_by_the_incumbent_equal_the_plain_model(seed, aisle, goal, mo
     finally:
         planner._FIRST_BUDGET = saved
     assert kept > 0
+
+
+def test_the_milp_that_searches_for_a_cheaper_plan_keeps_the_larger_optimum(monkeypatch):
+    """Seeded small maps where the LP bound does not decide: the MILP over the columns a
+    cheaper plan can fire, with one leaving the small region, either finds the whole
+    model's optimum or proves the small region's plan optimal (checked against the
+    whole model solved in full), and both outcomes occur."""
+    import rmpp.milp.solve as solve
+
+    real = solve._cheaper_plan
+    outcomes: list[bool] = []
+
+    def counted(*args):
+        out = real(*args)
+        outcomes.append(out[1] is not None)
+        return out
+
+    monkeypatch.setattr(solve, "_cheaper_plan", counted)
+    by_milp = 0
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(8, 16))
+        env = _zoned(rng.random((n, n)) < 0.1, rng)
+        free = np.argwhere(env.obstacle_prob == 0.0)
+        idx = rng.choice(len(free), size=int(rng.integers(3, 12)), replace=False)
+        starts = [(int(free[i, 1]), int(free[i, 0])) for i in idx]
+        for goal in ("b & c & d & e & f", "b & c & !d", "b & c & d"):
+            for radius in (2, 3, 4):
+                params = PlannerParams()
+                cells = _ball(env, starts, radius)
+                net1, _, small = _solve(env, starts, goal, params, region=cells)
+                net2, model2, full = _solve(env, starts, goal, params)
+                if small.status != "optimal" or full.status != "optimal":
+                    continue
+                inside = np.zeros(env.width * env.height, dtype=bool)
+                inside[net1.place_cells] = True
+                inside_cols = columns_inside(net2, model2, inside)
+                offer = Incumbent(small.objective, int(small.b), inside_cols)
+                got = solve_model(model2, net2, backend="highs", incumbent=offer)
+                if got.status == "incumbent":
+                    assert full.objective == pytest.approx(small.objective, rel=1e-6, abs=1e-6)
+                    by_milp += got.incumbent_milp
+                else:
+                    assert got.status == "optimal" and not got.incumbent_milp
+                    assert got.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
+    assert by_milp > 0 and any(outcomes) and not all(outcomes)

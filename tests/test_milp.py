@@ -362,3 +362,56 @@ def test_a_start_solution_changes_no_optimum(inst, lambda_p):
         assert st_w == "optimal" and math.isclose(obj_w, obj, rel_tol=0, abs_tol=tol)
         assert np.all(plain.A @ z_w >= plain.row_lo - 1e-6)
         assert np.all(plain.A @ z_w <= plain.row_hi + 1e-6)
+
+
+@pytest.mark.skipif(not highs_backend.available(), reason="highspy not installed")
+def test_the_cheaper_plan_search_over_a_superset_keeps_its_optimum():
+    """Columns ``keep`` inside ``keep2`` and ``z`` optimal over ``keep``: the MILP over
+    ``keep2`` with one column outside ``keep`` fired and a cost below ``z``'s either finds
+    ``keep2``'s optimum or there is none cheaper than ``z`` (the plain MILP over ``keep2``
+    is the oracle).  Seeded 8 x 8 to 15 x 15 maps; both outcomes occur."""
+    from test_move_bound import _zoned
+
+    from rmpp.milp.solve import _cheaper_plan, _solve_columns
+    from rmpp.seeding import make_rng
+
+    outcomes = []
+    for seed in range(10):
+        rng = make_rng(seed)
+        n = int(rng.integers(8, 16))
+        env = _zoned(rng.random((n, n)) < 0.1, rng)
+        free = np.argwhere(env.obstacle_prob == 0.0)
+        idx = rng.choice(len(free), size=int(rng.integers(3, 10)), replace=False)
+        net = build_rmpn(env, [(int(free[i, 1]), int(free[i, 0])) for i in idx])
+        for goal in ("b & c & d", "b & c & !d", "(b | c) & e & !f"):
+            model = build_model(net, to_cnf(parse_boolean(goal)), PlannerParams())
+            if model.precheck:
+                continue
+            plain = model.with_b(1, 1, 10.0)
+            n_s = plain.kept.size
+            # keep: every non-move column, the moves of a plan optimal for perturbed move
+            # costs (feasible, often dearer) and a quarter of the others; keep2: some more
+            noise = np.zeros(plain.n_cols)
+            noise[:n_s] = rng.uniform(0, 3, n_s)
+            _, z_o, _, _, _ = highs_backend.solve_raw(replace(plain, c=plain.c + noise), 30, 1e-9)
+            if z_o is None:
+                continue
+            keep = np.ones(plain.n_cols, dtype=bool)
+            keep[:n_s] = (rng.random(n_s) < 0.25) | (np.rint(z_o[:n_s]) >= 1)
+            keep2 = keep | (rng.random(plain.n_cols) < 0.5)
+            st_1, z, obj, _, _ = _solve_columns(highs_backend, plain, keep, 30, 1e-9)
+            st_2, _, obj2, _, _ = _solve_columns(highs_backend, plain, keep2, 30, 1e-9)
+            assert st_1 == st_2 == "optimal"
+            status, z_c, obj_c, _, _ = _cheaper_plan(
+                highs_backend, plain, keep2, keep2 & ~keep, obj, 30, 1e-9
+            )
+            tol = 1e-6 * max(1.0, abs(obj))
+            outcomes.append(z_c is not None)
+            if z_c is None:
+                assert status in ("optimal", "infeasible")
+                assert obj2 >= obj - tol
+            else:
+                assert status == "optimal" and math.isclose(obj_c, obj2, rel_tol=0, abs_tol=tol)
+                assert obj_c < obj + tol and np.all(z_c[~keep2] == 0)
+                assert np.any(np.rint(z_c[keep2 & ~keep]) >= 1)
+    assert any(outcomes) and not all(outcomes)

@@ -29,8 +29,16 @@ the whole grid.  Ties and rounding go the safe way: ``K`` keeps every column
 with ``d_j <= C - z_LP`` plus a tolerance, and the MILP tolerance of ``R1``'s
 solve (``mip_gap``) is the one the answer carries.
 
-When the test fails (some column of ``K`` leaves ``R1``), nothing is decided
-and ``R2`` is solved as before.
+When the test fails (some column of ``K`` leaves ``R1``), the same argument
+still narrows the search: an optimal plan ``z`` of ``R2`` cheaper than ``C`` fires
+only columns of ``K``, and at least one of them outside ``R1`` (otherwise it is a
+plan of ``R1`` cheaper than ``R1``'s optimum).  So ``R2``'s MILP restricted to
+``K``, with the row "the columns of ``K`` outside ``R1`` fire at least once" and
+the row ``c . z <= C``, has ``z`` among its solutions, and each of its
+solutions is a plan of ``R2``.  Its optimum, when below ``C``, is then ``R2``'s
+optimum (a cheaper plan of ``R2`` would be a cheaper solution of it); when it is
+infeasible or costs ``C`` (a tie), ``R1``'s plan is optimal for ``R2``
+(:func:`improving_columns`; :func:`rmpp.milp.solve._raw` solves that MILP).
 """
 
 from __future__ import annotations
@@ -42,7 +50,7 @@ import numpy as np
 from rmpp.milp.model import MilpModel
 from rmpp.petri import RMPN
 
-__all__ = ["Incumbent", "columns_inside", "incumbent_proved"]
+__all__ = ["Incumbent", "columns_inside", "improving_columns", "incumbent_proved"]
 
 
 @dataclass(frozen=True)
@@ -122,7 +130,20 @@ def incumbent_proved(
         The test of the module docstring: every column a cheaper plan could
         fire lies inside the smaller region.
     """
+    _, outside = improving_columns(fixable, dj, z_lp, incumbent)
+    return not outside.any()
+
+
+def improving_columns(
+    fixable: np.ndarray, dj: np.ndarray, z_lp: float, incumbent: Incumbent
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(K, outside)``: the columns an optimal plan cheaper than the incumbent may fire
+    (the set ``K`` of the module docstring), and those of them that leave the smaller
+    region.  Such a plan fires at least one column of ``outside`` (firing none, it is a
+    plan of the smaller region cheaper than that region's optimum): the MILP over ``K``
+    with that row is the larger model's whole search for a cheaper plan
+    (:func:`rmpp.milp.solve._raw`)."""
     C = incumbent.objective
     tol = 1e-7 * max(1.0, abs(C))
     can_fire = ~(fixable & (dj > C - z_lp + tol))
-    return bool(np.all(incumbent.inside[can_fire]))
+    return can_fire, can_fire & ~incumbent.inside

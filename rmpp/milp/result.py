@@ -58,6 +58,10 @@ class MilpResult:
         function returning the LP's optimal basis statuses ``(per column,
         per row)``; it keeps the LP's solver instance alive, so the planner
         drops it once its rounds are over.
+    incumbent_milp:
+        With status ``"incumbent"``: True when a MILP over the moves that could beat the
+        smaller region's plan (each plan firing one leaving that region) found none,
+        False when the LP bound alone proved it (:mod:`rmpp.milp.incumbent`).
     """
 
     status: MilpStatus
@@ -76,6 +80,7 @@ class MilpResult:
     lp_basis: Callable[[], tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, repr=False, compare=False
     )
+    incumbent_milp: bool = False
 
     @property
     def ok(self) -> bool:

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 from rmpp.errors import PlanningError
 from rmpp.milp.colgen import colgen_applies, colgen_lp
 from rmpp.milp.final_marking import FINAL_MARKING_NOTE, solve_by_final_marking
-from rmpp.milp.incumbent import Incumbent, incumbent_proved
+from rmpp.milp.incumbent import Incumbent, improving_columns
 from rmpp.milp.model import MilpModel, _robot_count
 from rmpp.milp.result import MilpResult
 from rmpp.petri import RMPN
@@ -138,6 +138,60 @@ def _solve_columns(
     ``keep``) to start from."""
     first = None if start is None else start[keep]
     status, z, obj, g, dt = mod.solve_raw(_columns(model, keep), time_limit_s, gap, False, first)
+    if z is not None:
+        full = np.zeros(model.n_cols)
+        full[keep] = z
+        z = full
+    return status, z, obj, g, dt
+
+
+#: Largest share of a restricted MILP's columns that the "fires one of them" row of
+#: :func:`_cheaper_plan` may name.  A row naming most columns hardly constrains the LP,
+#: and HiGHS's proof that nothing beats the bound then cost up to 16 times the plain
+#: MILP started from the solution (rnd-64, 40 robots: 4,190 of 4,376 columns, 2.6 s
+#: against 0.16 s); naming at most three quarters, it took 0.001-0.13 s where the plain
+#: MILP took 0.004-0.45 s (62 such MILPs on random maps and warehouses, 10-1000 robots).
+_ROW_SHARE = 0.75
+
+
+def _row_pays(keep: np.ndarray, new: np.ndarray) -> bool:
+    """Whether :func:`_cheaper_plan`'s row over ``new`` (a subset of ``keep``) is worth it."""
+    return int(new.sum()) <= _ROW_SHARE * int(keep.sum())
+
+
+def _cheaper_plan(
+    mod,
+    model: MilpModel,
+    keep: np.ndarray,
+    outside: np.ndarray,
+    bound: float,
+    time_limit_s: float,
+    gap: float,
+):
+    """The MILP over the columns in ``keep``, firing some column of ``outside`` (a subset
+    of ``keep``) and costing less than ``bound`` (:mod:`rmpp.milp.incumbent`).
+
+    Returns ``solve_raw``'s tuple; ``z`` is ``None`` (status ``"optimal"``) when its
+    optimum does not beat ``bound``, and ``"infeasible"`` when it has no solution.
+    """
+    if not outside.any():  # no column to fire: nothing to search
+        return "infeasible", None, float("nan"), float("nan"), 0.0
+    sub = _columns(model, keep)
+    tol = 1e-7 * max(1.0, abs(bound))
+    rows = sp.vstack(
+        [sub.A, sp.csr_matrix(outside[keep].astype(float)), sp.csr_matrix(sub.c)]
+    ).tocsr()
+    sub = MilpModel(
+        **{
+            **sub.__dict__,
+            "A": rows,
+            "row_lo": np.append(sub.row_lo, [1.0, -np.inf]),
+            "row_hi": np.append(sub.row_hi, [np.inf, bound + tol]),
+        }
+    )
+    status, z, obj, g, dt = mod.solve_raw(sub, time_limit_s, gap, False)
+    if z is not None and obj >= bound - tol:
+        return "optimal", None, float("nan"), float("nan"), dt
     if z is not None:
         full = np.zeros(model.n_cols)
         full[keep] = z
@@ -437,13 +491,49 @@ def _raw(
     # columns that may be fixed at 0: integer, at their lower bound 0 in the LP
     fixable = n_int & (z_lp <= 1e-9) & (model.col_lo == 0.0)
     dj = _path_reduced_costs(model, fixable, dj)
-    if incumbent is not None and incumbent_proved(fixable, dj, obj_lp, incumbent):
-        stats["columns"] = 0
-        return done("incumbent", None, incumbent.objective, 0.0)
+    beat = None
+    if incumbent is not None:
+        can_fire, outside = improving_columns(fixable, dj, obj_lp, incumbent)
+        if not outside.any():
+            stats["columns"] = 0
+            return done("incumbent", None, incumbent.objective, 0.0)
+        # (not for a joint model of implicant entries: its MILP is what splits avoid)
+        if not quick and _row_pays(can_fire, outside):
+            beat = (can_fire, outside, incumbent.objective)
+
+    def beat_incumbent():
+        # one MILP searches the plans that could beat the smaller region's: over the
+        # columns they can fire, with at least one move leaving that region
+        # (rnd-64, 20-100 robots: 0.01-0.04 s, where the restricted MILPs took 0.3-0.4 s)
+        assert beat is not None
+        can_fire, outside, bound = beat
+        out = _cheaper_plan(mod, model, can_fire, outside, bound, left(), mip_gap)
+        stats["columns"] = int(can_fire.sum())
+        if out[1] is None and out[0] in ("optimal", "infeasible"):
+            stats["incumbent_milp"] = True
+            return done("incumbent", None, bound, 0.0)
+        return done(*out[:4])
+
     tol = 1e-7 * max(1.0, abs(obj_lp))
     for delta in _DELTAS:
         keep = ~(fixable & (dj > delta + tol))
-        status, z, obj, gap, _ = _solve_columns(mod, model, keep, left(), mip_gap)
+        leaving = None
+        if beat is not None:
+            # a plan over keep beats the smaller region's only by leaving that region
+            leaving = keep & beat[1]
+            if not leaving.any():
+                return beat_incumbent()
+        if beat is not None and leaving is not None and _row_pays(keep, leaving):
+            status, z, obj, gap, _ = _cheaper_plan(
+                mod, model, keep, leaving, beat[2], left(), mip_gap
+            )
+            if z is None and status in ("optimal", "infeasible"):
+                return beat_incumbent()
+            # z beats it: z is optimal over keep (the other plans there are the smaller
+            # region's, dearer), and the search goes on from z as from any restricted optimum
+        else:
+            status, z, obj, gap, _ = _solve_columns(mod, model, keep, left(), mip_gap)
+        beat = None
         if status == "time_limit":
             return done(status, None, float("nan"), float("nan"))
         if z is None:
@@ -456,8 +546,19 @@ def _raw(
             return done(status, z, obj, gap)  # the dropped columns are provably useless
         if quick:
             return done("unproven", z, obj, gap)
-        keep2 = ~(fixable & (dj > limit))
-        # keep2 holds keep (limit > delta), so z is a solution of it: its first incumbent
+        keep2 = ~(fixable & (dj > limit))  # holds keep (limit > delta)
+        new = keep2 & ~keep
+        if status == "optimal" and _row_pays(keep2, new):
+            # z is optimal over keep: a cheaper plan fires a column of keep2 outside it
+            # (rnd-64, 20-100 robots: the MILP over keep2 took 0.11-0.25 s to prove z
+            # optimal, this one 0.01-0.03 s to find no such plan)
+            out = _cheaper_plan(mod, model, keep2, new, obj, left(), mip_gap)
+            if out[1] is not None:
+                stats["columns"] = int(keep2.sum())
+                return done(*out[:4])
+            exact = out[0] in ("optimal", "infeasible")
+            return done("optimal" if exact else "feasible", z, obj, gap)
+        # keep2's MILP starts from z (a solution of it): HiGHS then only proves the optimum
         s2, z2, o2, g2, _ = _solve_columns(mod, model, keep2, left(), mip_gap, start=z)
         if z2 is not None and o2 <= obj + tol:
             stats["columns"] = int(keep2.sum())
@@ -632,7 +733,9 @@ def solve_model(
     )
     if status == "incumbent":
         res.b = None if incumbent is None else incumbent.b
-        res.reason = note + "; the smaller region's plan is optimal here too (LP bound)"
+        res.incumbent_milp = bool(stats.get("incumbent_milp"))
+        how = "no cheaper plan leaves it" if res.incumbent_milp else "LP bound"
+        res.reason = note + f"; the smaller region's plan is optimal here too ({how})"
         return res
     if z is None:
         if status == "infeasible" and model.b_fixed is not None:
