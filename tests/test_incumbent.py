@@ -53,24 +53,32 @@ def test_a_proved_incumbent_is_the_larger_models_optimum(case, radius):
     model, the whole grid's model solved in full costs exactly that much; whenever it
     does not decide, the solve returns the whole model's own optimum."""
     env, starts, goal = case
+    got = _offered(env, starts, goal, radius)
+    if got is not None:
+        event(f"status {got.status}, by a MILP: {got.incumbent_milp}")
+
+
+def _offered(env, starts, goal, radius):
+    """The whole grid's model solved with the plan of the region within ``radius`` moves
+    offered as an incumbent, checked against that model solved in full (None when either
+    plain solve is not optimal)."""
     params = PlannerParams()
-    cells = _ball(env, starts, radius)
-    net1, _, small = _solve(env, starts, goal, params, region=cells)
+    net1, _, small = _solve(env, starts, goal, params, region=_ball(env, starts, radius))
     net2, model2, full = _solve(env, starts, goal, params)
     if small.status != "optimal" or full.status != "optimal":
-        return
+        return None
     assert full.objective <= small.objective + 1e-6 * max(1.0, abs(small.objective))
     inside_cells = np.zeros(env.width * env.height, dtype=bool)
     inside_cells[net1.place_cells] = True
     offer = Incumbent(small.objective, int(small.b), columns_inside(net2, model2, inside_cells))
     got = solve_model(model2, net2, backend="highs", incumbent=offer)
-    event(f"status {got.status}, by a MILP: {got.incumbent_milp}")
     if got.status == "incumbent":
         assert full.objective == pytest.approx(small.objective, rel=1e-6, abs=1e-6)
         assert got.b == small.b
     else:
-        assert got.status == "optimal"
+        assert got.status == "optimal" and not got.incumbent_milp
         assert got.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
+    return got
 
 
 def test_a_small_region_that_misses_a_cheaper_plan_is_not_proved():
@@ -200,21 +208,6 @@ def test_the_milp_that_searches_for_a_cheaper_plan_keeps_the_larger_optimum(monk
         starts = [(int(free[i, 1]), int(free[i, 0])) for i in idx]
         for goal in ("b & c & d & e & f", "b & c & !d", "b & c & d"):
             for radius in (2, 3, 4):
-                params = PlannerParams()
-                cells = _ball(env, starts, radius)
-                net1, _, small = _solve(env, starts, goal, params, region=cells)
-                net2, model2, full = _solve(env, starts, goal, params)
-                if small.status != "optimal" or full.status != "optimal":
-                    continue
-                inside = np.zeros(env.width * env.height, dtype=bool)
-                inside[net1.place_cells] = True
-                inside_cols = columns_inside(net2, model2, inside)
-                offer = Incumbent(small.objective, int(small.b), inside_cols)
-                got = solve_model(model2, net2, backend="highs", incumbent=offer)
-                if got.status == "incumbent":
-                    assert full.objective == pytest.approx(small.objective, rel=1e-6, abs=1e-6)
-                    by_milp += got.incumbent_milp
-                else:
-                    assert got.status == "optimal" and not got.incumbent_milp
-                    assert got.objective == pytest.approx(full.objective, rel=1e-6, abs=1e-6)
+                got = _offered(env, starts, goal, radius)
+                by_milp += got is not None and got.incumbent_milp
     assert by_milp > 0 and any(outcomes) and not all(outcomes)
