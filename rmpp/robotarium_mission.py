@@ -76,6 +76,19 @@ if TYPE_CHECKING:
 
 __all__ = ["run_mission", "prepare_mission", "PreparedMission", "applied_events"]
 
+#: A robot on its move's last waypoint that has come no closer to it (by
+#: SETTLE_PROGRESS_M) for SETTLE_S while standing in the central part of the cell it
+#: moves to (SETTLE_MARGIN of the cell's smaller side inside its border) has arrived:
+#: the barrier can keep two robots on neighbouring cells from both reaching their
+#: centres (its 0.18 m between the points 3 cm ahead of them, on cells 0.23 m apart
+#: with the other robot up to E_limit off its own centre), and a robot held there
+#: would turn back and forth until the stall test declared it failed (robot 1 of
+#: large_mission, cells (5, 1) -> (5, 2): docs/robot_failures.md).  Where it stands it
+#: already holds only its new cell, which is what arriving means at the cell level.
+SETTLE_S = 1.0
+SETTLE_PROGRESS_M = 0.005
+SETTLE_MARGIN = 0.2
+
 
 class PreparedMission:
     """A mission planned at t = 0, before any robot exists (:func:`prepare_mission`).
@@ -179,6 +192,8 @@ class _Driver:
             off_cell_margin=ex.off_cell_margin,
         )
         self.failed_at: dict[int, tuple[float, np.ndarray]] = {}  # robot -> (time, where)
+        # robot -> (closest it came to its last waypoint, m; when), for _settled_short
+        self._settling: dict[int, tuple[float, float]] = {}
 
     @property
     def now(self) -> float:
@@ -283,6 +298,7 @@ class _Driver:
         points = np.asarray(self.trajs[r].moves[k], dtype=float).reshape(2, -1)
         self.tracker.follow(r, self.trajs[r], k)
         self.active[r] = as_cell(cell)
+        self._settling.pop(r, None)
         # The error is measured against the curve from E_limit before the move: the
         # robot was granted it on arriving within E_limit of its start, still on the
         # previous move's curve (else the arrival tolerance reads as tracking error).
@@ -367,11 +383,34 @@ class _Driver:
 
     def arrivals(self) -> list[int]:
         """Advance waypoints; robots that finished their move."""
-        self.tracker.advance(self.session.poses)
+        poses = self.session.poses
+        self.tracker.advance(poses)
+        for r in sorted(self.active):
+            if self._settled_short(r, poses):
+                self.tracker.settle(r)
         done = [r for r in sorted(self.active) if self.tracker.idle(r)]
         for r in done:
             self.detector.finished(r)
+            self._settling.pop(r, None)
         return done
+
+    def _settled_short(self, r: int, poses: np.ndarray) -> bool:
+        """Whether robot ``r`` has arrived short of its last waypoint (see SETTLE_S)."""
+        if self.tracker.remaining(r) != 1:
+            self._settling.pop(r, None)
+            return False
+        x0, y0, w, h = self.arena.cell_rect(self.active[r])
+        m = SETTLE_MARGIN * min(w, h)
+        x, y = float(poses[0, r]), float(poses[1, r])
+        if not (x0 + m <= x <= x0 + w - m and y0 + m <= y <= y0 + h - m):
+            self._settling.pop(r, None)
+            return False
+        d = float(np.hypot(*(poses[:2, r] - self.tracker.targets[:, r])))
+        best, since = self._settling.get(r, (np.inf, self.now))
+        if d < best - SETTLE_PROGRESS_M:
+            self._settling[r] = (d, self.now)
+            return False
+        return self.now - since >= SETTLE_S
 
     # -- modes ------------------------------------------------------------------------
 

@@ -319,6 +319,20 @@ class WaypointTracker:
         self._queues[i].clear()
         self.frozen[i] = True
 
+    def settle(self, i: int) -> None:
+        """Count robot ``i``'s remaining waypoints as reached, its last one held.
+
+        The driver calls it for a robot held short of its move's end inside the cell it
+        moves to (:func:`rmpp.robotarium_mission._settled_short`).
+        """
+        q = self._queues[i]
+        if not q:
+            return
+        last = np.array(q[-1], dtype=float)
+        self.reached_count[i] += len(q)
+        self.clear(i, hold=last)
+        self.targets[:, i] = last
+
     def idle(self, i: int) -> bool:
         """Whether robot ``i`` has reached every waypoint it was given."""
         return not self._queues[i]

@@ -492,3 +492,50 @@ def test_a_robot_turning_on_the_spot_is_not_stalled_but_a_frozen_one_is():
         found += det.check(poses, {0: [(0, 0), (1, 0)], 1: [(0, 0), (1, 0)]}, t)
     assert [f.robot for f in found] == [1]
     assert det.longest_stall_s <= TURN_PROGRESS_RAD / 0.2 + 0.05
+
+
+def test_a_robot_held_short_of_its_cell_centre_arrives_after_the_settle_time():
+    """The driver's settle rule (rmpp.robotarium_mission.SETTLE_S): a robot on its move's
+    last waypoint that comes no closer while inside the central part of its new cell has
+    arrived after SETTLE_S; outside that part, or still coming closer, it has not."""
+    from types import SimpleNamespace
+
+    import rmpp.robotarium_mission as rm
+    from rmpp.tracking import WaypointTracker
+
+    arena = Arena(8, 5, secure_area=0.1)
+    cell = (3, 2)
+    centre = arena.cell_center(cell)
+    x0, y0, w, h = arena.cell_rect(cell)
+    tools = SimpleNamespace(time_step=0.033)
+    tracker = WaypointTracker(1, tools, hold=centre.reshape(2, 1))  # type: ignore[arg-type]
+    tracker.set_waypoints(0, centre.reshape(2, 1))
+    driver = object.__new__(rm._Driver)
+    driver.tracker, driver.arena, driver.active = tracker, arena, {0: cell}
+    driver._settling, driver.t0_step, driver.dt = {}, 0, 0.033
+    driver.session = SimpleNamespace(steps=0)
+
+    def held(offset, seconds):
+        pose = np.array([[centre[0] + offset[0]], [centre[1] + offset[1]], [0.0]])
+        out = []
+        for _ in range(int(round(seconds / 0.033)) + 1):
+            driver.session.steps += 1
+            out.append(driver._settled_short(0, pose))
+        return out
+
+    short = (0.0, 0.07)  # 7 cm from the centre, inside the cell's central part
+    assert 0.07 <= h / 2 - rm.SETTLE_MARGIN * min(w, h)  # the central part reaches that far
+    got = held(short, rm.SETTLE_S + 0.1)
+    assert not any(got[: int(rm.SETTLE_S / 0.033) - 1]) and got[-1]
+    # near the cell's border: never
+    driver._settling.clear()
+    edge = (0.0, h / 2 - 0.5 * rm.SETTLE_MARGIN * min(w, h))
+    assert not any(held(edge, 3 * rm.SETTLE_S))
+    # coming closer keeps it going: the timer restarts at each centimetre
+    driver._settling.clear()
+    steps = [held((0.0, 0.07 - 0.01 * j), 0.5 * rm.SETTLE_S) for j in range(4)]
+    assert not any(v for s in steps for v in s)
+    # the move's waypoints left: only the last one settles
+    tracker.set_waypoints(0, np.column_stack([centre - 0.05, centre]))
+    driver._settling.clear()
+    assert not any(held(short, 2 * rm.SETTLE_S))

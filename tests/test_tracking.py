@@ -263,3 +263,24 @@ def test_a_robotarium_class_from_elsewhere_gets_rps_first_then_rps_compat(monkey
     tools = platform_tools(r)
     assert calls == ["rps"]
     assert tools.barrier.__module__.startswith("rps_compat")
+
+
+@pytest.mark.parametrize("kind", ["arcs", "spline"])
+def test_settle_counts_the_moves_waypoints_reached_and_holds_the_last(kind):
+    """The driver's settle (a robot held short of its move's end inside its new cell):
+    the queue empties, the robot holds the move's last waypoint, which is its target."""
+    from rmpp.curve_tracking import make_tracker
+
+    r = _robotarium("v2", [(1, 1), (3, 3)])
+    tools = platform_tools(r)
+    tracker = make_tracker(kind, 2, tools, TrackingParams(), ARENA.cell_centers([(1, 1), (3, 3)]))
+    points = np.array([[0.1, 0.2, 0.3], [0.0, 0.0, 0.05]])
+    tracker.set_waypoints(0, points)
+    assert tracker.remaining(0) == 3 and not tracker.idle(0)
+    tracker.settle(0)
+    assert tracker.idle(0) and tracker.reached_count[0] == 3
+    assert np.allclose(tracker.hold_points[:, 0], points[:, -1])
+    assert np.allclose(tracker.targets[:, 0], points[:, -1])
+    tracker.settle(1)  # nothing queued: nothing changes
+    assert tracker.reached_count[1] == 0
+    assert np.allclose(tracker.targets[:, 1], tracker.hold_points[:, 1])

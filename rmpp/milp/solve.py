@@ -548,12 +548,7 @@ def _raw(
             return done("unproven", z, obj, gap)
         keep2 = ~(fixable & (dj > limit))  # holds keep (limit > delta)
         new = keep2 & ~keep
-        # With highspy only: scipy's milp (the bundles' backend) then returned another of
-        # two equally cheap plans for large_mission's stage-2 replan, one in which robot 1
-        # cannot reach its cell past a standing robot (the tracker limit of
-        # docs/robot_failures.md), so its bundle failed verification on 5 of 5 seeds; the
-        # bundles keep the plans they were verified with until the tracker is cured.
-        if status == "optimal" and backend == "highs" and _row_pays(keep2, new):
+        if status == "optimal" and _row_pays(keep2, new):
             # z is optimal over keep: a cheaper plan fires a column of keep2 outside it
             # (rnd-64, 20-100 robots: the MILP over keep2 took 0.11-0.25 s to prove z
             # optimal, this one 0.01-0.03 s to find no such plan)
