@@ -323,7 +323,7 @@ class WaypointTracker:
         """Count robot ``i``'s remaining waypoints as reached, its last one held.
 
         The driver calls it for a robot held short of its move's end inside the cell it
-        moves to (:func:`rmpp.robotarium_mission._settled_short`).
+        moves to (``rmpp.robotarium_mission._Driver._settled_short``).
         """
         q = self._queues[i]
         if not q:

@@ -138,11 +138,16 @@ def _solve_columns(
     ``keep``) to start from."""
     first = None if start is None else start[keep]
     status, z, obj, g, dt = mod.solve_raw(_columns(model, keep), time_limit_s, gap, False, first)
-    if z is not None:
-        full = np.zeros(model.n_cols)
-        full[keep] = z
-        z = full
-    return status, z, obj, g, dt
+    return status, _lifted(model, keep, z), obj, g, dt
+
+
+def _lifted(model: MilpModel, keep: np.ndarray, z: np.ndarray | None) -> np.ndarray | None:
+    """A solution over the columns in ``keep`` as one of ``model`` (0 elsewhere)."""
+    if z is None:
+        return None
+    full = np.zeros(model.n_cols)
+    full[keep] = z
+    return full
 
 
 #: Largest share of a restricted MILP's columns that the "fires one of them" row of
@@ -192,11 +197,7 @@ def _cheaper_plan(
     status, z, obj, g, dt = mod.solve_raw(sub, time_limit_s, gap, False)
     if z is not None and obj >= bound - tol:
         return "optimal", None, float("nan"), float("nan"), dt
-    if z is not None:
-        full = np.zeros(model.n_cols)
-        full[keep] = z
-        z = full
-    return status, z, obj, g, dt
+    return status, _lifted(model, keep, z), obj, g, dt
 
 
 def _path_reduced_costs(model: MilpModel, fixable: np.ndarray, dj: np.ndarray) -> np.ndarray:
@@ -517,13 +518,15 @@ def _raw(
     tol = 1e-7 * max(1.0, abs(obj_lp))
     for delta in _DELTAS:
         keep = ~(fixable & (dj > delta + tol))
-        leaving = None
+        leaving = None  # the row "some column leaving the smaller region fires", if used
         if beat is not None:
             # a plan over keep beats the smaller region's only by leaving that region
             leaving = keep & beat[1]
             if not leaving.any():
                 return beat_incumbent()
-        if beat is not None and leaving is not None and _row_pays(keep, leaving):
+            if not _row_pays(keep, leaving):
+                leaving = None
+        if beat is not None and leaving is not None:
             status, z, obj, gap, _ = _cheaper_plan(
                 mod, model, keep, leaving, beat[2], left(), mip_gap
             )
