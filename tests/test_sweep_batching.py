@@ -455,3 +455,33 @@ def test_the_measured_parallelism_is_within_one_and_the_workers(tmp_path):
     runner.wait(None)
     assert gain is None or 1.0 <= gain <= 2.0
     assert len(sink.store.done()) == 6 and runner.costs and len(runner.costs) == 6
+
+
+@pytest.mark.parametrize(
+    ("probe_s", "anyway", "imported"),
+    [(0.0, False, False), (1e6, False, True), (0.0, True, True)],
+)
+def test_the_runner_imports_the_cluster_code_after_its_probe_only_when_it_may_pay(
+    tmp_path, monkeypatch, probe_s, anyway, imported
+):
+    """Between the probe and the next task, once: Distributed is imported when the
+    probe's cost reaches the threshold of the most favourable parallelism (or a
+    cluster is forced), never for a probe too cheap for any cluster to pay."""
+    from rmpp.evaluation import runner as mod
+
+    spec = _spec(tmp_path, grid={"robots": [2]}, seeds=list(range(4)), worlds=8)
+    sink = mod._Sink(ResultStore(rows_dir(tmp_path / "res")), mod._Progress(4, 0, False))
+    calls: list[int] = []  # tasks finished when the import ran
+    monkeypatch.setattr(mod, "_run_task", lambda task: [])
+    runner = mod._Runner(spec.tasks(), sink)
+    monkeypatch.setattr(mod, "_import_cluster_code", lambda: calls.append(len(runner.costs)))
+    monkeypatch.setattr(sink, "put", lambda task, rows: None)
+    mod._prepare_if_it_may_pay(runner, 2, startup_s=1.0, cluster_anyway=anyway)
+    hook = runner.after_probe
+    runner.after_probe = lambda cost: hook(probe_s)  # the probe's cost, as if measured
+    runner.start()
+    runner.wait(None)
+    assert len(runner.costs) == 4
+    assert calls == ([1] if imported else [])
+    threshold = mod.cost_from_which_cluster_pays(3, 2, 1.0)
+    assert threshold is not None and 0.0 < threshold < 1e6

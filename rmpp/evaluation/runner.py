@@ -330,6 +330,8 @@ class _Runner:
         self.costs: list[float] = []  # wall time of each finished task, s
         self._started = 0.0  # when the task in hand started
         self._stop = False
+        # run once between the probe and the next task, with its cost (see _decide)
+        self.after_probe: Callable[[float], None] | None = None
         self._lock = threading.RLock()  # take() reads predicted_s() under it
         self._thread = threading.Thread(target=self._run, name="rmpp-serial", daemon=True)
 
@@ -350,6 +352,9 @@ class _Runner:
                 self.costs.append(time.perf_counter() - self._started)
                 self.record(task, self.costs[-1])
                 self.sink.put(task, rows)
+                if self.after_probe is not None:
+                    hook, self.after_probe = self.after_probe, None
+                    hook(self.costs[0])
         finally:
             self.done.set()
 
@@ -501,6 +506,36 @@ def _measure_parallelism(runner: _Runner, workers: int) -> float | None:
     return parallel_gain(alone, mine + cpu / max(wall, 1e-9), workers)
 
 
+def _import_cluster_code() -> None:
+    """Import Distributed (what starting a local cluster needs in this process)."""
+    import distributed  # noqa: F401
+
+
+def _prepare_if_it_may_pay(
+    runner: _Runner, workers: int, startup_s: float, cluster_anyway: bool
+) -> None:
+    """Give the runner, for the gap after its probe, the import of Distributed when
+    the sweep will have a cluster (``cluster_anyway``) or a probe of that cost may
+    lead to one (at the most favourable parallelism).
+
+    Why the runner: an import in the main thread while the runner's task holds the
+    GIL gets it back only at each switch interval after every file it reads; that
+    import took 1.9-2.3 s there, against 0.4 s with the interpreter to itself,
+    and delayed the workers by as much.  After a probe too cheap to make a cluster
+    pay even on free cores, nothing is imported: a serial sweep pays nothing.
+    """
+
+    def hook(probe_s: float) -> None:
+        enough = cost_from_which_cluster_pays(runner.left(), workers, startup_s)
+        if cluster_anyway or (enough is not None and probe_s >= enough):
+            try:
+                _import_cluster_code()
+            except ImportError:  # the main thread's own import says what is missing
+                pass
+
+    runner.after_probe = hook
+
+
 def _run_task(task: Task) -> list[dict]:
     """:func:`run_task` looked up at call time (the tests replace it)."""
     return run_task(task)
@@ -626,6 +661,7 @@ def _decide(
     imports = time.perf_counter() - t0  # each worker will pay it too
     startup = startup_estimate_s(n_workers) + imports
     runner = _Runner(todo, sink)
+    _prepare_if_it_may_pay(runner, n_workers, startup, force)
     runner.start()
     gain = None if force else _measure_parallelism(runner, n_workers)
     if not force and runner.done.is_set():
