@@ -465,8 +465,8 @@ def test_the_runner_imports_the_cluster_code_after_its_probe_only_when_it_may_pa
     tmp_path, monkeypatch, probe_s, anyway, imported
 ):
     """Between the probe and the next task, once: Distributed is imported when the
-    probe's cost reaches the threshold of the most favourable parallelism (or a
-    cluster is forced), never for a probe too cheap for any cluster to pay."""
+    probe's cost reaches the threshold of free cores' parallelism (or a cluster is
+    forced), never for a probe too cheap for a cluster to pay there."""
     from rmpp.evaluation import runner as mod
 
     spec = _spec(tmp_path, grid={"robots": [2]}, seeds=list(range(4)), worlds=8)
@@ -483,5 +483,5 @@ def test_the_runner_imports_the_cluster_code_after_its_probe_only_when_it_may_pa
     runner.wait(None)
     assert len(runner.costs) == 4
     assert calls == ([1] if imported else [])
-    threshold = mod.cost_from_which_cluster_pays(3, 2, 1.0)
+    threshold = mod.cost_from_which_cluster_pays(3, 2, 1.0, 2 * mod._FREE_CORES_SHARE)
     assert threshold is not None and 0.0 < threshold < 1e6

@@ -511,22 +511,29 @@ def _import_cluster_code() -> None:
     import distributed  # noqa: F401
 
 
+#: Share of the workers' parallelism assumed before it is measured, for the import
+#: after the probe: two free cores measure 1.8-2.05 (the bench's control), and a
+#: loaded machine less, where the decision is serial anyway.
+_FREE_CORES_SHARE = 0.9
+
+
 def _prepare_if_it_may_pay(
     runner: _Runner, workers: int, startup_s: float, cluster_anyway: bool
 ) -> None:
     """Give the runner, for the gap after its probe, the import of Distributed when
-    the sweep will have a cluster (``cluster_anyway``) or a probe of that cost may
-    lead to one (at the most favourable parallelism).
+    the sweep will have a cluster (``cluster_anyway``) or a probe of that cost leads
+    to one on free cores (:data:`_FREE_CORES_SHARE` of the workers' parallelism).
 
     Why the runner: an import in the main thread while the runner's task holds the
     GIL gets it back only at each switch interval after every file it reads; that
     import took 1.9-2.3 s there, against 0.4 s with the interpreter to itself,
-    and delayed the workers by as much.  After a probe too cheap to make a cluster
-    pay even on free cores, nothing is imported: a serial sweep pays nothing.
+    and delayed the workers by as much.  After a probe too cheap for that, nothing
+    is imported: most sweeps that stay serial pay nothing for it.
     """
 
     def hook(probe_s: float) -> None:
-        enough = cost_from_which_cluster_pays(runner.left(), workers, startup_s)
+        likely = _FREE_CORES_SHARE * workers
+        enough = cost_from_which_cluster_pays(runner.left(), workers, startup_s, likely)
         if cluster_anyway or (enough is not None and probe_s >= enough):
             try:
                 _import_cluster_code()
