@@ -485,3 +485,23 @@ def test_the_runner_imports_the_cluster_code_after_its_probe_only_when_it_may_pa
     assert calls == ([1] if imported else [])
     threshold = mod.cost_from_which_cluster_pays(3, 2, 1.0, 2 * mod._FREE_CORES_SHARE)
     assert threshold is not None and 0.0 < threshold < 1e6
+
+
+def test_a_failing_import_after_the_probe_does_not_stop_the_runner(tmp_path, monkeypatch):
+    """The import is a preparation: if it fails, every task still runs here (the main
+    thread's own import reports the failure when a cluster is chosen)."""
+    from rmpp.evaluation import runner as mod
+
+    def broken() -> None:
+        raise RuntimeError("no distributed here")
+
+    spec = _spec(tmp_path, grid={"robots": [2]}, seeds=list(range(3)), worlds=8)
+    sink = mod._Sink(ResultStore(rows_dir(tmp_path / "res")), mod._Progress(3, 0, False))
+    monkeypatch.setattr(mod, "_run_task", lambda task: [])
+    monkeypatch.setattr(mod, "_import_cluster_code", broken)
+    monkeypatch.setattr(sink, "put", lambda task, rows: None)
+    runner = mod._Runner(spec.tasks(), sink)
+    mod._prepare_if_it_may_pay(runner, 2, startup_s=1.0, cluster_anyway=True)
+    runner.start()
+    runner.wait(None)
+    assert len(runner.costs) == 3 and runner.left() == 0

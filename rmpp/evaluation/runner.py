@@ -537,8 +537,8 @@ def _prepare_if_it_may_pay(
         if cluster_anyway or (enough is not None and probe_s >= enough):
             try:
                 _import_cluster_code()
-            except ImportError:  # the main thread's own import says what is missing
-                pass
+            except Exception:  # noqa: BLE001 - the main thread's own import reports it;
+                pass  # here it must not end the runner (and the serial sweep with it)
 
     runner.after_probe = hook
 
