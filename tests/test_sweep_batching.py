@@ -8,6 +8,7 @@ batched run resumes without losing or repeating a row."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import signal
 import subprocess
@@ -505,3 +506,34 @@ def test_a_failing_import_after_the_probe_does_not_stop_the_runner(tmp_path, mon
     runner.start()
     runner.wait(None)
     assert len(runner.costs) == 3 and runner.left() == 0
+
+
+_FIRST_TASK_IMPORTS = """
+import json, sys
+from rmpp.evaluation.runner import _warm
+from rmpp.evaluation.spec import load_spec
+from rmpp.evaluation.tasks import run_task
+task = load_spec(sys.argv[1]).tasks()[0]
+_warm((task.kind,))
+before = set(sys.modules)
+run_task(task)
+ours = ("rmpp", "rps_compat")
+print(json.dumps(sorted(m for m in set(sys.modules) - before if m.split(".")[0] in ours)))
+"""
+_SHIPPED_SPECS = sorted((Path(__file__).resolve().parents[1] / "sweeps").glob("*.toml"))
+
+
+@pytest.mark.parametrize("spec_path", _SHIPPED_SPECS, ids=lambda p: p.stem)
+def test_the_warm_up_imports_what_the_first_task_of_a_shipped_spec_needs(spec_path):
+    """The first task is the probe whose cost decides serial or cluster, and the
+    imports are charged to the start-up (each worker pays them): a module of ours
+    left to the first task would inflate the one and hide from the other.  In a
+    fresh interpreter, for every spec in ``sweeps/``."""
+
+    out = subprocess.run(
+        [sys.executable, "-c", _FIRST_TASK_IMPORTS, str(spec_path)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert json.loads(out.stdout.splitlines()[-1]) == []

@@ -233,10 +233,25 @@ def calibration_by_task(rows: list[dict], level: float = 0.95) -> list[tuple[str
 
 #: What a task of each kind imports (the first task pays it; a worker pays it once).
 _WARM_MODULES: dict[str, tuple[str, ...]] = {
-    "mission": ("rmpp.evaluation.loops", "rmpp.planner", "rmpp.executor"),
+    "mission": (
+        "rmpp.evaluation.loops",
+        "rmpp.evaluation.faults",
+        "rmpp.planner",
+        "rmpp.executor",
+        "rmpp.mission_check",
+        "rmpp.ltl.guard",  # LTL missions (robot_faults.toml)
+        "rmpp.movingai",  # MovingAI maps (team_size.toml)
+    ),
     "tracking": (
         "rps_compat",
         "rps_compat.robotarium",
+        # the barrier certificates and controllers (with scipy) come in at the first
+        # step: left to the first task, they made it cost 0.8-1.4 s against 0.3-0.6 s
+        "rps_compat.utilities.barrier_certificates",
+        "rps_compat.utilities.controllers",
+        "rps_compat.utilities.misc",
+        "rps_compat.utilities.transformations",
+        "rmpp.boolean",
         "rmpp.metrics",
         "rmpp.robotarium_setup",
         "rmpp.tracking",
